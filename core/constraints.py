@@ -1,0 +1,105 @@
+"""The equality constraints (SPEC §3), their Jacobian and the Hessian of λ·g.
+
+    g0 turning:   Σ w κ h − 2π m                         = 0
+    g1 mass:      (1/2π) Σ w c h − C                     = 0
+    g2 closure x: Σ w h cos θ                            = 0
+    g3 closure y: Σ w h sin θ                            = 0,   θ = A(κ h)
+
+A is the spectral antiderivative with θ(0) = 0 (``Ops.antiderivative``), a linear map on
+grid values, so dθ/dĥ = A diag(κ) B =: Qh and dθ/dκ̂ = A diag(h) B =: Qk.  With
+closure switched off only g0, g1 are imposed (the paper's Fig. closure_compare).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from .params import Params
+from .spectral import Ops, ops
+from .state import Grid, on_grid
+
+NAMES = ("turning", "mass", "closure_x", "closure_y")
+
+
+class _Closure(NamedTuple):
+    theta: np.ndarray
+    Qh: np.ndarray  # (Nx, nc) dθ/dĥ
+    Qk: np.ndarray  # (Nx, nc) dθ/dκ̂
+
+
+def _closure_geom(g: Grid, o: Ops, with_derivs: bool) -> _Closure:
+    theta = o.antiderivative(g.k * g.h)
+    if not with_derivs:
+        return _Closure(theta, None, None)
+    Q = o.antiderivative(np.hstack([g.k[:, None] * o.B, g.h[:, None] * o.B]), axis=0)
+    return _Closure(theta, Q[:, : o.nc], Q[:, o.nc :])
+
+
+def constraints(x: np.ndarray, p: Params) -> np.ndarray:
+    """Residual vector g(x) (length 4, or 2 without closure)."""
+    o = ops(p.nmode, p.nx)
+    return _values(on_grid(x, o), p, o)
+
+
+def _values(g: Grid, p: Params, o: Ops, theta: np.ndarray | None = None) -> np.ndarray:
+    w = o.w
+    out = [w * np.sum(g.k * g.h) - 2 * np.pi * p.m, w * np.sum(g.c * g.h) / (2 * np.pi) - p.C]
+    if p.closure:
+        if theta is None:
+            theta = o.antiderivative(g.k * g.h)
+        out += [w * np.sum(g.h * np.cos(theta)), w * np.sum(g.h * np.sin(theta))]
+    return np.array(out)
+
+
+def jacobian(x: np.ndarray, p: Params) -> np.ndarray:
+    """∂g/∂x, shape (n_constraints, 3nc)."""
+    o = ops(p.nmode, p.nx)
+    g = on_grid(x, o)
+    return _jacobian(g, p, o, _closure_geom(g, o, p.closure) if p.closure else None)
+
+
+def _jacobian(g: Grid, p: Params, o: Ops, cl: _Closure | None) -> np.ndarray:
+    w, nc = o.w, o.nc
+    J = np.zeros((p.n_constraints, 3 * nc))
+    J[0, :nc] = w * g.k @ o.B
+    J[0, nc : 2 * nc] = w * g.h @ o.B
+    J[1, :nc] = w * g.c @ o.B / (2 * np.pi)
+    J[1, 2 * nc :] = w * g.h @ o.B / (2 * np.pi)
+    if p.closure:
+        ct, st = np.cos(cl.theta), np.sin(cl.theta)
+        for row, (val, dval) in ((2, (ct, -st)), (3, (st, ct))):
+            r = w * g.h * dval  # ∂/∂θ of Σ w h ψ(θ)
+            J[row, :nc] = w * val @ o.B + r @ cl.Qh
+            J[row, nc : 2 * nc] = r @ cl.Qk
+    return J
+
+
+def lagrangian_hess(g: Grid, lam: np.ndarray, p: Params, o: Ops, cl: _Closure | None) -> np.ndarray:
+    """Σ_j λ_j ∂²g_j/∂x² (symmetric 3nc × 3nc)."""
+    w, nc = o.w, o.nc
+    H = np.zeros((3 * nc, 3 * nc))
+    # turning λ0 Σ w κ h -> (h, κ) cross block Bᵀ diag(w) B; mass λ1/2π Σ w c h -> (h, c)
+    G1 = o.gram(np.ones(o.nx))
+    hk = lam[0] * G1
+    H[:nc, 2 * nc :] = lam[1] / (2 * np.pi) * G1
+    H[2 * nc :, :nc] = H[:nc, 2 * nc :].T
+    if p.closure:
+        # Φ = Σ w h ψ(θ),  ψ = λx cos θ + λy sin θ,  ψ'' = −ψ,  θ = A q,  q = κ h
+        ct, st = np.cos(cl.theta), np.sin(cl.theta)
+        psi = lam[2] * ct + lam[3] * st
+        dpsi = -lam[2] * st + lam[3] * ct
+        gq = o.A.T @ (w * g.h * dpsi)  # ∂Φ/∂q = Aᵀ(w h ψ')
+        Q = np.hstack([cl.Qh, cl.Qk])  # dθ/d(ĥ, κ̂), (Nx, 2nc)
+        # dθᵀ diag(w h ψ'') dθ
+        H[: 2 * nc, : 2 * nc] += Q.T @ ((-w * g.h * psi)[:, None] * Q)
+        # 2 dh·diag(w ψ')·dθ  (h appears outside and inside θ)
+        Hhq = o.BT @ ((w * dpsi)[:, None] * Q)
+        H[:nc, : 2 * nc] += Hhq
+        H[: 2 * nc, :nc] += Hhq.T
+        # ∂Φ/∂q · d²q with d²q = 2 dh dκ pointwise -> (h, κ) cross block Bᵀ diag(gq) B
+        hk = hk + o.gram(gq / w)
+    H[:nc, nc : 2 * nc] += hk
+    H[nc : 2 * nc, :nc] += hk.T
+    return H

@@ -1,0 +1,117 @@
+"""The frozen parameters object: model parameters, resolution and energy convention.
+
+Everything that defines one minimisation problem lives here and nowhere else, so that a
+result can carry the exact object that produced it (``Params.to_dict``) and a store can
+hash it.  Validation happens once, on construction, with a message naming the bad value
+(``ValueError``); the CLI turns that into a one-line error and exit status 2.
+
+Energy convention (SPEC §2): ``equations`` uses the paper's formulas
+E_bend = ½∫(κ−κ0 c)² h dσ and E_metric = β/2 ∫(h−1)² dσ; ``table`` drops both ½ factors,
+which is what the paper's Table 1 fits.  The two are related by
+E_table(α) = 2·E_equations(α/2), so they place the same shapes at α a factor 2 apart.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields, replace
+
+CONVENTIONS = ("equations", "table")
+
+
+@dataclass(frozen=True)
+class Params:
+    """Nondimensional model parameters plus discretisation.
+
+    alpha   mixing strength α (> 0 is physical; 0 allowed for tests)
+    beta    stretching stiffness β (≥ 0)
+    eps     interface width ε (> 0)
+    kappa0  spontaneous-curvature coupling κ0 (any real)
+    m       turning number (non-zero integer)
+    C       total coverage, (1/2π)∫ c h dσ, in (0, 1)
+    nmode   Fourier modes per field, N_mode ≥ 3
+    nx      quadrature points, ≥ 2·N_mode + 2 (so every retained mode is resolved)
+    convention  'equations' (default) or 'table'
+    closure     impose the closure pair (True) or only turning + mass (False)
+    """
+
+    alpha: float = 64.0
+    beta: float = 20.0
+    eps: float = 0.05
+    kappa0: float = 3.0
+    m: int = 1
+    C: float = 0.43
+    nmode: int = 32
+    nx: int = 128
+    convention: str = "equations"
+    closure: bool = True
+
+    def __post_init__(self) -> None:
+        def bad(msg: str) -> None:
+            raise ValueError(msg)
+
+        for name in ("alpha", "beta", "eps", "kappa0", "C"):
+            v = getattr(self, name)
+            if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v):
+                bad(f"{name} must be a finite number, got {v!r}")
+            object.__setattr__(self, name, float(v))
+        if self.eps <= 0:
+            bad(f"eps must be > 0, got {self.eps:g}")
+        if not 0.0 < self.C < 1.0:
+            bad(f"C must lie in (0, 1), got {self.C:g}")
+        if self.alpha < 0:
+            bad(f"alpha must be >= 0, got {self.alpha:g}")
+        if self.beta < 0:
+            bad(f"beta must be >= 0, got {self.beta:g}")
+        if int(self.m) != self.m or self.m == 0:
+            bad(f"m (turning number) must be a non-zero integer, got {self.m!r}")
+        object.__setattr__(self, "m", int(self.m))
+        if int(self.nmode) != self.nmode or self.nmode < 3:
+            bad(f"nmode must be an integer >= 3, got {self.nmode!r}")
+        object.__setattr__(self, "nmode", int(self.nmode))
+        if int(self.nx) != self.nx or self.nx < 2 * self.nmode + 2:
+            bad(f"nx must be an integer >= 2*nmode+2 = {2 * self.nmode + 2} for nmode={self.nmode}, got {self.nx!r}")
+        object.__setattr__(self, "nx", int(self.nx))
+        if self.convention not in CONVENTIONS:
+            bad(f"convention must be one of {', '.join(CONVENTIONS)}, got {self.convention!r}")
+        object.__setattr__(self, "closure", bool(self.closure))
+
+    # -- derived -------------------------------------------------------------------
+    @property
+    def bend_factor(self) -> float:
+        """Prefactor of ∫(κ−κ0c)²h dσ: ½ ('equations') or 1 ('table')."""
+        return 0.5 if self.convention == "equations" else 1.0
+
+    @property
+    def metric_factor(self) -> float:
+        """Prefactor of ∫(h−1)² dσ: β/2 ('equations') or β ('table')."""
+        return 0.5 * self.beta if self.convention == "equations" else self.beta
+
+    @property
+    def n_constraints(self) -> int:
+        return 4 if self.closure else 2
+
+    @property
+    def n_coef(self) -> int:
+        """Coefficients per field, 2·N_mode + 1."""
+        return 2 * self.nmode + 1
+
+    @property
+    def C_star(self) -> float:
+        """Curvature-matching coverage m/κ0 (sharp-interface theory); inf for κ0 = 0."""
+        return self.m / self.kappa0 if self.kappa0 != 0 else math.inf
+
+    def with_(self, **changes) -> "Params":
+        """A copy with some fields changed (validated again)."""
+        return replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Params":
+        names = {f.name for f in fields(cls)}
+        unknown = set(d) - names
+        if unknown:
+            raise ValueError(f"unknown parameter(s): {', '.join(sorted(unknown))}")
+        return cls(**d)

@@ -1,0 +1,117 @@
+"""Truncated real Fourier series on the material circle σ ∈ [0, 2π), and their operators.
+
+A field is F(σ) = a0 + Σ_{n=1..N} (a_n cos nσ + b_n sin nσ)  (paper Sec. IV A); its
+coefficient vector is ordered [a0, a1..aN, b1..bN] (length 2N+1).  Integrals are the
+trapezoid rule on Nx uniform points σ_j = 2πj/Nx with weight w = 2π/Nx, which is exact for
+trigonometric polynomials of degree < Nx.
+
+Operators are built once per (N_mode, Nx) and cached (``ops(nmode, nx)``); every array they
+hold is read-only.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Ops:
+    nmode: int
+    nx: int
+    sigma: np.ndarray  # (Nx,) grid points
+    w: float  # trapezoid weight 2π/Nx
+    freq: np.ndarray  # (2N+1,) n of each basis function
+    B: np.ndarray  # (Nx, 2N+1) basis on the grid: F = B @ a
+    D: np.ndarray  # (Nx, 2N+1) σ-derivative on the grid: F' = D @ a
+    Dc: np.ndarray  # (2N+1, 2N+1) derivative in coefficient space: D = B @ Dc
+    P: np.ndarray  # (2N+1, Nx) grid -> coefficients (exact on the span): a = P @ F
+    BT: np.ndarray  # (2N+1, Nx) contiguous transpose of B
+    A: np.ndarray  # (Nx, Nx) antiderivative matrix: θ = A q (same map as antiderivative)
+
+    @property
+    def nc(self) -> int:
+        return 2 * self.nmode + 1
+
+    # -- transforms ----------------------------------------------------------------
+    def to_grid(self, a: np.ndarray) -> np.ndarray:
+        """F(σ_j) = B a (works on the last axis of a stack of coefficient vectors)."""
+        return a @ self.B.T
+
+    def from_grid(self, F: np.ndarray) -> np.ndarray:
+        """Coefficients of the trigonometric interpolant, truncated to N modes."""
+        return F @ self.P.T
+
+    # -- integration ---------------------------------------------------------------
+    def antiderivative(self, q: np.ndarray, axis: int = 0) -> np.ndarray:
+        """θ(σ_j) = ∫_0^{σ_j} q dσ', spectrally, for grid data q (along ``axis``).
+
+        θ = q̂_0 σ + Σ_{k≠0} q̂_k (e^{ikσ} − 1)/(ik): the linear part (mean of q)·σ plus the
+        periodic antiderivative of q − mean, shifted so θ(0) = 0 (SPEC §3).  The Nyquist mode
+        (Nx even) has no resolved antiderivative and is dropped.
+        """
+        return _antiderivative(q, self.nx, axis)
+
+    def gram(self, d: np.ndarray) -> np.ndarray:
+        """S(d)_ij = Σ_x w d(x) φ_i(x) φ_j(x) = (Bᵀ diag(w d) B)_ij, for d of shape (Nx,) or (K, Nx).
+
+        (A Toeplitz-plus-Hankel assembly from the FFT of d was measured 5x slower than this
+        single BLAS call at N_mode = 32.)
+        """
+        return self.BT @ ((self.w * d)[..., None] * self.B)
+
+    def fine(self, m: int) -> np.ndarray:
+        """Basis evaluated on m uniform points (for plotting and counting)."""
+        return _basis(self.nmode, np.arange(m) * (2 * np.pi / m))[0]
+
+
+def _antiderivative(q: np.ndarray, nx: int, axis: int) -> np.ndarray:
+    q = np.moveaxis(np.asarray(q, dtype=float), axis, 0)
+    qh = np.fft.rfft(q, axis=0)
+    k = np.arange(qh.shape[0], dtype=float)
+    sigma = np.arange(nx) * (2 * np.pi / nx)
+    mean = qh[0].real / nx
+    inv = np.zeros_like(k, dtype=complex)
+    inv[1:] = 1.0 / (1j * k[1:])
+    if nx % 2 == 0:
+        inv[-1] = 0.0  # Nyquist mode: not resolvable
+    per = np.fft.irfft(qh * inv.reshape((-1,) + (1,) * (q.ndim - 1)), n=nx, axis=0)
+    theta = per - per[0] + np.multiply.outer(sigma, mean) if q.ndim > 1 else per - per[0] + mean * sigma
+    return np.moveaxis(theta, 0, axis)
+
+
+def _basis(nmode: int, sigma: np.ndarray):
+    n = np.arange(1, nmode + 1)
+    ns = np.outer(sigma, n)
+    B = np.hstack([np.ones((sigma.size, 1)), np.cos(ns), np.sin(ns)])
+    D = np.hstack([np.zeros((sigma.size, 1)), -n * np.sin(ns), n * np.cos(ns)])
+    return B, D
+
+
+@lru_cache(maxsize=32)
+def ops(nmode: int, nx: int) -> Ops:
+    """The cached operator set for (N_mode, Nx)."""
+    if nx < 2 * nmode + 2:
+        raise ValueError(f"nx={nx} cannot resolve nmode={nmode} (need nx >= {2 * nmode + 2})")
+    sigma = np.arange(nx) * (2 * np.pi / nx)
+    w = 2 * np.pi / nx
+    B, D = _basis(nmode, sigma)
+    nc = 2 * nmode + 1
+    freq = np.concatenate([[0], np.arange(1, nmode + 1), np.arange(1, nmode + 1)])
+    # d/dσ: a_n cos nσ -> -n a_n sin nσ ; b_n sin nσ -> n b_n cos nσ
+    Dc = np.zeros((nc, nc))
+    for n in range(1, nmode + 1):
+        Dc[nmode + n, n] = -n
+        Dc[n, nmode + n] = n
+    # projection onto coefficients: a0 = mean, a_n = (2/Nx) Σ F cos, b_n = (2/Nx) Σ F sin
+    scale = np.full(nc, 2.0 / nx)
+    scale[0] = 1.0 / nx
+    P = scale[:, None] * B.T
+    BT = np.ascontiguousarray(B.T)
+    A = _antiderivative(np.eye(nx), nx, 0)
+    arrays = [sigma, freq, B, D, Dc, P, BT, A]
+    for a in arrays:
+        a.setflags(write=False)
+    return Ops(nmode, nx, sigma, w, freq, B, D, Dc, P, BT, A)

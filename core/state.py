@@ -1,0 +1,57 @@
+"""The state vector: Fourier coefficients of (h, κ, c) stacked as x = [ĥ, κ̂, ĉ].
+
+Each block has 2·N_mode + 1 entries in the order of ``spectral`` ([a0, a1..aN, b1..bN]),
+so x has 3·(2·N_mode + 1) entries — the unknowns of the paper's minimisation (Sec. IV A).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from .spectral import Ops
+
+
+class Grid(NamedTuple):
+    """The fields on the quadrature grid: h, κ, c and ∂σc."""
+
+    h: np.ndarray
+    k: np.ndarray
+    c: np.ndarray
+    cp: np.ndarray
+
+
+def split(x: np.ndarray, nc: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(ĥ, κ̂, ĉ) views of x."""
+    return x[:nc], x[nc : 2 * nc], x[2 * nc : 3 * nc]
+
+
+def join(h: np.ndarray, k: np.ndarray, c: np.ndarray) -> np.ndarray:
+    return np.concatenate([h, k, c])
+
+
+def on_grid(x: np.ndarray, o: Ops) -> Grid:
+    """Grid values: (h, κ, c) = B·(ĥ, κ̂, ĉ), ∂σc = D·ĉ."""
+    X = x.reshape(3, o.nc)
+    G = X @ o.BT  # (3, Nx)
+    return Grid(G[0], G[1], G[2], o.D @ X[2])
+
+
+def from_fields(h: np.ndarray, k: np.ndarray, c: np.ndarray, o: Ops) -> np.ndarray:
+    """x from grid values (the coefficients of their truncated interpolants)."""
+    return np.concatenate([o.from_grid(h), o.from_grid(k), o.from_grid(c)])
+
+
+def resample(x: np.ndarray, nc_from: int, nmode_to: int) -> np.ndarray:
+    """Change N_mode by zero-padding or truncating each field's coefficients."""
+    n_from = (nc_from - 1) // 2
+    out = []
+    for blk in x.reshape(3, nc_from):
+        a = np.zeros(nmode_to)
+        b = np.zeros(nmode_to)
+        n = min(n_from, nmode_to)
+        a[:n] = blk[1 : 1 + n]
+        b[:n] = blk[1 + n_from : 1 + n_from + n]
+        out.append(np.concatenate([[blk[0]], a, b]))
+    return np.concatenate(out)
