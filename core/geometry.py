@@ -1,0 +1,106 @@
+"""Geometry and classification of a state: θ, the embedding, interface count, morphology,
+self-intersection, and a resolution indicator.
+
+θ(σ) = ∫_0^σ κ h dσ' and x(σ) = ∫_0^σ (cos θ, sin θ) h dσ' (paper eqs. theta,
+reconstruction_sigma), evaluated spectrally on a fine uniform grid (the coefficient series
+is exact there), so shapes are smooth and crossings are located precisely.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .params import Params
+from .spectral import _antiderivative, ops
+
+FINE = 512  # points for classification and drawing; > 8 N_mode at N_mode = 64
+SCHMITT = 0.02  # hysteresis half-band around c = ½ for counting interfaces (see count_interfaces)
+TAIL_TOL = 1e-4  # coefficient-tail ratio above which a state is flagged under-resolved
+
+
+def fine_fields(x: np.ndarray, p: Params, m: int = FINE) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(σ, h, κ, c) on m uniform points."""
+    o = ops(p.nmode, p.nx)
+    Bf = o.fine(m)
+    X = x.reshape(3, o.nc)
+    h, k, c = X @ Bf.T
+    return np.arange(m) * (2 * np.pi / m), h, k, c
+
+
+def embedding(x: np.ndarray, p: Params, m: int = FINE) -> tuple[np.ndarray, np.ndarray]:
+    """Curve points (X, Y) at m uniform σ, with x(0) = 0 and θ(0) = 0."""
+    _, h, k, _ = fine_fields(x, p, m)
+    theta = _antiderivative(k * h, m, 0)
+    X = _antiderivative(np.cos(theta) * h, m, 0)
+    Y = _antiderivative(np.sin(theta) * h, m, 0)
+    return X, Y
+
+
+def count_interfaces(c: np.ndarray, band: float = SCHMITT) -> int:
+    """Number of crossings of c through ½ around the loop, with hysteresis.
+
+    A crossing counts only when c passes from below ½ − band to above ½ + band (or back),
+    so a profile that only grazes ½ (diffuse interfaces at large ε, or noise on a
+    near-uniform state) does not make the count flicker.  The count is cyclic, hence even.
+    """
+    lo = c < 0.5 - band
+    hi = c > 0.5 + band
+    state = np.where(hi, 1, np.where(lo, -1, 0))
+    s = state[state != 0]
+    if s.size == 0:
+        return 0
+    return int(np.count_nonzero(s != np.roll(s, 1)))
+
+
+def morphology(N: int) -> str:
+    return {0: "circle", 2: "acorn", 4: "peanut"}.get(N, "polygon" if N >= 6 else f"N{N}")
+
+
+def self_intersects(X: np.ndarray, Y: np.ndarray) -> bool:
+    """True if two non-adjacent segments of the closed polyline cross (figure-8 shapes)."""
+    P = np.stack([X, Y], 1)
+    Q = np.roll(P, -1, 0)
+    n = P.shape[0]
+    i, j = np.triu_indices(n, k=2)
+    keep = ~((i == 0) & (j == n - 1))  # first and last segments share a vertex
+    i, j = i[keep], j[keep]
+    a, b, c, d = P[i], Q[i], P[j], Q[j]
+
+    def orient(p, q, r):
+        return (q[:, 0] - p[:, 0]) * (r[:, 1] - p[:, 1]) - (q[:, 1] - p[:, 1]) * (r[:, 0] - p[:, 0])
+
+    o1, o2, o3, o4 = orient(a, b, c), orient(a, b, d), orient(c, d, a), orient(c, d, b)
+    return bool(np.any((o1 * o2 < 0) & (o3 * o4 < 0)))
+
+
+def tail_ratio(x: np.ndarray, p: Params) -> float:
+    """max over fields of (largest amplitude among the top quarter of modes) / (largest
+    non-constant amplitude): a spectral-decay indicator; ≳ TAIL_TOL means under-resolved."""
+    o = ops(p.nmode, p.nx)
+    N = p.nmode
+    worst = 0.0
+    for blk in x.reshape(3, o.nc):
+        amp = np.hypot(blk[1 : N + 1], blk[N + 1 :])
+        top = amp.max()
+        if top < 1e-12:
+            continue
+        worst = max(worst, float(amp[int(0.75 * N) :].max() / top))
+    return worst
+
+
+def classify(x: np.ndarray, p: Params) -> dict:
+    """Interface count, morphology, self-intersection and resolution flags of a state."""
+    _, h, k, c = fine_fields(x, p)
+    N = count_interfaces(c)
+    X, Y = embedding(x, p)
+    tr = tail_ratio(x, p)
+    return {
+        "N": N,
+        "morphology": morphology(N),
+        "self_intersect": self_intersects(X, Y),
+        "tail_ratio": tr,
+        "under_resolved": bool(tr > TAIL_TOL),
+        "c_min": float(c.min()),
+        "c_max": float(c.max()),
+        "h_min": float(h.min()),
+    }

@@ -1,0 +1,144 @@
+"""The fast default solver: a feasible-path Newton SQP with the exact Lagrangian Hessian.
+
+Each iteration, at a feasible x (g(x) = 0 to round-off):
+
+    λ   = argmin ‖∇E − Jᵀλ‖                       (least-squares multipliers)
+    K   = ∇²L + ρ JᵀJ + δ I                       (augmented Hessian; Cholesky succeeds
+                                                   iff the reduced Hessian + δ is SPD for
+                                                   ρ large enough — inertia correction:
+                                                   δ grows ×10 until it does)
+    [K  Jᵀ][p]   [−∇E]
+    [J  0 ][ν] = [−g ]                            (ρJᵀJ does not change p when Jp = −g)
+
+then a fraction-to-boundary cap keeps h ≥ 0.1·h on the grid (E is unbounded below once
+h < 0), and a backtracking Armijo search on E along x + t p, each trial point projected
+back onto g = 0 by min-norm Gauss–Newton (chord) steps x ← x − Jᵀ(JJᵀ)⁻¹g(x).  Because
+every iterate is feasible, E itself is the merit function and the constraint residuals at
+the end are at round-off.
+
+Convergence: ‖∇E − Jᵀλ‖∞ ≤ tol and ‖g‖∞ ≤ ctol.  Near a solution the steps are pure
+Newton steps (t = 1, δ → δ_min) and convergence is quadratic.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import scipy.linalg as sla
+
+from .problem import Problem
+from .result import Result
+
+CTOL = 1e-11  # constraint residual target: the g_j are O(1) sums of Nx terms, so 1e-11 is ~1e4 ulp
+
+
+def project(prob: Problem, x: np.ndarray, J: np.ndarray | None = None, max_iter: int = 30) -> tuple[np.ndarray, bool]:
+    """Move x onto g(x) = 0 by min-norm Gauss–Newton steps; (x, success).
+
+    With J given it is reused (chord iteration, cheap for the small corrections of a line
+    search); otherwise, and whenever the chord stalls, J is re-evaluated.
+    """
+    x = np.array(x, dtype=float)
+    g = prob.constraints(x)
+    norm = np.max(np.abs(g))
+    fresh = J is None
+    for _ in range(max_iter):
+        if not np.isfinite(norm):
+            return x, False
+        if norm <= CTOL:
+            return x, True
+        if J is None:
+            J = prob.jacobian(x)
+        dx = J.T @ np.linalg.solve(J @ J.T, g)
+        t = 1.0
+        while True:
+            xt = x - t * dx
+            gt = prob.constraints(xt)
+            nt = np.max(np.abs(gt))
+            if np.isfinite(nt) and nt < norm and prob.min_h(xt) > 0:
+                break
+            t *= 0.5
+            if t < 1e-4:
+                break
+        if t < 1e-4 or nt > 0.5 * norm:  # poor progress: refresh the Jacobian
+            if fresh and t < 1e-4:
+                return x, False
+            J, fresh = None, True
+            if t < 1e-4:
+                continue
+        x, g, norm = xt, gt, nt
+    return x, bool(norm <= CTOL)
+
+
+def newton_sqp(prob: Problem, x0: np.ndarray, tol: float = 1e-8, max_iter: int = 200) -> Result:
+    t0 = time.perf_counter()
+    n = prob.n
+    x, ok = project(prob, x0)
+    if not ok or prob.min_h(x) <= 0:
+        return Result.failed(x, "infeasible", "could not project the start onto the constraints with h > 0", prob, t0)
+    delta_min = 1e-12
+    delta = 0.0
+    nit = 0
+    E, grad = prob.energy_grad(x)
+    status, message = "max_iter", f"no convergence in {max_iter} iterations"
+    for nit in range(1, max_iter + 1):
+        J = prob.jacobian(x)
+        g = prob.constraints(x)
+        lam = prob.multipliers(grad, J)
+        r = grad - J.T @ lam
+        kkt = float(np.max(np.abs(r)))
+        if not (np.isfinite(E) and np.isfinite(kkt)):
+            status, message = "nan", "energy or gradient is not finite"
+            break
+        if kkt <= tol and np.max(np.abs(g)) <= CTOL:
+            status, message = "converged", f"KKT residual {kkt:.2e} <= {tol:g}"
+            nit -= 1
+            break
+        HL = prob.lagrangian_hess(x, lam)
+        scale = max(1.0, float(np.max(np.abs(np.diag(HL)))))
+        JJ = J @ J.T
+        rho = 10.0 * scale / max(float(np.min(np.linalg.eigvalsh(JJ))), 1e-12)
+        Kbase = HL + rho * (J.T @ J)
+        # inertia correction: smallest δ (from the last one) that makes K SPD
+        delta = 0.0 if delta == 0.0 else max(delta_min * scale, delta / 3)
+        while True:
+            try:
+                cf = sla.cho_factor(Kbase + delta * np.eye(n), check_finite=False)
+                break
+            except sla.LinAlgError:
+                delta = max(delta * 10, delta_min * scale * 100)
+                if delta > 1e6 * scale:
+                    cf = None
+                    break
+        if cf is None:
+            status, message = "singular", "inertia correction failed"
+            break
+        u = sla.cho_solve(cf, grad, check_finite=False)
+        V = sla.cho_solve(cf, J.T, check_finite=False)
+        nu = np.linalg.solve(J @ V, g - J @ u)
+        p = -u - V @ nu
+        # fraction to boundary on the grid values of h: h + t·dh ≥ 0.1 h
+        h = prob.o.B @ x[: prob.o.nc]
+        dh = prob.o.B @ p[: prob.o.nc]
+        neg = dh < 0
+        tmax = min(1.0, float(np.min(0.9 * h[neg] / -dh[neg]))) if np.any(neg) else 1.0
+        slope = float(grad @ p)
+        t = tmax
+        accepted = False
+        while t > 1e-10:
+            xt, okp = project(prob, x + t * p, J)
+            if okp and prob.min_h(xt) > 0:
+                Et, gt = prob.energy_grad(xt)
+                if np.isfinite(Et) and Et <= E + 1e-4 * t * min(slope, 0.0) + 1e-13 * abs(E):
+                    accepted = True
+                    break
+            t *= 0.5
+        if not accepted:
+            if kkt <= 100 * tol:
+                status, message = "converged", f"KKT residual {kkt:.2e} (line search at round-off)"
+            else:
+                status, message = "line_search_failed", f"no decrease along the Newton direction (KKT {kkt:.2e})"
+            break
+        x, E, grad = xt, Et, gt
+    return Result.finish(x, status, message, nit, prob, t0, tol)

@@ -1,0 +1,66 @@
+"""The structured outcome of one minimisation (after SciPy's OptimizeResult).
+
+``status`` is one of: converged, max_iter, line_search_failed, singular, infeasible, nan,
+h_nonpositive, solver_error.  A failure is an outcome, not an exception: the sweep records
+it and moves on.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .energy import energy_parts
+from .problem import Problem
+
+OK_STATUSES = ("converged",)
+
+
+@dataclass
+class Result:
+    x: np.ndarray
+    status: str
+    message: str
+    nit: int
+    nfev: int
+    njev: int
+    nhev: int
+    kkt: float  # ‖∇E − Jᵀλ‖∞ at x
+    max_residual: float  # ‖g(x)‖∞
+    residuals: np.ndarray  # g(x)
+    lam: np.ndarray  # least-squares multipliers at x
+    wall_s: float
+    energies: dict = field(default_factory=dict)  # E and its four parts
+    min_h: float = float("nan")
+
+    @property
+    def success(self) -> bool:
+        return self.status in OK_STATUSES
+
+    @classmethod
+    def finish(cls, x: np.ndarray, status: str, message: str, nit: int, prob: Problem, t0: float, tol: float | None = None) -> "Result":
+        """Evaluate the final diagnostics independently of the solver's own bookkeeping."""
+        x = np.asarray(x, float)
+        with np.errstate(all="ignore"):
+            E, grad = prob.energy_grad(x)
+            g = prob.constraints(x)
+            J = prob.jacobian(x)
+            lam = prob.multipliers(grad, J) if np.all(np.isfinite(J)) and np.all(np.isfinite(grad)) else np.full(prob.m, np.nan)
+            kkt = float(np.max(np.abs(grad - J.T @ lam)))
+            parts = energy_parts(x, prob.p)
+        mh = prob.min_h(x)
+        if not (np.isfinite(E) and np.all(np.isfinite(x))):
+            status, message = "nan", "non-finite energy or state"
+        elif mh <= 0:
+            status, message = "h_nonpositive", f"min h = {mh:.3g} <= 0 on the grid"
+        c = prob.counts()
+        return cls(x, status, message, nit, c["nfev"], c["njev"], c["nhev"], kkt, float(np.max(np.abs(g))), g, lam,
+                   time.perf_counter() - t0, parts, mh)
+
+    @classmethod
+    def failed(cls, x, status: str, message: str, prob: Problem, t0: float) -> "Result":
+        r = cls.finish(x, status, message, 0, prob, t0)
+        r.status, r.message = status, message
+        return r

@@ -1,0 +1,136 @@
+"""One parameter point, one start: minimise, certify, escape saddles, classify.
+
+``solve(p, start)`` is the single entry point the CLI and the sweep use.  A start is a
+seed name or a coefficient vector (a warm start, made constraint-compliant first).  If the
+solver converges to a saddle — cosine seeds keep every iterate mirror-symmetric and so can
+converge to symmetric saddles — the state is pushed along the negative-curvature direction
+(both signs tried) and re-minimised, up to ``max_escapes`` times.  A saddle is never
+reported as a minimum: ``stable`` is the certificate's verdict on the returned state.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import geometry
+from .newton import newton_sqp, project
+from .params import Params
+from .problem import Problem
+from .result import Result
+from .seeds import comply, seed
+from .stability import EIG_TOL, certificate
+
+# A small push: large enough to leave the saddles neighbourhood, small enough that the
+# re-minimisation lands in the nearest minimum rather than jumping branches.
+ESCAPE_DC = 0.005
+
+SOLVERS = ("newton", "trust-constr", "trust-constr-bfgs", "slsqp")
+
+
+@dataclass
+class Solution:
+    """A minimisation outcome with its certificate and classification."""
+
+    params: Params
+    result: Result
+    stable: bool
+    min_eig: float
+    escapes: int
+    info: dict  # classify(): N, morphology, self_intersect, tail_ratio, under_resolved, ...
+    wall_s: float
+    solver: str
+
+    @property
+    def x(self) -> np.ndarray:
+        return self.result.x
+
+    @property
+    def status(self) -> str:
+        return self.result.status
+
+    @property
+    def E(self) -> float:
+        return self.result.energies.get("E", float("nan"))
+
+    def summary(self) -> dict:
+        r = self.result
+        e = r.energies
+        return {
+            "N": self.info.get("N", -1),
+            "morphology": self.info.get("morphology", ""),
+            "E": e.get("E", np.nan),
+            "E_bend": e.get("E_bend", np.nan),
+            "E_well": e.get("E_well", np.nan),
+            "E_interface": e.get("E_interface", np.nan),
+            "E_metric": e.get("E_metric", np.nan),
+            "stable": bool(self.stable),
+            "min_eig": float(self.min_eig),
+            "kkt": float(r.kkt),
+            "max_residual": float(r.max_residual),
+            "iterations": int(r.nit),
+            "wall_s": float(self.wall_s),
+            "status": r.status,
+        }
+
+
+def minimise(p: Params, x0: np.ndarray, solver: str = "newton", tol: float = 1e-8, prob: Problem | None = None) -> Result:
+    prob = prob or Problem(p)
+    if solver == "newton":
+        return newton_sqp(prob, x0, tol=tol)
+    from .reference import scipy_solve  # the paper's method and friends, kept as references
+
+    return scipy_solve(prob, x0, solver, tol=tol)
+
+
+def start_vector(p: Params, start) -> np.ndarray:
+    if isinstance(start, str):
+        return seed(start, p)
+    return comply(np.asarray(start, float), p)
+
+
+def solve(p: Params, start="circle", solver: str = "newton", tol: float = 1e-8, max_escapes: int = 4,
+          certify: bool = True) -> Solution:
+    if solver not in SOLVERS:
+        raise ValueError(f"unknown solver {solver!r}; choose from {', '.join(SOLVERS)}")
+    t0 = time.perf_counter()
+    prob = Problem(p)
+    x0 = start_vector(p, start)
+    res = minimise(p, x0, solver, tol, prob)
+    escapes = 0
+    stable, min_eig = False, float("nan")
+    while res.success and certify:
+        cert = certificate(prob, res.x, res.lam)
+        stable, min_eig = cert.stable, cert.min_eig
+        if stable or escapes >= max_escapes:
+            break
+        escapes += 1
+        res = _escape(prob, res, cert.direction, solver, tol) or res
+        if res is None:
+            break
+    info = geometry.classify(res.x, p) if np.all(np.isfinite(res.x)) else {"N": -1, "morphology": "failed"}
+    if not res.success:
+        stable = False
+    # a result total count covers all escapes: take them from the shared problem counters
+    res.nfev, res.njev, res.nhev = prob.nfev, prob.njev, prob.nhev
+    return Solution(p, res, stable, min_eig, escapes, info, time.perf_counter() - t0, solver)
+
+
+def _escape(prob: Problem, res: Result, d: np.ndarray, solver: str, tol: float) -> Result | None:
+    """Re-minimise from res.x pushed along ±d (scaled to a c-change of ESCAPE_DC on the grid)."""
+    o = prob.o
+    dc = np.max(np.abs(o.B @ d[2 * o.nc :]))
+    s = ESCAPE_DC / max(dc, 1e-3)
+    best = None
+    for sign in (1.0, -1.0):
+        xt, ok = project(prob, res.x + sign * s * d)
+        if not ok or prob.min_h(xt) <= 0:
+            continue
+        r = minimise(prob.p, xt, solver, tol, prob)
+        if r.success and r.energies["E"] < res.energies["E"] - 1e-12 * abs(res.energies["E"]) and (
+            best is None or r.energies["E"] < best.energies["E"]
+        ):
+            best = r
+    return best

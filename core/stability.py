@@ -1,0 +1,55 @@
+"""Stability certificate: the spectrum of the reduced Lagrangian Hessian.
+
+At a KKT point x with multipliers λ, x is a strict local minimum on the constraint
+manifold iff Zᵀ ∇²L Z is positive definite, Z an orthonormal basis of null(J).  The rigid
+σ-shift σ → σ + a leaves E and g unchanged, so its generator t = (∂σ ĥ, ∂σ κ̂, ∂σ ĉ)
+is an exact zero mode; it is removed by taking Z ⊥ t as well.  (For a uniform state
+t = 0 and nothing is removed.)
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+import scipy.linalg as sla
+
+from .problem import Problem
+
+# A state is a minimum when the smallest reduced eigenvalue is ≥ −EIG_TOL.  Converged
+# states (KKT ≤ 1e-8) have eigenvalues accurate to ~1e-9; the shallowest genuine saddle
+# measured (the cosine-seeded N = 6 polygon at the Table point) sits at −1.6e-3, so 1e-6
+# separates round-off from physics by three decades either way.
+EIG_TOL = 1e-6
+
+
+class Certificate(NamedTuple):
+    min_eig: float
+    eigs: np.ndarray  # a few smallest eigenvalues, ascending
+    stable: bool
+    direction: np.ndarray  # unit vector in x-space along the lowest mode
+
+
+def shift_generator(x: np.ndarray, prob: Problem) -> np.ndarray:
+    Dc = prob.o.Dc
+    return np.concatenate([Dc @ blk for blk in x.reshape(3, prob.o.nc)])
+
+
+def certificate(prob: Problem, x: np.ndarray, lam: np.ndarray | None = None, k: int = 4) -> Certificate:
+    E, grad = prob.energy_grad(x)
+    J = prob.jacobian(x)
+    if lam is None:
+        lam = prob.multipliers(grad, J)
+    HL = prob.lagrangian_hess(x, lam)
+    t = shift_generator(x, prob)
+    A = J.T
+    if np.linalg.norm(t) > 1e-10 * max(1.0, np.linalg.norm(x)):
+        A = np.hstack([A, t[:, None]])
+    Q, _ = sla.qr(A, mode="full", check_finite=False)
+    Z = Q[:, A.shape[1] :]
+    Hr = Z.T @ HL @ Z
+    Hr = 0.5 * (Hr + Hr.T)
+    k = min(k, Hr.shape[0])
+    vals, vecs = sla.eigh(Hr, subset_by_index=[0, k - 1], check_finite=False)
+    d = Z @ vecs[:, 0]
+    return Certificate(float(vals[0]), vals, bool(vals[0] >= -EIG_TOL), d / np.linalg.norm(d))
