@@ -15,7 +15,12 @@ from .spectral import _antiderivative, ops
 
 FINE = 512  # points for classification and drawing; > 8 N_mode at N_mode = 64
 SCHMITT = 0.02  # hysteresis half-band around c = ½ for counting interfaces (see count_interfaces)
-TAIL_TOL = 1e-4  # coefficient-tail ratio above which a state is flagged under-resolved
+# Coefficient-tail ratio above which a state is flagged under-resolved.  Measured (table
+# convention, α = 1024): ε = 0.05 at N_mode = 32 has tails ≤ 2.8e-3 with an energy error of
+# 2e-5 against N_mode = 64; ε = 0.02 has 3e-2 at N_mode = 32 (energy error 1.2 %) and 4e-3
+# at N_mode = 64.  The energy error scales like the tail squared, so 1e-2 (≈1e-4 in E)
+# separates the two.
+TAIL_TOL = 1e-2
 
 
 def fine_fields(x: np.ndarray, p: Params, m: int = FINE) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -74,17 +79,18 @@ def self_intersects(X: np.ndarray, Y: np.ndarray) -> bool:
 
 
 def tail_ratio(x: np.ndarray, p: Params) -> float:
-    """max over fields of (largest amplitude among the top quarter of modes) / (largest
-    non-constant amplitude): a spectral-decay indicator; ≳ TAIL_TOL means under-resolved."""
+    """Spectral-decay indicator: for κ and c, the largest mode amplitude in the top quarter
+    of the modes divided by the field's scale max(|a0|, largest amplitude); the larger of
+    the two.  (h is left out: its modulation is a tiny response, ~1e-4 of its mean.)"""
     o = ops(p.nmode, p.nx)
     N = p.nmode
     worst = 0.0
-    for blk in x.reshape(3, o.nc):
+    for blk in x.reshape(3, o.nc)[1:]:
         amp = np.hypot(blk[1 : N + 1], blk[N + 1 :])
-        top = amp.max()
-        if top < 1e-12:
+        scale = max(abs(blk[0]), amp.max())
+        if scale < 1e-12:
             continue
-        worst = max(worst, float(amp[int(0.75 * N) :].max() / top))
+        worst = max(worst, float(amp[int(0.75 * N) :].max() / scale))
     return worst
 
 

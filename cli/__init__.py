@@ -1,0 +1,1 @@
+"""loopsweep.cli — the ``loopsweep`` command (click)."""

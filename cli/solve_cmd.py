@@ -1,0 +1,105 @@
+"""``loopsweep solve``: one parameter point from one or more seeds."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import click
+
+from .main import BadInput, cli
+from .options import make_params, model_options
+
+JSON_KEYS = ("seed", "N", "morphology", "E", "E_bend", "E_well", "E_interface", "E_metric", "stable",
+             "min_eig", "kkt", "max_residual", "iterations", "wall_s", "status")
+
+
+@cli.command()
+@model_options()
+@click.option("--seed", "seeds", multiple=True, default=("all",),
+              help="start: circle, acorn, peanut, polygon or all (repeatable)")
+@click.option("--solver", type=click.Choice(["newton", "trust-constr", "trust-constr-bfgs", "slsqp"]),
+              default="newton", help="newton = fast Newton SQP (default); trust-constr = the paper's method")
+@click.option("--tol", type=float, default=1e-8, help="stop at this KKT residual ‖∇E − Jᵀλ‖∞")
+@click.option("--json", "as_json", is_flag=True, help="print a JSON array, one object per seed")
+@click.option("--save", type=click.Path(dir_okay=False, writable=True), default=None,
+              help="write the solved states (parameters + coefficients, JSON) to this file")
+def solve(seeds, solver, tol, as_json, save, **kw):
+    """Minimise the energy at one parameter point from each seed.
+
+    Every result is certified: 'minimum' means the reduced Hessian (constraint null space,
+    σ-shift removed) is positive definite; a saddle is never reported as a minimum.
+
+    \b
+    Example (the paper's Table 1 point):
+      loopsweep solve --alpha 1024 --C 0.43 --convention table --nmode 64 --nx 256
+    """
+    from ..core import SEED_NAMES
+    from ..core.solve import solve as core_solve
+
+    p = make_params(**kw)
+    if not (tol > 0 and math.isfinite(tol)):
+        raise BadInput(f"--tol must be a positive number, got {tol:g}")
+    names = []
+    for s in seeds:
+        for part in s.split(","):
+            part = part.strip()
+            if part == "all":
+                names.extend(SEED_NAMES)
+            elif part in SEED_NAMES:
+                names.append(part)
+            else:
+                raise BadInput(f"unknown seed {part!r}; choose from {', '.join(SEED_NAMES)} or all")
+    names = list(dict.fromkeys(names))
+    rows, states = [], []
+    for name in names:
+        sol = core_solve(p, name, solver=solver, tol=tol)
+        row = {"seed": name, **sol.summary()}
+        row["self_intersect"] = bool(sol.info.get("self_intersect", False))
+        row["under_resolved"] = bool(sol.info.get("under_resolved", False))
+        rows.append(row)
+        states.append({"params": p.to_dict(), "seed": name, "x": sol.x, "summary": row})
+    if as_json:
+        click.echo(json.dumps([{k: _j(r[k]) for k in JSON_KEYS} for r in rows], indent=1))
+    else:
+        click.echo(_table(p, rows, solver))
+    for r in rows:
+        if r["under_resolved"]:
+            click.echo(f"loopsweep: warning: seed {r['seed']}: under-resolved at nmode={p.nmode} "
+                       "(coefficients do not decay); rerun with a larger --nmode", err=True)
+    if save:
+        from ..sweep.statefile import write_states
+
+        write_states(save, states)
+        click.echo(f"saved {len(states)} state(s) to {save}", err=True)
+    return 0
+
+
+def _j(v):
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    return v
+
+
+def _table(p, rows, solver) -> str:
+    head = (f"alpha={p.alpha:g} beta={p.beta:g} eps={p.eps:g} kappa0={p.kappa0:g} m={p.m} C={p.C:g} "
+            f"nmode={p.nmode} nx={p.nx} convention={p.convention} closure={'on' if p.closure else 'off'} solver={solver}")
+    cols = [("seed", "{:<8}"), ("N", "{:>2}"), ("morphology", "{:<10}"), ("E", "{:>11.5g}"), ("E_bend", "{:>10.4g}"),
+            ("E_well", "{:>10.4g}"), ("E_interface", "{:>11.4g}"), ("E_metric", "{:>10.4g}"), ("stability", "{:<9}"),
+            ("min_eig", "{:>10.3g}"), ("kkt", "{:>9.2g}"), ("max_residual", "{:>12.2g}"), ("iter", "{:>4}"),
+            ("wall_ms", "{:>8.1f}"), ("status", "{}")]
+    lines = [head, "  ".join(f"{c:<{len(f.format(0)) if c not in ('seed', 'morphology', 'stability', 'status') else 0}}"
+                              if False else c for c, f in cols)]
+    widths = []
+    body = []
+    for r in rows:
+        vals = {**r, "stability": "minimum" if r["stable"] else "saddle" if r["status"] == "converged" else "-",
+                "iter": r["iterations"], "wall_ms": 1e3 * r["wall_s"]}
+        flags = (" self-intersecting" if r["self_intersect"] else "") + (" under-resolved" if r["under_resolved"] else "")
+        body.append([f.format(vals[c]) for c, f in cols[:-1]] + [vals["status"] + flags])
+    table = [[c for c, _ in cols]] + body
+    widths = [max(len(row[i]) for row in table) for i in range(len(cols))]
+    out = [head]
+    for row in table:
+        out.append("  ".join(s.rjust(w) if i not in (0, 2, 8, len(cols) - 1) else s.ljust(w) for i, (s, w) in enumerate(zip(row, widths))).rstrip())
+    return "\n".join(out)

@@ -1,0 +1,1 @@
+"""loopsweep.sweep — the batch engine: grids, neighbour-seeded passes, the Parquet store."""

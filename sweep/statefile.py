@@ -1,0 +1,82 @@
+"""State files: solved states written by ``loopsweep solve --save`` and read back by
+``loopsweep flow`` and ``loopsweep show``.
+
+Format (JSON, UTF-8):
+
+    {"format": "loopsweep-state", "version": 1, "loopsweep": "<version>",
+     "states": [{"params": {<Params fields>}, "seed": "peanut",
+                 "x": [3·(2·N_mode+1) Fourier coefficients: ĥ, κ̂, ĉ, each [a0, a1..aN, b1..bN]],
+                 "summary": {N, morphology, E, E_bend, ..., stable, min_eig, status}}, ...]}
+
+Written atomically (temporary file, then ``os.replace``).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+
+import numpy as np
+
+FORMAT = "loopsweep-state"
+VERSION = 1
+
+
+class StateFileError(ValueError):
+    pass
+
+
+def write_states(path: str, states: list[dict]) -> None:
+    from .. import __version__
+
+    doc = {"format": FORMAT, "version": VERSION, "loopsweep": __version__, "states": [
+        {"params": s["params"], "seed": s.get("seed", ""), "x": [float(v) for v in np.asarray(s["x"])],
+         "summary": _plain(s.get("summary", {}))} for s in states]}
+    d = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(prefix=".state-", dir=d)
+    try:
+        with os.fdopen(fd, "w") as f:
+            json.dump(doc, f, indent=1)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def read_states(path: str) -> list[dict]:
+    """[{params: Params, seed, x: ndarray, summary}]; StateFileError names what is wrong."""
+    from ..core.params import Params
+
+    try:
+        with open(path) as f:
+            doc = json.load(f)
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise StateFileError(f"{path}: not a loopsweep state file ({type(e).__name__})") from None
+    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
+        raise StateFileError(f"{path}: not a loopsweep state file (format is {doc.get('format') if isinstance(doc, dict) else type(doc).__name__!r})")
+    if doc.get("version") != VERSION:
+        raise StateFileError(f"{path}: state file version {doc.get('version')!r} is not supported (expected {VERSION})")
+    out = []
+    for i, s in enumerate(doc.get("states", [])):
+        try:
+            p = Params.from_dict(s["params"])
+            x = np.asarray(s["x"], float)
+        except (KeyError, TypeError, ValueError) as e:
+            raise StateFileError(f"{path}: state {i} is malformed ({e})") from None
+        if x.size != 3 * p.n_coef:
+            raise StateFileError(f"{path}: state {i} has {x.size} coefficients, expected {3 * p.n_coef} for nmode={p.nmode}")
+        out.append({"params": p, "seed": s.get("seed", ""), "x": x, "summary": s.get("summary", {})})
+    if not out:
+        raise StateFileError(f"{path}: holds no states")
+    return out
+
+
+def _plain(d: dict) -> dict:
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, (np.floating, np.integer, np.bool_)):
+            v = v.item()
+        out[k] = v
+    return out
