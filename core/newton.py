@@ -11,7 +11,8 @@ Each iteration, at a feasible x (g(x) = 0 to round-off):
     [J  0 ][ν] = [−g ]                            (ρJᵀJ does not change p when Jp = −g)
 
 then a fraction-to-boundary cap keeps h ≥ 0.1·h on the grid (E is unbounded below once
-h < 0), and a backtracking Armijo search on E along x + t p, each trial point projected
+h < 0), a step cap keeps |Δc| ≤ 0.1 on the grid (a trust radius: near a saddle the
+regularised step can be huge along the negative-curvature direction), and a backtracking Armijo search on E along x + t p, each trial point projected
 back onto g = 0 by min-norm Gauss–Newton (chord) steps x ← x − Jᵀ(JJᵀ)⁻¹g(x).  Because
 every iterate is feasible, E itself is the merit function and the constraint residuals at
 the end are at round-off.
@@ -30,6 +31,7 @@ import scipy.linalg as sla
 from .problem import Problem
 from .result import Result
 
+DC_MAX = 0.1  # largest change of c on the grid in one step (c lives in [0, 1])
 CTOL = 1e-11  # constraint residual target: the g_j are O(1) sums of Nx terms, so 1e-11 is ~1e4 ulp
 
 
@@ -71,7 +73,7 @@ def project(prob: Problem, x: np.ndarray, J: np.ndarray | None = None, max_iter:
     return x, bool(norm <= CTOL)
 
 
-def newton_sqp(prob: Problem, x0: np.ndarray, tol: float = 1e-8, max_iter: int = 200) -> Result:
+def newton_sqp(prob: Problem, x0: np.ndarray, tol: float = 1e-8, max_iter: int = 200, trace: list | None = None) -> Result:
     t0 = time.perf_counter()
     n = prob.n
     x, ok = project(prob, x0)
@@ -123,6 +125,11 @@ def newton_sqp(prob: Problem, x0: np.ndarray, tol: float = 1e-8, max_iter: int =
         dh = prob.o.B @ p[: prob.o.nc]
         neg = dh < 0
         tmax = min(1.0, float(np.min(0.9 * h[neg] / -dh[neg]))) if np.any(neg) else 1.0
+        # step cap (a trust radius in the state): |Δc| ≤ DC_MAX on the grid, so a step taken
+        # with a strongly regularised Hessian near a saddle cannot jump to another basin
+        dcmax = float(np.max(np.abs(prob.o.B @ p[2 * prob.o.nc :])))
+        if dcmax > DC_MAX:
+            tmax = min(tmax, DC_MAX / dcmax)
         slope = float(grad @ p)
         t = tmax
         accepted = False
@@ -140,5 +147,7 @@ def newton_sqp(prob: Problem, x0: np.ndarray, tol: float = 1e-8, max_iter: int =
             else:
                 status, message = "line_search_failed", f"no decrease along the Newton direction (KKT {kkt:.2e})"
             break
+        if trace is not None:
+            trace.append({"it": nit, "E": Et, "kkt": kkt, "t": t, "tmax": tmax, "delta": delta, "scale": scale})
         x, E, grad = xt, Et, gt
     return Result.finish(x, status, message, nit, prob, t0, tol)

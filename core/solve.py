@@ -129,8 +129,10 @@ def _escape(prob: Problem, res: Result, d: np.ndarray, solver: str, tol: float) 
         if not ok or prob.min_h(xt) <= 0:
             continue
         r = minimise(prob.p, xt, solver, tol, prob)
+        # of the two sides keep the nearest minimum (smallest energy drop): the saddle's own
+        # neighbourhood, not the deepest basin somewhere else (the sweep finds those anyway)
         if r.success and r.energies["E"] < res.energies["E"] - 1e-12 * abs(res.energies["E"]) and (
-            best is None or r.energies["E"] < best.energies["E"]
+            best is None or r.energies["E"] > best.energies["E"]
         ):
             best = r
     return best
