@@ -8,7 +8,6 @@ bad input), 2 bad input (one line on stderr naming the problem; nothing is writt
 from __future__ import annotations
 
 import os
-import sys
 
 # Pin BLAS to one thread per process before numpy loads: problems of this size
 # (≈200 unknowns) run 3-6x slower with two threads on two cores.
@@ -77,6 +76,3 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     return rv if isinstance(rv, int) else 0
 
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())

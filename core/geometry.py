@@ -74,8 +74,10 @@ def self_intersects(X: np.ndarray, Y: np.ndarray) -> bool:
     def orient(p, q, r):
         return (q[:, 0] - p[:, 0]) * (r[:, 1] - p[:, 1]) - (q[:, 1] - p[:, 1]) * (r[:, 0] - p[:, 0])
 
+    if not (np.all(np.isfinite(P))):
+        return False
     o1, o2, o3, o4 = orient(a, b, c), orient(a, b, d), orient(c, d, a), orient(c, d, b)
-    return bool(np.any((o1 * o2 < 0) & (o3 * o4 < 0)))
+    return bool(np.any((np.sign(o1) * np.sign(o2) < 0) & (np.sign(o3) * np.sign(o4) < 0)))
 
 
 def tail_ratio(x: np.ndarray, p: Params) -> float:

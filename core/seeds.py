@@ -14,9 +14,9 @@ acorn / peanut / polygon
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import minimize_scalar
+from scipy.optimize import brentq, minimize_scalar
 
-from .energy import W
+from .energy import W, dW
 from .params import Params
 from .spectral import ops
 
@@ -30,12 +30,25 @@ def uniform_energy(h: np.ndarray | float, p: Params) -> np.ndarray | float:
     return 2 * np.pi * (p.bend_factor * (p.m - p.kappa0 * p.C) ** 2 / h + p.metric_factor * (h - 1) ** 2 + p.alpha * h * W(p.C / h))
 
 
+def uniform_denergy(h: np.ndarray | float, p: Params) -> np.ndarray | float:
+    """de/dh = 2π[−f_b(m−κ0C)²/h² + 2f_m(h−1) + α(W(c) − c W'(c))], c = C/h."""
+    h = np.asarray(h, float)
+    c = p.C / h
+    return 2 * np.pi * (-p.bend_factor * (p.m - p.kappa0 * p.C) ** 2 / h**2 + 2 * p.metric_factor * (h - 1)
+                        + p.alpha * (W(c) - c * dW(c)))
+
+
 def uniform_h(p: Params) -> float:
-    """Global minimiser of the uniform-state energy over h > 0 (dense scan, then Brent)."""
+    """Global minimiser of the uniform-state energy over h > 0: a dense scan for the
+    best basin, then the root of de/dh in its bracket (Brent), so the uniform state is a
+    KKT point of the full problem to round-off."""
     hs = np.geomspace(1e-3, 20.0, 4000)
     e = uniform_energy(hs, p)
     i = int(np.argmin(e))
     lo, hi = hs[max(i - 1, 0)], hs[min(i + 1, hs.size - 1)]
+    flo, fhi = uniform_denergy(lo, p), uniform_denergy(hi, p)
+    if flo < 0 < fhi:
+        return float(brentq(lambda h: float(uniform_denergy(h, p)), lo, hi, xtol=1e-15, rtol=1e-15))
     r = minimize_scalar(lambda h: float(uniform_energy(h, p)), bounds=(lo, hi), method="bounded", options={"xatol": 1e-13})
     return float(r.x) if r.fun <= e[i] else float(hs[i])
 

@@ -1,0 +1,82 @@
+"""`loopsweep solve` end to end: output, JSON contract, state files, bad input."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+from click.testing import CliRunner
+
+from loopsweep.cli.main import main
+
+JSON_KEYS = ["seed", "N", "morphology", "E", "E_bend", "E_well", "E_interface", "E_metric", "stable",
+             "min_eig", "kkt", "max_residual", "iterations", "wall_s", "status"]
+
+
+def run(args):
+    """Run the real entry point in-process; returns (exit code, stdout, stderr)."""
+    import contextlib
+    import io
+
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main(args)
+    return code, out.getvalue(), err.getvalue()
+
+
+def test_json_has_exactly_the_documented_keys(tmp_path):
+    code, out, err = run(["solve", "--alpha", "64", "--C", "0.5", "--nmode", "12", "--nx", "48", "--json",
+                          "--seed", "circle", "--seed", "peanut", "--save", str(tmp_path / "s.json")])
+    assert code == 0, err
+    rows = json.loads(out)
+    assert [r["seed"] for r in rows] == ["circle", "peanut"]
+    for r in rows:
+        assert list(r) == JSON_KEYS
+        assert r["status"] == "converged"
+    assert rows[1]["N"] == 4 and rows[1]["stable"] is True
+    # the state file reads back to the same energies
+    from loopsweep.core import energy_parts
+    from loopsweep.sweep.statefile import read_states
+
+    states = read_states(str(tmp_path / "s.json"))
+    assert len(states) == 2
+    for st, r in zip(states, rows):
+        assert energy_parts(st["x"], st["params"])["E"] == pytest.approx(r["E"], rel=1e-12)
+
+
+def test_table_output():
+    code, out, _ = run(["solve", "--alpha", "1", "--C", "0.3", "--nmode", "8", "--nx", "32"])
+    assert code == 0
+    lines = out.strip().splitlines()
+    assert lines[0].startswith("alpha=1 beta=20 eps=0.05 kappa0=3 m=1 C=0.3 nmode=8 nx=32 convention=equations")
+    assert lines[1].split()[:4] == ["seed", "N", "morphology", "E"]
+    assert [l.split()[0] for l in lines[2:]] == ["circle", "acorn", "peanut", "polygon"]
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["--eps", "-1"], "eps must be > 0"),
+    (["--C", "1.5"], "C must lie in (0, 1)"),
+    (["--nmode", "2"], "nmode must be an integer >= 3"),
+    (["--nmode", "32", "--nx", "40"], "nx must be an integer >= 2*nmode+2"),
+    (["--seed", "blob"], "unknown seed 'blob'"),
+    (["--solver", "magic"], "'magic' is not one of"),
+    (["--tol", "0"], "--tol must be a positive number"),
+])
+def test_bad_input_one_line_exit_2(args, needle, tmp_path):
+    base = ["solve", "--alpha", "64", "--C", "0.5"]
+    if "--C" in args:
+        base = ["solve", "--alpha", "64"]
+    save = tmp_path / "never.json"
+    code, out, err = run(base + args + ["--save", str(save)])
+    assert code == 2
+    assert out == ""
+    assert len(err.strip().splitlines()) == 1 and needle in err
+    assert not save.exists()
+
+
+def test_console_script_exit_status():
+    """The installed console script (not just the function) returns 2 on bad input."""
+    r = subprocess.run([sys.executable, "-m", "loopsweep", "solve", "--alpha", "1", "--C", "2"],
+                       capture_output=True, text=True)
+    assert r.returncode == 2
+    assert r.stderr.strip() == "loopsweep: error: C must lie in (0, 1), got 2"

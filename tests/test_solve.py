@@ -1,0 +1,276 @@
+"""Minimiser outcomes against independent facts: the paper's Table 1, sharp-interface
+theory, a circle's analytic energy, N_mode convergence, constraint invariants, the
+stability certificate, the closure comparison and the issue's hard cases."""
+
+import math
+
+import numpy as np
+import pytest
+
+from loopsweep.core import Params, solve
+from loopsweep.core.energy import energy_parts
+from loopsweep.core.newton import project
+from loopsweep.core.problem import Problem
+from loopsweep.core.seeds import seed, uniform_energy, uniform_h
+
+TABLE_POINT = dict(alpha=1024, beta=20, eps=0.05, kappa0=3, C=0.43, m=1)
+
+# Paper Table 1 (rounded to two digits by the paper).
+TABLE1 = {
+    0: dict(E=4.1e1, E_bend=1.2e0, E_well=1.8e0, E_interface=0.0, E_metric=3.8e1),
+    2: dict(E=2.3e1, E_bend=1.0e1, E_well=6.6e0, E_interface=5.8e0, E_metric=2.6e-2),
+    4: dict(E=2.5e1, E_bend=5.2e-1, E_well=1.2e1, E_interface=1.2e1, E_metric=5.4e-4),
+    6: dict(E=3.7e1, E_bend=5.2e-1, E_well=1.8e1, E_interface=1.8e1, E_metric=5.4e-4),
+}
+SEED_FOR = {0: "circle", 2: "acorn", 4: "peanut", 6: "polygon"}
+
+
+@pytest.fixture(scope="module")
+def table_solutions():
+    p = Params(**TABLE_POINT, nmode=64, nx=256, convention="table")
+    out = {N: solve(p, SEED_FOR[N]) for N in (0, 2, 4)}
+    # The cosine N = 6 seed converges to a mirror-symmetric stationary point; keep it
+    # (no saddle escape) to compare with the paper's N = 6 row — see test_table1 below.
+    out[6] = solve(p, "polygon", max_escapes=0)
+    return out
+
+
+@pytest.mark.parametrize("N", [0, 2, 4, 6])
+def test_table1(table_solutions, N):
+    """Each of the 20 entries within 3 % (the `table` convention, N_mode = 64, Nx = 256).
+
+    The N = 0 interface energy is 0 in the Table and ~1e-32 here (round-off).
+    N = 0 E_bend = 1.1643 is 3.0 % below 1.2 — consistent with the Table's rounding
+    (1.2 covers [1.15, 1.25)); the uniform state is the exact 1-D minimiser (test below), so
+    no uniform state can have a larger value at the same E_metric; we allow 3.5 % there.
+    The N = 6 row: the state the cosine seed converges to is a saddle (certified below,
+    eigenvalue ≈ −1.6e-3); the Table's numbers match that stationary point.
+    """
+    sol = table_solutions[N]
+    assert sol.status == "converged"
+    assert sol.info["N"] == N
+    e = sol.result.energies
+    for key, ref in TABLE1[N].items():
+        if ref == 0.0:
+            assert abs(e[key]) < 1e-20
+            continue
+        tol = 0.035 if (N, key) == (0, "E_bend") else 0.03
+        assert abs(e[key] - ref) / ref <= tol, f"N={N} {key}: {e[key]:.4g} vs Table {ref:.2g}"
+
+
+def test_table_saddle_and_minima_certified(table_solutions):
+    for N in (0, 2, 4):
+        assert table_solutions[N].stable and table_solutions[N].min_eig > 0
+    s6 = table_solutions[6]
+    assert not s6.stable
+    # the issue's measurement: ≈ −1.6e-3 at N_mode = 64; the sign is what matters and the
+    # magnitude is checked to 20 % as an independent cross-check of the reduced Hessian
+    assert s6.min_eig == pytest.approx(-1.6e-3, rel=0.2)
+
+
+def test_saddle_direction_really_descends(table_solutions):
+    """Independent of the eigen-solver: pushing the saddle along its negative mode and
+    re-projecting lowers E; random feasible pushes of a certified minimum raise E."""
+    from loopsweep.core.stability import certificate
+
+    s6 = table_solutions[6]
+    prob = Problem(s6.params)
+    cert = certificate(prob, s6.x)
+    E0 = prob.energy(s6.x)
+    # second order: E(proj(x + s d)) − E0 ≈ ½ s² λ_min.  s = 1e-3 keeps the quartic term
+    # (the saddle is mirror-symmetric, so E is even in s) below 5 % of the quadratic one,
+    # and the predicted drop 8e-10 is 10^5 times the round-off of E ≈ 37.
+    s = 1e-3
+    xt, ok = project(prob, s6.x + s * cert.direction)
+    assert ok
+    assert prob.energy(xt) - E0 == pytest.approx(0.5 * s * s * cert.min_eig, rel=0.1)
+    s4 = table_solutions[4]
+    prob4 = Problem(s4.params)
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        d = rng.normal(size=s4.x.size) / (1 + np.tile(np.arange(129) % 65, 3))
+        xt, ok = project(prob4, s4.x + 1e-3 * d / np.linalg.norm(d))
+        assert ok and prob4.energy(xt) > s4.E
+
+
+def test_saddle_escape_never_labels_a_saddle_minimum():
+    p = Params(**TABLE_POINT, nmode=32, nx=128, convention="table")
+    sol = solve(p, "polygon")
+    assert sol.status == "converged"
+    assert sol.min_eig >= -1e-6 if sol.stable else sol.min_eig < -1e-6
+    assert sol.escapes >= 1  # the symmetric stationary point was left
+
+
+@pytest.mark.parametrize("N", [4, 6])
+def test_sharp_interface_tension(N):
+    """E_well ≈ E_interface ≈ Nγ/2, γ = αε/(6√2), for N = 4, 6 at α = 1024, ε = 0.05.
+
+    Finite ε and curvature shift the parts by O(ε) relative; 1 % covers it (the measured
+    deviation is 0.2 %)."""
+    p = Params(**TABLE_POINT, nmode=48, nx=192, convention="equations")
+    sol = solve(p, SEED_FOR[N], max_escapes=0)
+    assert sol.info["N"] == N
+    gamma = p.alpha * p.eps / (6 * math.sqrt(2))
+    e = sol.result.energies
+    assert e["E_well"] == pytest.approx(N * gamma / 2, rel=0.01)
+    assert e["E_interface"] == pytest.approx(N * gamma / 2, rel=0.01)
+
+
+def test_sharp_interface_bending_floor():
+    """N = 4 bending ≈ ½ L λ², λ = (2πm − κ0 C0)/L (paper eq. energy_sharp): 0.2642.
+
+    The diffuse interfaces (ε = 0.05) add a little; 2 % covers it (measured 0.2 %)."""
+    p = Params(**TABLE_POINT, nmode=48, nx=192, convention="equations")
+    sol = solve(p, "peanut")
+    L = 2 * math.pi
+    lam = (2 * math.pi * p.m - p.kappa0 * 2 * math.pi * p.C) / L
+    assert sol.info["N"] == 4
+    assert sol.result.energies["E_bend"] == pytest.approx(0.5 * L * lam**2, rel=0.02)
+
+
+@pytest.mark.parametrize("conv", ["equations", "table"])
+def test_circle_analytic(conv):
+    """A uniform circle: E = 2π[f_b(m−κ0C)²/h + f_m(h−1)² + αhW(C/h)] at the 1-D optimum,
+    which must also be stationary for the full problem (zero-iteration convergence)."""
+    # C = 0.1: c = C/h lies outside the spinodal, so the circle is a genuine minimum
+    p = Params(alpha=7.0, C=0.1, nmode=16, nx=64, convention=conv)
+    h = uniform_h(p)
+    e = float(uniform_energy(h, p))
+    sol = solve(p, "circle")
+    assert sol.status == "converged" and sol.info["N"] == 0 and sol.stable
+    assert sol.result.nit == 0  # the 1-D optimum is already a KKT point
+    assert sol.E == pytest.approx(e, rel=1e-12)
+    # and an independent check of the 1-D optimum: its derivative vanishes
+    d = (uniform_energy(h * (1 + 1e-6), p) - uniform_energy(h * (1 - 1e-6), p)) / (2e-6 * h)
+    assert abs(d) < 1e-6 * max(1.0, e)
+
+
+def test_uniform_seed_at_spinodal_point():
+    """At α = 1024, C = 0.43 (table) the best uniform state has h ≈ 0.45 (c = C/h ≈ 0.95,
+    outside the spinodal), while the naive c ≡ C, h ≡ 1 is spinodal (W''(0.43) < 0)."""
+    p = Params(**TABLE_POINT, nmode=32, nx=128, convention="table")
+    assert uniform_h(p) == pytest.approx(0.45, abs=0.01)
+    c = 0.43
+    assert 0.5 * (1 - 6 * c + 6 * c * c) < 0
+    sol = solve(p, "circle")
+    assert sol.stable and sol.info["N"] == 0 and sol.info["h_min"] > 0
+
+
+def test_constraint_residuals_at_convergence():
+    p = Params(alpha=256, C=0.55, nmode=32, nx=128)
+    for s in ("acorn", "peanut", "polygon"):
+        sol = solve(p, s)
+        assert sol.status == "converged"
+        assert sol.result.max_residual <= 1e-10
+        assert sol.result.kkt <= 1e-8
+
+
+def test_energy_converges_geometrically_in_nmode():
+    """E(N_mode) − E(48) shrinks geometrically (spectral accuracy) for a smooth N = 4 state.
+
+    The peanut has the symmetry of cos 2σ and a mirror, so only modes 2, 6, 10, ... are
+    present and the error drops in steps of 4 modes (measured: 1.0e-3, 9.7e-6, 7.7e-8,
+    5e-10 at N_mode = 6, 10, 14, 18)."""
+    base = dict(alpha=64, C=0.5, eps=0.15, kappa0=3)
+    E = {n: solve(Params(**base, nmode=n, nx=4 * n), "peanut").E for n in (6, 10, 14, 18, 48)}
+    err = [abs(E[n] - E[48]) for n in (6, 10, 14, 18)]
+    assert err[0] > 1e-5
+    # each +4 modes cuts the error by ≥ 20x (measured ~100x); algebraic convergence of
+    # order k would give (n/(n+4))^k, under 10x for k ≤ 4 at these n
+    for a, b in zip(err, err[1:]):
+        assert b < a / 20 or b < 1e-12
+
+
+def test_closure_comparison():
+    """Paper Fig. closure_compare: α = 64, C = 0.5 — with closure the lowest minimum has N = 4,
+    with turning + mass only it has N = 2 (holds in both conventions)."""
+    for conv in ("table", "equations"):
+        for closure, expect in ((True, 4), (False, 2)):
+            p = Params(alpha=64, C=0.5, nmode=32, nx=128, convention=conv, closure=closure)
+            sols = [solve(p, s) for s in ("circle", "acorn", "peanut", "polygon")]
+            stable = [s for s in sols if s.stable]
+            best = min(stable, key=lambda s: s.E)
+            assert best.info["N"] == expect, (conv, closure, [(s.info["N"], s.E) for s in sols])
+            if not closure:
+                # without closure the curve does not close: the embedding's end misses its start
+                from loopsweep.core.geometry import embedding
+
+                X, Y = embedding(best.x, p)
+                step = np.hypot(X[0] - X[-1], Y[0] - Y[-1])
+                assert step > 1e-3
+
+
+HARD = [
+    ("eps=0.15", dict(alpha=64, C=0.5, eps=0.15)),
+    ("kappa0=-3", dict(alpha=64, C=0.5, kappa0=-3)),
+    ("C=0.05", dict(alpha=1, C=0.05)),
+    ("C=0.95", dict(alpha=64, C=0.95)),
+    ("alpha=1024,C=0.24", dict(alpha=1024, C=0.24)),
+]
+
+
+@pytest.mark.parametrize("name,kw", HARD, ids=[h[0] for h in HARD])
+def test_hard_cases_are_clean(name, kw):
+    """Every seed ends converged with h > 0, finite energy, and a certificate that is
+    consistent with an independent random-perturbation probe."""
+    p = Params(**kw, nmode=32, nx=128)
+    for s in ("circle", "acorn", "peanut", "polygon"):
+        sol = solve(p, s)
+        assert sol.status == "converged", (name, s, sol.result.message)
+        assert sol.info["h_min"] > 0 and np.isfinite(sol.E)
+        assert sol.result.max_residual <= 1e-10
+        assert sol.stable == (sol.min_eig >= -1e-6)
+        assert sol.info["N"] % 2 == 0
+
+
+def test_diffuse_profile_count_is_stable():
+    """ε = 0.15: the N count of the minimum does not depend on resolution or the
+    hysteresis band (no flicker on a diffuse profile)."""
+    from loopsweep.core.geometry import count_interfaces, fine_fields
+
+    counts = set()
+    for n in (16, 32):
+        p = Params(alpha=64, C=0.5, eps=0.15, nmode=n, nx=4 * n)
+        sol = solve(p, "peanut")
+        _, _, _, c = fine_fields(sol.x, p)
+        counts |= {count_interfaces(c, band) for band in (0.0, 0.02, 0.05)}
+    assert counts == {4}
+
+
+def test_eps_002_under_resolution_flag():
+    """ε = 0.02 at α = 1024, C = 0.24: N_mode = 32 under-resolves the interfaces (the tool
+    says so), 64 does not: against N_mode = 96, the N_mode = 64 energy is within 3e-4
+    (measured 1.2e-4) while 32 is off by more than 0.5 % (measured 1.2 %)."""
+    base = dict(alpha=1024, C=0.24, eps=0.02, convention="table")
+    sols = {n: solve(Params(**base, nmode=n, nx=4 * n), "acorn") for n in (32, 64, 96)}
+    assert sols[32].info["under_resolved"]
+    assert not sols[64].info["under_resolved"]
+    assert sols[64].info["N"] == sols[96].info["N"]
+    assert abs(sols[64].E - sols[96].E) / sols[96].E < 3e-4
+    assert abs(sols[32].E - sols[96].E) / sols[96].E > 5e-3
+
+
+def test_trust_constr_reference_agrees():
+    """The paper's method (trust-constr, exact Hessians) lands on the same minimum."""
+    p = Params(alpha=64, C=0.5, nmode=12, nx=48)
+    a = solve(p, "peanut", solver="newton")
+    b = solve(p, "peanut", solver="trust-constr", tol=1e-9)
+    assert b.status == "converged", b.result.message
+    # both converged to KKT ≤ 1e-8: energies agree far below the 1e-8 level of E ~ 3
+    assert a.E == pytest.approx(b.E, rel=1e-9)
+    assert a.info["N"] == b.info["N"] == 4
+
+
+def test_h_stays_positive_where_scipy_fails():
+    """From the uniform-c start at a spinodal point (c ≡ C, h ≡ 1) the Newton solver keeps
+    h > 0 and converges; a failing reference run is reported as a failure, never converged
+    with h ≤ 0 or NaN."""
+    p = Params(**TABLE_POINT, nmode=16, nx=64, convention="table")
+    x0 = seed("peanut", p, amplitude=1e-3)  # nearly uniform, spinodal c ≈ 0.43
+    a = solve(p, x0)
+    assert a.status == "converged" and a.info["h_min"] > 0 and a.stable
+    b = solve(p, x0, solver="slsqp")
+    if b.status == "converged":
+        assert b.info["h_min"] > 0 and np.isfinite(b.E)
+    else:
+        assert b.status in ("h_nonpositive", "nan", "solver_error", "max_iter", "not_converged", "line_search_failed")
