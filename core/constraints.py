@@ -30,10 +30,11 @@ class _Closure(NamedTuple):
 
 
 def _closure_geom(g: Grid, o: Ops, with_derivs: bool) -> _Closure:
-    theta = o.antiderivative(g.k * g.h)
+    theta = o.A @ (g.k * g.h)
     if not with_derivs:
         return _Closure(theta, None, None)
-    Q = o.antiderivative(np.hstack([g.k[:, None] * o.B, g.h[:, None] * o.B]), axis=0)
+    # one GEMM with the dense antiderivative matrix (faster than column FFTs at Nx = 128)
+    Q = o.A @ np.hstack([g.k[:, None] * o.B, g.h[:, None] * o.B])
     return _Closure(theta, Q[:, : o.nc], Q[:, o.nc :])
 
 
@@ -48,7 +49,7 @@ def _values(g: Grid, p: Params, o: Ops, theta: np.ndarray | None = None) -> np.n
     out = [w * np.sum(g.k * g.h) - 2 * np.pi * p.m, w * np.sum(g.c * g.h) / (2 * np.pi) - p.C]
     if p.closure:
         if theta is None:
-            theta = o.antiderivative(g.k * g.h)
+            theta = o.A @ (g.k * g.h)
         out += [w * np.sum(g.h * np.cos(theta)), w * np.sum(g.h * np.sin(theta))]
     return np.array(out)
 

@@ -62,7 +62,9 @@ def morphology(N: int) -> str:
 
 
 def self_intersects(X: np.ndarray, Y: np.ndarray) -> bool:
-    """True if two non-adjacent segments of the closed polyline cross (figure-8 shapes)."""
+    """True if two non-adjacent segments of the closed polyline cross (figure-8 shapes).
+
+    All segment pairs are tested (orientation signs); use ≤ 256 points (≈32k pairs)."""
     P = np.stack([X, Y], 1)
     Q = np.roll(P, -1, 0)
     n = P.shape[0]
@@ -100,12 +102,18 @@ def classify(x: np.ndarray, p: Params) -> dict:
     """Interface count, morphology, self-intersection and resolution flags of a state."""
     _, h, k, c = fine_fields(x, p)
     N = count_interfaces(c)
-    X, Y = embedding(x, p)
     tr = tail_ratio(x, p)
+    # a closed curve whose tangent turns monotonically (κh > 0) through 2π is convex, hence
+    # simple; only the others need the O(n²) segment test, on 256 points
+    if p.m == 1 and np.all(k * h > 0):
+        crossing = False
+    else:
+        X, Y = embedding(x, p, 256)
+        crossing = self_intersects(X, Y)
     return {
         "N": N,
         "morphology": morphology(N),
-        "self_intersect": self_intersects(X, Y),
+        "self_intersect": crossing,
         "tail_ratio": tr,
         "under_resolved": bool(tr > TAIL_TOL),
         "c_min": float(c.min()),

@@ -10,6 +10,8 @@ Each iteration, at a feasible x (g(x) = 0 to round-off):
     [K  Jᵀ][p]   [−∇E]
     [J  0 ][ν] = [−g ]                            (ρJᵀJ does not change p when Jp = −g)
 
+with one more row in J for the step only: tᵀp = 0, t the σ-shift generator (the shift is an
+exact zero mode of E and g; pinning the phase of the step keeps K well conditioned),
 then a fraction-to-boundary cap keeps h ≥ 0.1·h on the grid (E is unbounded below once
 h < 0), a step cap keeps |Δc| ≤ 0.1 on the grid (a trust radius: near a saddle the
 regularised step can be huge along the negative-curvature direction), and a backtracking Armijo search on E along x + t p, each trial point projected
@@ -17,7 +19,8 @@ back onto g = 0 by min-norm Gauss–Newton (chord) steps x ← x − Jᵀ(JJᵀ)
 every iterate is feasible, E itself is the merit function and the constraint residuals at
 the end are at round-off.
 
-Convergence: ‖∇E − Jᵀλ‖∞ ≤ tol and ‖g‖∞ ≤ ctol.  Near a solution the steps are pure
+Convergence: ‖P(∇E − Jᵀλ)‖∞ ≤ tol (P removes the σ-shift component, see Problem.kkt)
+and ‖g‖∞ ≤ ctol.  Near a solution the steps are pure
 Newton steps (t = 1, δ → δ_min) and convergence is quadratic.
 """
 
@@ -30,6 +33,7 @@ import scipy.linalg as sla
 
 from .problem import Problem
 from .result import Result
+from .stability import shift_generator
 
 DC_MAX = 0.1  # largest change of c on the grid in one step (c lives in [0, 1])
 CTOL = 1e-11  # constraint residual target: the g_j are O(1) sums of Nx terms, so 1e-11 is ~1e4 ulp
@@ -87,9 +91,7 @@ def newton_sqp(prob: Problem, x0: np.ndarray, tol: float = 1e-8, max_iter: int =
     for nit in range(1, max_iter + 1):
         J = prob.jacobian(x)
         g = prob.constraints(x)
-        lam = prob.multipliers(grad, J)
-        r = grad - J.T @ lam
-        kkt = float(np.max(np.abs(r)))
+        lam, kkt, _ = prob.kkt(x, grad, J)
         if not (np.isfinite(E) and np.isfinite(kkt)):
             status, message = "nan", "energy or gradient is not finite"
             break
@@ -99,9 +101,19 @@ def newton_sqp(prob: Problem, x0: np.ndarray, tol: float = 1e-8, max_iter: int =
             break
         HL = prob.lagrangian_hess(x, lam)
         scale = max(1.0, float(np.max(np.abs(np.diag(HL)))))
-        JJ = J @ J.T
+        # the σ-shift orbit is an exact zero mode of the reduced Hessian: pin the step's phase
+        # with the extra linear condition tᵀp = 0 (t the shift generator), or round-off
+        # drives the step along the orbit once δ is small
+        Ja, ga = J, g
+        t_shift = shift_generator(x, prob)
+        tn = float(np.linalg.norm(t_shift))
+        if tn > 1e-8 * max(1.0, float(np.linalg.norm(x))):
+            rn = float(np.max(np.linalg.norm(J, axis=1)))
+            Ja = np.vstack([J, t_shift * (rn / tn)])
+            ga = np.concatenate([g, [0.0]])
+        JJ = Ja @ Ja.T
         rho = 10.0 * scale / max(float(np.min(np.linalg.eigvalsh(JJ))), 1e-12)
-        Kbase = HL + rho * (J.T @ J)
+        Kbase = HL + rho * (Ja.T @ Ja)
         # inertia correction: smallest δ (from the last one) that makes K SPD
         delta = 0.0 if delta == 0.0 else max(delta_min * scale, delta / 3)
         while True:
@@ -117,8 +129,8 @@ def newton_sqp(prob: Problem, x0: np.ndarray, tol: float = 1e-8, max_iter: int =
             status, message = "singular", "inertia correction failed"
             break
         u = sla.cho_solve(cf, grad, check_finite=False)
-        V = sla.cho_solve(cf, J.T, check_finite=False)
-        nu = np.linalg.solve(J @ V, g - J @ u)
+        V = sla.cho_solve(cf, Ja.T, check_finite=False)
+        nu = np.linalg.solve(Ja @ V, ga - Ja @ u)
         p = -u - V @ nu
         # fraction to boundary on the grid values of h: h + t·dh ≥ 0.1 h
         h = prob.o.B @ x[: prob.o.nc]

@@ -41,14 +41,22 @@ class Problem:
         return _cons._values(on_grid(x, self.o), self.p, self.o)
 
     def jacobian(self, x: np.ndarray) -> np.ndarray:
+        """∂g/∂x; the closure geometry it builds is kept for a Hessian at the same x."""
         self.njev += 1
-        return _cons.jacobian(x, self.p)
+        g = on_grid(x, self.o)
+        cl = _cons._closure_geom(g, self.o, True) if self.p.closure else None
+        self._memo = (np.array(x), g, cl)
+        return _cons._jacobian(g, self.p, self.o, cl)
 
     # -- second order ----------------------------------------------------------------
     def constraint_hess(self, x: np.ndarray, lam: np.ndarray) -> np.ndarray:
         """Σ λ_j ∇²g_j."""
-        g = on_grid(x, self.o)
-        cl = _cons._closure_geom(g, self.o, True) if self.p.closure else None
+        memo = getattr(self, "_memo", None)
+        if memo is not None and np.array_equal(memo[0], x):
+            g, cl = memo[1], memo[2]
+        else:
+            g = on_grid(x, self.o)
+            cl = _cons._closure_geom(g, self.o, True) if self.p.closure else None
         return _cons.lagrangian_hess(g, np.asarray(lam, float), self.p, self.o, cl)
 
     def lagrangian_hess(self, x: np.ndarray, lam: np.ndarray) -> np.ndarray:
@@ -59,6 +67,26 @@ class Problem:
     def multipliers(self, grad: np.ndarray, J: np.ndarray) -> np.ndarray:
         """Least-squares λ with Jᵀλ ≈ ∇E."""
         return np.linalg.lstsq(J.T, grad, rcond=None)[0]
+
+    def kkt(self, x: np.ndarray, grad: np.ndarray, J: np.ndarray) -> tuple[np.ndarray, float, float]:
+        """(λ, ‖P r‖∞, |r·t̂|): the Lagrangian gradient r = ∇E − Jᵀλ split into its part
+        orthogonal to the σ-shift generator t and its component along t.
+
+        The continuous problem is exactly shift-invariant, so r·t̂ = 0 there; on the grid the
+        quadrature of the non-polynomial integrands (W(c)h, (∂σc)²/h) aliases and leaves a
+        tiny pinning force along t (≈1e-7 at N_mode = 16, α = 256).  It measures
+        discretisation, not convergence, so the stopping test uses the orthogonal part."""
+        lam = self.multipliers(grad, J)
+        r = grad - J.T @ lam
+        t = np.concatenate([self.o.Dc @ blk for blk in x.reshape(3, self.o.nc)])
+        tn = np.linalg.norm(t)
+        if tn > 1e-8 * max(1.0, np.linalg.norm(x)):
+            t = t / tn
+            rs = float(r @ t)
+            r = r - rs * t
+        else:
+            rs = 0.0
+        return lam, float(np.max(np.abs(r))), abs(rs)
 
     def min_h(self, x: np.ndarray) -> float:
         return float(np.min(self.o.B @ x[: self.o.nc]))

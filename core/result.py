@@ -27,13 +27,14 @@ class Result:
     nfev: int
     njev: int
     nhev: int
-    kkt: float  # ‖∇E − Jᵀλ‖∞ at x
+    kkt: float  # ‖P(∇E − Jᵀλ)‖∞ at x, P removing the σ-shift direction (Problem.kkt)
     max_residual: float  # ‖g(x)‖∞
     residuals: np.ndarray  # g(x)
     lam: np.ndarray  # least-squares multipliers at x
     wall_s: float
     energies: dict = field(default_factory=dict)  # E and its four parts
     min_h: float = float("nan")
+    kkt_shift: float = float("nan")  # |(∇E − Jᵀλ)·t̂|: the aliasing pinning force along the shift
 
     @property
     def success(self) -> bool:
@@ -47,8 +48,10 @@ class Result:
             E, grad = prob.energy_grad(x)
             g = prob.constraints(x)
             J = prob.jacobian(x)
-            lam = prob.multipliers(grad, J) if np.all(np.isfinite(J)) and np.all(np.isfinite(grad)) else np.full(prob.m, np.nan)
-            kkt = float(np.max(np.abs(grad - J.T @ lam)))
+            if np.all(np.isfinite(J)) and np.all(np.isfinite(grad)) and np.all(np.isfinite(x)):
+                lam, kkt, kkt_shift = prob.kkt(x, grad, J)
+            else:
+                lam, kkt, kkt_shift = np.full(prob.m, np.nan), np.nan, np.nan
             parts = energy_parts(x, prob.p)
         mh = prob.min_h(x)
         if not (np.isfinite(E) and np.all(np.isfinite(x))):
@@ -57,7 +60,7 @@ class Result:
             status, message = "h_nonpositive", f"min h = {mh:.3g} <= 0 on the grid"
         c = prob.counts()
         return cls(x, status, message, nit, c["nfev"], c["njev"], c["nhev"], kkt, float(np.max(np.abs(g))), g, lam,
-                   time.perf_counter() - t0, parts, mh)
+                   time.perf_counter() - t0, parts, mh, kkt_shift)
 
     @classmethod
     def failed(cls, x, status: str, message: str, prob: Problem, t0: float) -> "Result":

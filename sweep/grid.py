@@ -1,0 +1,283 @@
+"""Grid definitions: two swept axes, fixed parameters and sweep settings; TOML grid files.
+
+Axis values are written as
+    "1:1024:11:log"     11 log-spaced values from 1 to 1024 (both ends included, > 0)
+    "0.05:0.95:19"      19 evenly spaced values (":lin" may be added)
+    "1,2,4,8"           an explicit list (or a TOML array)
+A grid file (TOML):
+
+    [grid]                      # required
+    x = "alpha"                 # the two swept axes, out of alpha, C, kappa0, eps, beta
+    y = "C"
+    [axes]                      # optional: values per swept axis (default: the paper's)
+    alpha = "1:1024:11:log"
+    [params]                    # optional: fixed parameters (defaults: the paper's)
+    eps = 0.05                  # beta, eps, kappa0, m, C, alpha, nmode, nx, convention, closure
+    [sweep]                     # optional: algorithm settings
+    seeds = ["circle", "acorn", "peanut", "polygon"]
+    perturbation = 0.01         # std of the Gaussian on the non-zero c modes of a warm start
+    max_passes = 30
+
+Every key is checked; an unknown one is an error naming it.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import tomllib
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from ..core.params import Params
+from ..core.seeds import SEED_NAMES
+
+AXES = ("alpha", "C", "kappa0", "eps", "beta")
+LOG_AXES = ("alpha",)
+
+
+class GridError(ValueError):
+    """A bad grid definition; the message names the problem."""
+
+
+def paper_default(axis: str) -> list[float]:
+    if axis == "alpha":
+        return [2.0**k for k in range(11)]
+    if axis == "C":
+        return [round(0.3 * k, 10) / (2 * math.pi) for k in range(1, 21)]
+    if axis == "kappa0":
+        return [float(k) for k in range(-6, 7)]
+    if axis == "eps":
+        return [0.02, 0.05, 0.1, 0.15, 0.2]
+    if axis == "beta":
+        return [5.0, 10.0, 20.0, 40.0, 80.0]
+    raise GridError(f"unknown axis {axis!r}; choose from {', '.join(AXES)}")
+
+
+def parse_axis(axis: str, spec) -> list[float]:
+    """Values of one axis from a range string, a comma list, or a list of numbers."""
+    if axis not in AXES:
+        raise GridError(f"unknown axis {axis!r}; choose from {', '.join(AXES)}")
+    if isinstance(spec, (list, tuple)):
+        try:
+            vals = [float(v) for v in spec]
+        except (TypeError, ValueError):
+            raise GridError(f"axis {axis}: values must be numbers, got {spec!r}") from None
+    elif isinstance(spec, (int, float)) and not isinstance(spec, bool):
+        vals = [float(spec)]
+    elif isinstance(spec, str):
+        s = spec.strip()
+        if ":" in s:
+            parts = s.split(":")
+            kind = "lin"
+            if parts[-1] in ("log", "lin"):
+                kind = parts.pop()
+            if len(parts) != 3:
+                raise GridError(f"axis {axis}: range must be START:STOP:COUNT[:log|lin], got {spec!r}")
+            try:
+                a, b, n = float(parts[0]), float(parts[1]), int(parts[2])
+            except ValueError:
+                raise GridError(f"axis {axis}: range must be START:STOP:COUNT[:log|lin], got {spec!r}") from None
+            if n < 1:
+                raise GridError(f"axis {axis}: range {spec!r} is empty (COUNT must be >= 1)")
+            if kind == "log":
+                if a <= 0 or b <= 0:
+                    raise GridError(f"axis {axis}: a log range needs START, STOP > 0, got {spec!r}")
+                vals = list(np.geomspace(a, b, n)) if n > 1 else [a]
+            else:
+                vals = list(np.linspace(a, b, n)) if n > 1 else [a]
+        else:
+            try:
+                vals = [float(v) for v in s.split(",") if v.strip()]
+            except ValueError:
+                raise GridError(f"axis {axis}: cannot read values {spec!r}") from None
+    else:
+        raise GridError(f"axis {axis}: cannot read values {spec!r}")
+    vals = [float(v) for v in vals]
+    if not vals:
+        raise GridError(f"axis {axis}: no values")
+    if any(not math.isfinite(v) for v in vals):
+        raise GridError(f"axis {axis}: values must be finite")
+    if len(set(vals)) != len(vals):
+        raise GridError(f"axis {axis}: repeated values")
+    return sorted(vals)
+
+
+@dataclass(frozen=True)
+class SweepSettings:
+    seeds: tuple[str, ...] = SEED_NAMES
+    perturbation: float = 0.01
+    max_passes: int = 30
+    solver: str = "newton"
+    tol: float = 1e-8
+    max_escapes: int = 2
+    # two minima are one branch when N agrees and |ΔE| ≤ e_tol·max(1, |E|).  Converged
+    # energies (KKT ≤ 1e-8) of one state agree to ~1e-12, but the grid breaks the σ-shift
+    # symmetry slightly (aliasing), so copies of one branch pinned at different phases
+    # differ by up to ~1e-6 relative at N_mode = 16; 1e-5 merges those and still separates
+    # branches whose energies differ in the fifth digit
+    e_tol: float = 1e-5
+
+    def __post_init__(self):
+        bad = [s for s in self.seeds if s not in SEED_NAMES]
+        if bad or not self.seeds:
+            raise GridError(f"unknown seed(s) {', '.join(bad) or '(none given)'}; choose from {', '.join(SEED_NAMES)}")
+        if not (self.perturbation >= 0 and math.isfinite(self.perturbation)):
+            raise GridError(f"perturbation must be >= 0, got {self.perturbation!r}")
+        if int(self.max_passes) != self.max_passes or self.max_passes < 1:
+            raise GridError(f"max_passes must be a positive integer, got {self.max_passes!r}")
+        if not self.tol > 0:
+            raise GridError(f"tol must be > 0, got {self.tol!r}")
+
+
+@dataclass(frozen=True)
+class Grid:
+    x_axis: str
+    y_axis: str
+    x_values: tuple[float, ...]
+    y_values: tuple[float, ...]
+    base: Params  # the fixed parameters; the axis fields are overwritten per point
+    settings: SweepSettings = field(default_factory=SweepSettings)
+    name: str = ""
+
+    def __post_init__(self):
+        for a in (self.x_axis, self.y_axis):
+            if a not in AXES:
+                raise GridError(f"unknown axis {a!r}; choose from {', '.join(AXES)}")
+        if self.x_axis == self.y_axis:
+            raise GridError(f"the two axes must differ, got {self.x_axis} twice")
+        # validate every point up front: a bad value fails before anything runs
+        for xv in (self.x_values[0], self.x_values[-1]):
+            for yv in (self.y_values[0], self.y_values[-1]):
+                try:
+                    self.params_at_values(xv, yv)
+                except ValueError as e:
+                    raise GridError(f"grid point {self.x_axis}={xv:g}, {self.y_axis}={yv:g}: {e}") from None
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return len(self.x_values), len(self.y_values)
+
+    def params_at_values(self, xv: float, yv: float) -> Params:
+        return replace(self.base, **{self.x_axis: float(xv), self.y_axis: float(yv)})
+
+    def params(self, i: int, j: int) -> Params:
+        return self.params_at_values(self.x_values[i], self.y_values[j])
+
+    def points(self):
+        for i in range(len(self.x_values)):
+            for j in range(len(self.y_values)):
+                yield i, j
+
+    def neighbours(self, i: int, j: int):
+        """The 3×3 neighbourhood of (i, j) on the grid, without (i, j) itself."""
+        nx, ny = self.shape
+        for di in (-1, 0, 1):
+            for dj in (-1, 0, 1):
+                if (di or dj) and 0 <= i + di < nx and 0 <= j + dj < ny:
+                    yield i + di, j + dj
+
+    def config(self) -> dict:
+        """Everything that determines the census (not the number of workers)."""
+        base = self.base.to_dict()
+        for a in (self.x_axis, self.y_axis):
+            base.pop(a)
+        return {
+            "x_axis": self.x_axis, "y_axis": self.y_axis,
+            "x_values": [float(v) for v in self.x_values], "y_values": [float(v) for v in self.y_values],
+            "fixed": base, "sweep": {**asdict(self.settings), "seeds": list(self.settings.seeds)},
+            "algorithm": 1,
+        }
+
+    def config_hash(self) -> str:
+        return hashlib.sha256(json.dumps(self.config(), sort_keys=True).encode()).hexdigest()[:16]
+
+
+PARAM_KEYS = ("alpha", "beta", "eps", "kappa0", "m", "C", "nmode", "nx", "convention", "closure")
+SWEEP_KEYS = ("seeds", "perturbation", "max_passes", "solver", "tol", "max_escapes", "e_tol")
+
+
+def builtin_grids() -> dict[str, Path]:
+    d = Path(__file__).resolve().parent.parent / "grids"
+    return {p.stem: p for p in sorted(d.glob("*.toml"))}
+
+
+def resolve_grid_path(name_or_path: str) -> Path:
+    p = Path(name_or_path)
+    if p.suffix == ".toml" or p.exists():
+        if not p.is_file():
+            raise GridError(f"grid file {name_or_path} does not exist")
+        return p
+    grids = builtin_grids()
+    if name_or_path in grids:
+        return grids[name_or_path]
+    raise GridError(f"no grid file {name_or_path!r} and no built-in grid of that name (built-in: {', '.join(grids)})")
+
+
+def read_grid_file(path: str | Path) -> dict:
+    """Parse and check a grid file; returns {x, y, axes: {axis: values}, params: {}, sweep: {}}."""
+    path = Path(path)
+    try:
+        doc = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as e:
+        raise GridError(f"{path}: malformed TOML ({e})") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise GridError(f"{path}: cannot read ({e})") from None
+    unknown = set(doc) - {"grid", "axes", "params", "sweep"}
+    if unknown:
+        raise GridError(f"{path}: unknown section(s) {', '.join(sorted(unknown))}")
+    g = doc.get("grid")
+    if not isinstance(g, dict):
+        raise GridError(f"{path}: missing [grid] section with x and y")
+    unknown = set(g) - {"x", "y", "name"}
+    if unknown:
+        raise GridError(f"{path}: unknown key(s) in [grid]: {', '.join(sorted(unknown))}")
+    if "x" not in g or "y" not in g:
+        raise GridError(f"{path}: [grid] needs both x and y")
+    out = {"x": g["x"], "y": g["y"], "name": g.get("name", path.stem), "axes": {}, "params": {}, "sweep": {}}
+    for sec, keys in (("axes", AXES), ("params", PARAM_KEYS), ("sweep", SWEEP_KEYS)):
+        d = doc.get(sec, {})
+        if not isinstance(d, dict):
+            raise GridError(f"{path}: [{sec}] must be a table")
+        unknown = set(d) - set(keys)
+        if unknown:
+            raise GridError(f"{path}: unknown key(s) in [{sec}]: {', '.join(sorted(unknown))}")
+        out[sec] = dict(d)
+    for a, v in out["axes"].items():
+        out["axes"][a] = parse_axis(a, v)
+    if "seeds" in out["sweep"]:
+        s = out["sweep"]["seeds"]
+        out["sweep"]["seeds"] = tuple([s] if isinstance(s, str) else s)
+    return out
+
+
+def make_grid(x: str, y: str, axes: dict | None = None, params: dict | None = None, sweep: dict | None = None,
+              name: str = "") -> Grid:
+    for a in (x, y):
+        if a not in AXES:
+            raise GridError(f"unknown axis {a!r}; choose from {', '.join(AXES)}")
+    if x == y:
+        raise GridError(f"the two axes must differ, got {x} twice")
+    axes = axes or {}
+    for a in axes:
+        if a not in (x, y):
+            raise GridError(f"values given for axis {a!r}, which is not swept (the axes are {x} and {y})")
+    xv = axes.get(x) or paper_default(x)
+    yv = axes.get(y) or paper_default(y)
+    params = dict(params or {})
+    for a in (x, y):  # placeholders, overwritten per point
+        params[a] = {"x": xv, "y": yv}["x" if a == x else "y"][0]
+    try:
+        base = Params(**params)
+    except TypeError as e:
+        raise GridError(str(e)) from None
+    except ValueError as e:
+        raise GridError(str(e)) from None
+    try:
+        settings = SweepSettings(**(sweep or {}))
+    except TypeError as e:
+        raise GridError(str(e)) from None
+    return Grid(x, y, tuple(xv), tuple(yv), base, settings, name)

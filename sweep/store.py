@@ -1,0 +1,266 @@
+"""The results store: a Parquet branch table, an attempt journal, a lock, provenance.
+
+For ``-o results.parquet`` loopsweep writes
+
+    results.parquet           the branch census: one row per (grid point, metastable branch),
+                              rewritten atomically (temporary file, then os.replace) after
+                              every pass; file metadata key ``loopsweep`` holds JSON provenance
+                              (format, version, the run's configuration and its hash, the
+                              versions of loopsweep/numpy/scipy, start/end times, passes,
+                              complete).  Columns: see BRANCH_SCHEMA and README.
+    results.parquet.journal/  every solve attempt, one Parquet part file per finished batch
+                              (written atomically); ``_config.json`` holds the configuration.
+                              This is the source of truth for resuming: a rerun replays it and
+                              solves only what it lacks.  Saddles and failed solves are here
+                              (``status``, ``stable``), never in the branch table.
+    results.parquet.lock      an advisory lock (flock) held while a run is writing.
+
+Both Parquet tables read with pandas, pyarrow or duckdb without loopsweep installed
+(``pd.read_parquet("results.parquet")``, ``pd.read_parquet("results.parquet.journal")``).
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import fcntl
+import json
+import os
+import tempfile
+from pathlib import Path
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+FORMAT = "loopsweep-results"
+VERSION = 1
+META_KEY = b"loopsweep"
+
+
+class StoreError(ValueError):
+    """A store that cannot be used as asked; the message says why and what to do."""
+
+
+_F, _I, _S, _B = pa.float64(), pa.int32(), pa.string(), pa.bool_()
+_L = pa.list_(pa.float64())
+
+POINT_FIELDS = [("point_id", _S), ("i", _I), ("j", _I), ("x_value", _F), ("y_value", _F),
+                ("alpha", _F), ("beta", _F), ("eps", _F), ("kappa0", _F), ("m", _I), ("C", _F),
+                ("nmode", _I), ("nx", _I), ("convention", _S), ("closure", _B)]
+STATE_FIELDS = [("N", _I), ("morphology", _S),
+                ("E", _F), ("E_bend", _F), ("E_well", _F), ("E_interface", _F), ("E_metric", _F),
+                ("kkt", _F), ("max_residual", _F), ("min_eig", _F), ("stable", _B),
+                ("self_intersect", _B), ("under_resolved", _B), ("tail_ratio", _F),
+                ("coef_h", _L), ("coef_k", _L), ("coef_c", _L),
+                ("solver", _S), ("iterations", _I), ("escapes", _I), ("wall_s", _F), ("status", _S)]
+ORIGIN_FIELDS = [("found_by", _S), ("source_i", _I), ("source_j", _I), ("source_uid", _S), ("pass", _I)]
+
+BRANCH_SCHEMA = pa.schema(POINT_FIELDS + [("branch", _I), ("branch_uid", _S), ("is_ground_state", _B),
+                                          ("stability", _S), ("f_bend", _F), ("f_well", _F),
+                                          ("f_interface", _F), ("f_metric", _F)]
+                          + STATE_FIELDS + ORIGIN_FIELDS)
+ATTEMPT_SCHEMA = pa.schema([("task_key", _S)] + POINT_FIELDS + STATE_FIELDS + ORIGIN_FIELDS + [("message", _S)])
+
+REQUIRED_COLUMNS = [f.name for f in BRANCH_SCHEMA]
+
+
+def _now() -> str:
+    return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+
+
+def versions() -> dict:
+    import numpy
+    import scipy
+
+    from .. import __version__
+
+    return {"loopsweep": __version__, "numpy": numpy.__version__, "scipy": scipy.__version__,
+            "pyarrow": pa.__version__}
+
+
+def _atomic_write_table(table: pa.Table, path: Path) -> None:
+    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".parquet", dir=path.parent)
+    os.close(fd)
+    try:
+        pq.write_table(table, tmp)
+        with open(tmp, "rb") as f:
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def _atomic_write_text(text: str, path: Path) -> None:
+    fd, tmp = tempfile.mkstemp(prefix=".tmp-", dir=path.parent)
+    with os.fdopen(fd, "w") as f:
+        f.write(text)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def read_meta(path: str | Path) -> dict:
+    """Provenance of a results file; StoreError if it is not one."""
+    path = Path(path)
+    if not path.exists():
+        raise StoreError(f"{path}: no such file")
+    if path.is_dir():
+        raise StoreError(f"{path}: is a directory, not a loopsweep results file")
+    try:
+        md = pq.read_schema(path).metadata or {}
+    except (pa.ArrowInvalid, OSError) as e:
+        raise StoreError(f"{path}: not a Parquet file ({str(e).splitlines()[0][:80]})") from None
+    if META_KEY not in md:
+        raise StoreError(f"{path}: a Parquet file, but not a loopsweep results file (no loopsweep metadata)")
+    try:
+        meta = json.loads(md[META_KEY])
+    except json.JSONDecodeError:
+        raise StoreError(f"{path}: corrupt loopsweep metadata") from None
+    if meta.get("format") == "loopsweep-flow":
+        raise StoreError(f"{path}: a loopsweep flow file, not a results file")
+    if meta.get("format") != FORMAT:
+        raise StoreError(f"{path}: not a loopsweep results file (format {meta.get('format')!r})")
+    if meta.get("version") != VERSION:
+        raise StoreError(f"{path}: results format version {meta.get('version')!r} is not supported (expected {VERSION})")
+    return meta
+
+
+def read_results(path: str | Path, columns: list[str] | None = None):
+    """(DataFrame of branches, provenance dict); StoreError names what is wrong."""
+    meta = read_meta(path)
+    try:
+        table = pq.read_table(path)
+    except (pa.ArrowInvalid, OSError) as e:
+        raise StoreError(f"{path}: unreadable ({str(e).splitlines()[0][:80]})") from None
+    missing = [c for c in (columns or REQUIRED_COLUMNS) if c not in table.column_names]
+    if missing:
+        raise StoreError(f"{path}: missing column(s) {', '.join(missing)}")
+    return table.to_pandas(), meta
+
+
+def config_diff(a: dict, b: dict, prefix: str = "") -> list[str]:
+    out = []
+    for k in sorted(set(a) | set(b)):
+        va, vb = a.get(k, "<absent>"), b.get(k, "<absent>")
+        if isinstance(va, dict) and isinstance(vb, dict):
+            out += config_diff(va, vb, prefix + k + ".")
+        elif va != vb:
+            sa, sb = json.dumps(va), json.dumps(vb)
+            if len(sa) > 40:
+                sa = sa[:37] + "..."
+            if len(sb) > 40:
+                sb = sb[:37] + "..."
+            out.append(f"{prefix}{k}: store {sa} vs this run {sb}")
+    return out
+
+
+class Store:
+    """One results store on disk.  ``open()`` validates and locks; use as a context manager."""
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+        self.journal = Path(str(self.path) + ".journal")
+        self.lockfile = Path(str(self.path) + ".lock")
+        self._lock = None
+        self._seq = 0
+
+    # -- opening, validation, locking ---------------------------------------------------
+    def check(self, config: dict, config_hash: str) -> dict | None:
+        """Refuse a foreign file or a different configuration; returns existing meta or None."""
+        if self.path.exists() and self.path.is_dir():
+            raise StoreError(f"{self.path} is a directory; name a file for the results, e.g. -o results.parquet")
+        if not self.path.parent.exists():
+            raise StoreError(f"{self.path.parent} does not exist")
+        meta = None
+        if self.path.exists():
+            try:
+                meta = read_meta(self.path)
+            except StoreError as e:
+                raise StoreError(f"{e}; refusing to overwrite it (choose another -o)") from None
+        stored_cfg = None
+        if (self.journal / "_config.json").exists():
+            try:
+                stored_cfg = json.loads((self.journal / "_config.json").read_text())
+            except (OSError, json.JSONDecodeError):
+                raise StoreError(f"{self.journal}/_config.json is corrupt; delete {self.journal} to start over") from None
+        elif self.journal.exists() and any(self.journal.iterdir()):
+            raise StoreError(f"{self.journal} exists but is not a loopsweep journal; refusing to use it")
+        if meta is not None and stored_cfg is None and not meta.get("complete"):
+            raise StoreError(f"{self.path} is an unfinished run whose journal {self.journal} is missing; "
+                             "delete the file to start over, or choose another -o")
+        for cfg in (stored_cfg["config"] if stored_cfg else None, meta.get("config") if meta else None):
+            if cfg is not None and cfg != config:
+                diff = config_diff(cfg, config)
+                raise StoreError(f"{self.path} holds a different configuration ({'; '.join(diff[:3])}"
+                                 f"{'; ...' if len(diff) > 3 else ''}); use -o NEW.parquet, or delete "
+                                 f"{self.path.name} and {self.journal.name} to start over")
+        return meta
+
+    def lock(self) -> None:
+        f = open(self.lockfile, "a+")
+        try:
+            fcntl.flock(f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            f.seek(0)
+            who = f.read().strip()
+            f.close()
+            raise StoreError(f"{self.path} is in use by another loopsweep run ({who or 'unknown pid'}); "
+                             "wait for it to finish or choose another -o") from None
+        f.seek(0)
+        f.truncate()
+        f.write(f"pid {os.getpid()} since {_now()}\n")
+        f.flush()
+        self._lock = f
+
+    def unlock(self) -> None:
+        if self._lock is not None:
+            try:
+                fcntl.flock(self._lock.fileno(), fcntl.LOCK_UN)
+            finally:
+                self._lock.close()
+                self._lock = None
+            try:
+                self.lockfile.unlink()
+            except OSError:
+                pass
+
+    def init_journal(self, config: dict, config_hash: str) -> None:
+        """Create the journal (idempotent) and clear temporary files left by a kill."""
+        self.journal.mkdir(exist_ok=True)
+        for t in self.journal.glob(".tmp-*"):
+            t.unlink()
+        for t in self.path.parent.glob(".tmp-*.parquet"):
+            pass  # other runs' temporaries in the same folder are not ours to remove
+        cfg = self.journal / "_config.json"
+        if not cfg.exists():
+            _atomic_write_text(json.dumps({"config": config, "config_hash": config_hash, "created": _now()},
+                                          indent=1, sort_keys=True), cfg)
+        self._seq = len(list(self.journal.glob("part-*.parquet")))
+
+    # -- the journal ----------------------------------------------------------------------
+    def load_attempts(self) -> dict[str, dict]:
+        """Every journaled attempt, by task key."""
+        out = {}
+        for part in sorted(self.journal.glob("part-*.parquet")):
+            try:
+                rows = pq.read_table(part).to_pylist()
+            except (pa.ArrowInvalid, OSError):
+                raise StoreError(f"{part}: corrupt journal part; delete it and rerun to recompute its solves") from None
+            for r in rows:
+                out[r["task_key"]] = r
+        return out
+
+    def append(self, pass_no: int, rows: list[dict]) -> None:
+        if not rows:
+            return
+        table = pa.Table.from_pylist(rows, schema=ATTEMPT_SCHEMA)
+        self._seq += 1
+        name = f"part-p{pass_no:03d}-{self._seq:06d}-{os.getpid()}.parquet"
+        _atomic_write_table(table, self.journal / name)
+
+    # -- the branch table -----------------------------------------------------------------
+    def write_results(self, rows: list[dict], meta: dict) -> None:
+        table = pa.Table.from_pylist(rows, schema=BRANCH_SCHEMA)
+        md = {META_KEY: json.dumps({"format": FORMAT, "version": VERSION, **meta}, sort_keys=True).encode()}
+        _atomic_write_table(table.replace_schema_metadata(md), self.path)

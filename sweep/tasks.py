@@ -1,0 +1,98 @@
+"""One unit of sweep work: a start at a grid point → one attempt row.
+
+A task is a plain dict (picklable, cheap to ship to a worker):
+    key        content hash of (point, start, source branch) — the journal key and the RNG seed
+    params     the point's Params as a dict;  i, j, point_id, x_value, y_value
+    start      "seed:<name>" or "neighbour"
+    x0         the source branch's coefficients (warm starts only)
+    source     (i, j, uid) of the source branch, or (-1, -1, "")
+    pass       the pass number
+
+Warm starts are made constraint-compliant at the centre's parameters (``core.seeds.comply``)
+and then perturbed by a Gaussian of standard deviation ``perturbation`` on the non-zero
+c modes (paper App. D), drawn from an RNG seeded by the task key: a rerun is bit-for-bit
+the same whatever the number of workers.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+
+import numpy as np
+
+from ..core.params import Params
+from ..core.seeds import comply
+from ..core.solve import solve
+
+
+def point_id(p: Params) -> str:
+    return hashlib.sha256(json.dumps(p.to_dict(), sort_keys=True).encode()).hexdigest()[:12]
+
+
+def task_key(pid: str, start: str, source_uid: str) -> str:
+    return hashlib.sha256(f"{pid}|{start}|{source_uid}".encode()).hexdigest()[:20]
+
+
+def run_task(task: dict, settings: dict) -> dict:
+    p = Params(**task["params"])
+    si, sj, suid = task["source"]
+    base = {
+        "task_key": task["key"], "point_id": task["point_id"], "i": task["i"], "j": task["j"],
+        "x_value": task["x_value"], "y_value": task["y_value"], **task["params"],
+        "found_by": task["start"], "source_i": si, "source_j": sj, "source_uid": suid, "pass": task["pass"],
+        "solver": settings["solver"],
+    }
+    try:
+        if task["start"].startswith("seed:"):
+            start = task["start"][5:]
+        else:
+            x0 = comply(np.asarray(task["x0"], float), p)
+            std = settings["perturbation"]
+            if std > 0:
+                rng = np.random.default_rng(int(task["key"], 16))
+                nc = p.n_coef
+                x0[2 * nc + 1 : 3 * nc] += rng.normal(0.0, std, nc - 1)
+            start = x0
+        sol = solve(p, start, solver=settings["solver"], tol=settings["tol"], max_escapes=settings["max_escapes"])
+    except Exception as e:  # a failed solve is an outcome, never a crash of the sweep
+        return {**base, **_empty(), "status": "error", "message": f"{type(e).__name__}: {e}"[:300]}
+    r = sol.result
+    e = r.energies
+    ok = r.status == "converged"
+    x = r.x if np.all(np.isfinite(r.x)) else np.zeros(0)
+    nc = p.n_coef
+    return {
+        **base,
+        "N": int(sol.info.get("N", -1)), "morphology": str(sol.info.get("morphology", "")),
+        "E": _f(e.get("E")), "E_bend": _f(e.get("E_bend")), "E_well": _f(e.get("E_well")),
+        "E_interface": _f(e.get("E_interface")), "E_metric": _f(e.get("E_metric")),
+        "kkt": _f(r.kkt), "max_residual": _f(r.max_residual), "min_eig": _f(sol.min_eig),
+        "stable": bool(sol.stable and ok), "self_intersect": bool(sol.info.get("self_intersect", False)),
+        "under_resolved": bool(sol.info.get("under_resolved", False)), "tail_ratio": _f(sol.info.get("tail_ratio")),
+        "coef_h": x[:nc].tolist() if ok else [], "coef_k": x[nc : 2 * nc].tolist() if ok else [],
+        "coef_c": x[2 * nc :].tolist() if ok else [],
+        "iterations": int(r.nit), "escapes": int(sol.escapes), "wall_s": float(sol.wall_s),
+        "status": r.status, "message": r.message[:300],
+    }
+
+
+def run_chunk(tasks: list[dict], settings: dict) -> list[dict]:
+    return [run_task(t, settings) for t in tasks]
+
+
+def _f(v) -> float:
+    try:
+        v = float(v)
+    except (TypeError, ValueError):
+        return math.nan
+    return v
+
+
+def _empty() -> dict:
+    nan = math.nan
+    return {"N": -1, "morphology": "", "E": nan, "E_bend": nan, "E_well": nan, "E_interface": nan, "E_metric": nan,
+            "kkt": nan, "max_residual": nan, "min_eig": nan, "stable": False, "self_intersect": False,
+            "under_resolved": False, "tail_ratio": nan, "coef_h": [], "coef_k": [], "coef_c": [],
+            "iterations": 0, "escapes": 0, "wall_s": 0.0}
