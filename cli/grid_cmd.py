@@ -1,0 +1,155 @@
+"""``loopsweep grid``: the branch census of a parameter plane, resumable."""
+
+from __future__ import annotations
+
+import sys
+
+import click
+
+from .main import BadInput, cli
+
+AXIS_OPTS = ("alpha", "C", "kappa0", "eps", "beta")
+FIXED_DEFAULTS = {"eps": 0.05, "beta": 20.0, "kappa0": 3.0}
+
+
+def _axis_option(name, help_):
+    return click.option(f"--{name}", name, type=str, default=None, help=help_)
+
+
+@cli.command()
+@click.argument("x_axis", required=False, metavar="X")
+@click.argument("y_axis", required=False, metavar="Y")
+@click.option("--grid", "grid_file", default=None, metavar="FILE|NAME",
+              help="read the grid from a TOML file, or a built-in grid by name (demo, alphaC_eps005, ...)")
+@_axis_option("alpha", "α: axis values if swept (e.g. 1:1024:11:log, or 1,4,16), else its fixed value [axis default 2^0..2^10]")
+@_axis_option("C", "C: axis values if swept (e.g. 0.05:0.95:19), else its fixed value [axis default C_total/2π, C_total = 0.3..6.0]")
+@_axis_option("kappa0", "κ0: axis values if swept, else fixed  [fixed default 3; axis default -6..6]")
+@_axis_option("eps", "ε: axis values if swept, else fixed  [fixed default 0.05]")
+@_axis_option("beta", "β: axis values if swept, else fixed  [fixed default 20]")
+@click.option("--m", "m", type=int, default=None, help="turning number  [default: 1]")
+@click.option("--nmode", type=int, default=None, help="Fourier modes per field  [default: 32]")
+@click.option("--nx", type=int, default=None, help="quadrature points  [default: 128]")
+@click.option("--convention", type=click.Choice(["equations", "table"]), default=None,
+              help="energy convention (see README)  [default: equations; the paper-figure grids use table]")
+@click.option("--no-closure", "no_closure", is_flag=True, default=None, help="drop the closure constraint")
+@click.option("--seeds", default=None, help="default seeds at every point, comma-separated  [default: circle,acorn,peanut,polygon]")
+@click.option("--perturbation", type=float, default=None, help="std of the Gaussian on the c modes of warm starts  [default: 0.01]")
+@click.option("--max-passes", type=int, default=None, help="stop after this many passes even without a fixed point  [default: 30]")
+@click.option("-o", "--output", default="results.parquet", show_default=True, type=click.Path(dir_okay=False),
+              help="the results store (a rerun of the same command resumes it)")
+@click.option("-j", "--jobs", type=int, default=2, show_default=True, help="worker processes")
+@click.option("-q", "--quiet", is_flag=True, help="no progress bars")
+@click.pass_context
+def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, **opts):
+    """Map every metastable branch over a plane of two parameters X, Y.
+
+    X and Y are two of alpha, C, kappa0, eps, beta.  Every point starts from the default
+    seeds; then passes of warm starts from every branch at every 3×3 neighbour (made
+    constraint-compliant, perturbed) run until a pass finds no new branch.  Every
+    certified minimum is stored in OUTPUT (Parquet, one row per point and branch); every
+    attempt, saddles and failures included, in OUTPUT.journal/.  Interrupt it at any time:
+    the same command resumes where it stopped and solves nothing twice.
+
+    \b
+    Examples:
+      loopsweep grid --grid demo -o demo.parquet          # built-in demo, about a minute
+      loopsweep grid alpha C --eps 0.05 -o aC.parquet      # the paper's (α, C) plane
+      loopsweep grid kappa0 C --alpha 64 --convention table
+      loopsweep grid alpha C --alpha 1:1024:6:log --C 0.1:0.7:7 --nmode 24
+    """
+    from ..sweep.grid import AXES, GridError, make_grid, parse_axis, read_grid_file, resolve_grid_path
+    from ..sweep.store import Store, StoreError
+
+    if jobs < 1:
+        raise BadInput(f"--jobs must be >= 1, got {jobs}")
+    explicit = {k for k, v in opts.items() if v is not None}
+    try:
+        file_spec = {"axes": {}, "params": {}, "sweep": {}, "name": ""}
+        if grid_file is not None:
+            file_spec = read_grid_file(resolve_grid_path(grid_file))
+            for given, name in ((x_axis, file_spec["x"]), (y_axis, file_spec["y"])):
+                if given is not None and given != name:
+                    raise BadInput(f"axes {x_axis} {y_axis} do not match the grid file's {file_spec['x']} {file_spec['y']}")
+            x_axis, y_axis = file_spec["x"], file_spec["y"]
+        if x_axis is None or y_axis is None:
+            raise BadInput("name two axes (e.g. 'loopsweep grid alpha C') or a grid file with --grid")
+        for a in (x_axis, y_axis):
+            if a not in AXES:
+                raise BadInput(f"unknown axis {a!r}; choose from {', '.join(AXES)}")
+        if x_axis == y_axis:
+            raise BadInput(f"the two axes must differ, got {x_axis} twice")
+        axes = dict(file_spec["axes"])
+        params = {k: v for k, v in FIXED_DEFAULTS.items()}
+        params.update(file_spec["params"])
+        for name in AXIS_OPTS:
+            val = opts.get(name)
+            if val is None:
+                continue
+            if name in (x_axis, y_axis):
+                axes[name] = parse_axis(name, val)
+            else:
+                try:
+                    params[name] = float(val)
+                except ValueError:
+                    raise BadInput(f"--{name} must be a single number when {name} is not an axis, got {val!r}") from None
+        for name in (x_axis, y_axis):
+            params.pop(name, None)
+        for a in AXIS_OPTS:
+            if a not in (x_axis, y_axis) and a not in params:
+                raise BadInput(f"{a} is not an axis: give its value with --{a}")
+        for name in ("m", "nmode", "nx", "convention"):
+            if opts.get(name) is not None:
+                params[name] = opts[name]
+        if opts.get("no_closure"):
+            params["closure"] = False
+        sweep = dict(file_spec["sweep"])
+        if opts.get("seeds") is not None:
+            sweep["seeds"] = tuple(s.strip() for s in opts["seeds"].split(",") if s.strip())
+        if opts.get("perturbation") is not None:
+            sweep["perturbation"] = opts["perturbation"]
+        if opts.get("max_passes") is not None:
+            sweep["max_passes"] = opts["max_passes"]
+        g = make_grid(x_axis, y_axis, axes, params, sweep, name=file_spec.get("name", ""))
+    except GridError as e:
+        raise BadInput(str(e)) from None
+
+    store = Store(output)
+    cfg, h = g.config(), g.config_hash()
+    try:
+        meta = store.check(cfg, h)
+        store.lock()
+    except StoreError as e:
+        raise BadInput(str(e)) from None
+    try:
+        store.init_journal(cfg, h)
+        nx, ny = g.shape
+        what = "resuming" if (meta is not None or any(store.journal.glob("part-*.parquet"))) else "starting"
+        click.echo(f"loopsweep grid: {what} {g.x_axis} × {g.y_axis} = {nx} × {ny} points, nmode={g.base.nmode}, "
+                   f"convention={g.base.convention}, {jobs} job(s) -> {output}", err=True)
+        from ..sweep.engine import Sweep
+
+        try:
+            summ = Sweep(g, store, jobs=jobs, progress=not quiet).run()
+        except KeyboardInterrupt:
+            click.echo(f"loopsweep grid: interrupted; finished solves are kept in {store.journal} — "
+                       "rerun the same command to resume", err=True)
+            return 130
+    finally:
+        store.unlock()
+    click.echo(_summary(summ, output))
+    return 0 if summ.complete else 1
+
+
+def _summary(s, output) -> str:
+    by_n = ", ".join(f"N={n}: {c}" for n, c in s.branches_by_N.items()) or "none"
+    fails = ", ".join(f"{k} {v}" for k, v in sorted(s.failure_statuses.items()))
+    lines = [
+        f"{'complete' if s.complete else 'NOT complete (max passes reached)'}: {s.passes} pass(es), "
+        f"{s.solves} solves in this run ({s.reused} reused from the journal), {s.wall_s:.1f} s",
+        f"solves per pass: {', '.join(map(str, s.solves_per_pass))}",
+        f"branches by N: {by_n}",
+        f"saddles: {s.saddles}   failures: {s.failures}{' (' + fails + ')' if fails else ''}",
+        s.ground_map,
+        f"results: {output}",
+    ]
+    return "\n".join(lines)
