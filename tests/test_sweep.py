@@ -1,0 +1,232 @@
+"""The sweep engine and its store: fixed point, resume, kill -9, determinism, refusals."""
+
+import contextlib
+import io
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from loopsweep.cli.main import main
+
+# A 3 × 4 plane at N_mode = 16 with wide interfaces (ε = 0.15, well resolved at 16 modes)
+SMALL = ["grid", "alpha", "C", "--alpha", "16,64,256", "--C", "0.3,0.4,0.5,0.6", "--eps", "0.15",
+         "--nmode", "16", "--nx", "64", "-q"]
+
+
+def run(args):
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main(args)
+    return code, out.getvalue(), err.getvalue()
+
+
+def census(path):
+    """The branch set: (i, j, N, E rounded to 1e-9) — independent of timings."""
+    d = pd.read_parquet(path)
+    return sorted((int(r.i), int(r.j), int(r.N), round(float(r.E), 9)) for r in d.itertuples())
+
+
+def journal(path):
+    return pd.read_parquet(str(path) + ".journal")
+
+
+@pytest.fixture(scope="module")
+def small_run(tmp_path_factory):
+    d = tmp_path_factory.mktemp("small")
+    out = d / "r.parquet"
+    code, so, se = run(SMALL + ["-o", str(out), "--jobs", "1"])
+    assert code == 0, se
+    return out, so
+
+
+def test_fixed_point_and_summary(small_run):
+    out, so = small_run
+    d = pd.read_parquet(out)
+    meta = json.loads(__import__("pyarrow.parquet", fromlist=["x"]).read_schema(out).metadata[b"loopsweep"])
+    assert meta["complete"] is True
+    assert meta["passes"] == len(meta["solves_per_pass"])
+    # the fixed point: replaying the engine's rule, the last pass found nothing new —
+    # every branch's origin pass is earlier than the last pass
+    assert d["pass"].max() < meta["passes"] - 1 or meta["passes"] == 1
+    assert "complete:" in so and "ground-state N" in so
+    # every grid point has at least the uniform state or a phase-separated minimum
+    assert len(d.groupby(["i", "j"])) == 12
+
+
+def test_branches_distinct_and_ground_state_lowest(small_run):
+    out, _ = small_run
+    d = pd.read_parquet(out)
+    assert d["stable"].all() and (d["status"] == "converged").all()
+    assert (d["min_eig"] >= -1e-6).all()
+    for (_, _), g in d.groupby(["i", "j"]):
+        gs = g[g.is_ground_state]
+        assert len(gs) == 1
+        assert gs.E.iloc[0] == g.E.min()
+        assert list(g.sort_values("branch").E) == sorted(g.E)
+        # no two branches with the same N within the dedup tolerance
+        for n, gn in g.groupby("N"):
+            E = np.sort(gn.E.to_numpy())
+            assert np.all(np.diff(E) > 1e-5 * np.maximum(1, np.abs(E[1:])))
+
+
+def test_stored_coefficients_reproduce_energies(small_run):
+    from loopsweep.core import Params, energy_parts
+
+    out, _ = small_run
+    d = pd.read_parquet(out)
+    for r in d.head(10).itertuples():
+        p = Params(alpha=r.alpha, beta=r.beta, eps=r.eps, kappa0=r.kappa0, m=r.m, C=r.C, nmode=r.nmode, nx=r.nx,
+                   convention=r.convention, closure=r.closure)
+        x = np.concatenate([r.coef_h, r.coef_k, r.coef_c])
+        assert energy_parts(x, p)["E"] == pytest.approx(r.E, rel=1e-12)
+
+
+def test_rerun_does_no_new_solve(small_run):
+    out, _ = small_run
+    before = census(out)
+    nparts = len(list(Path(str(out) + ".journal").glob("part-*")))
+    code, so, se = run(SMALL + ["-o", str(out), "--jobs", "1"])
+    assert code == 0, se
+    assert "0 solves in this run" in so
+    assert len(list(Path(str(out) + ".journal").glob("part-*"))) == nparts
+    assert census(out) == before
+
+
+def test_parallel_run_identical_apart_from_timings(small_run, tmp_path):
+    out, _ = small_run
+    out2 = tmp_path / "r2.parquet"
+    code, _, se = run(SMALL + ["-o", str(out2), "--jobs", "2"])
+    assert code == 0, se
+    a, b = pd.read_parquet(out), pd.read_parquet(out2)
+    drop = ["wall_s"]
+    a = a.drop(columns=drop).sort_values(["i", "j", "branch"]).reset_index(drop=True)
+    b = b.drop(columns=drop).sort_values(["i", "j", "branch"]).reset_index(drop=True)
+    pd.testing.assert_frame_equal(a, b)
+
+
+def test_kill_9_then_resume_gives_the_same_census(small_run, tmp_path):
+    out, _ = small_run
+    ref = census(out)
+    out3 = tmp_path / "k.parquet"
+    cmd = [sys.executable, "-m", "loopsweep"] + SMALL + ["-o", str(out3), "--jobs", "1"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    jdir = Path(str(out3) + ".journal")
+    deadline = time.time() + 120
+    # kill once some, but not all, batches of the second pass are on disk
+    while time.time() < deadline and proc.poll() is None:
+        parts = list(jdir.glob("part-p001-*")) if jdir.exists() else []
+        if len(parts) >= 2:
+            break
+        time.sleep(0.02)
+    assert proc.poll() is None, "the run finished before it could be killed; the test grid is too small"
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    killed_parts = len(list(jdir.glob("part-*")))
+    code, so, se = run(SMALL + ["-o", str(out3), "--jobs", "1"])
+    assert code == 0, se
+    import re
+
+    reused = int(re.search(r"\((\d+) reused from the journal\)", so).group(1))
+    assert reused > 0  # the journal survived and was used
+    assert census(out3) == ref
+    assert len(list(jdir.glob("part-*"))) > killed_parts
+
+
+def test_configuration_mismatch_refused(small_run):
+    out, _ = small_run
+    before = out.read_bytes()
+    args = [a if a != "0.15" else "0.1" for a in SMALL]
+    code, so, se = run(args + ["-o", str(out)])
+    assert code == 2
+    line = se.strip()
+    assert "\n" not in line and "different configuration" in line and "eps" in line
+    assert "-o NEW.parquet" in line
+    assert out.read_bytes() == before
+
+
+def test_second_run_on_a_locked_store_refuses(tmp_path):
+    import fcntl
+
+    out = tmp_path / "l.parquet"
+    lock = open(str(out) + ".lock", "a+")
+    fcntl.flock(lock.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+    try:
+        code, _, se = run(SMALL + ["-o", str(out)])
+    finally:
+        lock.close()
+    assert code == 2 and "in use by another loopsweep run" in se
+    assert not out.exists()
+
+
+BAD = [
+    (["grid", "alpha", "gamma"], "unknown axis 'gamma'"),
+    (["grid", "C", "C"], "the two axes must differ"),
+    (["grid", "alpha", "C", "--alpha", "1:1024:0:log"], "is empty"),
+    (["grid", "alpha", "C", "--alpha", "0:1024:5:log"], "log range needs START, STOP > 0"),
+    (["grid", "alpha", "C", "--eps", "0"], "eps must be > 0"),
+    (["grid", "alpha", "C", "--eps", "-0.1"], "eps must be > 0"),
+    (["grid", "alpha", "C", "--C", "0.5,1.2"], "C must lie in (0, 1)"),
+    (["grid", "alpha", "eps", "--C", "0"], "C must lie in (0, 1)"),
+    (["grid", "kappa0", "C"], "alpha is not an axis: give its value with --alpha"),
+    (["grid", "alpha", "C", "--jobs", "0"], "--jobs must be >= 1"),
+]
+
+
+@pytest.mark.parametrize("args,needle", BAD, ids=[b[1][:24] for b in BAD])
+def test_bad_input(args, needle, tmp_path):
+    out = tmp_path / "x.parquet"
+    code, so, se = run(args + ["-o", str(out)])
+    assert code == 2, se
+    assert len(se.strip().splitlines()) == 1 and needle in se, se
+    assert not out.exists() and not Path(str(out) + ".journal").exists()
+
+
+@pytest.mark.parametrize("text,needle", [
+    ("[grid\nx = 'alpha'", "malformed TOML"),
+    ("[grid]\nx = 'alpha'\ny = 'C'\n[params]\nepsilon = 0.1\n", "unknown key(s) in [params]: epsilon"),
+    ("[grid]\nx = 'alpha'\ny = 'C'\n[colour]\n", "unknown section(s) colour"),
+    ("[grid]\nx = 'alpha'\n", "[grid] needs both x and y"),
+    ("[grid]\nx = 'alpha'\ny = 'C'\n[axes]\nalpha = 'a:b:c'\n", "range must be START:STOP:COUNT"),
+])
+def test_bad_grid_file(text, needle, tmp_path):
+    f = tmp_path / "g.toml"
+    f.write_text(text)
+    out = tmp_path / "x.parquet"
+    code, _, se = run(["grid", "--grid", str(f), "-o", str(out)])
+    assert code == 2 and needle in se and len(se.strip().splitlines()) == 1, se
+    assert not out.exists()
+
+
+def test_foreign_output_never_overwritten(tmp_path):
+    out = tmp_path / "notes.parquet"
+    out.write_bytes(b"my precious data")
+    code, _, se = run(SMALL + ["-o", str(out)])
+    assert code == 2 and "not a Parquet file" in se and "refusing to overwrite" in se
+    assert out.read_bytes() == b"my precious data"
+    # a Parquet file that is not a loopsweep store
+    pd.DataFrame({"a": [1, 2]}).to_parquet(out)
+    before = out.read_bytes()
+    code, _, se = run(SMALL + ["-o", str(out)])
+    assert code == 2 and "not a loopsweep results file" in se
+    assert out.read_bytes() == before
+
+
+def test_builtin_grids_parse():
+    from loopsweep.sweep.grid import builtin_grids, make_grid, read_grid_file
+
+    names = builtin_grids()
+    assert {"demo", "alphaC_eps005", "alphaC_eps015", "k0C_alpha1", "k0C_alpha64", "k0C_alpha256"} <= set(names)
+    for name, path in names.items():
+        spec = read_grid_file(path)
+        g = make_grid(spec["x"], spec["y"], spec["axes"], spec["params"], spec["sweep"])
+        if name.startswith(("alphaC", "k0C")):
+            assert g.base.convention == "table"
+            assert g.shape[1] == 20 and abs(g.y_values[0] - 0.3 / (2 * np.pi)) < 1e-9
