@@ -57,6 +57,7 @@ def solve(seeds, solver, tol, as_json, save, **kw):
         row = {"seed": name, **sol.summary()}
         row["self_intersect"] = bool(sol.info.get("self_intersect", False))
         row["under_resolved"] = bool(sol.info.get("under_resolved", False))
+        row["escapes"] = sol.escapes
         rows.append(row)
         states.append({"params": p.to_dict(), "seed": name, "x": sol.x, "summary": row})
     if as_json:
@@ -86,15 +87,12 @@ def _table(p, rows, solver) -> str:
             f"nmode={p.nmode} nx={p.nx} convention={p.convention} closure={'on' if p.closure else 'off'} solver={solver}")
     cols = [("seed", "{:<8}"), ("N", "{:>2}"), ("morphology", "{:<10}"), ("E", "{:>11.5g}"), ("E_bend", "{:>10.4g}"),
             ("E_well", "{:>10.4g}"), ("E_interface", "{:>11.4g}"), ("E_metric", "{:>10.4g}"), ("stability", "{:<9}"),
-            ("min_eig", "{:>10.3g}"), ("kkt", "{:>9.2g}"), ("max_residual", "{:>12.2g}"), ("iter", "{:>4}"),
+            ("min_eig", "{:>10.3g}"), ("kkt", "{:>9.2g}"), ("max_residual", "{:>12.2g}"), ("iter", "{:>4}"), ("esc", "{:>3}"),
             ("wall_ms", "{:>8.1f}"), ("status", "{}")]
-    lines = [head, "  ".join(f"{c:<{len(f.format(0)) if c not in ('seed', 'morphology', 'stability', 'status') else 0}}"
-                              if False else c for c, f in cols)]
-    widths = []
     body = []
     for r in rows:
         vals = {**r, "stability": "minimum" if r["stable"] else "saddle" if r["status"] == "converged" else "-",
-                "iter": r["iterations"], "wall_ms": 1e3 * r["wall_s"]}
+                "iter": r["iterations"], "esc": r["escapes"], "wall_ms": 1e3 * r["wall_s"]}
         flags = (" self-intersecting" if r["self_intersect"] else "") + (" under-resolved" if r["under_resolved"] else "")
         body.append([f.format(vals[c]) for c, f in cols[:-1]] + [vals["status"] + flags])
     table = [[c for c, _ in cols]] + body
