@@ -6,7 +6,7 @@ Each iteration, at a feasible x (g(x) = 0 to round-off):
     K   = ∇²L + ρ JᵀJ + δ I                       (augmented Hessian; Cholesky succeeds
                                                    iff the reduced Hessian + δ is SPD for
                                                    ρ large enough — inertia correction:
-                                                   δ grows ×10 until it does)
+                                                   δ = 0 first, else grown ×4 until it does)
     [K  Jᵀ][p]   [−∇E]
     [J  0 ][ν] = [−g ]                            (ρJᵀJ does not change p when Jp = −g)
 
@@ -114,17 +114,25 @@ def newton_sqp(prob: Problem, x0: np.ndarray, tol: float = 1e-8, max_iter: int =
         JJ = Ja @ Ja.T
         rho = 10.0 * scale / max(float(np.min(np.linalg.eigvalsh(JJ))), 1e-12)
         Kbase = HL + rho * (Ja.T @ Ja)
-        # inertia correction: smallest δ (from the last one) that makes K SPD
-        delta = 0.0 if delta == 0.0 else max(delta_min * scale, delta / 3)
-        while True:
+        # inertia correction (after IPOPT): δ = 0 first; if K is not SPD, restart from
+        # the last δ that worked / 16 (or δ_min) and grow ×4 until the Cholesky succeeds
+        cf = None
+        for trial in range(60):
+            if trial == 0:
+                d_try = 0.0
+            elif trial == 1:
+                d_try = max(delta_min * scale * 100, delta / 16)
+            else:
+                d_try *= 4
+            if d_try > 1e6 * scale:
+                break
             try:
-                cf = sla.cho_factor(Kbase + delta * np.eye(n), check_finite=False)
+                cf = sla.cho_factor(Kbase + d_try * np.eye(n) if d_try else Kbase, check_finite=False)
                 break
             except sla.LinAlgError:
-                delta = max(delta * 10, delta_min * scale * 100)
-                if delta > 1e6 * scale:
-                    cf = None
-                    break
+                continue
+        if cf is not None:
+            delta = d_try if d_try > 0 else delta
         if cf is None:
             status, message = "singular", "inertia correction failed"
             break
@@ -160,6 +168,6 @@ def newton_sqp(prob: Problem, x0: np.ndarray, tol: float = 1e-8, max_iter: int =
                 status, message = "line_search_failed", f"no decrease along the Newton direction (KKT {kkt:.2e})"
             break
         if trace is not None:
-            trace.append({"it": nit, "E": Et, "kkt": kkt, "t": t, "tmax": tmax, "delta": delta, "scale": scale})
+            trace.append({"it": nit, "E": Et, "kkt": kkt, "t": t, "tmax": tmax, "delta": d_try, "scale": scale})
         x, E, grad = xt, Et, gt
     return Result.finish(x, status, message, nit, prob, t0, tol)
