@@ -340,6 +340,7 @@ class RHS:
     vn: np.ndarray
     flux: np.ndarray
     E: float
+    h: np.ndarray  # h on the velocity grid (the measure of the velocities)
 
 
 def rhs(x: np.ndarray, p: Params, fs: FlowSettings, mob: Mobility | None = None) -> RHS:
@@ -354,7 +355,7 @@ def rhs(x: np.ndarray, p: Params, fs: FlowSettings, mob: Mobility | None = None)
     xdot = -Mob @ r + fP
     dF = mob.stress_filter_dF() if mob.fP is not None else None
     vt, vn, flux = mob.velocities(r, dF)
-    return RHS(xdot, lam, float(grad @ xdot), float(r @ (Mob @ r)), vt, vn, flux, E)
+    return RHS(xdot, lam, float(grad @ xdot), float(r @ (Mob @ r)), vt, vn, flux, E, mob.f.h)
 
 
 def energy_forces(x: np.ndarray, p: Params, fs: FlowSettings | None = None) -> dict:
@@ -410,17 +411,54 @@ def paper_velocities(x: np.ndarray, p: Params, M: float = 1.0, m: int | None = N
 
 
 # -- starts -------------------------------------------------------------------------------------
-def start_state(p: Params, start, perturb: float = 0.0, rng_seed: int = 0) -> np.ndarray:
-    """A constraint-compliant start: a seed name ('uniform' = h ≡ 1, κ ≡ m, c ≡ C, the paper's
-    near-uniform start; the others from ``seeds``) or a coefficient vector, plus an optional
-    Gaussian perturbation of standard deviation ``perturb`` on every non-zero c mode (paper
-    App. D), then the zero mode of c reset to the mass and the state projected onto g = 0."""
+PROFILES = ("sharp", "cosine")
+
+
+def sharp_profile(p: Params, domains: int) -> np.ndarray:
+    """c on the quadrature grid: ``domains`` equal, equally spaced c ≈ 1 arcs of total length
+    2πC with the equilibrium interface profile ½[1 + tanh(d/(2√2 ε))] of W = ¼c²(1−c)²
+    (arcs centred at σ = π + 2πj/domains, so σ = 0 sits in the c ≈ 0 phase)."""
+    o = ops(p.nmode, p.nx)
+    half = np.pi * p.C / domains
+    wd = 2 * np.sqrt(2) * p.eps
+    c = np.zeros(o.nx)
+    for j in range(domains):
+        d = np.angle(np.exp(1j * (o.sigma - np.pi - 2 * np.pi * j / domains)))  # wrapped distance
+        c += 0.5 * (np.tanh((d + half) / wd) - np.tanh((d - half) / wd))
+    return c
+
+
+def start_state(p: Params, start, perturb: float = 0.0, rng_seed: int = 0, profile: str = "sharp") -> np.ndarray:
+    """A constraint-compliant start.
+
+    ``start`` is a seed name or a coefficient vector.  Seeds: 'uniform' = h ≡ 1, κ ≡ m, c ≡ C
+    (the paper's near-uniform start; c = C may be spinodal), 'circle' = the relaxed uniform
+    state of ``seeds``, and acorn / peanut / polygon with 1 / 2 / 3 c-domains (N = 2, 4, 6).
+    For those three, profile 'cosine' is the ``seeds`` start verbatim (c = C + a cos kσ — a
+    broad profile whose middle is spinodal, so the flow splits it into extra domains), and
+    'sharp' (default) puts equilibrium tanh interfaces on the same number of domains, with the
+    sharp-interface curvature κ = m + κ0(c − C) for 2 and 3 domains (closed by symmetry) and
+    the round curve for one.  Then an optional Gaussian perturbation of standard deviation
+    ``perturb`` on every non-zero c mode (paper App. D), the zero mode of c reset to the mass,
+    and the state projected onto g = 0.
+    """
+    if profile not in PROFILES:
+        raise ValueError(f"profile must be one of {', '.join(PROFILES)}, got {profile!r}")
     o = ops(p.nmode, p.nx)
     nc = o.nc
     if isinstance(start, str):
+        if start not in START_SEEDS:
+            raise ValueError(f"unknown seed {start!r}; choose from {', '.join(START_SEEDS)}")
         if start == "uniform":
             x = np.zeros(3 * nc)
             x[0], x[nc], x[2 * nc] = 1.0, float(p.m), p.C
+        elif start != "circle" and profile == "sharp":
+            k = {"acorn": 1, "peanut": 2, "polygon": 3}[start]
+            c = sharp_profile(p, k)
+            x = np.zeros(3 * nc)
+            x[0] = 1.0
+            x[2 * nc :] = o.from_grid(c)
+            x[nc : 2 * nc] = o.from_grid(p.m + (p.kappa0 * (c - c.mean()) if k >= 2 else 0.0 * c))
         else:
             x = seed(start, p)
     else:
@@ -433,7 +471,7 @@ def start_state(p: Params, start, perturb: float = 0.0, rng_seed: int = 0) -> np
     from .newton import project
 
     xp, ok = project(Problem(p), x)
-    if not ok:
+    if not ok or float(np.min(o.B @ xp[:nc])) <= 0:
         raise ValueError("the start could not be projected onto the constraints")
     return xp
 
@@ -611,21 +649,13 @@ def run_flow(p: Params, x0: np.ndarray, fs: FlowSettings, callback=None) -> Flow
             snapshots.append((len(series["t"]) - 1, t, np.array(x)))
         return row
 
-    def vel_rate(r: RHS | None, mob, lam, y, xdot):
-        if r is None:
-            _, grad = energy_grad(y, p)
-            z = grad - mob.J.T @ lam if mob.J.shape[0] == lam.size else grad
-            dF = mob.stress_filter_dF() if mob.fP is not None else None
-            vt, vn, fl = mob.velocities(z, dF)
-        else:
-            vt, vn, fl = r.vt, r.vn, r.flux
-        h = mob.f.h
+    def vel_rate(v, h, xdot):
+        vt, vn, fl = v
         vel = math.sqrt(float(np.sum(h * (vt**2 + vn**2 + fl**2)) / np.sum(h)))
-        rate = float(np.max(_field_norm(xdot, o.B)))
-        return vel, rate
+        return vel, float(np.max(_field_norm(xdot, o.B)))
 
     r0 = rhs(x0p, p, fs)
-    v0, rt0 = vel_rate(r0, Mobility(x0p, p, fs), r0.lam, x0p, r0.xdot)
+    v0, rt0 = vel_rate((r0.vt, r0.vn, r0.flux), r0.h, r0.xdot)
     row = record(0, 0.0, 0.0, 0, x0p, r0.dEdt, math.nan, r0.dissipation, v0, rt0, 0, 0.0, True)
     N_prev = row["N"]
     E_prev = row["E"]
@@ -639,15 +669,16 @@ def run_flow(p: Params, x0: np.ndarray, fs: FlowSettings, callback=None) -> Flow
     snap_i = 0
     xdot0 = r0.xdot
     while nstep < fs.max_steps:
-        # land exactly on snapshot times and t_end
+        # land exactly on snapshot times and t_end; near a target split the rest in two so
+        # that no step is much shorter than its predecessor (BDF2 step ratios stay ≤ 2)
         while snap_i < len(snap_times) and snap_times[snap_i] <= t * (1 + 1e-12):
             snap_i += 1
         target = snap_times[snap_i] if snap_i < len(snap_times) else fs.t_end
-        snap_hit = False
-        kk = k
-        if t + kk >= target * (1 - 1e-12) or (fs.adaptive and t + 1.05 * kk > target):
-            kk = target - t
-            snap_hit = True
+        kk, snap_hit = k, False
+        if t + kk >= target * (1 - 1e-12):
+            kk, snap_hit = target - t, True
+        elif fs.adaptive and t + 2 * kk > target:
+            kk = 0.5 * (target - t)
         order = 2 if len(xs) >= 2 else 1
         out = st.step(xs, ts, kk, order, lam)
         if out is None:
@@ -660,23 +691,24 @@ def run_flow(p: Params, x0: np.ndarray, fs: FlowSettings, callback=None) -> Flow
         y, lam_y, xdot, mob, nit = out
         E_y = float(energy_parts(y, p)["E"])
         h_min = float(np.min(Bf @ y[:nc]))
+        slack = ENERGY_SLACK * (1 + abs(E_prev))
         # energy check: a BDF2 step that raises E is redone as BDF1 (minimising movement)
-        if fs.energy_check and (E_y > E_prev + ENERGY_SLACK * (1 + abs(E_prev)) or h_min <= 0):
+        if fs.energy_check and (E_y > E_prev + slack or h_min <= 0):
             if order == 2:
                 out1 = st.step(xs, ts, kk, 1, lam)
                 if out1 is not None:
                     y1, l1, xd1, mob1, nit1 = out1
                     E1 = float(energy_parts(y1, p)["E"])
-                    if E1 <= E_prev + ENERGY_SLACK * (1 + abs(E_prev)) and float(np.min(Bf @ y1[:nc])) > 0:
-                        y, lam_y, xdot, mob, nit, E_y, order = y1, l1, xd1, mob1, nit + nit1, E1, 1
-                        h_min = float(np.min(Bf @ y[:nc]))
-            if E_y > E_prev + ENERGY_SLACK * (1 + abs(E_prev)) or h_min <= 0:
+                    h1 = float(np.min(Bf @ y1[:nc]))
+                    if E1 <= E_prev + slack and h1 > 0:
+                        y, lam_y, xdot, mob, nit, E_y, h_min, order = y1, l1, xd1, mob1, nit + nit1, E1, h1, 1
+            if E_y > E_prev + slack or h_min <= 0:
                 rej_energy += 1
-                if kk < 1e-14 * max(1.0, t):
-                    stop = "step_underflow"
-                    break
                 if not fs.adaptive:
                     stop = "energy_rise" if h_min > 0 else "h_nonpositive"
+                    break
+                if kk < 1e-14 * max(1.0, t):
+                    stop = "step_underflow"
                     break
                 k = 0.5 * kk
                 continue
@@ -684,10 +716,7 @@ def run_flow(p: Params, x0: np.ndarray, fs: FlowSettings, callback=None) -> Flow
         err = 0.0
         if fs.adaptive:
             fac, q = _lte_factor(ts, kk, order)
-            if q == 0:
-                pred = xs[-1] + kk * xdot0
-            else:
-                pred = _extrapolate(xs[-(q + 1):], ts[-(q + 1):], t + kk)
+            pred = xs[-1] + kk * xdot0 if q == 0 else _extrapolate(xs[-(q + 1):], ts[-(q + 1):], t + kk)
             scale = 1.0 + _field_norm(y, o.B)
             err = float(np.max(fac * _field_norm(y - pred, o.B) / (fs.tol * scale)))
             if err > 1.0:
@@ -699,25 +728,21 @@ def run_flow(p: Params, x0: np.ndarray, fs: FlowSettings, callback=None) -> Flow
                 continue
         # accept
         nstep += 1
-        t = t + kk
-        if snap_hit and abs(t - target) <= 1e-12 * max(1.0, target):
-            t = target
+        t = target if snap_hit else t + kk
         xs.append(y)
         ts.append(t)
         if len(xs) > 3:
             xs.pop(0)
             ts.pop(0)
-        _, grad = energy_grad(y, p)
-        dEdt = float(grad @ xdot)
-        z = grad - mob.J.T @ lam_y
-        diss = float(z @ (mob.Mob @ z))
-        vel, rate = vel_rate(None, mob, lam_y, y, xdot)
+        ry = rhs(y, p, fs)  # the exact semi-discrete right-hand side at the new state
+        st.nmob += 1
+        vel, rate = vel_rate((ry.vt, ry.vn, ry.flux), ry.h, ry.xdot)
         N_y = N_of(y)
         is_event = N_y != N_prev
-        row = record(nstep, t, kk, order, y, dEdt, (E_y - E_prev) / kk, diss, vel, rate, nit, err,
+        row = record(nstep, t, kk, order, y, ry.dEdt, (E_y - E_prev) / kk, ry.dissipation, vel, rate, nit, err,
                      snap_hit or is_event)
         if is_event:
-            events.append({"t": t, "step": nstep, "N_from": int(N_prev), "N_to": int(N_y),
+            events.append({"t": t, "t_prev": t - kk, "step": nstep, "N_from": int(N_prev), "N_to": int(N_y),
                            "kind": "merger" if N_y < N_prev else "creation"})
         N_prev, E_prev, lam = N_y, E_y, lam_y
         if callback is not None:
@@ -725,16 +750,12 @@ def run_flow(p: Params, x0: np.ndarray, fs: FlowSettings, callback=None) -> Flow
         if t >= fs.t_end * (1 - 1e-12):
             stop = "t_end"
             break
-        if abs(dEdt) <= fs.stat_dE * max(1.0, abs(E_y)) and vel <= fs.stat_vel and nstep >= 3:
+        if nstep >= 3 and abs(ry.dEdt) <= fs.stat_dE * max(1.0, abs(E_y)) and vel <= fs.stat_vel:
             stop = "stationary"
             break
         if fs.adaptive:
             grow = 2.0 if err == 0 else min(2.0, max(0.2, 0.9 * err ** (-1.0 / (order + 1))))
             k = min(kk * grow, fs.dt_max)
-            if not snap_hit:
-                k = max(k, kk * 0.2)
-            else:  # a step shortened to land on a snapshot does not limit the next one
-                k = min(max(k, series["dt"][-2] if len(series["dt"]) > 1 else k), fs.dt_max)
     if not snapshots or snapshots[-1][0] != len(series["t"]) - 1:
         snapshots.append((len(series["t"]) - 1, series["t"][-1], np.array(xs[-1])))
     ser = {kk: np.asarray(v) for kk, v in series.items()}

@@ -96,7 +96,9 @@ def parse_axis(axis: str, spec) -> list[float]:
                 raise GridError(f"axis {axis}: cannot read values {spec!r}") from None
     else:
         raise GridError(f"axis {axis}: cannot read values {spec!r}")
-    vals = [float(v) for v in vals]
+    # snap to 12 significant digits: geomspace(1, 1024, 11) gives 7.999999999999999 for 8,
+    # which would make `--at alpha=8` and axis labels miss by an ulp
+    vals = [float(f"{float(v):.12g}") for v in vals]
     if not vals:
         raise GridError(f"axis {axis}: no values")
     if any(not math.isfinite(v) for v in vals):
