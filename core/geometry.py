@@ -64,22 +64,28 @@ def morphology(N: int) -> str:
 def self_intersects(X: np.ndarray, Y: np.ndarray) -> bool:
     """True if two non-adjacent segments of the closed polyline cross (figure-8 shapes).
 
-    All segment pairs are tested (orientation signs); use ≤ 256 points (≈32k pairs)."""
+    Bounding boxes prune the pairs (an n×n boolean test), then orientation signs decide the
+    few candidates: O(n²) cheap comparisons instead of O(n²) orientation tests."""
     P = np.stack([X, Y], 1)
+    if not np.all(np.isfinite(P)):
+        return False
     Q = np.roll(P, -1, 0)
     n = P.shape[0]
-    i, j = np.triu_indices(n, k=2)
-    keep = ~((i == 0) & (j == n - 1))  # first and last segments share a vertex
-    i, j = i[keep], j[keep]
+    lo, hi = np.minimum(P, Q), np.maximum(P, Q)
+    ov = ((lo[:, None, 0] <= hi[None, :, 0]) & (lo[None, :, 0] <= hi[:, None, 0])
+          & (lo[:, None, 1] <= hi[None, :, 1]) & (lo[None, :, 1] <= hi[:, None, 1]))
+    ov = np.triu(ov, k=2)
+    ov[0, n - 1] = False  # the first and last segments share a vertex
+    i, j = np.nonzero(ov)
+    if i.size == 0:
+        return False
     a, b, c, d = P[i], Q[i], P[j], Q[j]
 
     def orient(p, q, r):
-        return (q[:, 0] - p[:, 0]) * (r[:, 1] - p[:, 1]) - (q[:, 1] - p[:, 1]) * (r[:, 0] - p[:, 0])
+        return np.sign((q[:, 0] - p[:, 0]) * (r[:, 1] - p[:, 1]) - (q[:, 1] - p[:, 1]) * (r[:, 0] - p[:, 0]))
 
-    if not (np.all(np.isfinite(P))):
-        return False
     o1, o2, o3, o4 = orient(a, b, c), orient(a, b, d), orient(c, d, a), orient(c, d, b)
-    return bool(np.any((np.sign(o1) * np.sign(o2) < 0) & (np.sign(o3) * np.sign(o4) < 0)))
+    return bool(np.any((o1 * o2 < 0) & (o3 * o4 < 0)))
 
 
 def tail_ratio(x: np.ndarray, p: Params) -> float:
