@@ -12,7 +12,7 @@ Each iteration, at a feasible x (g(x) = 0 to round-off):
 
 with one more row in J for the step only: tᵀp = 0, t the σ-shift generator (the shift is an
 exact zero mode of E and g; pinning the phase of the step keeps K well conditioned),
-then a fraction-to-boundary cap keeps h ≥ 0.1·h on the grid (E is unbounded below once
+then a fraction-to-boundary cap keeps h ≥ 0.5·h on the grid (E is unbounded below once
 h < 0), a step cap keeps |Δc| ≤ 0.1 on the grid (a trust radius: near a saddle the
 regularised step can be huge along the negative-curvature direction), and a backtracking Armijo search on E along x + t p, each trial point projected
 back onto g = 0 by min-norm Gauss–Newton (chord) steps x ← x − Jᵀ(JJᵀ)⁻¹g(x).  Because
@@ -36,6 +36,11 @@ from .result import Result
 from .stability import shift_generator
 
 DC_MAX = 0.1  # largest change of c on the grid in one step (c lives in [0, 1])
+H_KEEP = 0.5  # a step may at most halve h at any grid point (fraction to the boundary h = 0)
+# h this small somewhere means the iteration is pinching the filament (κ ~ 1/h, Hessian
+# ~ 1/h³): a recorded failure, not something to iterate on; physical minima at β = 20 have
+# h within a factor ~3 of 1
+H_COLLAPSE = 1e-3
 CTOL = 1e-11  # constraint residual target: the g_j are O(1) sums of Nx terms, so 1e-11 is ~1e4 ulp
 
 
@@ -140,11 +145,14 @@ def newton_sqp(prob: Problem, x0: np.ndarray, tol: float = 1e-8, max_iter: int =
         V = sla.cho_solve(cf, Ja.T, check_finite=False)
         nu = np.linalg.solve(Ja @ V, ga - Ja @ u)
         p = -u - V @ nu
-        # fraction to boundary on the grid values of h: h + t·dh ≥ 0.1 h
+        # fraction to boundary on the grid values of h: h + t·dh ≥ H_KEEP·h
         h = prob.o.B @ x[: prob.o.nc]
+        if float(h.min()) < H_COLLAPSE:
+            status, message = "h_collapse", f"min h = {h.min():.2e} < {H_COLLAPSE:g}: the filament pinches"
+            break
         dh = prob.o.B @ p[: prob.o.nc]
         neg = dh < 0
-        tmax = min(1.0, float(np.min(0.9 * h[neg] / -dh[neg]))) if np.any(neg) else 1.0
+        tmax = min(1.0, float(np.min((1 - H_KEEP) * h[neg] / -dh[neg]))) if np.any(neg) else 1.0
         # step cap (a trust radius in the state): |Δc| ≤ DC_MAX on the grid, so a step taken
         # with a strongly regularised Hessian near a saddle cannot jump to another basin
         dcmax = float(np.max(np.abs(prob.o.B @ p[2 * prob.o.nc :])))

@@ -1,7 +1,7 @@
 """The structured outcome of one minimisation (after SciPy's OptimizeResult).
 
 ``status`` is one of: converged, max_iter, line_search_failed, singular, infeasible, nan,
-h_nonpositive, solver_error.  A failure is an outcome, not an exception: the sweep records
+h_nonpositive, h_collapse, solver_error, not_converged, error.  A failure is an outcome, not an exception: the sweep records
 it and moves on.
 """
 
