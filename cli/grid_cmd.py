@@ -149,6 +149,8 @@ def _summary(s, output) -> str:
         f"solves per pass: {', '.join(map(str, s.solves_per_pass))}",
         f"branches by N: {by_n}",
         f"saddles: {s.saddles}   failures: {s.failures}{' (' + fails + ')' if fails else ''}",
+        "resolution check of weakly stable branches: "
+        + (", ".join(f"{k} {v}" for k, v in sorted(s.verified.items())) or "none needed"),
         s.ground_map,
         f"results: {output}",
     ]

@@ -35,6 +35,7 @@ class Branch:
     row: dict  # the attempt row that found it
     x: np.ndarray
     found_pass: int
+    verify: dict | None = None  # the resolution check, if the branch was weakly stable
 
 
 @dataclass
@@ -50,6 +51,7 @@ class Summary:
     wall_s: float = 0.0
     ground_map: str = ""
     failure_statuses: dict = field(default_factory=dict)
+    verified: dict = field(default_factory=dict)  # verify_status -> count
 
 
 def _chunks(tasks: list[dict], jobs: int) -> list[list[dict]]:
@@ -124,8 +126,12 @@ class Sweep:
                 r.pop("task_key", None)
                 r.pop("message", None)
                 E = r["E"]
+                v = b.verify or {}
                 rows.append({**r, "branch": rank, "branch_uid": b.uid, "is_ground_state": rank == 0,
                              "stability": "minimum", "pass": b.found_pass,
+                             "verify_nmode": v.get("nmode", 0), "verify_status": v.get("status", ""),
+                             "verify_N": v.get("N", -1), "verify_E": v.get("E", math.nan),
+                             "verify_min_eig": v.get("min_eig", math.nan),
                              **{f"f_{n}": (r[f"E_{n}"] / E if E else math.nan)
                                 for n in ("bend", "well", "interface", "metric")}})
         return rows
@@ -184,6 +190,8 @@ class Sweep:
                     bar.set_postfix(branches=nb + new, new=new, failures=fails, refresh=False)
                     bar.close()
                 self._write(cfg, h, started, summ, complete=False)
+            if summ.complete and self.s.verify_eig > 0:
+                self._verify(ex, journal, summ)
         for r in all_rows.values():
             if r["status"] != "converged":
                 summ.failures += 1
@@ -195,6 +203,58 @@ class Sweep:
         summ.ground_map = self.ground_map()
         self._write(cfg, h, started, summ, complete=summ.complete)
         return summ
+
+    def _verify(self, ex, journal, summ: Summary) -> None:
+        """Re-solve every weakly stable branch at verify_factor × N_mode from its own
+        coefficients; record whether it stays (confirmed), goes elsewhere (moved), is a
+        saddle there (saddle) or fails (failed).  The census itself is not changed."""
+        f = self.s.verify_factor
+        tasks, owners = [], {}
+        k = summ.passes
+        for pt in self.grid.points():
+            for b in self.census[pt]:
+                if not (b.row["min_eig"] < self.s.verify_eig):
+                    continue
+                i, j = pt
+                p = self.grid.params(i, j)
+                pf = p.with_(nmode=p.nmode * f, nx=p.nx * f)
+                t = {"key": task_key(self.pid[pt], "verify", b.uid), "params": pf.to_dict(), "i": i, "j": j,
+                     "point_id": self.pid[pt], "x_value": float(self.grid.x_values[i]),
+                     "y_value": float(self.grid.y_values[j]), "start": "verify", "x0": b.x.tolist(),
+                     "source": (i, j, b.uid), "pass": k}
+                tasks.append(t)
+                owners[t["key"]] = b
+        if not tasks:
+            return
+        done = {t["key"]: journal[t["key"]] for t in tasks if t["key"] in journal}
+        todo = [t for t in tasks if t["key"] not in journal]
+        summ.reused += len(done)
+        bar = _bar(len(tasks), len(done), k, self.progress)
+        if bar is not None:
+            bar.set_description(f"verify ×{f} modes")
+        for rows in ex.map(_chunks(todo, self.jobs), self.settings):
+            self.store.append(k, rows)
+            for r in rows:
+                done[r["task_key"]] = r
+            summ.solves += len(rows)
+            if bar is not None:
+                bar.update(len(rows))
+        if bar is not None:
+            bar.close()
+        for key, b in owners.items():
+            r = done[key]
+            E0 = b.row["E"]
+            if r["status"] != "converged":
+                st = "failed"
+            elif not r["stable"]:
+                st = "saddle"
+            elif r["N"] == b.row["N"] and abs(r["E"] - E0) <= 1e-3 * max(1.0, abs(E0)):
+                st = "confirmed"
+            else:
+                st = "moved"
+            b.verify = {"nmode": r["nmode"], "status": st, "N": r["N"], "E": r["E"], "min_eig": r["min_eig"]}
+            summ.verified[st] = summ.verified.get(st, 0) + 1
+        summ.solves_per_pass.append(len(tasks))
 
     def _write(self, cfg, h, started, summ: Summary, complete: bool) -> None:
         meta = {"config": cfg, "config_hash": h, "versions": versions(), "started": started, "finished": _now(),

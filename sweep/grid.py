@@ -122,6 +122,15 @@ class SweepSettings:
     # differ by up to ~1e-6 relative at N_mode = 16; 1e-5 merges those and still separates
     # branches whose energies differ in the fifth digit
     e_tol: float = 1e-5
+    # resolution check: every branch whose smallest reduced-Hessian eigenvalue is below
+    # verify_eig is re-solved from its own coefficients at verify_factor × N_mode.  Grid
+    # pinning (aliasing) can make a state that is a saddle, or not stationary at all, in the
+    # resolved problem look weakly stable at N_mode = 32: the N = 6 polygon at the Table
+    # point has min_eig 2.6e-3 at N_mode = 32 and slides to N = 4 at 48, 64 and 96 modes.
+    # Genuine minima measured at ε = 0.05 have min_eig ≳ 0.05, so 0.05 catches the suspects
+    # (0 switches the check off).
+    verify_eig: float = 0.05
+    verify_factor: int = 2
 
     def __post_init__(self):
         bad = [s for s in self.seeds if s not in SEED_NAMES]
@@ -133,6 +142,10 @@ class SweepSettings:
             raise GridError(f"max_passes must be a positive integer, got {self.max_passes!r}")
         if not self.tol > 0:
             raise GridError(f"tol must be > 0, got {self.tol!r}")
+        if not self.verify_eig >= 0:
+            raise GridError(f"verify_eig must be >= 0, got {self.verify_eig!r}")
+        if int(self.verify_factor) != self.verify_factor or self.verify_factor < 1:
+            raise GridError(f"verify_factor must be an integer >= 1, got {self.verify_factor!r}")
 
 
 @dataclass(frozen=True)
@@ -199,7 +212,8 @@ class Grid:
 
 
 PARAM_KEYS = ("alpha", "beta", "eps", "kappa0", "m", "C", "nmode", "nx", "convention", "closure")
-SWEEP_KEYS = ("seeds", "perturbation", "max_passes", "solver", "tol", "max_escapes", "e_tol")
+SWEEP_KEYS = ("seeds", "perturbation", "max_passes", "solver", "tol", "max_escapes", "e_tol", "verify_eig",
+              "verify_factor")
 
 
 def builtin_grids() -> dict[str, Path]:

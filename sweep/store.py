@@ -57,7 +57,9 @@ ORIGIN_FIELDS = [("found_by", _S), ("source_i", _I), ("source_j", _I), ("source_
 BRANCH_SCHEMA = pa.schema(POINT_FIELDS + [("branch", _I), ("branch_uid", _S), ("is_ground_state", _B),
                                           ("stability", _S), ("f_bend", _F), ("f_well", _F),
                                           ("f_interface", _F), ("f_metric", _F)]
-                          + STATE_FIELDS + ORIGIN_FIELDS)
+                          + STATE_FIELDS + ORIGIN_FIELDS
+                          + [("verify_nmode", _I), ("verify_status", _S), ("verify_N", _I), ("verify_E", _F),
+                             ("verify_min_eig", _F)])
 ATTEMPT_SCHEMA = pa.schema([("task_key", _S)] + POINT_FIELDS + STATE_FIELDS + ORIGIN_FIELDS + [("message", _S)])
 
 REQUIRED_COLUMNS = [f.name for f in BRANCH_SCHEMA]

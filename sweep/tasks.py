@@ -3,7 +3,7 @@
 A task is a plain dict (picklable, cheap to ship to a worker):
     key        content hash of (point, start, source branch) — the journal key and the RNG seed
     params     the point's Params as a dict;  i, j, point_id, x_value, y_value
-    start      "seed:<name>" or "neighbour"
+    start      "seed:<name>", "neighbour", or "verify" (re-solve a branch at a finer N_mode)
     x0         the source branch's coefficients (warm starts only)
     source     (i, j, uid) of the source branch, or (-1, -1, "")
     pass       the pass number
@@ -25,6 +25,7 @@ import numpy as np
 from ..core.params import Params
 from ..core.seeds import comply
 from ..core.solve import solve
+from ..core.state import resample
 
 
 def point_id(p: Params) -> str:
@@ -45,8 +46,15 @@ def run_task(task: dict, settings: dict) -> dict:
         "solver": settings["solver"],
     }
     try:
+        escapes = settings["max_escapes"]
         if task["start"].startswith("seed:"):
             start = task["start"][5:]
+        elif task["start"] == "verify":
+            # the branch's own coefficients, zero-padded to the finer resolution; no
+            # perturbation and no saddle escape: the question is whether it stays put
+            x = np.asarray(task["x0"], float)
+            start = resample(x, x.size // 3, p.nmode)
+            escapes = 0
         else:
             x0 = comply(np.asarray(task["x0"], float), p)
             std = settings["perturbation"]
@@ -55,7 +63,7 @@ def run_task(task: dict, settings: dict) -> dict:
                 nc = p.n_coef
                 x0[2 * nc + 1 : 3 * nc] += rng.normal(0.0, std, nc - 1)
             start = x0
-        sol = solve(p, start, solver=settings["solver"], tol=settings["tol"], max_escapes=settings["max_escapes"])
+        sol = solve(p, start, solver=settings["solver"], tol=settings["tol"], max_escapes=escapes)
     except Exception as e:  # a failed solve is an outcome, never a crash of the sweep
         return {**base, **_empty(), "status": "error", "message": f"{type(e).__name__}: {e}"[:300]}
     r = sol.result

@@ -230,3 +230,36 @@ def test_builtin_grids_parse():
         if name.startswith(("alphaC", "k0C")):
             assert g.base.convention == "table"
             assert g.shape[1] == 20 and abs(g.y_values[0] - 0.3 / (2 * np.pi)) < 1e-9
+
+
+def test_resolution_check_fields(small_run):
+    """Weakly stable branches (min_eig < verify_eig) carry the result of a re-solve at twice
+    the modes; the others are not re-solved."""
+    out, _ = small_run
+    d = pd.read_parquet(out)
+    weak = d[d.min_eig < 0.05]
+    strong = d[d.min_eig >= 0.05]
+    assert (strong.verify_status == "").all() and (strong.verify_nmode == 0).all()
+    assert weak.verify_status.isin(["confirmed", "moved", "saddle", "failed"]).all()
+    assert (weak.verify_nmode == 2 * weak.nmode).all()
+    conf = weak[weak.verify_status == "confirmed"]
+    assert (conf.verify_N == conf.N).all()
+    assert np.allclose(conf.verify_E, conf.E, rtol=1e-3)
+
+
+def test_verify_task_exposes_the_table_point_polygon_artifact():
+    """The N = 6 'minimum' found at N_mode = 32 at the Table point (min_eig ≈ 2.6e-3) is a
+    grid-pinning artifact: re-solved at N_mode = 64 from its own coefficients it slides to
+    the N = 4 peanut, E ≈ 24.66 (paper Table 1: 25)."""
+    from loopsweep.core import Params, solve
+    from loopsweep.sweep.tasks import run_task
+
+    p = Params(alpha=1024, C=0.43, nmode=32, nx=128, convention="table")
+    s = solve(p, "polygon")
+    assert s.info["N"] == 6 and s.stable and s.min_eig < 0.05
+    pf = p.with_(nmode=64, nx=256)
+    task = {"key": "0" * 20, "params": pf.to_dict(), "i": 0, "j": 0, "point_id": "x", "x_value": 0.0,
+            "y_value": 0.0, "start": "verify", "x0": s.x.tolist(), "source": (0, 0, "u"), "pass": 9}
+    r = run_task(task, {"solver": "newton", "tol": 1e-8, "perturbation": 0.01, "max_escapes": 2})
+    assert r["status"] == "converged" and r["stable"] and r["N"] == 4
+    assert r["E"] == pytest.approx(24.66, abs=0.01)
