@@ -353,6 +353,9 @@ def rhs(x: np.ndarray, p: Params, fs: FlowSettings, mob: Mobility | None = None)
     lam = np.linalg.solve(J @ MJ, J @ (Mob @ grad) - (J @ fP if mob.fP is not None else 0.0))
     r = grad - J.T @ lam
     xdot = -Mob @ r + fP
+    # J ẋ = 0 holds to round-off times ‖𝓜‖ (entries up to ~k⁴); remove that normal component,
+    # which would otherwise reach ∇E·ẋ multiplied by λ
+    xdot -= J.T @ np.linalg.solve(J @ J.T, J @ xdot)
     dF = mob.stress_filter_dF() if mob.fP is not None else None
     vt, vn, flux = mob.velocities(r, dF)
     return RHS(xdot, lam, float(grad @ xdot), float(r @ (Mob @ r)), vt, vn, flux, E, mob.f.h)
@@ -544,7 +547,7 @@ class _Stepper:
         n, m = self.n, self.m
         A = lu = None
         prev = math.inf
-        for it in range(1, 13):
+        for it in range(1, 21):
             E, grad = energy_grad(y, self.p)
             J = self.prob.jacobian(y)
             g = self.prob.constraints(y)
@@ -564,22 +567,21 @@ class _Stepper:
                     return None
                 self.nlu += 1
             sol = sla.lu_solve(lu, -np.concatenate([R1, g]), check_finite=False)
-            dy, dl = sol[:n], sol[n:]
             if not np.all(np.isfinite(sol)):
                 return None
+            dy, dl = sol[:n], sol[n:]
             y = y + dy
             lam = lam + dl
             self.nnewton += 1
             size = float(np.max(_field_norm(dy, self.o.B)))
             if size <= NEWTON_TOL * (1 + float(np.max(_field_norm(y, self.o.B)))):
-                gmax = float(np.max(np.abs(self.prob.constraints(y))))
-                if gmax <= CTOL:
+                if float(np.max(np.abs(self.prob.constraints(y)))) <= CTOL:
                     xdot = (a0 * y + a1 * xn + a2 * xnm1) / k
                     return y, lam, xdot, mob, it
-            if it >= 3 and size > 0.5 * prev:  # chord stalls: refresh the Hessian
-                lu = None
-            if it >= 6 and size > prev:
+            if it >= 4 and size > prev:  # diverging
                 return None
+            if size > 0.1 * prev:  # the chord contracts slowly: refresh the Hessian (full Newton)
+                lu = None
             prev = size
         return None
 

@@ -1,0 +1,140 @@
+"""The paper's Fig. PDE_solution from a flow file: the waterfall of c (red), κ (orange) and
+g = h² (green) against σ at a sequence of times, inset loop shapes at chosen times (A, B, ...),
+and the energy components against log t."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+COLORS = {"c": "#d62728", "k": "#ff7f0e", "g": "#2ca02c"}
+ENERGY_STYLE = [("E", "E", "k", "-"), ("E_bend", "E_bend", "#ff7f0e", "-"), ("E_well", "E_well", "#1f77b4", "-"),
+                ("E_interface", "E_interface", "#9467bd", "-"), ("E_metric", "E_metric", "#2ca02c", "-")]
+
+
+def _choose(ts: np.ndarray, n: int, must=()) -> list[int]:
+    """Indices into ts (ascending): ``must`` first, then filled log-evenly in t to n in all."""
+    idx = set(int(i) for i in must)
+    if len(ts) <= n:
+        return list(range(len(ts)))
+    pos = ts[ts > 0]
+    if pos.size:
+        for t in np.geomspace(pos.min(), pos.max(), n):
+            if len(idx) >= n:
+                break
+            j = int(np.argmin(np.abs(np.log(np.maximum(ts, pos.min() * 1e-3)) - np.log(t))))
+            idx.add(j)
+    return sorted(idx)[: max(n, len(must))]
+
+
+def plot_flow(path: str, outdir: str, fmt: str = "png", inset_times=None, curves: int = 12) -> list[str]:
+    """Draw Fig. PDE_solution for the flow file ``path`` into ``outdir``; returns the paths.
+
+    inset_times: times for the inset shapes (nearest snapshots); default t = 0, the events,
+    the end, filled log-evenly to five.  curves: number of waterfall curves.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.collections import LineCollection
+
+    from ..core.geometry import embedding, fine_fields
+    from ..core.params import Params
+    from .flow_cmd import read_flow
+
+    df, meta = read_flow(path)
+    p = Params.from_dict(meta["params"])
+    snaps = df[df["snapshot"]].reset_index(drop=True)
+    ts = snaps["t"].to_numpy(float)
+    X = [np.concatenate([np.asarray(r[c], float) for c in ("coef_h", "coef_k", "coef_c")]) for _, r in snaps.iterrows()]
+    events = meta.get("events", [])
+    ev_idx = [int(np.argmin(np.abs(ts - e["t"]))) for e in events]
+
+    # inset choice: start, events (spread over at most 3), end
+    if inset_times is None:
+        must = [0, len(ts) - 1]
+        if ev_idx:
+            pick = np.unique(np.linspace(0, len(ev_idx) - 1, min(3, len(ev_idx))).round().astype(int))
+            must += [ev_idx[i] for i in pick]
+        ins = _choose(ts, 5, must)
+    else:
+        ins = sorted({int(np.argmin(np.abs(ts - t))) for t in inset_times})
+    wf = sorted(set(_choose(ts, curves, [0, len(ts) - 1])) | set(ins))
+    letters = {i: chr(ord("A") + n) for n, i in enumerate(ins)}
+
+    fig = plt.figure(figsize=(10, 12), constrained_layout=True)
+    gs = fig.add_gridspec(3, len(ins), height_ratios=[1.25, 4.2, 2.6])
+    # -- insets
+    cmap = plt.get_cmap("viridis")
+    for n, i in enumerate(ins):
+        ax = fig.add_subplot(gs[0, n])
+        xs, ys = embedding(X[i], p, 512)
+        _, _, _, c = fine_fields(X[i], p, 512)
+        xs, ys = xs - xs.mean(), ys - ys.mean()
+        pts = np.stack([np.append(xs, xs[0]), np.append(ys, ys[0])], 1)
+        segs = np.stack([pts[:-1], pts[1:]], 1)
+        lc = LineCollection(segs, cmap=cmap, norm=plt.Normalize(0, 1), linewidths=2.2)
+        lc.set_array(np.clip(c, 0, 1))
+        ax.add_collection(lc)
+        th = np.linspace(0, 2 * np.pi, 200)
+        ax.plot(np.cos(th), np.sin(th), "--", color="0.6", lw=0.8)
+        ax.plot([xs[0]], [ys[0]], "o", ms=4, mfc="none", mec="k")
+        r = 1.15 * max(1.0, np.max(np.abs(pts)))
+        ax.set_xlim(-r, r)
+        ax.set_ylim(-r, r)
+        ax.set_aspect("equal")
+        ax.set_xticks([])
+        ax.set_yticks([])
+        ax.set_title(f"{letters[i]}: t = {ts[i]:.3g}, N = {int(snaps['N'][i])}", fontsize=9)
+    # -- waterfall
+    ax = fig.add_subplot(gs[1, :])
+    fields = [fine_fields(X[i], p, 512) for i in wf]
+    lo = min(min(f[3].min(), f[2].min(), (f[1] ** 2).min()) for f in fields)
+    hi = max(max(f[3].max(), f[2].max(), (f[1] ** 2).max()) for f in fields)
+    step = 0.55 * (hi - lo)
+    for row, (i, (sig, h, k, c)) in enumerate(zip(wf, fields)):
+        off = row * step
+        ax.plot(sig, c + off, color=COLORS["c"], lw=1.3, label="c" if row == 0 else None)
+        ax.plot(sig, k + off, color=COLORS["k"], lw=1.1, label="κ" if row == 0 else None)
+        ax.plot(sig, h * h + off, color=COLORS["g"], lw=1.1, label="g = h²" if row == 0 else None)
+        ax.text(2 * np.pi * 1.01, off + 0.5, f"t = {ts[i]:.3g}", fontsize=8, va="center")
+        if i in letters:
+            ax.text(-0.12, off + 0.5, letters[i], fontsize=11, fontweight="bold", va="center", ha="right")
+    ax.set_xlim(0, 2 * np.pi)
+    ax.set_xticks(np.linspace(0, 2 * np.pi, 5), ["0", "π/2", "π", "3π/2", "2π"])
+    ax.set_xlabel("σ")
+    ax.set_yticks([])
+    ax.set_ylabel("later times stacked upwards")
+    ax.legend(loc="upper left", fontsize=9, ncol=3)
+    ax.set_title(f"gradient flow: α={p.alpha:g}, β={p.beta:g}, ε={p.eps:g}, κ0={p.kappa0:g}, C={p.C:g}, "
+                 f"M={meta['flow']['M']:g} ({p.convention} convention)", fontsize=10)
+    # -- energies against log t
+    ax = fig.add_subplot(gs[2, :])
+    t = df["t"].to_numpy(float)
+    keep = t > 0
+    for col, lab, colr, ls in ENERGY_STYLE:
+        y = df[col].to_numpy(float)
+        ax.plot(t[keep], np.maximum(y[keep], 1e-300), ls, color=colr, lw=1.6 if col == "E" else 1.1, label=lab)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("t")
+    ax.set_ylabel("energy")
+    for e in events:
+        ax.axvline(e["t"], color="0.75", lw=0.7, ls=":")
+    ax2 = ax.twinx()
+    dedt = -df["dEdt"].to_numpy(float)
+    ok = keep & (dedt > 0)
+    ax2.plot(t[ok], dedt[ok], color="0.55", lw=0.8, label="−dE/dt")
+    ax2.set_yscale("log")
+    ax2.set_ylabel("−dE/dt", color="0.45")
+    h1, l1 = ax.get_legend_handles_labels()
+    h2, l2 = ax2.get_legend_handles_labels()
+    ax.legend(h1 + h2, l1 + l2, fontsize=8, ncol=3, loc="lower left")
+    os.makedirs(outdir, exist_ok=True)
+    stem = os.path.splitext(os.path.basename(path))[0]
+    out = os.path.join(outdir, f"{stem}_pde_solution.{fmt}")
+    fig.savefig(out, dpi=130)
+    plt.close(fig)
+    return [out]

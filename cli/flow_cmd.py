@@ -1,0 +1,407 @@
+"""``loopsweep flow``: gradient-flow dynamics from a seed, a saved state or a stored branch.
+
+The flow file (Parquet) holds one row per accepted time step (t = 0 first):
+
+    step, t, dt, order       step number, time, step size, BDF order used (1 or 2)
+    E, E_bend, E_well, E_interface, E_metric    the energy and its four parts (minimiser's functions)
+    dEdt                     ∇E·ẋ, the chain rule along the step's velocity
+    dEdt_fd                  (E_n − E_{n−1})/dt
+    dissipation              (∇E − Jᵀλ)ᵀ𝓜(∇E − Jᵀλ) ≥ 0   (dEdt = −dissipation without the P filter)
+    N                        interface count
+    res_turning, res_mass, res_closure   |constraint residuals| (closure: length of the pair)
+    h_min, vel, rate         min h on a fine grid, RMS velocity (v_t, v_n, J), max |∂t field|
+    newton, err              Newton iterations of the step, its local-error estimate / tol
+    snapshot                 true on rows that carry the state:
+    coef_h, coef_k, coef_c   its Fourier coefficients ([a0, a1..aN, b1..bN]), else null
+
+and file metadata key ``loopsweep``: JSON {"format": "loopsweep-flow", "version": 1,
+"params", "flow" (settings), "start", "events" [{t, step, N_from, N_to, kind}], "stop",
+"stats", "final", "versions"}.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+
+import click
+
+from .main import BadInput, cli
+from .options import model_options
+
+FORMAT = "loopsweep-flow"
+VERSION = 1
+META_KEY = b"loopsweep"
+PARAM_NAMES = ("alpha", "beta", "eps", "kappa0", "m", "C", "nmode", "nx")
+
+
+@cli.command()
+@model_options(required=())
+@click.option("--seed", "seed_name", default=None,
+              help="start from a named seed: uniform (h≡1, κ≡m, c≡C), circle, acorn, peanut, polygon")
+@click.option("--profile", type=click.Choice(["sharp", "cosine"]), default="sharp",
+              help="c profile of the acorn/peanut/polygon seeds: sharp tanh domains, or solve's cosine seed")
+@click.option("--state", "state_file", default=None, type=click.Path(dir_okay=False),
+              help="start from a state written by 'loopsweep solve --save' (parameters taken from it)")
+@click.option("--index", "state_index", type=int, default=0, help="which state of --state (0-based)")
+@click.option("--from", "results_file", default=None, type=click.Path(dir_okay=False),
+              help="start from a branch of a results file (with --at and --branch or --N)")
+@click.option("--at", "at_spec", default=None, help="parameter point in --from, e.g. alpha=64,C=0.43 (matched to 1e-9 relative)")
+@click.option("--branch", type=int, default=None, help="branch index at that point (0 = lowest energy)")
+@click.option("--N", "branch_N", type=int, default=None, help="instead of --branch: the lowest branch with this interface count")
+@click.option("--perturb", type=float, default=0.0, help="std of a Gaussian added to every non-zero c mode (paper: 0.01)")
+@click.option("--rng-seed", type=int, default=0, help="seed of that perturbation")
+@click.option("--M", "mobility", type=float, default=1.0, help="mobility M of the coverage flux J = −M ∂s μ")
+@click.option("--t-end", type=float, default=2.0, help="integrate to this time")
+@click.option("--dt", type=float, default=None, help="fixed time step (default: adaptive)")
+@click.option("--dt0", type=float, default=1e-7, help="first step of an adaptive run")
+@click.option("--dt-max", type=float, default=None, help="largest adaptive step (default: none)")
+@click.option("--tol", type=float, default=1e-4, help="local-error tolerance per step (on the grid fields)")
+@click.option("--filter-P", "filter_P", type=float, default=0.0,
+              help="strength s of the low-pass filter exp(−s(k/N)^q) on the stress P (0 = off; not variational)")
+@click.option("--filter-vn", type=float, default=0.0, help="strength of the same filter on v_n (0 = off; keeps dE/dt ≤ 0)")
+@click.option("--filter-order", type=int, default=16, help="order q of both filters")
+@click.option("--dealias", type=float, default=1.5, help="velocity grid = dealias × nx points (1.5 = the 3/2 rule)")
+@click.option("--stat-tol", type=float, default=1e-10, help="stationary when |dE/dt| ≤ stat-tol·max(1,|E|) ...")
+@click.option("--vel-tol", type=float, default=1e-7, help="... and the RMS velocity ≤ vel-tol")
+@click.option("--max-steps", type=int, default=1_000_000, help="stop after this many steps")
+@click.option("--snapshots", type=int, default=40, help="log-spaced snapshot times (plus t=0, events and the end)")
+@click.option("--no-energy-check", is_flag=True, help="do not reject steps that raise E")
+@click.option("-o", "--output", default="flow.parquet", type=click.Path(dir_okay=False), help="the flow file (Parquet)")
+@click.option("-q", "--quiet", is_flag=True, help="no progress lines on stderr")
+@click.pass_context
+def flow(ctx, seed_name, profile, state_file, state_index, results_file, at_spec, branch, branch_N, perturb, rng_seed,
+         mobility, t_end, dt, dt0, dt_max, tol, filter_P, filter_vn, filter_order, dealias, stat_tol, vel_tol,
+         max_steps, snapshots, no_energy_check, output, quiet, **kw):
+    """Integrate the coupled h, κ, c gradient flow (paper eqs. evolution_gkc, vt_vn).
+
+    The forces are those of the energy 'solve' minimises (same discretisation and
+    convention), so the flow's fixed points are solve's minima.  Time stepping is adaptive
+    variable-step BDF2 with all stiff terms implicit (see README).  Stops at --t-end or when
+    stationary; changes of the interface count N are reported as merger/creation events.
+
+    \b
+    Examples (the paper's Fig. PDE_solution):
+      loopsweep flow --alpha 64 --C 0.43 --seed acorn --perturb 0.01 --t-end 20 -o left.parquet
+      loopsweep flow --alpha 256 --C 0.55 --seed uniform --perturb 0.001 --t-end 5 -o right.parquet
+      loopsweep flow --state states.json --index 2 --t-end 1
+      loopsweep flow --from results.parquet --at alpha=64,C=0.43 --branch 0
+    """
+    import numpy as np
+
+    from ..core.flow import FlowSettings, run_flow, start_state
+
+    for name, v in (("--t-end", t_end), ("--dt", dt), ("--dt0", dt0), ("--dt-max", dt_max), ("--tol", tol),
+                    ("--M", mobility)):
+        if v is not None and not (v > 0 and math.isfinite(v)):
+            raise BadInput(f"{name} must be a positive number, got {v:g}")
+    if not (perturb >= 0 and math.isfinite(perturb)):
+        raise BadInput(f"--perturb must be >= 0, got {perturb:g}")
+    sources = [s for s in (seed_name and "--seed", state_file and "--state", results_file and "--from") if s]
+    if len(sources) != 1:
+        raise BadInput("give exactly one start: --seed NAME, --state FILE or --from RESULTS"
+                       + (f" (got {' and '.join(sources)})" if sources else ""))
+    try:
+        fs = FlowSettings(M=mobility, t_end=t_end, dt=dt, dt0=dt0, dt_max=math.inf if dt_max is None else dt_max,
+                          tol=tol, filter_P=filter_P, filter_vn=filter_vn, filter_order=filter_order,
+                          dealias=dealias, stat_dE=stat_tol, stat_vel=vel_tol, max_steps=max_steps,
+                          energy_check=not no_energy_check, snapshots=snapshots)
+    except ValueError as e:
+        raise BadInput(f"flow setting: {e}") from None
+
+    explicit = {k: v for k, v in kw.items() if _given(ctx, k)}
+    start_info = {"perturb": perturb, "rng_seed": rng_seed}
+    if seed_name:
+        if kw.get("alpha") is None or kw.get("C") is None:
+            raise BadInput("--seed needs --alpha and --C")
+        p = _params(None, kw)
+        start = seed_name
+        start_info.update(kind="seed", seed=seed_name, profile=profile)
+    elif state_file:
+        from ..sweep.statefile import StateFileError, read_states
+
+        try:
+            states = read_states(state_file)
+        except StateFileError as e:
+            raise BadInput(str(e)) from None
+        if not 0 <= state_index < len(states):
+            raise BadInput(f"--index {state_index} out of range: {state_file} holds {len(states)} state(s)")
+        st = states[state_index]
+        p = _params(st["params"], explicit)
+        start = np.asarray(st["x"], float)
+        if p.nmode != st["params"].nmode:
+            from ..core.state import resample
+
+            start = resample(start, st["params"].n_coef, p.nmode)
+        start_info.update(kind="state", file=os.path.abspath(state_file), index=state_index, seed=st.get("seed", ""))
+    else:
+        if not at_spec:
+            raise BadInput("--from needs --at, e.g. --at alpha=64,C=0.43")
+        if (branch is None) == (branch_N is None):
+            raise BadInput("--from needs exactly one of --branch or --N")
+        row_params, start, info = _from_results(results_file, at_spec, branch, branch_N)
+        p = _params(row_params, explicit)
+        if p.nmode != row_params.nmode:
+            from ..core.state import resample
+
+            start = resample(start, row_params.n_coef, p.nmode)
+        start_info.update(kind="results", file=os.path.abspath(results_file), at=at_spec, **info)
+
+    try:
+        x0 = start_state(p, start, perturb=perturb, rng_seed=rng_seed, profile=profile)
+    except ValueError as e:
+        raise BadInput(str(e)) from None
+    d = os.path.dirname(os.path.abspath(output))
+    if not os.path.isdir(d):
+        raise BadInput(f"output directory {d} does not exist")
+
+    def progress(row):
+        if not quiet and row["step"] % 200 == 0:
+            click.echo(f"  step {row['step']:6d}  t={row['t']:.4g}  dt={row['dt']:.3g}  E={row['E']:.8g}  N={row['N']}",
+                       err=True)
+
+    res = run_flow(p, x0, fs, callback=progress)
+    meta = write_flow(output, res, start_info)
+    click.echo(_summary(res, meta, output))
+    return 0
+
+
+def _given(ctx, name: str) -> bool:
+    from click.core import ParameterSource
+
+    src = ctx.get_parameter_source(name)
+    return src is not None and src not in (ParameterSource.DEFAULT, ParameterSource.DEFAULT_MAP)
+
+
+def _params(base, overrides: dict):
+    """Params from a base (Params or None) with CLI values over it; BadInput on a bad value."""
+    from ..core.params import Params
+
+    d = base.to_dict() if base is not None else {}
+    for k, v in overrides.items():
+        if k == "no_closure":
+            if v or base is None:
+                d["closure"] = not v
+        elif v is not None:
+            d[k] = v
+    try:
+        return Params(**d)
+    except (TypeError, ValueError) as e:
+        raise BadInput(str(e)) from None
+
+
+def parse_at(spec: str) -> dict:
+    out = {}
+    for part in spec.split(","):
+        if not part.strip():
+            continue
+        if "=" not in part:
+            raise BadInput(f"--at: expected name=value, got {part.strip()!r}")
+        k, v = (s.strip() for s in part.split("=", 1))
+        if k not in PARAM_NAMES:
+            raise BadInput(f"--at: unknown parameter {k!r}; use {', '.join(PARAM_NAMES)}")
+        try:
+            out[k] = float(v)
+        except ValueError:
+            raise BadInput(f"--at: {k} must be a number, got {v!r}") from None
+    if not out:
+        raise BadInput("--at is empty")
+    return out
+
+
+def _from_results(path: str, spec: str, branch, N):
+    """(Params, x, info) of one branch of a results file.  Rows match --at to 1e-9 relative;
+    --branch picks the store's branch index (0 = lowest E at the point), --N the lowest-energy
+    branch with that interface count."""
+    import numpy as np
+
+    from ..core.params import Params
+
+    try:
+        from ..sweep.store import StoreError, read_results
+    except ModuleNotFoundError:  # pragma: no cover - store not installed
+        raise BadInput("results files need loopsweep.sweep.store") from None
+    cols = list(PARAM_NAMES) + ["convention", "closure", "branch", "N", "E", "coef_h", "coef_k", "coef_c"]
+    try:
+        df, meta = read_results(path, columns=cols)
+    except StoreError as e:
+        raise BadInput(str(e)) from None
+    if meta.get("format") not in (None, "loopsweep-results"):
+        raise BadInput(f"{path}: not a loopsweep results file (format {meta.get('format')!r})")
+    at = parse_at(spec)
+    mask = np.ones(len(df), bool)
+    for k, v in at.items():
+        col = df[k].to_numpy(float)
+        mask &= np.abs(col - v) <= 1e-9 * max(abs(v), 1e-300)
+    sub = df[mask]
+    if sub.empty:
+        raise BadInput(f"{path}: no branch at {spec}")
+    keys = list(PARAM_NAMES) + ["convention", "closure"]
+    points = sub[keys].drop_duplicates()
+    if len(points) > 1:
+        free = [k for k in keys if sub[k].nunique() > 1]
+        raise BadInput(f"{path}: {len(points)} parameter points match {spec}; add {', '.join(free)} to --at")
+    if branch is not None:
+        pick = sub[sub["branch"] == branch]
+        if pick.empty:
+            raise BadInput(f"{path}: no branch {branch} at {spec} (branches: {sorted(sub['branch'].tolist())})")
+    else:
+        pick = sub[sub["N"] == N].sort_values("E")
+        if pick.empty:
+            raise BadInput(f"{path}: no branch with N={N} at {spec} (N present: {sorted(set(sub['N'].tolist()))})")
+    row = pick.iloc[0]
+    d = {k: row[k] for k in keys}
+    for k in ("m", "nmode", "nx"):
+        d[k] = int(d[k])
+    for k in ("alpha", "beta", "eps", "kappa0", "C"):
+        d[k] = float(d[k])
+    d["closure"] = bool(d["closure"])
+    d["convention"] = str(d["convention"])
+    try:
+        p = Params(**d)
+    except ValueError as e:
+        raise BadInput(f"{path}: bad parameters in the chosen row ({e})") from None
+    x = np.concatenate([np.asarray(row[c], float) for c in ("coef_h", "coef_k", "coef_c")])
+    if x.size != 3 * p.n_coef:
+        raise BadInput(f"{path}: the chosen row has {x.size} coefficients, expected {3 * p.n_coef}")
+    return p, x, {"branch": int(row["branch"]), "N": int(row["N"]), "E_stored": float(row["E"])}
+
+
+# -- the flow file ------------------------------------------------------------------------------
+def write_flow(path: str, res, start_info: dict) -> dict:
+    """Write a FlowResult as a Parquet flow file (atomically); returns the metadata dict."""
+    import numpy as np
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from .. import __version__
+    from ..core.energy import PARTS, energy_parts
+    from ..core.flow import SERIES
+
+    s = res.series
+    n = s["t"].size
+    nc = res.params.n_coef
+    coefs = {c: [None] * n for c in ("coef_h", "coef_k", "coef_c")}
+    snap = np.zeros(n, bool)
+    for idx, _, x in res.snapshots:
+        snap[idx] = True
+        for j, c in enumerate(("coef_h", "coef_k", "coef_c")):
+            coefs[c][idx] = [float(v) for v in x[j * nc : (j + 1) * nc]]
+    cols = {}
+    for k in SERIES:
+        arr = np.asarray(s[k])
+        if k in ("step", "order", "N", "newton"):
+            cols[k] = pa.array(arr.astype(np.int64))
+        else:
+            cols[k] = pa.array(arr.astype(float))
+    cols["snapshot"] = pa.array(snap)
+    for c in ("coef_h", "coef_k", "coef_c"):
+        cols[c] = pa.array(coefs[c], type=pa.list_(pa.float64()))
+    table = pa.table(cols)
+    e = energy_parts(res.x, res.params)
+    meta = {
+        "format": FORMAT, "version": VERSION,
+        "params": res.params.to_dict(), "flow": res.settings.to_dict(), "start": _plain(start_info),
+        "events": _plain(res.events), "stop": res.stop, "stats": _plain(res.stats),
+        "final": {"t": float(s["t"][-1]), "N": int(s["N"][-1]), "E": e["E"], **{k: e[k] for k in PARTS}},
+        "versions": _versions(__version__),
+    }
+    table = table.replace_schema_metadata({META_KEY: json.dumps(meta).encode()})
+    d = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(prefix=".flow-", suffix=".parquet", dir=d)
+    os.close(fd)
+    try:
+        pq.write_table(table, tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return meta
+
+
+class FlowFileError(ValueError):
+    pass
+
+
+def read_flow(path: str):
+    """(pandas DataFrame, metadata dict) of a flow file; FlowFileError names what is wrong."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    try:
+        table = pq.read_table(path)
+    except (OSError, pa.ArrowInvalid) as e:
+        raise FlowFileError(f"{path}: not a Parquet file ({str(e).splitlines()[0][:80]})") from None
+    raw = (table.schema.metadata or {}).get(META_KEY)
+    try:
+        meta = json.loads(raw) if raw else {}
+    except json.JSONDecodeError:
+        meta = {}
+    if meta.get("format") != FORMAT:
+        raise FlowFileError(f"{path}: not a loopsweep flow file (format {meta.get('format')!r})")
+    if meta.get("version") != VERSION:
+        raise FlowFileError(f"{path}: flow file version {meta.get('version')!r} is not supported (expected {VERSION})")
+    return table.to_pandas(), meta
+
+
+def _versions(v):
+    import numpy
+    import pyarrow
+    import scipy
+
+    return {"loopsweep": v, "numpy": numpy.__version__, "scipy": scipy.__version__, "pyarrow": pyarrow.__version__}
+
+
+def _plain(o):
+    import numpy as np
+
+    if isinstance(o, dict):
+        return {k: _plain(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [_plain(v) for v in o]
+    if isinstance(o, (np.floating, np.integer, np.bool_)):
+        o = o.item()
+    if isinstance(o, float) and not math.isfinite(o):
+        return None
+    return o
+
+
+def _summary(res, meta, output) -> str:
+    p, s, st = res.params, res.series, res.stats
+    lines = [f"alpha={p.alpha:g} beta={p.beta:g} eps={p.eps:g} kappa0={p.kappa0:g} m={p.m} C={p.C:g} nmode={p.nmode} "
+             f"nx={p.nx} convention={p.convention} closure={'on' if p.closure else 'off'} M={res.settings.M:g}",
+             f"start: {_start_text(meta['start'])}",
+             f"t: 0 -> {s['t'][-1]:.6g} ({res.stop}) in {st['steps']} steps "
+             f"({st['rejected_error']} rejected by error, {st['rejected_energy']} by energy, "
+             f"{st['rejected_newton']} by Newton), {st['wall_s']:.1f} s",
+             f"E: {s['E'][0]:.10g} -> {s['E'][-1]:.10g}   N: {s['N'][0]} -> {s['N'][-1]}   "
+             f"max energy rise {st['max_energy_rise']:.2g}",
+             f"final parts: E_bend={s['E_bend'][-1]:.6g} E_well={s['E_well'][-1]:.6g} "
+             f"E_interface={s['E_interface'][-1]:.6g} E_metric={s['E_metric'][-1]:.6g}  dE/dt={s['dEdt'][-1]:.3g} "
+             f"vel={s['vel'][-1]:.3g}",
+             f"max residuals: turning {st['max_res_turning']:.2g}, mass {st['max_res_mass']:.2g}, "
+             f"closure {st['max_res_closure']:.2g}"]
+    if res.events:
+        lines.append(f"events ({len(res.events)}):")
+        for e in res.events:
+            lines.append(f"  t={e['t']:<12.6g} {e['kind']:<8} N {e['N_from']} -> {e['N_to']}")
+    else:
+        lines.append("events: none (N constant)")
+    lines.append(f"wrote {output} ({s['t'].size} rows, {len(res.snapshots)} snapshots)")
+    return "\n".join(lines)
+
+
+def _start_text(si: dict) -> str:
+    kind = si.get("kind")
+    if kind == "seed":
+        txt = f"seed {si['seed']}" + (f" ({si['profile']})" if si["seed"] in ("acorn", "peanut", "polygon") else "")
+    elif kind == "state":
+        txt = f"state {si['index']} of {si['file']}"
+    else:
+        txt = f"branch {si.get('branch')} (N={si.get('N')}) at {si.get('at')} of {si.get('file')}"
+    if si.get("perturb"):
+        txt += f", c modes perturbed (std {si['perturb']:g}, rng seed {si['rng_seed']})"
+    return txt
