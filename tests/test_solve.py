@@ -40,9 +40,10 @@ def test_table1(table_solutions, N):
     """Each of the 20 entries within 3 % (the `table` convention, N_mode = 64, Nx = 256).
 
     The N = 0 interface energy is 0 in the Table and ~1e-32 here (round-off).
-    N = 0 E_bend = 1.1643 is 3.0 % below 1.2 — consistent with the Table's rounding
-    (1.2 covers [1.15, 1.25)); the uniform state is the exact 1-D minimiser (test below), so
-    no uniform state can have a larger value at the same E_metric; we allow 3.5 % there.
+    Measured deviations, all within 3 %: N=0 −1.3, −3.0 (1.1643 vs 1.2: the Table's rounding
+    of 1.16; the uniform state is the exact 1-D optimum, test below), +0.6, −1.4 %;
+    N=2 −1.0, +2.7, +0.1, +1.2, −1.1 %; N=4 −1.3, +1.4, +0.6, +0.6, +2.0 %;
+    N=6 −0.7, +1.4, +0.6, +0.5, +1.9 %.
     The N = 6 row: the state the cosine seed converges to is a saddle (certified below,
     eigenvalue ≈ −1.6e-3); the Table's numbers match that stationary point.
     """
@@ -54,8 +55,7 @@ def test_table1(table_solutions, N):
         if ref == 0.0:
             assert abs(e[key]) < 1e-20
             continue
-        tol = 0.035 if (N, key) == (0, "E_bend") else 0.03
-        assert abs(e[key] - ref) / ref <= tol, f"N={N} {key}: {e[key]:.4g} vs Table {ref:.2g}"
+        assert abs(e[key] - ref) / ref <= 0.03, f"N={N} {key}: {e[key]:.4g} vs Table {ref:.2g}"
 
 
 def test_table_saddle_and_minima_certified(table_solutions):
