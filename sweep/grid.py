@@ -222,14 +222,17 @@ def builtin_grids() -> dict[str, Path]:
 
 
 def resolve_grid_path(name_or_path: str) -> Path:
+    """A path (ends in .toml or names a folder) is a file; a bare name is a built-in grid
+    first, then a file of that name — so a folder called 'demo' does not hide the demo."""
     p = Path(name_or_path)
-    if p.suffix == ".toml" or p.exists():
-        if not p.is_file():
-            raise GridError(f"grid file {name_or_path} does not exist")
-        return p
     grids = builtin_grids()
-    if name_or_path in grids:
+    is_path = p.suffix == ".toml" or "/" in name_or_path or "\\" in name_or_path
+    if not is_path and name_or_path in grids:
         return grids[name_or_path]
+    if p.is_file():
+        return p
+    if p.suffix == ".toml" or is_path:
+        raise GridError(f"grid file {name_or_path} does not exist")
     raise GridError(f"no grid file {name_or_path!r} and no built-in grid of that name (built-in: {', '.join(grids)})")
 
 

@@ -263,3 +263,13 @@ def test_verify_task_exposes_the_table_point_polygon_artifact():
     r = run_task(task, {"solver": "newton", "tol": 1e-8, "perturbation": 0.01, "max_escapes": 2})
     assert r["status"] == "converged" and r["stable"] and r["N"] == 4
     assert r["E"] == pytest.approx(24.66, abs=0.01)
+
+
+def test_builtin_grid_name_not_hidden_by_a_folder(tmp_path, monkeypatch):
+    from loopsweep.sweep.grid import builtin_grids, resolve_grid_path
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "demo").mkdir()
+    assert resolve_grid_path("demo") == builtin_grids()["demo"]
+    (tmp_path / "mine.toml").write_text("[grid]\nx='alpha'\ny='C'\n")
+    assert resolve_grid_path("mine.toml") == tmp_path / "mine.toml" or resolve_grid_path("mine.toml").name == "mine.toml"
