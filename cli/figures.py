@@ -545,14 +545,22 @@ class Census:
     segments: list[Segment]
 
 
+UNCONFIRMED = ("moved", "saddle", "failed")
+
+
 def census_arrays(pl: Plane) -> dict:
+    """Per N: 0 no minimum, 1 metastable, 2 ground state, 3 metastable at the store's N_mode
+    but not confirmed by the sweep's resolution check (re-solved at 2× the modes it moved
+    to another state, was a saddle, or failed — a grid-pinning artifact)."""
     df = pl.df
+    has_verify = "verify_status" in df.columns
     out = {}
     for N in sorted(int(n) for n in df["N"].unique()):
         A = np.zeros(pl.shape, int)
         sub = df[df["N"] == N]
-        for i, j in zip(sub["i"].to_numpy(), sub["j"].to_numpy()):
-            A[int(i), int(j)] = 1
+        for (i, j), g in sub.groupby(["i", "j"]):
+            bad = has_verify and g["verify_status"].isin(UNCONFIRMED).all()
+            A[int(i), int(j)] = 3 if bad else 1
         A[pl.ground == N] = 2
         out[N] = A
     return out
@@ -583,16 +591,20 @@ def branch_census(df, meta) -> Census:
     axes = {}
     for k, (ax, (N, A)) in enumerate(zip(axs, arrays.items())):
         col = n_color(N)
-        cmap = ListedColormap(["white", _tint(col, 0.35), col])
-        _pcolor(ax, pl, A.astype(float), cmap=cmap, vmin=-0.5, vmax=2.5, gid=f"census {N}")
+        cmap = ListedColormap(["white", _tint(col, 0.35), col, "0.88"])
+        _pcolor(ax, pl, A.astype(float), cmap=cmap, vmin=-0.5, vmax=3.5, gid=f"census {N}")
         _draw_boundaries(ax, segs, dashed=True, by_kind=False, lw=1.4)
         _format_axes(ax, pl, max_x=int(w / 0.33), max_y=int(h / 0.2), secondary=(k == n - 1), ylabel=(k == 0))
-        ax.set_title(f"$N={N}$ ({morph_name(N)})\n{int((A == 1).sum())} metastable, {int((A == 2).sum())} ground")
+        nu = int((A == 3).sum())
+        ax.set_title(f"$N={N}$ ({morph_name(N)})\n{int((A == 1).sum())} metastable, {int((A == 2).sum())} ground"
+                     + (f", {nu} unconfirmed" if nu else ""))
         axes[N] = ax
     handles = [Patch(facecolor=_tint(OI["black"], 0.3), edgecolor="0.5", label="local minimum above the ground state"),
                Patch(facecolor=OI["black"], label="ground state (dark)"),
                Patch(facecolor="white", edgecolor="0.5", label="not a minimum / not found")]
-    fig.legend(handles=handles, loc="outside lower center", ncols=3, frameon=False)
+    if any((A == 3).any() for A in arrays.values()):
+        handles.append(Patch(facecolor="0.88", edgecolor="0.5", label="not confirmed at 2× N_mode (grid artifact)"))
+    fig.legend(handles=handles, loc="outside lower center", ncols=len(handles), frameon=False)
     fig.suptitle("Branch census (light: metastable, dark: ground state; dashed: phase boundaries)\n"
                  + fixed_text(pl), fontsize=9)
     return Census(fig, axes, arrays, segs)

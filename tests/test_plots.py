@@ -180,8 +180,29 @@ def test_branch_census_light_and_dark(loaded):
             for j in range(len(CS)):
                 here = df[(df["i"] == i) & (df["j"] == j)]
                 ground = here[here["is_ground_state"]]["N"].iloc[0] == N
-                present = (here["N"] == N).any()
-                assert A[i, j] == (2 if ground else 1 if present else 0)
+                mine = here[here["N"] == N]
+                present = len(mine) > 0
+                # 3: every branch of this N here failed the 2x-N_mode resolution check
+                unconfirmed = present and mine["verify_status"].isin(["moved", "saddle", "failed"]).all()
+                assert A[i, j] == (2 if ground else 3 if unconfirmed else 1 if present else 0)
+
+
+def test_census_marks_branches_the_resolution_check_rejected(loaded):
+    df, meta = loaded
+    df = df.copy()
+    # pretend one non-ground branch moved when re-solved at twice the modes
+    cand = df[~df["is_ground_state"]]
+    if not len(cand):
+        pytest.skip("no metastable branch in the tiny store")
+    k = cand.index[0]
+    df.loc[k, "verify_status"] = "moved"
+    i, j, N = int(df.loc[k, "i"]), int(df.loc[k, "j"]), int(df.loc[k, "N"])
+    others = df[(df.i == i) & (df.j == j) & (df.N == N) & (df.index != k)]
+    A = F.census_arrays(F.plane(df, meta))[N]
+    if others.empty and not (F.plane(df, meta).ground[i, j] == N):
+        assert A[i, j] == 3
+    df.loc[k, "verify_status"] = "confirmed"
+    assert F.census_arrays(F.plane(df, meta))[N][i, j] in (1, 2)
 
 
 def test_energy_cuts_follow_the_store(loaded):
