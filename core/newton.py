@@ -13,7 +13,7 @@ Each iteration, at a feasible x (g(x) = 0 to round-off):
 with one more row in J for the step only: tᵀp = 0, t the σ-shift generator (the shift is an
 exact zero mode of E and g; pinning the phase of the step keeps K well conditioned),
 then a fraction-to-boundary cap keeps h ≥ 0.5·h on the grid (E is unbounded below once
-h < 0), a step cap keeps |Δc| ≤ 0.1 on the grid (a trust radius: near a saddle the
+h < 0), a step cap keeps |Δc| ≤ 0.3 on the grid (a trust radius: near a saddle the
 regularised step can be huge along the negative-curvature direction), and a backtracking Armijo search on E along x + t p, each trial point projected
 back onto g = 0 by min-norm Gauss–Newton (chord) steps x ← x − Jᵀ(JJᵀ)⁻¹g(x).  Because
 every iterate is feasible, E itself is the merit function and the constraint residuals at
@@ -35,7 +35,8 @@ from .problem import Problem
 from .result import Result
 from .stability import shift_generator
 
-DC_MAX = 0.1  # largest change of c on the grid in one step (c lives in [0, 1])
+DC_MAX = 0.3  # largest change of c on the grid in one step (c lives in [0, 1]); 0.1 cost 15 % more iterations from seeds, with the same minima
+DELTA_DECAY, DELTA_GROW = 16.0, 4.0  # inertia-correction restart and growth factors
 H_KEEP = 0.5  # a step may at most halve h at any grid point (fraction to the boundary h = 0)
 # h this small somewhere means the iteration is pinching the filament (κ ~ 1/h, Hessian
 # ~ 1/h³): a recorded failure, not something to iterate on; physical minima at β = 20 have
@@ -54,6 +55,7 @@ def project(prob: Problem, x: np.ndarray, J: np.ndarray | None = None, max_iter:
     g = prob.constraints(x)
     norm = np.max(np.abs(g))
     fresh = J is None
+    JJ = None
     for _ in range(max_iter):
         if not np.isfinite(norm):
             return x, False
@@ -61,7 +63,10 @@ def project(prob: Problem, x: np.ndarray, J: np.ndarray | None = None, max_iter:
             return x, True
         if J is None:
             J = prob.jacobian(x)
-        dx = J.T @ np.linalg.solve(J @ J.T, g)
+            JJ = None
+        if JJ is None:
+            JJ = J @ J.T
+        dx = J.T @ np.linalg.solve(JJ, g)
         t = 1.0
         while True:
             xt = x - t * dx
@@ -126,9 +131,9 @@ def newton_sqp(prob: Problem, x0: np.ndarray, tol: float = 1e-8, max_iter: int =
             if trial == 0:
                 d_try = 0.0
             elif trial == 1:
-                d_try = max(delta_min * scale * 100, delta / 16)
+                d_try = max(delta_min * scale * 100, delta / DELTA_DECAY)
             else:
-                d_try *= 4
+                d_try *= DELTA_GROW
             if d_try > 1e6 * scale:
                 break
             try:
@@ -141,8 +146,8 @@ def newton_sqp(prob: Problem, x0: np.ndarray, tol: float = 1e-8, max_iter: int =
         if cf is None:
             status, message = "singular", "inertia correction failed"
             break
-        u = sla.cho_solve(cf, grad, check_finite=False)
-        V = sla.cho_solve(cf, Ja.T, check_finite=False)
+        UV = sla.cho_solve(cf, np.column_stack([grad, Ja.T]), check_finite=False)
+        u, V = UV[:, 0], UV[:, 1:]
         nu = np.linalg.solve(Ja @ V, ga - Ja @ u)
         p = -u - V @ nu
         # fraction to boundary on the grid values of h: h + t·dh ≥ H_KEEP·h
