@@ -55,9 +55,12 @@ def plot_flow(path: str, outdir: str, fmt: str = "png", inset_times=None, curves
     # inset choice: start, events (spread over at most 3), end
     if inset_times is None:
         must = [0, len(ts) - 1]
-        if ev_idx:
-            pick = np.unique(np.linspace(0, len(ev_idx) - 1, min(3, len(ev_idx))).round().astype(int))
-            must += [ev_idx[i] for i in pick]
+        # prefer the coarsening mergers (after the last creation), else any events
+        last = max((n for n, e in enumerate(events) if e["kind"] == "creation"), default=-1)
+        chosen = [ev_idx[n] for n, e in enumerate(events) if n > last and e["kind"] == "merger"] or ev_idx
+        if chosen:
+            pick = np.unique(np.linspace(0, len(chosen) - 1, min(3, len(chosen))).round().astype(int))
+            must += [chosen[i] for i in pick]
         ins = _choose(ts, 5, must)
     else:
         ins = sorted({int(np.argmin(np.abs(ts - t))) for t in inset_times})
@@ -106,7 +109,7 @@ def plot_flow(path: str, outdir: str, fmt: str = "png", inset_times=None, curves
     ax.set_xticks(np.linspace(0, 2 * np.pi, 5), ["0", "π/2", "π", "3π/2", "2π"])
     ax.set_xlabel("σ")
     ax.set_yticks([])
-    ax.set_ylabel("later times stacked upwards")
+    ax.set_ylabel("")  # curves are stacked upwards in time; their t is on the right
     ax.legend(loc="upper left", fontsize=9, ncol=3)
     ax.set_title(f"gradient flow: α={p.alpha:g}, β={p.beta:g}, ε={p.eps:g}, κ0={p.kappa0:g}, C={p.C:g}, "
                  f"M={meta['flow']['M']:g} ({p.convention} convention)", fontsize=10)

@@ -111,6 +111,8 @@ def flow(ctx, seed_name, profile, state_file, state_index, results_file, at_spec
     except ValueError as e:
         raise BadInput(f"flow setting: {e}") from None
 
+    if kw.get("no_closure"):
+        raise BadInput("--no-closure has no meaning for the flow: the kinematics of a closed curve keep it closed")
     explicit = {k: v for k, v in kw.items() if _given(ctx, k)}
     start_info = {"perturb": perturb, "rng_seed": rng_seed}
     if seed_name:

@@ -83,11 +83,13 @@ from .spectral import ops
 
 START_SEEDS = SEED_NAMES + ("uniform",)
 # A step may raise E by at most this much (relative to 1 + |E|) and still count as
-# non-increasing: E is a sum of Nx positive O(E/Nx) terms, so its round-off is a few ulp·E;
-# 2e-14 is ~100 ulp, well above that noise and far below any physical change we resolve.
+# non-increasing: E is a sum of Nx = 128 positive terms, so two evaluations differ by at most
+# ~Nx·eps·E ≈ 3e-14·E from round-off alone (measured: 5e-14 at E = 1.77 once stationary);
+# any physical change we resolve is far larger.
 ENERGY_SLACK = 2e-14
 NEWTON_TOL = 1e-11  # Newton stops when the update is below this (max-norm on the grid)
 CTOL = 1e-12  # and the constraint residuals are below this (they are O(1) sums; ~1e4 ulp)
+MAX_REJECT_STREAK = 60  # stop ('stalled') after this many rejected attempts in a row
 
 
 # -- settings -----------------------------------------------------------------------------------
@@ -108,7 +110,8 @@ class FlowSettings:
     stat_dE      stationary when |dE/dt| ≤ stat_dE·max(1, |E|) ...
     stat_vel     ... and the RMS velocity (v_t, v_n, J) ≤ stat_vel
     max_steps    give up after this many accepted steps
-    energy_check reject steps that raise E beyond round-off
+    energy_check reject steps that raise E beyond round-off (ignored with filter_P > 0: the
+                 stress filter is not variational, E may rise)
     snapshots    number of log-spaced snapshot times in [snap_t0, t_end] (plus t = 0, events, end)
     snap_t0      first log-spaced snapshot time
     """
@@ -488,7 +491,7 @@ class FlowResult:
     snapshots: list  # [(row index, t, x)]
     events: list  # [{t, step, N_from, N_to, kind}]
     x: np.ndarray  # final state
-    stop: str  # t_end | stationary | max_steps | step_underflow | newton_failed | h_nonpositive
+    stop: str  # t_end | stationary | max_steps | step_underflow | stalled | newton_failed | energy_rise | h_nonpositive
     stats: dict = field(default_factory=dict)
 
     @property
@@ -670,12 +673,18 @@ def run_flow(p: Params, x0: np.ndarray, fs: FlowSettings, callback=None) -> Flow
     stop = "max_steps"
     snap_i = 0
     xdot0 = r0.xdot
+    streak = 0  # consecutive rejections
     while nstep < fs.max_steps:
-        # land exactly on snapshot times and t_end; near a target split the rest in two so
-        # that no step is much shorter than its predecessor (BDF2 step ratios stay ≤ 2)
+        if streak >= MAX_REJECT_STREAK:
+            stop = "stalled"
+            break
+        # adaptive: land exactly on snapshot times and t_end, and near a target split the rest
+        # in two so that no step is much shorter than its predecessor (BDF2 ratios stay ≤ 2);
+        # fixed: every step is dt except the last, which lands on t_end, and a snapshot is the
+        # first step at or past its time
         while snap_i < len(snap_times) and snap_times[snap_i] <= t * (1 + 1e-12):
             snap_i += 1
-        target = snap_times[snap_i] if snap_i < len(snap_times) else fs.t_end
+        target = (snap_times[snap_i] if snap_i < len(snap_times) else fs.t_end) if fs.adaptive else fs.t_end
         kk, snap_hit = k, False
         if t + kk >= target * (1 - 1e-12):
             kk, snap_hit = target - t, True
@@ -685,6 +694,7 @@ def run_flow(p: Params, x0: np.ndarray, fs: FlowSettings, callback=None) -> Flow
         out = st.step(xs, ts, kk, order, lam)
         if out is None:
             rej_newton += 1
+            streak += 1
             if not fs.adaptive or kk < 1e-14 * max(1.0, t):
                 stop = "newton_failed" if not fs.adaptive else "step_underflow"
                 break
@@ -694,18 +704,21 @@ def run_flow(p: Params, x0: np.ndarray, fs: FlowSettings, callback=None) -> Flow
         E_y = float(energy_parts(y, p)["E"])
         h_min = float(np.min(Bf @ y[:nc]))
         slack = ENERGY_SLACK * (1 + abs(E_prev))
-        # energy check: a BDF2 step that raises E is redone as BDF1 (minimising movement)
-        if fs.energy_check and (E_y > E_prev + slack or h_min <= 0):
+        # energy check: a BDF2 step that raises E is redone as BDF1 (minimising movement).
+        # With the stress filter the flow is not a gradient flow and E may rise: no check.
+        check_E = fs.energy_check and fs.filter_P == 0
+        if (check_E and E_y > E_prev + slack) or h_min <= 0:
             if order == 2:
                 out1 = st.step(xs, ts, kk, 1, lam)
                 if out1 is not None:
                     y1, l1, xd1, mob1, nit1 = out1
                     E1 = float(energy_parts(y1, p)["E"])
                     h1 = float(np.min(Bf @ y1[:nc]))
-                    if E1 <= E_prev + slack and h1 > 0:
+                    if (not check_E or E1 <= E_prev + slack) and h1 > 0:
                         y, lam_y, xdot, mob, nit, E_y, h_min, order = y1, l1, xd1, mob1, nit + nit1, E1, h1, 1
-            if E_y > E_prev + slack or h_min <= 0:
+            if (check_E and E_y > E_prev + slack) or h_min <= 0:
                 rej_energy += 1
+                streak += 1
                 if not fs.adaptive:
                     stop = "energy_rise" if h_min > 0 else "h_nonpositive"
                     break
@@ -723,6 +736,7 @@ def run_flow(p: Params, x0: np.ndarray, fs: FlowSettings, callback=None) -> Flow
             err = float(np.max(fac * _field_norm(y - pred, o.B) / (fs.tol * scale)))
             if err > 1.0:
                 rej_err += 1
+                streak += 1
                 k = kk * max(0.2, 0.9 * err ** (-1.0 / (order + 1)))
                 if k < 1e-14 * max(1.0, t):
                     stop = "step_underflow"
@@ -730,6 +744,7 @@ def run_flow(p: Params, x0: np.ndarray, fs: FlowSettings, callback=None) -> Flow
                 continue
         # accept
         nstep += 1
+        streak = 0
         t = target if snap_hit else t + kk
         xs.append(y)
         ts.append(t)
@@ -741,8 +756,9 @@ def run_flow(p: Params, x0: np.ndarray, fs: FlowSettings, callback=None) -> Flow
         vel, rate = vel_rate((ry.vt, ry.vn, ry.flux), ry.h, ry.xdot)
         N_y = N_of(y)
         is_event = N_y != N_prev
+        crossed = (not fs.adaptive and snap_i < len(snap_times) and t >= snap_times[snap_i] * (1 - 1e-12))
         row = record(nstep, t, kk, order, y, ry.dEdt, (E_y - E_prev) / kk, ry.dissipation, vel, rate, nit, err,
-                     snap_hit or is_event)
+                     snap_hit or is_event or crossed)
         if is_event:
             events.append({"t": t, "t_prev": t - kk, "step": nstep, "N_from": int(N_prev), "N_to": int(N_y),
                            "kind": "merger" if N_y < N_prev else "creation"})
