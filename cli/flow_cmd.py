@@ -47,10 +47,12 @@ PARAM_NAMES = ("alpha", "beta", "eps", "kappa0", "m", "C", "nmode", "nx")
               help="start from a state written by 'loopsweep solve --save' (parameters taken from it)")
 @click.option("--index", "state_index", type=int, default=0, help="which state of --state (0-based)")
 @click.option("--from", "results_file", default=None, type=click.Path(dir_okay=False),
-              help="start from a branch of a results file (with --at and --branch or --N)")
-@click.option("--at", "at_spec", default=None, help="parameter point in --from, e.g. alpha=64,C=0.43 (matched to 1e-9 relative)")
-@click.option("--branch", type=int, default=None, help="branch index at that point (0 = lowest energy)")
-@click.option("--N", "branch_N", type=int, default=None, help="instead of --branch: the lowest branch with this interface count")
+              help="start from a branch of a results file (with --at and --branch or --branch-index)")
+@click.option("--at", "at_spec", default=None, help="parameter point in --from, e.g. alpha=64,C=0.43 (matched to the digits given, as in `show`)")
+@click.option("--branch", "branch_N", type=int, default=None, metavar="N",
+              help="the lowest-energy branch with N interfaces at that point (as in `loopsweep show`)")
+@click.option("--branch-index", "branch", type=int, default=None,
+              help="instead of --branch: the store's branch index at that point (0 = lowest energy)")
 @click.option("--perturb", type=float, default=0.0, help="std of a Gaussian added to every non-zero c mode (paper: 0.01)")
 @click.option("--rng-seed", type=int, default=0, help="seed of that perturbation")
 @click.option("--M", "mobility", type=float, default=1.0, help="mobility M of the coverage flux J = −M ∂s μ")
@@ -87,7 +89,7 @@ def flow(ctx, seed_name, profile, state_file, state_index, results_file, at_spec
       loopsweep flow --alpha 64 --C 0.43 --seed acorn --perturb 0.01 --t-end 20 -o left.parquet
       loopsweep flow --alpha 256 --C 0.55 --seed uniform --perturb 0.001 --t-end 5 -o right.parquet
       loopsweep flow --state states.json --index 2 --t-end 1
-      loopsweep flow --from results.parquet --at alpha=64,C=0.43 --branch 0
+      loopsweep flow --from results.parquet --at alpha=64,C=0.43 --branch 2
     """
     import numpy as np
 
@@ -142,7 +144,7 @@ def flow(ctx, seed_name, profile, state_file, state_index, results_file, at_spec
         if not at_spec:
             raise BadInput("--from needs --at, e.g. --at alpha=64,C=0.43")
         if (branch is None) == (branch_N is None):
-            raise BadInput("--from needs exactly one of --branch or --N")
+            raise BadInput("--from needs exactly one of --branch (interface count) or --branch-index")
         row_params, start, info = _from_results(results_file, at_spec, branch, branch_N)
         p = _params(row_params, explicit)
         if p.nmode != row_params.nmode:
@@ -214,9 +216,10 @@ def parse_at(spec: str) -> dict:
 
 
 def _from_results(path: str, spec: str, branch, N):
-    """(Params, x, info) of one branch of a results file.  Rows match --at to 1e-9 relative;
-    --branch picks the store's branch index (0 = lowest E at the point), --N the lowest-energy
-    branch with that interface count."""
+    """(Params, x, info) of one branch of a results file.  --at values name stored values to
+    the digits given (as in `loopsweep show`: C=0.43 names 0.4297);
+    --branch-index picks the store's branch index (0 = lowest E at the point), --branch N the
+    lowest-energy branch with N interfaces."""
     import numpy as np
 
     from ..core.params import Params
@@ -232,11 +235,14 @@ def _from_results(path: str, spec: str, branch, N):
         raise BadInput(str(e)) from None
     if meta.get("format") not in (None, "loopsweep-results"):
         raise BadInput(f"{path}: not a loopsweep results file (format {meta.get('format')!r})")
-    at = parse_at(spec)
+    parse_at(spec)  # names and numbers checked here
+    from .plot_cmd import match_value  # the same matching as `loopsweep show --at`
+
     mask = np.ones(len(df), bool)
-    for k, v in at.items():
-        col = df[k].to_numpy(float)
-        mask &= np.abs(col - v) <= 1e-9 * max(abs(v), 1e-300)
+    for part in (q for q in spec.split(",") if q.strip()):
+        k, text = (u.strip() for u in part.split("=", 1))
+        values = np.unique(df[k].to_numpy(float))
+        mask &= df[k].to_numpy(float) == values[match_value(k, text, values)]
     sub = df[mask]
     if sub.empty:
         raise BadInput(f"{path}: no branch at {spec}")
@@ -248,7 +254,7 @@ def _from_results(path: str, spec: str, branch, N):
     if branch is not None:
         pick = sub[sub["branch"] == branch]
         if pick.empty:
-            raise BadInput(f"{path}: no branch {branch} at {spec} (branches: {sorted(sub['branch'].tolist())})")
+            raise BadInput(f"{path}: no branch index {branch} at {spec} (indices: {sorted(sub['branch'].tolist())})")
     else:
         pick = sub[sub["N"] == N].sort_values("E")
         if pick.empty:

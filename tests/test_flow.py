@@ -307,13 +307,13 @@ def test_cli_flow_from_a_saved_state_and_a_results_file(tmp_path):
     table = table.replace_schema_metadata({META_KEY: json.dumps({"format": FORMAT, "version": VERSION}).encode()})
     res = tmp_path / "r.parquet"
     pq.write_table(table, res)
-    code, stdout, err = run_cli(["flow", "--from", str(res), "--at", "alpha=64,C=0.43", "--N", "4", "--t-end", "1",
+    code, stdout, err = run_cli(["flow", "--from", str(res), "--at", "alpha=64,C=0.43", "--branch", "4", "--t-end", "1",
                                  "-o", str(tmp_path / "b.parquet"), "-q"])
     assert code == 0, err
     assert "branch 0 (N=4)" in stdout and "N: 4 -> 4" in stdout
-    code, _, err = run_cli(["flow", "--from", str(res), "--at", "alpha=65", "--branch", "0", "-o",
+    code, _, err = run_cli(["flow", "--from", str(res), "--at", "alpha=65", "--branch-index", "0", "-o",
                             str(tmp_path / "c.parquet")])
-    assert code == 2 and "no branch at alpha=65" in err
+    assert code == 2 and "alpha=65 is not a grid value" in err
 
 
 @pytest.mark.parametrize("args, message", [
@@ -342,7 +342,7 @@ def test_a_state_file_of_another_kind_exits_2(tmp_path):
     assert code == 0, err
     code, _, err = run_cli(["flow", "--state", str(flow_file)])
     assert code == 2 and err.count("\n") == 1 and "not a loopsweep state file" in err
-    code, _, err = run_cli(["flow", "--from", str(flow_file), "--at", "alpha=64", "--branch", "0"])
+    code, _, err = run_cli(["flow", "--from", str(flow_file), "--at", "alpha=64", "--branch-index", "0"])
     assert code == 2 and err.count("\n") == 1 and "not a results file" in err
     code, _, err = run_cli(["flow", "--alpha", "64", "--C", "0.43"])
     assert code == 2 and "give exactly one start" in err
