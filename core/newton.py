@@ -37,6 +37,7 @@ from .stability import shift_generator
 
 DC_MAX = 0.3  # largest change of c on the grid in one step (c lives in [0, 1]); 0.1 cost 15 % more iterations from seeds, with the same minima
 DELTA_DECAY, DELTA_GROW = 16.0, 4.0  # inertia-correction restart and growth factors
+SKIP_ZERO, ZERO_RETRY = True, 1e-5
 H_KEEP = 0.5  # a step may at most halve h at any grid point (fraction to the boundary h = 0)
 # h this small somewhere means the iteration is pinching the filament (κ ~ 1/h, Hessian
 # ~ 1/h³): a recorded failure, not something to iterate on; physical minima at β = 20 have
@@ -95,6 +96,7 @@ def newton_sqp(prob: Problem, x0: np.ndarray, tol: float = 1e-8, max_iter: int =
         return Result.failed(x, "infeasible", "could not project the start onto the constraints with h > 0", prob, t0)
     delta_min = 1e-12
     delta = 0.0
+    last_delta = 0.0
     nit = 0
     E, grad = prob.energy_grad(x)
     status, message = "max_iter", f"no convergence in {max_iter} iterations"
@@ -127,7 +129,10 @@ def newton_sqp(prob: Problem, x0: np.ndarray, tol: float = 1e-8, max_iter: int =
         # inertia correction (after IPOPT): δ = 0 first; if K is not SPD, restart from
         # the last δ that worked / 16 (or δ_min) and grow ×4 until the Cholesky succeeds
         cf = None
-        for trial in range(60):
+        # after a step that needed δ > 0, skip the δ = 0 trial while δ is still sizeable:
+        # it nearly always fails there and a failed Cholesky costs as much as a solve
+        skip_zero = SKIP_ZERO and last_delta > ZERO_RETRY * scale
+        for trial in range(int(skip_zero), 60):
             if trial == 0:
                 d_try = 0.0
             elif trial == 1:
@@ -143,6 +148,7 @@ def newton_sqp(prob: Problem, x0: np.ndarray, tol: float = 1e-8, max_iter: int =
                 continue
         if cf is not None:
             delta = d_try if d_try > 0 else delta
+            last_delta = d_try
         if cf is None:
             status, message = "singular", "inertia correction failed"
             break
