@@ -35,11 +35,8 @@ def main():
     d = a.keep or tempfile.mkdtemp(prefix="loopsweep-bench-")
     os.makedirs(d, exist_ok=True)
     out = os.path.join(d, f"{a.grid}.parquet")
-    for p in (out, out + ".journal"):
-        if os.path.isdir(p):
-            shutil.rmtree(p)
-        elif os.path.exists(p):
-            os.unlink(p)
+    if os.path.exists(out) or os.path.exists(out + ".journal"):
+        sys.exit(f"{out} exists; the benchmark runs from scratch — choose an empty --keep folder")
     buf = io.StringIO()
     t = time.perf_counter()
     with contextlib.redirect_stdout(buf):

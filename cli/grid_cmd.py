@@ -52,7 +52,7 @@ def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, **opts):
 
     \b
     Examples:
-      loopsweep grid --grid demo -o demo.parquet          # built-in demo, about a minute
+      loopsweep grid --grid demo -o demo.parquet          # built-in demo, under a minute
       loopsweep grid alpha C --eps 0.05 -o aC.parquet      # the paper's (α, C) plane
       loopsweep grid kappa0 C --alpha 64 --convention table
       loopsweep grid alpha C --alpha 1:1024:6:log --C 0.1:0.7:7 --nmode 24
@@ -62,7 +62,6 @@ def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, **opts):
 
     if jobs < 1:
         raise BadInput(f"--jobs must be >= 1, got {jobs}")
-    explicit = {k for k, v in opts.items() if v is not None}
     try:
         file_spec = {"axes": {}, "params": {}, "sweep": {}, "name": ""}
         if grid_file is not None:
@@ -116,12 +115,21 @@ def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, **opts):
     store = Store(output)
     cfg, h = g.config(), g.config_hash()
     try:
-        meta = store.check(cfg, h)
+        meta = store.check(cfg)
+        if meta is not None and meta.get("complete") and not store.journal.exists():
+            # a finished census copied without its journal: nothing to redo, nothing to lose
+            click.echo(f"loopsweep grid: {output} is a complete census of this configuration "
+                       "(its journal is not here); nothing to do", err=True)
+            return 0
         store.lock()
     except StoreError as e:
         raise BadInput(str(e)) from None
     try:
         store.init_journal(cfg, h)
+        try:
+            journal = store.load_attempts()  # a corrupt part is reported before any work
+        except StoreError as e:
+            raise BadInput(str(e)) from None
         nx, ny = g.shape
         what = "resuming" if (meta is not None or any(store.journal.glob("part-*.parquet"))) else "starting"
         click.echo(f"loopsweep grid: {what} {g.x_axis} × {g.y_axis} = {nx} × {ny} points, nmode={g.base.nmode}, "
@@ -129,7 +137,8 @@ def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, **opts):
         from ..sweep.engine import Sweep
 
         try:
-            summ = Sweep(g, store, jobs=jobs, progress=not quiet).run()
+            summ = Sweep(g, store, jobs=jobs, progress=not quiet).run(started=(meta or {}).get("started"),
+                                                                      journal=journal)
         except KeyboardInterrupt:
             click.echo(f"loopsweep grid: interrupted; finished solves are kept in {store.journal} — "
                        "rerun the same command to resume", err=True)
@@ -148,7 +157,8 @@ def _summary(s, output) -> str:
         f"{s.solves} solves in this run ({s.reused} reused from the journal), {s.wall_s:.1f} s",
         f"solves per pass: {', '.join(map(str, s.solves_per_pass))}",
         f"branches by N: {by_n}",
-        f"saddles: {s.saddles}   failures: {s.failures}{' (' + fails + ')' if fails else ''}",
+        f"saddles left: {s.saddles}   saddles escaped inside solves: {s.escapes}   "
+        f"failures: {s.failures}{' (' + fails + ')' if fails else ''}",
         "resolution check of weakly stable branches: "
         + (", ".join(f"{k} {v}" for k, v in sorted(s.verified.items())) or "none needed"),
         s.ground_map,

@@ -22,9 +22,10 @@ JSON_KEYS = ("seed", "N", "morphology", "E", "E_bend", "E_well", "E_interface", 
               default="newton", help="newton = fast Newton SQP (default); trust-constr = the paper's method")
 @click.option("--tol", type=float, default=1e-8, help="stop at this KKT residual ‖∇E − Jᵀλ‖∞")
 @click.option("--json", "as_json", is_flag=True, help="print a JSON array, one object per seed")
-@click.option("--save", type=click.Path(dir_okay=False, writable=True), default=None,
+@click.option("--save", type=click.Path(dir_okay=False), default=None,
               help="write the solved states (parameters + coefficients, JSON) to this file")
-def solve(seeds, solver, tol, as_json, save, **kw):
+@click.option("--force", is_flag=True, help="with --save: replace an existing loopsweep state file")
+def solve(seeds, solver, tol, as_json, save, force, **kw):
     """Minimise the energy at one parameter point from each seed.
 
     Every result is certified: 'minimum' means the reduced Hessian (constraint null space,
@@ -40,6 +41,8 @@ def solve(seeds, solver, tol, as_json, save, **kw):
     p = make_params(**kw)
     if not (tol > 0 and math.isfinite(tol)):
         raise BadInput(f"--tol must be a positive number, got {tol:g}")
+    if save:
+        _check_save_path(save, force)
     names = []
     for s in seeds:
         for part in s.split(","):
@@ -74,6 +77,27 @@ def solve(seeds, solver, tol, as_json, save, **kw):
         write_states(save, states)
         click.echo(f"saved {len(states)} state(s) to {save}", err=True)
     return 0
+
+
+def _check_save_path(path: str, force: bool) -> None:
+    """Before any solving: the folder must exist, and an existing file is replaced only with
+    --force and only if it is a loopsweep state file (never a store or a foreign file)."""
+    import os
+
+    from ..sweep.statefile import StateFileError, read_states
+
+    folder = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(folder):
+        raise BadInput(f"--save: folder {folder} does not exist")
+    if os.path.isdir(path):
+        raise BadInput(f"--save: {path} is a folder")
+    if os.path.exists(path):
+        if not force:
+            raise BadInput(f"--save: {path} exists; use --force to replace it, or choose another name")
+        try:
+            read_states(path)
+        except StateFileError:
+            raise BadInput(f"--save: {path} exists and is not a loopsweep state file; refusing to replace it") from None
 
 
 def _j(v):

@@ -181,12 +181,11 @@ def newton_sqp(prob: Problem, x0: np.ndarray, tol: float = 1e-8, max_iter: int =
                     break
             t *= 0.5
         if not accepted:
-            if kkt <= 100 * tol:
-                status, message = "converged", f"KKT residual {kkt:.2e} (line search at round-off)"
-            else:
-                status, message = "line_search_failed", f"no decrease along the Newton direction (KKT {kkt:.2e})"
+            # never "converged" above tol: a stall is a recorded failure (it did not occur in
+            # the 3738 solves of the paper's (α, C) census)
+            status, message = "line_search_failed", f"no decrease along the Newton direction (KKT {kkt:.2e} > {tol:g})"
             break
         if trace is not None:
             trace.append({"it": nit, "E": Et, "kkt": kkt, "t": t, "tmax": tmax, "delta": d_try, "scale": scale})
         x, E, grad = xt, Et, gt
-    return Result.finish(x, status, message, nit, prob, t0, tol)
+    return Result.finish(x, status, message, nit, prob, t0)

@@ -16,6 +16,8 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, fields, replace
 
+import numpy as np
+
 CONVENTIONS = ("equations", "table")
 
 
@@ -23,8 +25,8 @@ CONVENTIONS = ("equations", "table")
 class Params:
     """Nondimensional model parameters plus discretisation.
 
-    alpha   mixing strength α (> 0 is physical; 0 allowed for tests)
-    beta    stretching stiffness β (≥ 0)
+    alpha   mixing strength α (> 0)
+    beta    stretching stiffness β (> 0)
     eps     interface width ε (> 0)
     kappa0  spontaneous-curvature coupling κ0 (any real)
     m       turning number (non-zero integer)
@@ -50,6 +52,8 @@ class Params:
         def bad(msg: str) -> None:
             raise ValueError(msg)
 
+        if not isinstance(self.convention, str):
+            bad(f"convention must be one of {', '.join(CONVENTIONS)}, got {self.convention!r}")
         for name in ("alpha", "beta", "eps", "kappa0", "C"):
             v = getattr(self, name)
             if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v):
@@ -59,21 +63,25 @@ class Params:
             bad(f"eps must be > 0, got {self.eps:g}")
         if not 0.0 < self.C < 1.0:
             bad(f"C must lie in (0, 1), got {self.C:g}")
-        if self.alpha < 0:
-            bad(f"alpha must be >= 0, got {self.alpha:g}")
-        if self.beta < 0:
-            bad(f"beta must be >= 0, got {self.beta:g}")
-        if int(self.m) != self.m or self.m == 0:
+        # α = 0 leaves c free wherever κ can follow it, β = 0 leaves the parametrisation free:
+        # both make every state degenerate (a continuum of minima), not a problem to solve
+        if self.alpha <= 0:
+            bad(f"alpha must be > 0, got {self.alpha:g}")
+        if self.beta <= 0:
+            bad(f"beta must be > 0, got {self.beta:g}")
+        if isinstance(self.m, bool) or not isinstance(self.m, (int, float)) or int(self.m) != self.m or self.m == 0:
             bad(f"m (turning number) must be a non-zero integer, got {self.m!r}")
         object.__setattr__(self, "m", int(self.m))
-        if int(self.nmode) != self.nmode or self.nmode < 3:
+        if isinstance(self.nmode, bool) or not isinstance(self.nmode, (int, float)) or int(self.nmode) != self.nmode or self.nmode < 3:
             bad(f"nmode must be an integer >= 3, got {self.nmode!r}")
         object.__setattr__(self, "nmode", int(self.nmode))
-        if int(self.nx) != self.nx or self.nx < 2 * self.nmode + 2:
+        if isinstance(self.nx, bool) or not isinstance(self.nx, (int, float)) or int(self.nx) != self.nx or self.nx < 2 * self.nmode + 2:
             bad(f"nx must be an integer >= 2*nmode+2 = {2 * self.nmode + 2} for nmode={self.nmode}, got {self.nx!r}")
         object.__setattr__(self, "nx", int(self.nx))
         if self.convention not in CONVENTIONS:
             bad(f"convention must be one of {', '.join(CONVENTIONS)}, got {self.convention!r}")
+        if not isinstance(self.closure, (bool, np.bool_)):
+            bad(f"closure must be true or false, got {self.closure!r}")
         object.__setattr__(self, "closure", bool(self.closure))
 
     # -- derived -------------------------------------------------------------------

@@ -64,9 +64,10 @@ def scipy_solve(prob: Problem, x0: np.ndarray, solver: str, tol: float = 1e-8, m
             if "unknown solver" in str(e):
                 raise
             return Result.failed(x, "solver_error", f"{type(e).__name__}: {e}", prob, t0)
-    res = Result.finish(r.x, status, str(r.message), nit, prob, t0, tol)
-    # trust-constr stops on its own (scaled) criteria; hold it to ours as well
-    if res.status == "converged" and (res.kkt > 100 * tol or res.max_residual > 1e-8):
+    res = Result.finish(r.x, status, str(r.message), nit, prob, t0)
+    # trust-constr and SLSQP stop on their own (scaled) criteria; hold them to ours within a
+    # decade (KKT ≤ 10·tol, residual ≤ 1e-8), else report "not_converged"
+    if res.status == "converged" and (res.kkt > 10 * tol or res.max_residual > 1e-8):
         res.status = "not_converged"
         res.message += f" (but KKT {res.kkt:.1e}, residual {res.max_residual:.1e})"
     return res

@@ -1,7 +1,8 @@
 """The structured outcome of one minimisation (after SciPy's OptimizeResult).
 
 ``status`` is one of: converged, max_iter, line_search_failed, singular, infeasible, nan,
-h_nonpositive, h_collapse, solver_error, not_converged, error.  A failure is an outcome, not an exception: the sweep records
+h_nonpositive, h_collapse, solver_error, not_converged (a SciPy reference solver stopped
+above 10·tol), error (an exception, recorded by the sweep).  A failure is an outcome, not an exception: the sweep records
 it and moves on.
 """
 
@@ -41,7 +42,7 @@ class Result:
         return self.status in OK_STATUSES
 
     @classmethod
-    def finish(cls, x: np.ndarray, status: str, message: str, nit: int, prob: Problem, t0: float, tol: float | None = None) -> "Result":
+    def finish(cls, x: np.ndarray, status: str, message: str, nit: int, prob: Problem, t0: float) -> "Result":
         """Evaluate the final diagnostics independently of the solver's own bookkeeping."""
         x = np.asarray(x, float)
         with np.errstate(all="ignore"):

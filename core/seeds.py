@@ -78,7 +78,7 @@ def seed(name: str, p: Params, amplitude: float | None = None) -> np.ndarray:
     return x
 
 
-def comply(x: np.ndarray, p: Params, nmode_from: int | None = None) -> np.ndarray:
+def comply(x: np.ndarray, p: Params) -> np.ndarray:
     """A warm start made constraint-compliant at p (paper App. D.1).
 
     Resample to p.nmode, set the zero mode of c so that (1/2π)∫ c h dσ = C, rescale κ so

@@ -107,9 +107,10 @@ def solve(p: Params, start="circle", solver: str = "newton", tol: float = 1e-8, 
         if stable or escapes >= max_escapes:
             break
         escapes += 1
-        res = _escape(prob, res, cert.direction, solver, tol) or res
-        if res is None:
+        pushed = _escape(prob, res, cert.direction, solver, tol)
+        if pushed is None:  # neither side leads lower: the saddle is what this start gives
             break
+        res = pushed
     info = geometry.classify(res.x, p) if np.all(np.isfinite(res.x)) else {"N": -1, "morphology": "failed"}
     if not res.success:
         stable = False

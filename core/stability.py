@@ -17,9 +17,12 @@ import scipy.linalg as sla
 from .problem import Problem
 
 # A state is a minimum when the smallest reduced eigenvalue is ≥ −EIG_TOL.  Converged
-# states (KKT ≤ 1e-8) have eigenvalues accurate to ~1e-9; the shallowest genuine saddle
-# measured (the cosine-seeded N = 6 polygon at the Table point) sits at −1.6e-3, so 1e-6
-# separates round-off from physics by three decades either way.
+# states (KKT ≤ 1e-8) have eigenvalues accurate to ~1e-9, and the shallowest genuine saddle
+# measured (the cosine-seeded N = 6 polygon at the Table point) sits at −1.6e-3: 1e-6 is
+# three decades from each.  On the other side, "minimum" with 0 ≤ min_eig ≲ 1e-2 means
+# weakly stable — such states are often grid-pinned (aliasing) rather than physical, and the
+# sweep re-solves them at twice N_mode (SweepSettings.verify_eig).  α > 0 and β > 0 are
+# required (Params) because α = 0 or β = 0 makes whole families of states degenerate.
 EIG_TOL = 1e-6
 
 
@@ -36,7 +39,7 @@ def shift_generator(x: np.ndarray, prob: Problem) -> np.ndarray:
 
 
 def certificate(prob: Problem, x: np.ndarray, lam: np.ndarray | None = None, k: int = 4) -> Certificate:
-    E, grad = prob.energy_grad(x)
+    _, grad = prob.energy_grad(x)
     J = prob.jacobian(x)
     if lam is None:
         lam = prob.multipliers(grad, J)

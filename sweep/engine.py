@@ -51,6 +51,7 @@ class Summary:
     wall_s: float = 0.0
     ground_map: str = ""
     failure_statuses: dict = field(default_factory=dict)
+    escapes: int = 0  # saddles left by a push along their negative mode (inside solves)
     verified: dict = field(default_factory=dict)  # verify_status -> count
 
 
@@ -77,10 +78,11 @@ class Sweep:
         self.pid = {pt: point_id(grid.params(*pt)) for pt in grid.points()}
 
     # -- tasks ---------------------------------------------------------------------------
-    def _task(self, pt, start: str, k: int, x0=None, source=(-1, -1, "")) -> dict:
+    def _task(self, pt, start: str, k: int, x0=None, source=(-1, -1, ""), params=None) -> dict:
+        """One task dict (see sweep.tasks); ``params`` overrides the point's (verification)."""
         i, j = pt
-        p = self.grid.params(i, j)
-        return {"key": task_key(self.pid[pt], start if x0 is None else "neighbour", source[2]),
+        p = params or self.grid.params(i, j)
+        return {"key": task_key(self.pid[pt], start, source[2]),
                 "params": p.to_dict(), "i": i, "j": j, "point_id": self.pid[pt],
                 "x_value": float(self.grid.x_values[i]), "y_value": float(self.grid.y_values[j]),
                 "start": start, "x0": None if x0 is None else x0.tolist(), "source": source, "pass": k}
@@ -151,13 +153,16 @@ class Sweep:
         return "\n".join(lines)
 
     # -- the run -------------------------------------------------------------------------
-    def run(self) -> Summary:
+    def run(self, started: str | None = None, journal: dict | None = None) -> Summary:
+        """Passes to the fixed point, then the resolution check; ``started`` carries the
+        first run's start time through a resume; ``journal`` the attempts already loaded."""
         from .parallel import Executor
 
         t0 = time.perf_counter()
-        started = _now()
+        started = started or _now()
         cfg, h = self.grid.config(), self.grid.config_hash()
-        journal = self.store.load_attempts()
+        if journal is None:
+            journal = self.store.load_attempts()
         summ = Summary()
         all_rows: dict[str, dict] = {}
         with Executor(self.jobs) as ex:
@@ -193,6 +198,7 @@ class Sweep:
             if summ.complete and self.s.verify_eig > 0:
                 self._verify(ex, journal, summ)
         for r in all_rows.values():
+            summ.escapes += int(r.get("escapes") or 0)
             if r["status"] != "converged":
                 summ.failures += 1
                 summ.failure_statuses[r["status"]] = summ.failure_statuses.get(r["status"], 0) + 1
@@ -215,13 +221,9 @@ class Sweep:
             for b in self.census[pt]:
                 if not (b.row["min_eig"] < self.s.verify_eig):
                     continue
-                i, j = pt
-                p = self.grid.params(i, j)
+                p = self.grid.params(*pt)
                 pf = p.with_(nmode=p.nmode * f, nx=p.nx * f)
-                t = {"key": task_key(self.pid[pt], "verify", b.uid), "params": pf.to_dict(), "i": i, "j": j,
-                     "point_id": self.pid[pt], "x_value": float(self.grid.x_values[i]),
-                     "y_value": float(self.grid.y_values[j]), "start": "verify", "x0": b.x.tolist(),
-                     "source": (i, j, b.uid), "pass": k}
+                t = self._task(pt, "verify", k, b.x, (pt[0], pt[1], b.uid), params=pf)
                 tasks.append(t)
                 owners[t["key"]] = b
         if not tasks:
@@ -248,6 +250,9 @@ class Sweep:
                 st = "failed"
             elif not r["stable"]:
                 st = "saddle"
+            # same N and E within 1e-3: at ε = 0.05 the confirmed branches of the paper's (α, C)
+            # census moved by ≤ 1.8e-5 (the N_mode = 32 discretisation error), the rejected
+            # ones by ≥ 1e-2 (they slid to another state)
             elif r["N"] == b.row["N"] and abs(r["E"] - E0) <= 1e-3 * max(1.0, abs(E0)):
                 st = "confirmed"
             else:

@@ -32,6 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import __version__
 from ..core.params import Params
 from ..core.seeds import SEED_NAMES
 
@@ -133,19 +134,33 @@ class SweepSettings:
     verify_factor: int = 2
 
     def __post_init__(self):
-        bad = [s for s in self.seeds if s not in SEED_NAMES]
+        from ..core.solve import SOLVERS
+
+        if isinstance(self.seeds, str) or not isinstance(self.seeds, (tuple, list)):
+            raise GridError(f"seeds must be a list of seed names, got {self.seeds!r}")
+        bad = [str(s) for s in self.seeds if s not in SEED_NAMES]
         if bad or not self.seeds:
             raise GridError(f"unknown seed(s) {', '.join(bad) or '(none given)'}; choose from {', '.join(SEED_NAMES)}")
-        if not (self.perturbation >= 0 and math.isfinite(self.perturbation)):
-            raise GridError(f"perturbation must be >= 0, got {self.perturbation!r}")
-        if int(self.max_passes) != self.max_passes or self.max_passes < 1:
-            raise GridError(f"max_passes must be a positive integer, got {self.max_passes!r}")
-        if not self.tol > 0:
-            raise GridError(f"tol must be > 0, got {self.tol!r}")
-        if not self.verify_eig >= 0:
-            raise GridError(f"verify_eig must be >= 0, got {self.verify_eig!r}")
-        if int(self.verify_factor) != self.verify_factor or self.verify_factor < 1:
-            raise GridError(f"verify_factor must be an integer >= 1, got {self.verify_factor!r}")
+        object.__setattr__(self, "seeds", tuple(self.seeds))
+        if self.solver not in SOLVERS:
+            raise GridError(f"unknown solver {self.solver!r}; choose from {', '.join(SOLVERS)}")
+
+        def number(name, lo, strict=False, integer=False):
+            v = getattr(self, name)
+            ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+            ok = ok and (v > lo if strict else v >= lo) and (not integer or int(v) == v)
+            if not ok:
+                kind = "an integer" if integer else "a number"
+                raise GridError(f"{name} must be {kind} {'>' if strict else '>='} {lo:g}, got {v!r}")
+            object.__setattr__(self, name, int(v) if integer else float(v))
+
+        number("perturbation", 0)
+        number("max_passes", 1, integer=True)
+        number("tol", 0, strict=True)
+        number("max_escapes", 0, integer=True)
+        number("e_tol", 0)
+        number("verify_eig", 0)
+        number("verify_factor", 1, integer=True)
 
 
 @dataclass(frozen=True)
@@ -204,7 +219,9 @@ class Grid:
             "x_axis": self.x_axis, "y_axis": self.y_axis,
             "x_values": [float(v) for v in self.x_values], "y_values": [float(v) for v in self.y_values],
             "fixed": base, "sweep": {**asdict(self.settings), "seeds": list(self.settings.seeds)},
-            "algorithm": 1,
+            # the code version is part of the configuration: a store is never resumed by a
+            # different loopsweep, whose solves could differ from the journalled ones
+            "algorithm": 1, "loopsweep": __version__,
         }
 
     def config_hash(self) -> str:
@@ -269,7 +286,11 @@ def read_grid_file(path: str | Path) -> dict:
         out["axes"][a] = parse_axis(a, v)
     if "seeds" in out["sweep"]:
         s = out["sweep"]["seeds"]
-        out["sweep"]["seeds"] = tuple([s] if isinstance(s, str) else s)
+        if isinstance(s, str):
+            s = [s]
+        if not isinstance(s, list):
+            raise GridError(f"{path}: [sweep] seeds must be a list of seed names, got {s!r}")
+        out["sweep"]["seeds"] = tuple(s)
     return out
 
 
@@ -298,5 +319,9 @@ def make_grid(x: str, y: str, axes: dict | None = None, params: dict | None = No
     try:
         settings = SweepSettings(**(sweep or {}))
     except TypeError as e:
+        raise GridError(str(e)) from None
+    except ValueError as e:
+        if isinstance(e, GridError):
+            raise
         raise GridError(str(e)) from None
     return Grid(x, y, tuple(xv), tuple(yv), base, settings, name)

@@ -8,16 +8,16 @@ Format (JSON, UTF-8):
                  "x": [3·(2·N_mode+1) Fourier coefficients: ĥ, κ̂, ĉ, each [a0, a1..aN, b1..bN]],
                  "summary": {N, morphology, E, E_bend, ..., stable, min_eig, status}}, ...]}
 
-Written atomically (temporary file, then ``os.replace``).
+Written atomically (temporary file, fsync, then ``os.replace``).
 """
 
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 
 import numpy as np
+
+from .atomic import write_text
 
 FORMAT = "loopsweep-state"
 VERSION = 1
@@ -33,16 +33,7 @@ def write_states(path: str, states: list[dict]) -> None:
     doc = {"format": FORMAT, "version": VERSION, "loopsweep": __version__, "states": [
         {"params": s["params"], "seed": s.get("seed", ""), "x": [float(v) for v in np.asarray(s["x"])],
          "summary": _plain(s.get("summary", {}))} for s in states]}
-    d = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix=".state-", dir=d)
-    try:
-        with os.fdopen(fd, "w") as f:
-            json.dump(doc, f, indent=1)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    write_text(path, json.dumps(doc, indent=1))
 
 
 def read_states(path: str) -> list[dict]:
@@ -65,6 +56,8 @@ def read_states(path: str) -> list[dict]:
             x = np.asarray(s["x"], float)
         except (KeyError, TypeError, ValueError) as e:
             raise StateFileError(f"{path}: state {i} is malformed ({e})") from None
+        if not np.all(np.isfinite(x)):
+            raise StateFileError(f"{path}: state {i} has non-finite coefficients")
         if x.size != 3 * p.n_coef:
             raise StateFileError(f"{path}: state {i} has {x.size} coefficients, expected {3 * p.n_coef} for nmode={p.nmode}")
         out.append({"params": p, "seed": s.get("seed", ""), "x": x, "summary": s.get("summary", {})})

@@ -13,7 +13,8 @@ For ``-o results.parquet`` loopsweep writes
                               This is the source of truth for resuming: a rerun replays it and
                               solves only what it lacks.  Saddles and failed solves are here
                               (``status``, ``stable``), never in the branch table.
-    results.parquet.lock      an advisory lock (flock) held while a run is writing.
+    results.parquet.lock      an advisory lock (flock) held while a run is writing; the file
+                              stays afterwards (only a held flock counts).
 
 Both Parquet tables read with pandas, pyarrow or duckdb without loopsweep installed
 (``pd.read_parquet("results.parquet")``, ``pd.read_parquet("results.parquet.journal")``).
@@ -25,11 +26,12 @@ import datetime as _dt
 import fcntl
 import json
 import os
-import tempfile
 from pathlib import Path
 
 import pyarrow as pa
 import pyarrow.parquet as pq
+
+from .atomic import clean_temporaries, write_table, write_text
 
 FORMAT = "loopsweep-results"
 VERSION = 1
@@ -48,7 +50,7 @@ POINT_FIELDS = [("point_id", _S), ("i", _I), ("j", _I), ("x_value", _F), ("y_val
                 ("nmode", _I), ("nx", _I), ("convention", _S), ("closure", _B)]
 STATE_FIELDS = [("N", _I), ("morphology", _S),
                 ("E", _F), ("E_bend", _F), ("E_well", _F), ("E_interface", _F), ("E_metric", _F),
-                ("kkt", _F), ("max_residual", _F), ("min_eig", _F), ("stable", _B),
+                ("kkt", _F), ("kkt_shift", _F), ("max_residual", _F), ("min_eig", _F), ("stable", _B),
                 ("self_intersect", _B), ("under_resolved", _B), ("tail_ratio", _F),
                 ("coef_h", _L), ("coef_k", _L), ("coef_c", _L),
                 ("solver", _S), ("iterations", _I), ("escapes", _I), ("wall_s", _F), ("status", _S)]
@@ -79,27 +81,6 @@ def versions() -> dict:
             "pyarrow": pa.__version__}
 
 
-def _atomic_write_table(table: pa.Table, path: Path) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".parquet", dir=path.parent)
-    os.close(fd)
-    try:
-        pq.write_table(table, tmp)
-        with open(tmp, "rb") as f:
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
-def _atomic_write_text(text: str, path: Path) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", dir=path.parent)
-    with os.fdopen(fd, "w") as f:
-        f.write(text)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
 
 
 def read_meta(path: str | Path) -> dict:
@@ -138,7 +119,27 @@ def read_results(path: str | Path, columns: list[str] | None = None):
     missing = [c for c in (columns or REQUIRED_COLUMNS) if c not in table.column_names]
     if missing:
         raise StoreError(f"{path}: missing column(s) {', '.join(missing)}")
-    return table.to_pandas(), meta
+    df = table.to_pandas()
+    _check_rows(df, path)
+    return df, meta
+
+
+def _check_rows(df, path) -> None:
+    """Refuse rows no loopsweep run writes: non-finite energies, coefficient lists of the
+    wrong length for their N_mode."""
+    import numpy as np
+
+    if "E" in df.columns and len(df) and not np.all(np.isfinite(df["E"].to_numpy(float))):
+        bad = df[~np.isfinite(df["E"].to_numpy(float))].iloc[0]
+        raise StoreError(f"{path}: corrupt row (non-finite E at i={bad.get('i')}, j={bad.get('j')})")
+    if "nmode" in df.columns and len(df):
+        want = 2 * df["nmode"].to_numpy(int) + 1
+        for col in ("coef_h", "coef_k", "coef_c"):
+            if col in df.columns:
+                n = df[col].map(lambda v: -1 if v is None else len(v)).to_numpy()
+                if np.any(n != want):
+                    k = int(np.argmax(n != want))
+                    raise StoreError(f"{path}: corrupt row {k} ({col} has {n[k]} coefficients, expected {want[k]})")
 
 
 def config_diff(a: dict, b: dict, prefix: str = "") -> list[str]:
@@ -168,7 +169,7 @@ class Store:
         self._seq = 0
 
     # -- opening, validation, locking ---------------------------------------------------
-    def check(self, config: dict, config_hash: str) -> dict | None:
+    def check(self, config: dict, config_hash: str | None = None) -> dict | None:
         """Refuse a foreign file or a different configuration; returns existing meta or None."""
         if self.path.exists() and self.path.is_dir():
             raise StoreError(f"{self.path} is a directory; name a file for the results, e.g. -o results.parquet")
@@ -181,10 +182,16 @@ class Store:
             except StoreError as e:
                 raise StoreError(f"{e}; refusing to overwrite it (choose another -o)") from None
         stored_cfg = None
+        if self.lockfile.exists() and not self.lockfile.is_file():
+            raise StoreError(f"{self.lockfile} exists and is not a lock file; remove it or choose another -o")
+        if self.journal.exists() and not self.journal.is_dir():
+            raise StoreError(f"{self.journal} exists and is not a journal folder; refusing to touch it")
         if (self.journal / "_config.json").exists():
             try:
                 stored_cfg = json.loads((self.journal / "_config.json").read_text())
-            except (OSError, json.JSONDecodeError):
+                if not isinstance(stored_cfg, dict) or not isinstance(stored_cfg.get("config"), dict):
+                    raise ValueError
+            except (OSError, UnicodeDecodeError, ValueError):
                 raise StoreError(f"{self.journal}/_config.json is corrupt; delete {self.journal} to start over") from None
         elif self.journal.exists() and any(self.journal.iterdir()):
             raise StoreError(f"{self.journal} exists but is not a loopsweep journal; refusing to use it")
@@ -200,7 +207,12 @@ class Store:
         return meta
 
     def lock(self) -> None:
-        f = open(self.lockfile, "a+")
+        """An exclusive flock on OUTPUT.lock.  The file itself is never deleted: unlinking it
+        on release would let a second run lock the old inode while a third creates a new one."""
+        try:
+            f = open(self.lockfile, "a+")
+        except OSError as e:
+            raise StoreError(f"cannot open the lock file {self.lockfile} ({e.strerror})") from None
         try:
             fcntl.flock(f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
@@ -218,26 +230,21 @@ class Store:
     def unlock(self) -> None:
         if self._lock is not None:
             try:
+                self._lock.seek(0)
+                self._lock.truncate()
                 fcntl.flock(self._lock.fileno(), fcntl.LOCK_UN)
             finally:
                 self._lock.close()
                 self._lock = None
-            try:
-                self.lockfile.unlink()
-            except OSError:
-                pass
 
     def init_journal(self, config: dict, config_hash: str) -> None:
         """Create the journal (idempotent) and clear temporary files left by a kill."""
         self.journal.mkdir(exist_ok=True)
-        for t in self.journal.glob(".tmp-*"):
-            t.unlink()
-        for t in self.path.parent.glob(".tmp-*.parquet"):
-            pass  # other runs' temporaries in the same folder are not ours to remove
+        clean_temporaries(self.journal)  # parts a kill interrupted mid-write (never renamed)
         cfg = self.journal / "_config.json"
         if not cfg.exists():
-            _atomic_write_text(json.dumps({"config": config, "config_hash": config_hash, "created": _now()},
-                                          indent=1, sort_keys=True), cfg)
+            write_text(cfg, json.dumps({"config": config, "config_hash": config_hash, "created": _now()},
+                                       indent=1, sort_keys=True))
         self._seq = len(list(self.journal.glob("part-*.parquet")))
 
     # -- the journal ----------------------------------------------------------------------
@@ -246,9 +253,13 @@ class Store:
         out = {}
         for part in sorted(self.journal.glob("part-*.parquet")):
             try:
-                rows = pq.read_table(part).to_pylist()
-            except (pa.ArrowInvalid, OSError):
-                raise StoreError(f"{part}: corrupt journal part; delete it and rerun to recompute its solves") from None
+                table = pq.read_table(part)
+                if table.schema.names != ATTEMPT_SCHEMA.names:
+                    raise ValueError
+                rows = table.to_pylist()
+            except (pa.ArrowInvalid, OSError, ValueError):
+                raise StoreError(f"{part}: corrupt or foreign journal part; delete it and rerun to "
+                                 "recompute its solves") from None
             for r in rows:
                 out[r["task_key"]] = r
         return out
@@ -259,10 +270,10 @@ class Store:
         table = pa.Table.from_pylist(rows, schema=ATTEMPT_SCHEMA)
         self._seq += 1
         name = f"part-p{pass_no:03d}-{self._seq:06d}-{os.getpid()}.parquet"
-        _atomic_write_table(table, self.journal / name)
+        write_table(self.journal / name, table)
 
     # -- the branch table -----------------------------------------------------------------
     def write_results(self, rows: list[dict], meta: dict) -> None:
         table = pa.Table.from_pylist(rows, schema=BRANCH_SCHEMA)
         md = {META_KEY: json.dumps({"format": FORMAT, "version": VERSION, **meta}, sort_keys=True).encode()}
-        _atomic_write_table(table.replace_schema_metadata(md), self.path)
+        write_table(self.path, table.replace_schema_metadata(md))

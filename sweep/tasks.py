@@ -76,7 +76,8 @@ def run_task(task: dict, settings: dict) -> dict:
         "N": int(sol.info.get("N", -1)), "morphology": str(sol.info.get("morphology", "")),
         "E": _f(e.get("E")), "E_bend": _f(e.get("E_bend")), "E_well": _f(e.get("E_well")),
         "E_interface": _f(e.get("E_interface")), "E_metric": _f(e.get("E_metric")),
-        "kkt": _f(r.kkt), "max_residual": _f(r.max_residual), "min_eig": _f(sol.min_eig),
+        "kkt": _f(r.kkt), "kkt_shift": _f(r.kkt_shift), "max_residual": _f(r.max_residual),
+        "min_eig": _f(sol.min_eig),
         "stable": bool(sol.stable and ok), "self_intersect": bool(sol.info.get("self_intersect", False)),
         "under_resolved": bool(sol.info.get("under_resolved", False)), "tail_ratio": _f(sol.info.get("tail_ratio")),
         "coef_h": x[:nc].tolist() if ok else [], "coef_k": x[nc : 2 * nc].tolist() if ok else [],
@@ -101,6 +102,6 @@ def _f(v) -> float:
 def _empty() -> dict:
     nan = math.nan
     return {"N": -1, "morphology": "", "E": nan, "E_bend": nan, "E_well": nan, "E_interface": nan, "E_metric": nan,
-            "kkt": nan, "max_residual": nan, "min_eig": nan, "stable": False, "self_intersect": False,
+            "kkt": nan, "kkt_shift": nan, "max_residual": nan, "min_eig": nan, "stable": False, "self_intersect": False,
             "under_resolved": False, "tail_ratio": nan, "coef_h": [], "coef_k": [], "coef_c": [],
             "iterations": 0, "escapes": 0, "wall_s": 0.0}

@@ -80,3 +80,20 @@ def test_console_script_exit_status():
                        capture_output=True, text=True)
     assert r.returncode == 2
     assert r.stderr.strip() == "loopsweep: error: C must lie in (0, 1), got 2"
+
+
+def test_save_never_clobbers(tmp_path):
+    """--save checks its path before solving: a missing folder, an existing file without
+    --force, or (even with --force) a file that is not a loopsweep state file → exit 2."""
+    base = ["solve", "--alpha", "64", "--C", "0.5", "--nmode", "8", "--nx", "32", "--seed", "circle"]
+    code, out, err = run(base + ["--save", str(tmp_path / "no" / "x.json")])
+    assert code == 2 and "does not exist" in err and out == ""
+    precious = tmp_path / "notes.json"
+    precious.write_text("my notes")
+    for extra in ([], ["--force"]):
+        code, out, err = run(base + ["--save", str(precious)] + extra)
+        assert code == 2 and out == "" and precious.read_text() == "my notes"
+    good = tmp_path / "s.json"
+    assert run(base + ["--save", str(good)])[0] == 0
+    assert run(base + ["--save", str(good)])[0] == 2
+    assert run(base + ["--save", str(good), "--force"])[0] == 0

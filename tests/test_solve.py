@@ -15,6 +15,48 @@ from loopsweep.core.seeds import seed, uniform_energy, uniform_h
 
 TABLE_POINT = dict(alpha=1024, beta=20, eps=0.05, kappa0=3, C=0.43, m=1)
 
+
+def independent_min_eig(sol) -> float:
+    """Smallest eigenvalue of the reduced Lagrangian Hessian built independently of the
+    certificate: the Hessian by central differences of ∇E − Jᵀλ, the null space of
+    [J; shift generator] by SVD (the certificate uses the analytic Hessian and Householder
+    reflections).  Agreement checks both; a wrong sign would flag a saddle called minimum."""
+    from loopsweep.core.stability import shift_generator
+
+    prob = Problem(sol.params)
+    x = sol.x
+    E, g = prob.energy_grad(x)
+    J = prob.jacobian(x)
+    lam = prob.multipliers(g, J)
+    h = 1e-6
+    cols = []
+    for i in range(x.size):
+        e = np.zeros_like(x)
+        e[i] = h
+        gp = prob.energy_grad(x + e)[1] - prob.jacobian(x + e).T @ lam
+        gm = prob.energy_grad(x - e)[1] - prob.jacobian(x - e).T @ lam
+        cols.append((gp - gm) / (2 * h))
+    H = np.array(cols).T
+    H = 0.5 * (H + H.T)
+    A = J
+    t = shift_generator(x, prob)
+    if np.linalg.norm(t) > 1e-8:
+        A = np.vstack([J, t])
+    _, sv, Vt = np.linalg.svd(A)
+    Z = Vt[A.shape[0]:].T
+    return float(np.linalg.eigvalsh(Z.T @ H @ Z)[0])
+
+
+def assert_certificate_agrees(sol):
+    """FD error in the eigenvalues is ~1e-6 of the Hessian scale (≤ 1e3 here), so allow
+    1e-3 absolute; a sign disagreement beyond that is a real failure."""
+    lam = independent_min_eig(sol)
+    assert abs(lam - sol.min_eig) <= 1e-3 + 1e-3 * abs(sol.min_eig), (lam, sol.min_eig)
+    if sol.stable:
+        assert lam >= -1e-3
+    else:
+        assert lam < 0
+
 # Paper Table 1 (rounded to two digits by the paper).
 TABLE1 = {
     0: dict(E=4.1e1, E_bend=1.2e0, E_well=1.8e0, E_interface=0.0, E_metric=3.8e1),
@@ -96,9 +138,9 @@ def test_saddle_direction_really_descends(table_solutions):
 def test_saddle_escape_never_labels_a_saddle_minimum():
     p = Params(**TABLE_POINT, nmode=32, nx=128, convention="table")
     sol = solve(p, "polygon")
-    assert sol.status == "converged"
-    assert sol.min_eig >= -1e-6 if sol.stable else sol.min_eig < -1e-6
+    assert sol.status == "converged" and sol.stable
     assert sol.escapes >= 1  # the symmetric stationary point was left
+    assert_certificate_agrees(sol)
 
 
 @pytest.mark.parametrize("N", [4, 6])
@@ -211,16 +253,16 @@ HARD = [
 
 @pytest.mark.parametrize("name,kw", HARD, ids=[h[0] for h in HARD])
 def test_hard_cases_are_clean(name, kw):
-    """Every seed ends converged with h > 0, finite energy, and a certificate that is
-    consistent with an independent random-perturbation probe."""
-    p = Params(**kw, nmode=32, nx=128)
+    """Every seed ends converged with h > 0, finite energy, residuals at round-off, and a
+    certificate that agrees with an independent finite-difference reduced Hessian."""
+    p = Params(**kw, nmode=16, nx=64)
     for s in ("circle", "acorn", "peanut", "polygon"):
         sol = solve(p, s)
         assert sol.status == "converged", (name, s, sol.result.message)
         assert sol.info["h_min"] > 0 and np.isfinite(sol.E)
         assert sol.result.max_residual <= 1e-10
-        assert sol.stable == (sol.min_eig >= -1e-6)
         assert sol.info["N"] % 2 == 0
+        assert_certificate_agrees(sol)
 
 
 def test_diffuse_profile_count_is_stable():
@@ -254,23 +296,41 @@ def test_trust_constr_reference_agrees():
     """The paper's method (trust-constr, exact Hessians) lands on the same minimum."""
     p = Params(alpha=64, C=0.5, nmode=12, nx=48)
     a = solve(p, "peanut", solver="newton")
-    b = solve(p, "peanut", solver="trust-constr", tol=1e-9)
+    b = solve(p, "peanut", solver="trust-constr", tol=1e-8)
     assert b.status == "converged", b.result.message
-    # both converged to KKT ≤ 1e-8: energies agree far below the 1e-8 level of E ~ 3
+    # KKT ≤ 1e-8 (newton) and ≤ 1e-7 (trust-constr): E errors are second order in the
+    # KKT residual, so the energies agree far below 1e-9 relative
     assert a.E == pytest.approx(b.E, rel=1e-9)
     assert a.info["N"] == b.info["N"] == 4
 
 
+def test_a_state_with_h_below_zero_is_never_converged():
+    """The guard itself: whatever a solver claims, Result.finish re-evaluates the state and
+    calls h ≤ 0 on the grid 'h_nonpositive' and a NaN state 'nan'."""
+    from loopsweep.core.result import Result
+
+    p = Params(**TABLE_POINT, nmode=8, nx=32, convention="table")
+    prob = Problem(p)
+    x = seed("peanut", p)
+    x[1] = 1.5  # h = 1 + 1.5 cos σ dips to −0.5
+    r = Result.finish(x, "converged", "claimed", 1, prob, 0.0)
+    assert r.status == "h_nonpositive" and not r.success
+    x2 = seed("peanut", p)
+    x2[5] = np.nan
+    assert Result.finish(x2, "converged", "claimed", 1, prob, 0.0).status == "nan"
+
+
 def test_h_stays_positive_where_scipy_fails():
-    """From the uniform-c start at a spinodal point (c ≡ C, h ≡ 1) the Newton solver keeps
-    h > 0 and converges; a failing reference run is reported as a failure, never converged
-    with h ≤ 0 or NaN."""
+    """From the uniform-c start at a spinodal point (c ≡ C, h ≡ 1) Newton keeps h > 0 and
+    converges to a certified minimum; every reference solver either reaches a state with
+    h > 0 and finite E at KKT ≤ 10·tol, or reports a failure status."""
     p = Params(**TABLE_POINT, nmode=16, nx=64, convention="table")
     x0 = seed("peanut", p, amplitude=1e-3)  # nearly uniform, spinodal c ≈ 0.43
     a = solve(p, x0)
     assert a.status == "converged" and a.info["h_min"] > 0 and a.stable
-    b = solve(p, x0, solver="slsqp")
-    if b.status == "converged":
-        assert b.info["h_min"] > 0 and np.isfinite(b.E)
-    else:
-        assert b.status in ("h_nonpositive", "nan", "solver_error", "max_iter", "not_converged", "line_search_failed")
+    for solver in ("slsqp", "trust-constr"):
+        b = solve(p, x0, solver=solver, certify=False)
+        if b.status == "converged":
+            assert b.info["h_min"] > 0 and np.isfinite(b.E) and b.result.kkt <= 1e-7
+        else:
+            assert not b.result.success

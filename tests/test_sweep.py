@@ -273,3 +273,84 @@ def test_builtin_grid_name_not_hidden_by_a_folder(tmp_path, monkeypatch):
     assert resolve_grid_path("demo") == builtin_grids()["demo"]
     (tmp_path / "mine.toml").write_text("[grid]\nx='alpha'\ny='C'\n")
     assert resolve_grid_path("mine.toml") == tmp_path / "mine.toml" or resolve_grid_path("mine.toml").name == "mine.toml"
+
+
+def _copy_store(src, dst):
+    import shutil
+
+    shutil.copy(src, dst)
+    shutil.copytree(str(src) + ".journal", str(dst) + ".journal")
+
+
+def test_corrupt_or_foreign_journal_is_a_one_line_error(small_run, tmp_path):
+    out, _ = small_run
+    dst = tmp_path / "c.parquet"
+    _copy_store(out, dst)
+    jdir = Path(str(dst) + ".journal")
+    parts = sorted(jdir.glob("part-*"))
+    before = dst.read_bytes()
+    parts[0].write_bytes(parts[0].read_bytes()[:100])  # truncated
+    code, _, se = run(SMALL + ["-o", str(dst)])
+    assert code == 2 and "corrupt or foreign journal part" in se and len(se.strip().splitlines()) == 1
+    assert dst.read_bytes() == before
+    parts[0].unlink()
+    pd.DataFrame({"a": [1]}).to_parquet(jdir / "part-zzz.parquet")  # foreign parquet
+    code, _, se = run(SMALL + ["-o", str(dst)])
+    assert code == 2 and "corrupt or foreign journal part" in se
+
+
+def test_corrupt_config_and_odd_lock_path(tmp_path):
+    out = tmp_path / "z.parquet"
+    jdir = Path(str(out) + ".journal")
+    jdir.mkdir()
+    (jdir / "_config.json").write_text('{"no": "config"}')
+    code, _, se = run(SMALL + ["-o", str(out)])
+    assert code == 2 and "_config.json is corrupt" in se
+    out2 = tmp_path / "y.parquet"
+    Path(str(out2) + ".lock").mkdir()
+    code, _, se = run(SMALL + ["-o", str(out2)])
+    assert code == 2 and "is not a lock file" in se
+
+
+@pytest.mark.parametrize("sweep_toml,needle", [
+    ("seeds = 3", "seeds must be a list of seed names"),
+    ("solver = 'foo'", "unknown solver 'foo'"),
+    ("max_escapes = 'x'", "max_escapes must be an integer"),
+    ("e_tol = -1", "e_tol must be a number >= 0"),
+    ("tol = 'abc'", "tol must be a number > 0"),
+])
+def test_sweep_settings_are_validated(sweep_toml, needle, tmp_path):
+    f = tmp_path / "g.toml"
+    f.write_text(f"[grid]\nx = 'alpha'\ny = 'C'\n[sweep]\n{sweep_toml}\n")
+    code, _, se = run(["grid", "--grid", str(f), "-o", str(tmp_path / "x.parquet")])
+    assert code == 2 and needle in se and len(se.strip().splitlines()) == 1, se
+
+
+def test_closure_must_be_a_boolean_in_grid_files(tmp_path):
+    f = tmp_path / "g.toml"
+    f.write_text("[grid]\nx = 'alpha'\ny = 'C'\n[params]\nclosure = 'false'\n")
+    code, _, se = run(["grid", "--grid", str(f), "-o", str(tmp_path / "x.parquet")])
+    assert code == 2 and "closure must be true or false" in se
+
+
+def test_complete_store_without_journal_is_not_recomputed(small_run, tmp_path):
+    import shutil
+
+    out, _ = small_run
+    dst = tmp_path / "nj.parquet"
+    shutil.copy(out, dst)
+    before = dst.read_bytes()
+    code, _, se = run(SMALL + ["-o", str(dst)])
+    assert code == 0 and "nothing to do" in se
+    assert dst.read_bytes() == before and not Path(str(dst) + ".journal").exists()
+
+
+def test_code_version_is_part_of_the_configuration(small_run, monkeypatch):
+    """A store is never resumed by another loopsweep version (its solves could differ)."""
+    import loopsweep
+    import loopsweep.sweep.grid as G
+
+    out, _ = small_run
+    monkeypatch.setattr(G, "__version__", "9.9.9")
+    code, _, se = run(SMALL + ["-o", str(out)])
+    assert code == 2 and "loopsweep" in se and "9.9.9" in se and loopsweep.__version__ in se
