@@ -165,6 +165,7 @@ def plane(df, meta: dict) -> Plane:
     if len(df):
         if df["i"].min() < 0 or df["i"].max() >= nx or df["j"].min() < 0 or df["j"].max() >= ny:
             raise FigureError(f"the store has rows outside its {nx} × {ny} grid")
+        check_rows(df, xa, ya, xv, yv)
     ground = np.full((nx, ny), -1, int)
     gidx: dict = {}
     g = df[df["is_ground_state"].astype(bool)]
@@ -177,6 +178,56 @@ def plane(df, meta: dict) -> Plane:
                 ground[key] = int(N)
     fixed = dict((meta.get("config") or {}).get("fixed") or {})
     return Plane(df, meta, xa, ya, xv, yv, fixed, ground, gidx, bool(meta.get("complete", False)))
+
+
+COEF_COLUMNS = ("coef_h", "coef_k", "coef_c")
+ENERGY_COLUMNS = ("E", "E_bend", "E_well", "E_interface", "E_metric")
+
+
+def check_rows(df, x_axis: str, y_axis: str, xv, yv) -> None:
+    """FigureError naming the first row (by its grid point and branch) whose coefficient
+    lists do not hold 2·N_mode + 1 values each, or whose E, E parts or coefficients are not
+    finite: such a row cannot be drawn (no loopsweep run writes one)."""
+    n = len(df)
+    want = 2 * df["nmode"].to_numpy(float) + 1 if "nmode" in df.columns else None
+
+    def where(k: int) -> str:
+        r = df.iloc[k]
+        try:
+            txt = f"{x_axis}={xv[int(r['i'])]:.6g}, {y_axis}={yv[int(r['j'])]:.6g}"
+        except (KeyError, TypeError, ValueError, IndexError):
+            txt = f"row {k}"
+        extra = []
+        for name in ("branch", "N"):
+            try:
+                extra.append(f"{name} {int(r[name])}" if name == "branch" else f"N={int(r[name])}")
+            except (KeyError, TypeError, ValueError):
+                pass
+        return txt + (f" ({', '.join(extra)})" if extra else "")
+
+    for col in COEF_COLUMNS:
+        if col not in df.columns:
+            continue
+        vals = df[col].to_numpy(object)
+        size = np.array([-1 if v is None else len(v) for v in vals])
+        if want is not None:
+            bad = np.flatnonzero(size != want)
+            if bad.size:
+                k = int(bad[0])
+                got = "no" if size[k] < 0 else str(size[k])
+                raise FigureError(f"corrupt row at {where(k)}: {col} has {got} coefficients, expected "
+                                  f"{want[k]:.0f} (2·nmode+1 for nmode={df['nmode'].iloc[k]})")
+        fin = np.array([size[k] >= 0 and bool(np.all(np.isfinite(np.asarray(vals[k], float)))) for k in range(n)])
+        if not fin.all():
+            raise FigureError(f"corrupt row at {where(int(np.flatnonzero(~fin)[0]))}: non-finite {col} coefficients")
+    for col in ENERGY_COLUMNS:
+        if col not in df.columns:
+            continue
+        v = df[col].to_numpy(float)
+        bad = np.flatnonzero(~np.isfinite(v))
+        if bad.size:
+            k = int(bad[0])
+            raise FigureError(f"corrupt row at {where(k)}: {col} = {v[k]:g}")
 
 
 def boundaries(pl: Plane) -> list[Segment]:
@@ -729,6 +780,8 @@ class Show:
 def _fmt(v: float) -> str:
     """A number for math text: 4 significant digits, or a×10^k outside [0.01, 10⁴)."""
     v = float(v)
+    if not math.isfinite(v):
+        return rf"\mathrm{{{v}}}"
     if v == 0:
         return "0"
     if 1e-2 <= abs(v) < 1e4:

@@ -42,13 +42,27 @@ def plot_flow(path: str, outdir: str, fmt: str = "png", inset_times=None, curves
 
     from ..core.geometry import embedding, fine_fields
     from ..core.params import Params
-    from .flow_cmd import read_flow
+    from .flow_cmd import FlowFileError, read_flow
 
     df, meta = read_flow(path)
-    p = Params.from_dict(meta["params"])
-    snaps = df[df["snapshot"]].reset_index(drop=True)
-    ts = snaps["t"].to_numpy(float)
-    X = [np.concatenate([np.asarray(r[c], float) for c in ("coef_h", "coef_k", "coef_c")]) for _, r in snaps.iterrows()]
+    try:
+        p = Params.from_dict(meta["params"])
+        snaps = df[df["snapshot"].astype(bool)].reset_index(drop=True)
+        ts = snaps["t"].to_numpy(float)
+    except (KeyError, TypeError, ValueError) as e:
+        raise FlowFileError(f"{path}: malformed flow file ({type(e).__name__}: {e})") from None
+    if snaps.empty:
+        raise FlowFileError(f"{path}: holds no snapshot rows")
+    X = []
+    for n, r in snaps.iterrows():
+        parts = [np.asarray(r[c] if r[c] is not None else [], float) for c in ("coef_h", "coef_k", "coef_c")]
+        for c, a in zip(("coef_h", "coef_k", "coef_c"), parts):
+            if a.size != p.n_coef:
+                raise FlowFileError(f"{path}: snapshot at t={ts[n]:.6g} has {a.size} {c} coefficients, expected "
+                                    f"{p.n_coef} (2·nmode+1 for nmode={p.nmode})")
+            if not np.all(np.isfinite(a)):
+                raise FlowFileError(f"{path}: snapshot at t={ts[n]:.6g} has non-finite {c} coefficients")
+        X.append(np.concatenate(parts))
     events = meta.get("events", [])
     ev_idx = [int(np.argmin(np.abs(ts - e["t"]))) for e in events]
 

@@ -17,6 +17,12 @@ The flow file (Parquet) holds one row per accepted time step (t = 0 first):
 and file metadata key ``loopsweep``: JSON {"format": "loopsweep-flow", "version": 1,
 "params", "flow" (settings), "start", "events" [{t, step, N_from, N_to, kind}], "stop",
 "stats", "final", "versions"}.
+
+The file is written atomically (``sweep.atomic.write_table``).  An existing -o file is
+refused (exit 2, before integrating) unless --force is given, and even then only a flow
+file is replaced, never a results store or a foreign file.  The check is repeated after
+integrating; if the file may not be written then, the flow goes to a fresh file beside it
+(exit 1), so nothing computed is lost.
 """
 
 from __future__ import annotations
@@ -48,7 +54,8 @@ PARAM_NAMES = ("alpha", "beta", "eps", "kappa0", "m", "C", "nmode", "nx")
 @click.option("--index", "state_index", type=int, default=0, help="which state of --state (0-based)")
 @click.option("--from", "results_file", default=None, type=click.Path(dir_okay=False),
               help="start from a branch of a results file (with --at and --branch or --branch-index)")
-@click.option("--at", "at_spec", default=None, help="parameter point in --from, e.g. alpha=64,C=0.43 (matched to the digits given, as in `show`)")
+@click.option("--at", "at_spec", default=None, help="parameter point in --from, e.g. alpha=64,C=0.43 (as in `show`: a value names the stored value "
+                   "equal to it to the digits given and within 1 %)")
 @click.option("--branch", "branch_N", type=int, default=None, metavar="N",
               help="the lowest-energy branch with N interfaces at that point (as in `loopsweep show`)")
 @click.option("--branch-index", "branch", type=int, default=None,
@@ -71,12 +78,16 @@ PARAM_NAMES = ("alpha", "beta", "eps", "kappa0", "m", "C", "nmode", "nx")
 @click.option("--max-steps", type=int, default=1_000_000, help="stop after this many steps")
 @click.option("--snapshots", type=int, default=40, help="log-spaced snapshot times (plus t=0, events and the end)")
 @click.option("--no-energy-check", is_flag=True, help="do not reject steps that raise E")
-@click.option("-o", "--output", default="flow.parquet", type=click.Path(dir_okay=False), help="the flow file (Parquet)")
+@click.option("-o", "--output", default="flow.parquet", type=click.Path(dir_okay=False),
+              help="the flow file (Parquet); an existing file is refused unless --force")
+@click.option("--force", is_flag=True,
+              help="replace an existing -o file; only ever a loopsweep flow file, never a results store or "
+                   "any other file")
 @click.option("-q", "--quiet", is_flag=True, help="no progress lines on stderr")
 @click.pass_context
 def flow(ctx, seed_name, profile, state_file, state_index, results_file, at_spec, branch, branch_N, perturb, rng_seed,
          mobility, t_end, dt, dt0, dt_max, tol, filter_P, filter_vn, filter_order, dealias, stat_tol, vel_tol,
-         max_steps, snapshots, no_energy_check, output, quiet, **kw):
+         max_steps, snapshots, no_energy_check, output, force, quiet, **kw):
     """Integrate the coupled h, κ, c gradient flow (paper eqs. evolution_gkc, vt_vn).
 
     The forces are those of the energy 'solve' minimises (same discretisation and
@@ -90,6 +101,9 @@ def flow(ctx, seed_name, profile, state_file, state_index, results_file, at_spec
       loopsweep flow --alpha 256 --C 0.55 --seed uniform --perturb 0.001 --t-end 5 -o right.parquet
       loopsweep flow --state states.json --index 2 --t-end 1
       loopsweep flow --from results.parquet --at alpha=64,C=0.43 --branch 2
+
+    An existing -o file is never replaced unless --force is given, and then only if it is
+    a flow file itself: a results store or any other file is refused.
     """
     import numpy as np
 
@@ -157,9 +171,7 @@ def flow(ctx, seed_name, profile, state_file, state_index, results_file, at_spec
         x0 = start_state(p, start, perturb=perturb, rng_seed=rng_seed, profile=profile)
     except ValueError as e:
         raise BadInput(str(e)) from None
-    d = os.path.dirname(os.path.abspath(output))
-    if not os.path.isdir(d):
-        raise BadInput(f"output directory {d} does not exist")
+    check_output(output, force, probe=True)  # fail fast: before any integrating
 
     def progress(row):
         if not quiet and row["step"] % 200 == 0:
@@ -167,9 +179,97 @@ def flow(ctx, seed_name, profile, state_file, state_index, results_file, at_spec
                        err=True)
 
     res = run_flow(p, x0, fs, callback=progress)
-    meta = write_flow(output, res, start_info)
-    click.echo(_summary(res, meta, output))
-    return 0
+    # the output is checked again: the file may have appeared (or changed kind) during the run
+    try:
+        check_output(output, force)
+        problem = None
+    except BadInput as e:
+        problem = e.format_message()
+    if problem is None:
+        try:
+            meta = write_flow(output, res, start_info)
+            click.echo(_summary(res, meta, output))
+            return 0
+        except OSError as e:
+            problem = f"cannot write {output} ({e.strerror or e})"
+    # nothing computed is lost: the flow goes to a fresh file, and the run reports the problem
+    rescue, meta = _write_elsewhere(output, res, start_info)
+    click.echo(_summary(res, meta, rescue))
+    raise click.ClickException(f"{problem}; the flow was saved to {rescue} instead")
+
+
+def flow_file_kind(path: str) -> str:
+    """What an existing file is: "flow" (a loopsweep flow file, any version), "results" (a
+    loopsweep results store), "loopsweep <format>", "parquet" (foreign Parquet) or "other"."""
+    import pyarrow.parquet as pq
+
+    try:
+        with open(path, "rb") as f:
+            if f.read(4) != b"PAR1":
+                return "other"
+        md = pq.read_schema(path).metadata or {}
+    except Exception:  # noqa: BLE001 - unreadable: not a file of ours
+        return "other"
+    if META_KEY not in md:
+        return "parquet"
+    try:
+        fmt = json.loads(md[META_KEY]).get("format")
+    except Exception:  # noqa: BLE001
+        return "parquet"
+    if not isinstance(fmt, str):
+        return "parquet"
+    return {FORMAT: "flow", "loopsweep-results": "results"}.get(fmt, f"loopsweep {fmt}")
+
+
+_KIND_TEXT = {"results": "a loopsweep results store", "parquet": "a Parquet file that is not a loopsweep flow file",
+              "other": "not a loopsweep flow file"}
+
+
+def check_output(output: str, force: bool, probe: bool = False) -> None:
+    """BadInput unless ``output`` may be written: its folder exists (and, with ``probe``,
+    takes a file), and an existing file there is replaced only with --force and only if it
+    is a loopsweep flow file."""
+    path = os.path.abspath(output)
+    d = os.path.dirname(path)
+    if not os.path.isdir(d):
+        raise BadInput(f"-o {output}: the folder {d} does not exist")
+    if os.path.isdir(path):
+        raise BadInput(f"-o {output} is a directory; name a file, e.g. -o flow.parquet")
+    if os.path.lexists(path):
+        kind = flow_file_kind(path)
+        if kind != "flow":
+            what = _KIND_TEXT.get(kind, f"a {kind} file")
+            raise BadInput(f"-o {output} exists and is {what}; refusing to replace it (choose another -o)")
+        if not force:
+            raise BadInput(f"-o {output} exists (a loopsweep flow file); give --force to replace it, "
+                           "or choose another -o")
+    if probe:
+        try:
+            fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".parquet", dir=d)
+            os.close(fd)
+            os.unlink(tmp)
+        except OSError as e:
+            raise BadInput(f"-o {output}: cannot write in {d} ({e.strerror or e})") from None
+
+
+def _write_elsewhere(output: str, res, start_info: dict):
+    """Write the flow to a fresh file beside ``output`` (else in the temporary folder)."""
+    stem = os.path.splitext(os.path.basename(output))[0] or "flow"
+    for d in (os.path.dirname(os.path.abspath(output)), tempfile.gettempdir()):
+        try:
+            fd, path = tempfile.mkstemp(prefix=f"{stem}-", suffix=".parquet", dir=d)
+            os.close(fd)
+        except OSError:
+            continue
+        try:
+            return path, write_flow(path, res, start_info)
+        except OSError:
+            try:
+                os.unlink(path)
+            except OSError:
+                pass
+    raise click.ClickException(f"cannot write {output} nor a file beside it or in {tempfile.gettempdir()}; "
+                               "the flow is lost")
 
 
 def _given(ctx, name: str) -> bool:
@@ -217,7 +317,8 @@ def parse_at(spec: str) -> dict:
 
 def _from_results(path: str, spec: str, branch, N):
     """(Params, x, info) of one branch of a results file.  --at values name stored values to
-    the digits given (as in `loopsweep show`: C=0.43 names 0.4297);
+    the digits given and within 1 % (as in `loopsweep show`: C=0.43 names 0.4297, C=0.5 does
+    not name 0.4775);
     --branch-index picks the store's branch index (0 = lowest E at the point), --branch N the
     lowest-energy branch with N interfaces."""
     import numpy as np
@@ -279,14 +380,16 @@ def _from_results(path: str, spec: str, branch, N):
 
 # -- the flow file ------------------------------------------------------------------------------
 def write_flow(path: str, res, start_info: dict) -> dict:
-    """Write a FlowResult as a Parquet flow file (atomically); returns the metadata dict."""
+    """Write a FlowResult as a Parquet flow file (atomically: temporary file, fsync,
+    os.replace); returns the metadata dict.  The caller decides whether ``path`` may be
+    replaced (``check_output``)."""
     import numpy as np
     import pyarrow as pa
-    import pyarrow.parquet as pq
 
-    from .. import __version__
     from ..core.energy import PARTS, energy_parts
     from ..core.flow import SERIES
+    from ..sweep.atomic import write_table
+    from ..sweep.store import versions
 
     s = res.series
     n = s["t"].size
@@ -314,19 +417,10 @@ def write_flow(path: str, res, start_info: dict) -> dict:
         "params": res.params.to_dict(), "flow": res.settings.to_dict(), "start": _plain(start_info),
         "events": _plain(res.events), "stop": res.stop, "stats": _plain(res.stats),
         "final": {"t": float(s["t"][-1]), "N": int(s["N"][-1]), "E": e["E"], **{k: e[k] for k in PARTS}},
-        "versions": _versions(__version__),
+        "versions": versions(),
     }
     table = table.replace_schema_metadata({META_KEY: json.dumps(meta).encode()})
-    d = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix=".flow-", suffix=".parquet", dir=d)
-    os.close(fd)
-    try:
-        pq.write_table(table, tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    write_table(path, table)
     return meta
 
 
@@ -353,14 +447,6 @@ def read_flow(path: str):
     if meta.get("version") != VERSION:
         raise FlowFileError(f"{path}: flow file version {meta.get('version')!r} is not supported (expected {VERSION})")
     return table.to_pandas(), meta
-
-
-def _versions(v):
-    import numpy
-    import pyarrow
-    import scipy
-
-    return {"loopsweep": v, "numpy": numpy.__version__, "scipy": scipy.__version__, "pyarrow": pyarrow.__version__}
 
 
 def _plain(o):

@@ -40,6 +40,20 @@ def _parquet_format(path: str) -> str | None:
         return None
 
 
+def _make_dir(out: Path) -> None:
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise BadInput(f"-o {out}: cannot create the folder ({e.strerror or e})") from None
+
+
+def _save(F, fig, path: str, dpi: int) -> None:
+    try:
+        F.save(fig, path, dpi=dpi)
+    except OSError as e:
+        raise BadInput(f"cannot write {path} ({e.strerror or e})") from None
+
+
 def _is_parquet(path: str) -> bool:
     try:
         with open(path, "rb") as f:
@@ -64,12 +78,18 @@ def _read_store(path: str):
         raise BadInput(str(e)) from None
 
 
+AT_REL_TOL = 0.01  # a value written with few digits still names a grid value only within 1 %
+
+
 def match_value(axis: str, text: str, values) -> int:
     """Index of the grid value named by ``text``.
 
-    A value names a grid value when it equals it to the digits written: "0.43" names
-    0.4297 (C_total/2π grids print rounded), "64" names 63.99999999999999.  A value that
-    matches none, or more than one, is an error naming the grid."""
+    A value v names a grid value u when u equals v to the digits written *and* lies within
+    1 % of it (|u − v| ≤ 0.01·|v|): "0.43" names 0.4297 (C_total/2π grids print rounded),
+    "64" names 63.99999999999999, but "0.5" does not name 0.4775 (which rounds to 0.5 at
+    one digit, yet is 4.5 % off).  A value in e-notation names u within 1e-6 relative; any
+    value names a grid value equal to it within 1e-9.  A value that matches none, or more
+    than one, is an error naming the grid."""
     try:
         v = float(text)
     except ValueError:
@@ -86,7 +106,8 @@ def match_value(axis: str, text: str, values) -> int:
     else:
         d = len(t.split(".", 1)[1]) if "." in t else 0
         half = 0.5 * 10.0**-d * (1 + 1e-9)
-        cand = [k for k, u in enumerate(vals) if abs(u - v) <= half]
+        rel = AT_REL_TOL * abs(v) * (1 + 1e-9)
+        cand = [k for k, u in enumerate(vals) if abs(u - v) <= min(half, rel)]
     grid = ", ".join(f"{u:.4g}" for u in vals)
     if not cand:
         raise BadInput(f"{axis}={text} is not a grid value (the {axis} grid: {grid})")
@@ -182,8 +203,16 @@ def plot(results, outdir, fmt, cuts, only, dpi):
                 raise BadInput(f"{results} is a flow file, and this loopsweep has no flow plotter "
                                "(loopsweep.cli.figures_flow is missing)") from None
             raise
-        out.mkdir(parents=True, exist_ok=True)
-        for p in plot_flow(results, str(out), fmt):
+        from .flow_cmd import FlowFileError
+
+        _make_dir(out)
+        try:
+            paths = plot_flow(results, str(out), fmt)
+        except FlowFileError as e:
+            raise BadInput(str(e)) from None
+        except OSError as e:
+            raise BadInput(f"{results}: cannot write its figure in {out} ({e.strerror or e})") from None
+        for p in paths:
             click.echo(p)
         return 0
 
@@ -201,7 +230,7 @@ def plot(results, outdir, fmt, cuts, only, dpi):
     if not meta.get("complete", False):
         click.echo(f"loopsweep: warning: {results} is not complete (a run in progress or interrupted); "
                    "drawing what it holds", err=True)
-    out.mkdir(parents=True, exist_ok=True)
+    _make_dir(out)
     stem = Path(results).name
     for suf in (".parquet", ".pq"):
         if stem.endswith(suf):
@@ -215,7 +244,7 @@ def plot(results, outdir, fmt, cuts, only, dpi):
         except F.FigureError as e:
             raise BadInput(f"{results}: {e}") from None
         path = out / f"{stem}-{FILE_NAMES[w]}.{fmt}"
-        F.save(res.fig, str(path), dpi=dpi)
+        _save(F, res.fig, str(path), dpi)
         written.append(str(path))
         click.echo(str(path))
     nx, ny = pl.shape
@@ -227,8 +256,8 @@ def plot(results, outdir, fmt, cuts, only, dpi):
 @cli.command()
 @click.argument("source", metavar="RESULTS|STATE", type=click.Path(dir_okay=False))
 @click.option("--at", "at", default=None, metavar="X=V,Y=V",
-              help="the grid point of a results store, e.g. alpha=1024,C=0.43 (values as written on the grid, "
-                   "to the digits given)")
+              help="the grid point of a results store, e.g. alpha=1024,C=0.43 (a value names the grid value "
+                   "equal to it to the digits given and within 1 %)")
 @click.option("--branch", "branch_n", type=int, default=None, metavar="N",
               help="only the branch(es) with N interfaces")
 @click.option("-o", "--output", default=None, type=click.Path(dir_okay=False),
@@ -256,6 +285,9 @@ def show(source, at, branch_n, output, fmt, dpi):
         ext = Path(output).suffix.lower().lstrip(".")
         if ext not in FORMATS:
             raise BadInput(f"-o {output}: name a .png, .pdf or .svg file")
+        d = os.path.dirname(os.path.abspath(output))
+        if not os.path.isdir(d):
+            raise BadInput(f"-o {output}: the folder {d} does not exist")
     stem = Path(source).stem
     if at is not None:
         states, title, tag = _states_from_store(source, at, branch_n)
@@ -275,7 +307,7 @@ def show(source, at, branch_n, output, fmt, dpi):
     path = output or f"{stem}-show{tag}.{fmt}"
     if os.path.isdir(path):
         raise BadInput(f"{path} is a directory; name a file with -o")
-    F.save(res.fig, path, dpi=dpi)
+    _save(F, res.fig, path, dpi)
     for st in states:
         p = st.parts
         click.echo(f"N={st.N:<2} E={p['E']:.6g}  E_bend={p['E_bend']:.4g}  E_well={p['E_well']:.4g}  "
@@ -331,6 +363,8 @@ def _states_from_store(source: str, at: str, branch_n):
 
 
 def _states_from_file(source: str, branch_n):
+    import numpy as np
+
     from ..sweep.statefile import StateFileError, read_states
     from . import figures as F
 
@@ -341,11 +375,22 @@ def _states_from_file(source: str, branch_n):
     from ..core import classify, energy_parts
 
     states, seeds = [], []
-    for s in raw:
+    for n, s in enumerate(raw):
         p, x, summ = s["params"], s["x"], s.get("summary") or {}
-        parts = {k: float(summ[k]) for k in ("E", "E_bend", "E_well", "E_interface", "E_metric") if k in summ}
+        where = (f"state {n}" + (f" (seed {s['seed']})" if s.get("seed") else "")
+                 + f" at alpha={p.alpha:g}, C={p.C:g}")
+        if not np.all(np.isfinite(x)):
+            raise BadInput(f"{source}: {where} has non-finite coefficients ({int(np.sum(~np.isfinite(x)))} of "
+                           f"{x.size}); it cannot be drawn")
+        try:
+            parts = {k: float(summ[k]) for k in ("E", "E_bend", "E_well", "E_interface", "E_metric") if k in summ}
+        except (TypeError, ValueError):
+            raise BadInput(f"{source}: {where} has a summary energy that is not a number") from None
         if len(parts) < 5:
             parts = {k: float(v) for k, v in energy_parts(x, p).items()}
+        bad = [k for k, v in parts.items() if not math.isfinite(v)]
+        if bad:
+            raise BadInput(f"{source}: {where} has non-finite {', '.join(bad)}; it cannot be drawn")
         N = int(summ["N"]) if "N" in summ else int(classify(x, p)["N"])
         note = []
         if summ.get("status") not in (None, "converged"):

@@ -314,6 +314,11 @@ def test_cli_flow_from_a_saved_state_and_a_results_file(tmp_path):
     code, _, err = run_cli(["flow", "--from", str(res), "--at", "alpha=65", "--branch-index", "0", "-o",
                             str(tmp_path / "c.parquet")])
     assert code == 2 and "alpha=65 is not a grid value" in err
+    # the same --at rule as `show`: to the digits written and within 1 % (0.43 is 7 % off 0.4)
+    code, _, err = run_cli(["flow", "--from", str(res), "--at", "alpha=64,C=0.4", "--branch", "4", "-o",
+                            str(tmp_path / "c.parquet")])
+    assert code == 2 and err.count("\n") == 1 and "C=0.4 is not a grid value" in err
+    assert not (tmp_path / "c.parquet").exists()
 
 
 @pytest.mark.parametrize("args, message", [
@@ -346,3 +351,126 @@ def test_a_state_file_of_another_kind_exits_2(tmp_path):
     assert code == 2 and err.count("\n") == 1 and "not a results file" in err
     code, _, err = run_cli(["flow", "--alpha", "64", "--C", "0.43"])
     assert code == 2 and "give exactly one start" in err
+
+
+# -- the output file: never replaced silently, never a results store or a foreign file --------------
+QUICK = ["flow", "--alpha", "64", "--C", "0.43", "--nmode", "8", "--nx", "32", "--seed", "circle", "--t-end", "1e-3",
+         "-q"]
+
+
+def _results_store(path):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from loopsweep.sweep.store import BRANCH_SCHEMA, FORMAT, META_KEY, VERSION
+
+    t = pa.Table.from_pylist([], schema=BRANCH_SCHEMA)
+    pq.write_table(t.replace_schema_metadata({META_KEY: json.dumps({"format": FORMAT, "version": VERSION}).encode()}),
+                   path)
+
+
+def _no_integration(monkeypatch):
+    import loopsweep.core.flow as cf
+
+    def boom(*a, **k):
+        raise AssertionError("integrated although the output was refused")
+
+    monkeypatch.setattr(cf, "run_flow", boom)
+
+
+def test_an_existing_output_is_replaced_only_with_force_and_only_if_a_flow_file(tmp_path, monkeypatch):
+    import pandas as pd
+
+    out = tmp_path / "f.parquet"
+    code, _, err = run_cli(QUICK + ["-o", str(out)])
+    assert code == 0, err
+    first = out.read_bytes()
+    store, text, foreign = tmp_path / "r.parquet", tmp_path / "notes.txt", tmp_path / "other.parquet"
+    _results_store(store)
+    text.write_text("precious\n")
+    pd.DataFrame({"a": [1]}).to_parquet(foreign)
+    kept = {p: p.read_bytes() for p in (store, text, foreign)}
+    with monkeypatch.context() as m:
+        _no_integration(m)  # every refusal comes before the integration
+        code, stdout, err = run_cli(QUICK + ["-o", str(out)])
+        assert code == 2 and stdout == "" and err.count("\n") == 1
+        assert "exists (a loopsweep flow file); give --force" in err
+        for path, what in ((store, "a loopsweep results store"), (text, "not a loopsweep flow file"),
+                           (foreign, "a Parquet file that is not a loopsweep flow file")):
+            for extra in ([], ["--force"]):
+                code, stdout, err = run_cli(QUICK + ["-o", str(path)] + extra)
+                assert code == 2 and stdout == "" and err.count("\n") == 1, err
+                assert f"exists and is {what}; refusing to replace it" in err
+        code, _, err = run_cli(QUICK + ["-o", str(tmp_path / "nothere" / "f.parquet")])
+        assert code == 2 and err.count("\n") == 1 and f"the folder {tmp_path / 'nothere'} does not exist" in err
+    assert out.read_bytes() == first and {p: p.read_bytes() for p in kept} == kept
+    assert not (tmp_path / "nothere").exists()
+    code, stdout, err = run_cli(QUICK[:-3] + ["--t-end", "2e-3", "-q", "-o", str(out), "--force"])
+    assert code == 0, err
+    from loopsweep.cli.flow_cmd import read_flow
+
+    _, meta = read_flow(str(out))
+    assert meta["flow"]["t_end"] == 2e-3  # replaced
+    assert not [p.name for p in tmp_path.iterdir() if p.name.startswith(".tmp-")]
+
+
+def test_the_flow_file_is_written_by_the_shared_atomic_writer(tmp_path, monkeypatch):
+    import loopsweep.sweep.atomic as atomic
+    from loopsweep.sweep.store import versions
+
+    calls = []
+    real = atomic.write_table
+    monkeypatch.setattr(atomic, "write_table", lambda path, table: calls.append(str(path)) or real(path, table))
+    out = tmp_path / "f.parquet"
+    code, _, err = run_cli(QUICK + ["-o", str(out)])
+    assert code == 0, err
+    assert calls == [str(out)]
+    from loopsweep.cli.flow_cmd import read_flow
+
+    assert read_flow(str(out))[1]["versions"] == versions()
+
+
+def test_a_file_that_appears_during_the_run_is_not_replaced(tmp_path, monkeypatch):
+    """The output is checked again after integrating: a results store written there in the
+    meantime is kept, and the flow goes to a fresh file beside it (nothing is lost)."""
+    import loopsweep.core.flow as cf
+    from loopsweep.cli.flow_cmd import read_flow
+
+    out = tmp_path / "f.parquet"
+    real = cf.run_flow
+
+    def run_and_collide(*a, **k):
+        res = real(*a, **k)
+        _results_store(out)
+        return res
+
+    monkeypatch.setattr(cf, "run_flow", run_and_collide)
+    code, stdout, err = run_cli(QUICK + ["-o", str(out), "--force"])
+    assert code == 1 and err.count("\n") == 1, err
+    assert "exists and is a loopsweep results store" in err and "the flow was saved to" in err
+    rescue = err.strip().rsplit("saved to ", 1)[1].split(" instead")[0]
+    assert f"wrote {rescue} " in stdout
+    assert read_flow(rescue)[1]["format"] == "loopsweep-flow"
+    from loopsweep.sweep.store import read_meta
+
+    assert read_meta(out)["format"] == "loopsweep-results"
+
+
+def test_a_failed_write_saves_the_flow_elsewhere(tmp_path, monkeypatch):
+    import loopsweep.sweep.atomic as atomic
+    from loopsweep.cli.flow_cmd import read_flow
+
+    out = tmp_path / "f.parquet"
+    real = atomic.write_table
+
+    def failing(path, table):
+        if str(path) == str(out):
+            raise OSError(28, "No space left on device")
+        return real(path, table)
+
+    monkeypatch.setattr(atomic, "write_table", failing)
+    code, stdout, err = run_cli(QUICK + ["-o", str(out)])
+    assert code == 1 and err.count("\n") == 1, err
+    assert f"cannot write {out} (No space left on device); the flow was saved to" in err
+    rescue = err.strip().rsplit("saved to ", 1)[1].split(" instead")[0]
+    assert read_flow(rescue)[1]["format"] == "loopsweep-flow" and not out.exists()

@@ -347,8 +347,29 @@ def test_grid_values_match_to_the_digits_given():
     assert match_value("C", "0.43", paper_C) == 8  # 0.4297: C_total = 2.7
     assert match_value("C", "0.4297183463", paper_C) == 8
     assert match_value("alpha", "64", [16.0, 63.999999999999986, 256.0]) == 1
-    with pytest.raises(Exception, match="ambiguous"):
+    # "0.4" rounds both 0.382 and 0.4297 to one digit, but neither is within 1 % of 0.4
+    with pytest.raises(Exception, match="C=0.4 is not a grid value"):
         match_value("C", "0.4", paper_C)
+    with pytest.raises(Exception, match="ambiguous"):
+        match_value("C", "0.43", [0.4297, 0.4302])
+
+
+def test_at_values_name_a_grid_value_only_within_one_percent():
+    """To the digits written is not enough: 0.4775 rounds to 0.5 at one digit but is 4.5 %
+    off, so C=0.5 must not name it (it used to)."""
+    from loopsweep.cli.plot_cmd import match_value
+
+    grid = [0.382, 0.4775, 0.573]
+    with pytest.raises(Exception, match="C=0.5 is not a grid value"):
+        match_value("C", "0.5", grid)
+    assert match_value("C", "0.48", grid) == 1  # 0.5 % off, and 0.4775 -> 0.48 at two digits
+    assert match_value("C", "0.573", grid) == 2
+    assert match_value("C", "5.73e-1", grid) == 2
+    # the paper's C_total/2π grid near 0.5: 0.4775 (k = 10) and 0.5252 (k = 11)
+    paper_C = [0.3 * k / (2 * np.pi) for k in range(1, 21)]
+    with pytest.raises(Exception, match="C=0.5 is not a grid value"):
+        match_value("C", "0.5", paper_C)
+    assert match_value("C", "0.525", paper_C) == 10
 
 
 # ---- flow files are handed to the flow plotter -------------------------------------------------
@@ -379,3 +400,129 @@ def test_grid_command_does_not_import_matplotlib():
             "print(sorted(m for m in sys.modules if m.split('.')[0] == 'matplotlib'))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
+
+
+# ---- corrupt rows, non-finite values, unwritable outputs: one line, exit 2 --------------------
+def _lax_reader(monkeypatch):
+    """Read stores without the store reader's own row checks, so that these tests exercise
+    the figures' checks (which must hold whatever the reader lets through)."""
+    from loopsweep.sweep import store as S
+
+    def lax(path, columns=None):
+        return pq.read_table(path).to_pandas(), S.read_meta(path)
+
+    monkeypatch.setattr(S, "read_results", lax)
+
+
+def _corrupt(df, what):
+    d = df.copy()
+    k = d.index[(d["i"] == 1) & (d["j"] == 2)][0]
+    if what == "short":
+        d.at[k, "coef_k"] = np.asarray(d.at[k, "coef_k"])[:-3]
+    elif what == "long":
+        d.at[k, "coef_c"] = np.concatenate([d.at[k, "coef_c"], [0.0, 0.0]])
+    elif what == "nan_coef":
+        c = np.array(d.at[k, "coef_h"], float)
+        c[2] = np.nan
+        d.at[k, "coef_h"] = c
+    elif what == "nan_E":
+        d.loc[k, "E"] = np.nan
+    elif what == "inf_part":
+        d.loc[k, "E_well"] = np.inf
+    return d, k
+
+
+CORRUPTIONS = [("short", "coef_k has 22 coefficients, expected 25"), ("long", "coef_c has 27 coefficients"),
+               ("nan_coef", "non-finite coef_h"), ("nan_E", "E = nan"), ("inf_part", "E_well = inf")]
+
+
+@pytest.mark.parametrize("what,needle", CORRUPTIONS)
+def test_plane_refuses_rows_it_cannot_draw(loaded, what, needle):
+    df, meta = loaded
+    d, k = _corrupt(df, what)
+    where = f"alpha=256, C=0.45 (branch {int(d.loc[k, 'branch'])}, N={int(d.loc[k, 'N'])})"
+    with pytest.raises(F.FigureError, match="corrupt row at ") as e:
+        F.plane(d, meta)
+    assert where in str(e.value) and needle in str(e.value)
+    for fn in (F.phase_map, F.energy_fractions, F.branch_census, F.energy_cuts):
+        with pytest.raises(F.FigureError):
+            fn(d, meta)
+
+
+@pytest.mark.parametrize("what,needle", CORRUPTIONS)
+def test_plot_and_show_refuse_corrupt_stores(loaded, tmp_path, monkeypatch, what, needle):
+    df, meta = loaded
+    d, _ = _corrupt(df, what)
+    t = pa.Table.from_pandas(d, preserve_index=False)
+    md = {b"loopsweep": json.dumps(meta).encode()}
+    bad = tmp_path / "bad.parquet"
+    pq.write_table(t.replace_schema_metadata(md), bad)
+    _lax_reader(monkeypatch)
+    _one_line_error(*run(["plot", str(bad), "-o", str(tmp_path / "figs")]), needle)
+    _one_line_error(*run(["show", str(bad), "--at", "alpha=64,C=0.2", "-o", str(tmp_path / "s.png")]), needle)
+    assert not list(tmp_path.rglob("*.png"))
+    monkeypatch.undo()  # the store reader proper refuses these too (in its own words)
+    code, _, err = run(["plot", str(bad), "-o", str(tmp_path / "figs")])
+    assert code == 2 and err.count("\n") == 1, err
+
+
+def test_fmt_of_a_non_finite_number_is_text():
+    assert F._fmt(float("nan")) == r"\mathrm{nan}" and F._fmt(float("inf")) == r"\mathrm{inf}"
+
+
+def test_show_refuses_non_finite_states(tmp_path, monkeypatch):
+    st = tmp_path / "s.json"
+    code, _, err = run(["solve", "--alpha", "64", "--C", "0.5", "--nmode", "8", "--nx", "32", "--seed", "peanut",
+                        "--seed", "acorn", "--save", str(st)])
+    assert code == 0, err
+    doc = json.loads(st.read_text())
+    doc["states"][1]["summary"]["E"] = float("nan")
+    (tmp_path / "nanE.json").write_text(json.dumps(doc))
+    _one_line_error(*run(["show", str(tmp_path / "nanE.json"), "-o", str(tmp_path / "a.png")]),
+                    "state 1 (seed acorn) at alpha=64, C=0.5 has non-finite E")
+    del doc["states"][1]["summary"]["E"]  # E recomputed from the coefficients ...
+    doc["states"][1]["x"][4] = float("nan")  # ... which are NaN
+    (tmp_path / "nanx.json").write_text(json.dumps(doc))
+    _one_line_error(*run(["show", str(tmp_path / "nanx.json"), "-o", str(tmp_path / "b.png")]), "nanx.json: state 1")
+    # whatever the state-file reader lets through, show checks the coefficients itself
+    from loopsweep.sweep import statefile
+
+    real = statefile.read_states
+
+    def lax(path):
+        out = real(str(st))
+        out[0]["x"] = out[0]["x"].copy()
+        out[0]["x"][3] = np.nan
+        return out
+
+    monkeypatch.setattr(statefile, "read_states", lax)
+    _one_line_error(*run(["show", str(st), "-o", str(tmp_path / "c.png")]),
+                    "state 0 (seed peanut) at alpha=64, C=0.5 has non-finite coefficients")
+    assert not list(tmp_path.glob("*.png"))
+
+
+def test_unwritable_figure_paths(store, tmp_path):
+    (tmp_path / "afile").write_text("not a folder\n")
+    _one_line_error(*run(["plot", str(store), "-o", str(tmp_path / "afile" / "figs")]),
+                    f"-o {tmp_path / 'afile' / 'figs'}: cannot create the folder")
+    _one_line_error(*run(["show", str(store), "--at", "alpha=64,C=0.2", "-o", str(tmp_path / "nothere" / "x.png")]),
+                    f"the folder {tmp_path / 'nothere'} does not exist")
+    # a figure path taken by a folder: savefig's OSError becomes one line naming the path
+    (tmp_path / "out" / "tiny-phase_map.png").mkdir(parents=True)
+    _one_line_error(*run(["plot", str(store), "-o", str(tmp_path / "out"), "--only", "phase"]),
+                    f"cannot write {tmp_path / 'out' / 'tiny-phase_map.png'}")
+    assert (tmp_path / "afile").read_text() == "not a folder\n"
+
+
+def test_flow_files_of_another_version_or_with_bad_snapshots(tmp_path):
+    _flow_file(tmp_path / "old.parquet")  # format only: no version
+    _one_line_error(*run(["plot", str(tmp_path / "old.parquet"), "-o", str(tmp_path / "o")]),
+                    "flow file version None is not supported")
+    meta = {"format": "loopsweep-flow", "version": 1, "flow": {"M": 1.0},
+            "params": {"alpha": 64.0, "C": 0.43, "nmode": 4, "nx": 16}}
+    t = pa.table({"t": [0.0], "snapshot": [True], "coef_h": [[1.0] * 9], "coef_k": [[1.0] * 9],
+                  "coef_c": [[0.4] * 7]})
+    pq.write_table(t.replace_schema_metadata({b"loopsweep": json.dumps(meta).encode()}), tmp_path / "b.parquet")
+    _one_line_error(*run(["plot", str(tmp_path / "b.parquet"), "-o", str(tmp_path / "o")]),
+                    "snapshot at t=0 has 7 coef_c coefficients, expected 9")
+    assert not list(tmp_path.rglob("*.png"))
