@@ -82,7 +82,7 @@ def lagrangian_hess(g: Grid, lam: np.ndarray, p: Params, o: Ops, cl: _Closure | 
     w, nc = o.w, o.nc
     H = np.zeros((3 * nc, 3 * nc))
     # turning λ0 Σ w κ h -> (h, κ) cross block Bᵀ diag(w) B; mass λ1/2π Σ w c h -> (h, c)
-    G1 = o.gram(np.ones(o.nx))
+    G1 = o.G1
     hk = lam[0] * G1
     H[:nc, 2 * nc :] = lam[1] / (2 * np.pi) * G1
     H[2 * nc :, :nc] = H[:nc, 2 * nc :].T

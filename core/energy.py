@@ -112,10 +112,12 @@ def _hess_grid(g: Grid, p: Params, o: Ops) -> np.ndarray:
     ehp = -2 * a2 * g.cp / h**2
     epp = 2 * a2 / h
     S = o.gram(np.stack([ehh, ehk, ehc, ekk, ekc, ecc, ehp, epp]))
-    Dc = o.Dc
     nc = o.nc
     H = np.empty((3 * nc, 3 * nc))
-    hh, hk, hc, kk, kc, cc = S[0], S[1], S[2] + S[6] @ Dc, S[3], S[4], S[5] + Dc.T @ S[7] @ Dc
+    # Bᵀ diag(·) D = S Dc and Dᵀ diag(·) D = Dcᵀ S Dc, Dc a signed permutation
+    hc = S[2] + o.times_Dc(S[6])
+    cc = S[5] + o.times_Dc(o.times_Dc(S[7]).T)
+    hh, hk, kk, kc = S[0], S[1], S[3], S[4]
     blocks = ((hh, hk, hc), (hk.T, kk, kc), (hc.T, kc.T, cc))
     for i in range(3):
         for j in range(3):

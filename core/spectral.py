@@ -30,6 +30,9 @@ class Ops:
     P: np.ndarray  # (2N+1, Nx) grid -> coefficients (exact on the span): a = P @ F
     BT: np.ndarray  # (2N+1, Nx) contiguous transpose of B
     A: np.ndarray  # (Nx, Nx) antiderivative matrix: θ = A q (same map as antiderivative)
+    dperm: np.ndarray  # M @ Dc == M[:, dperm] * dscale (Dc has one non-zero per column)
+    dscale: np.ndarray
+    G1: np.ndarray  # Bᵀ diag(w) B = diag(2π, π, …, π), the Gram matrix of the basis
 
     @property
     def nc(self) -> int:
@@ -61,6 +64,10 @@ class Ops:
         single BLAS call at N_mode = 32.)
         """
         return self.BT @ ((self.w * d)[..., None] * self.B)
+
+    def times_Dc(self, M: np.ndarray) -> np.ndarray:
+        """M @ Dc without the dense product."""
+        return M[:, self.dperm] * self.dscale
 
     def fine(self, m: int) -> np.ndarray:
         """Basis evaluated on m uniform points (for plotting and counting)."""
@@ -111,7 +118,11 @@ def ops(nmode: int, nx: int) -> Ops:
     P = scale[:, None] * B.T
     BT = np.ascontiguousarray(B.T)
     A = _antiderivative(np.eye(nx), nx, 0)
-    arrays = [sigma, freq, B, D, Dc, P, BT, A]
+    # (M Dc)[:, n] = −n M[:, N+n] and (M Dc)[:, N+n] = n M[:, n]: a signed column permutation
+    dperm = np.concatenate([[0], np.arange(nmode + 1, nc), np.arange(1, nmode + 1)])
+    dscale = np.concatenate([[0.0], -np.arange(1, nmode + 1.0), np.arange(1, nmode + 1.0)])
+    G1 = BT @ (w * B)
+    arrays = [sigma, freq, B, D, Dc, P, BT, A, dperm, dscale, G1]
     for a in arrays:
         a.setflags(write=False)
-    return Ops(nmode, nx, sigma, w, freq, B, D, Dc, P, BT, A)
+    return Ops(nmode, nx, sigma, w, freq, B, D, Dc, P, BT, A, dperm, dscale, G1)
