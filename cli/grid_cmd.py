@@ -53,7 +53,8 @@ def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, **opts):
     \b
     Examples:
       loopsweep grid --grid demo -o demo.parquet          # built-in demo, under a minute
-      loopsweep grid alpha C --eps 0.05 -o aC.parquet      # the paper's (α, C) plane
+      loopsweep grid --grid alphaC_eps005 -o aC.parquet   # the paper's (α, C) plane, as it ran it
+      loopsweep grid alpha C --eps 0.05 -o aCeq.parquet    # same axes, default equations convention
       loopsweep grid kappa0 C --alpha 64 --convention table
       loopsweep grid alpha C --alpha 1:1024:6:log --C 0.1:0.7:7 --nmode 24
     """
