@@ -104,11 +104,6 @@ class Params:
         """Coefficients per field, 2·N_mode + 1."""
         return 2 * self.nmode + 1
 
-    @property
-    def C_star(self) -> float:
-        """Curvature-matching coverage m/κ0 (sharp-interface theory); inf for κ0 = 0."""
-        return self.m / self.kappa0 if self.kappa0 != 0 else math.inf
-
     def with_(self, **changes) -> "Params":
         """A copy with some fields changed (validated again)."""
         return replace(self, **changes)

@@ -22,25 +22,11 @@ class Grid(NamedTuple):
     cp: np.ndarray
 
 
-def split(x: np.ndarray, nc: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(ĥ, κ̂, ĉ) views of x."""
-    return x[:nc], x[nc : 2 * nc], x[2 * nc : 3 * nc]
-
-
-def join(h: np.ndarray, k: np.ndarray, c: np.ndarray) -> np.ndarray:
-    return np.concatenate([h, k, c])
-
-
 def on_grid(x: np.ndarray, o: Ops) -> Grid:
     """Grid values: (h, κ, c) = B·(ĥ, κ̂, ĉ), ∂σc = D·ĉ."""
     X = x.reshape(3, o.nc)
     G = X @ o.BT  # (3, Nx)
     return Grid(G[0], G[1], G[2], o.D @ X[2])
-
-
-def from_fields(h: np.ndarray, k: np.ndarray, c: np.ndarray, o: Ops) -> np.ndarray:
-    """x from grid values (the coefficients of their truncated interpolants)."""
-    return np.concatenate([o.from_grid(h), o.from_grid(k), o.from_grid(c)])
 
 
 def resample(x: np.ndarray, nc_from: int, nmode_to: int) -> np.ndarray:
