@@ -46,11 +46,12 @@ def constraints(x: np.ndarray, p: Params) -> np.ndarray:
 
 def _values(g: Grid, p: Params, o: Ops, theta: np.ndarray | None = None) -> np.ndarray:
     w = o.w
-    out = [w * np.sum(g.k * g.h) - 2 * np.pi * p.m, w * np.sum(g.c * g.h) / (2 * np.pi) - p.C]
+    q = g.k * g.h
+    out = [w * q.sum() - 2 * np.pi * p.m, w * (g.c @ g.h) / (2 * np.pi) - p.C]
     if p.closure:
         if theta is None:
-            theta = o.A @ (g.k * g.h)
-        out += [w * np.sum(g.h * np.cos(theta)), w * np.sum(g.h * np.sin(theta))]
+            theta = o.A @ q
+        out += [w * (g.h @ np.cos(theta)), w * (g.h @ np.sin(theta))]
     return np.array(out)
 
 
@@ -71,36 +72,52 @@ def _jacobian(g: Grid, p: Params, o: Ops, cl: _Closure | None) -> np.ndarray:
     if p.closure:
         ct, st = np.cos(cl.theta), np.sin(cl.theta)
         for row, (val, dval) in ((2, (ct, -st)), (3, (st, ct))):
-            r = w * g.h * dval  # ∂/∂θ of Σ w h ψ(θ)
-            J[row, :nc] = w * val @ o.B + r @ cl.Qh
-            J[row, nc : 2 * nc] = r @ cl.Qk
+            # ∂/∂θ of Σ w h ψ(θ), pulled back through θ = A q: r·Qh = ((Aᵀr)κ)·B, r·Qk = ((Aᵀr)h)·B
+            r = (w * g.h * dval) @ o.A
+            J[row, :nc] = (w * val + r * g.k) @ o.B
+            J[row, nc : 2 * nc] = (r * g.h) @ o.B
     return J
 
 
 def lagrangian_hess(g: Grid, lam: np.ndarray, p: Params, o: Ops, cl: _Closure | None) -> np.ndarray:
     """Σ_j λ_j ∂²g_j/∂x² (symmetric 3nc × 3nc)."""
-    w, nc = o.w, o.nc
+    nc = o.nc
     H = np.zeros((3 * nc, 3 * nc))
-    # turning λ0 Σ w κ h -> (h, κ) cross block Bᵀ diag(w) B; mass λ1/2π Σ w c h -> (h, c)
-    G1 = o.G1
-    hk = lam[0] * G1
-    H[:nc, 2 * nc :] = lam[1] / (2 * np.pi) * G1
-    H[2 * nc :, :nc] = H[:nc, 2 * nc :].T
+    dk, dc = gram_coeffs(g, lam, p, o, cl)
+    S = o.gram(np.stack([dk, dc]))
+    H[:nc, nc : 2 * nc] = S[0]
+    H[nc : 2 * nc, :nc] = S[0].T
+    H[:nc, 2 * nc :] = S[1]
+    H[2 * nc :, :nc] = S[1].T
     if p.closure:
-        # Φ = Σ w h ψ(θ),  ψ = λx cos θ + λy sin θ,  ψ'' = −ψ,  θ = A q,  q = κ h
-        ct, st = np.cos(cl.theta), np.sin(cl.theta)
-        psi = lam[2] * ct + lam[3] * st
-        dpsi = -lam[2] * st + lam[3] * ct
-        gq = o.A.T @ (w * g.h * dpsi)  # ∂Φ/∂q = Aᵀ(w h ψ')
-        Q = np.hstack([cl.Qh, cl.Qk])  # dθ/d(ĥ, κ̂), (Nx, 2nc)
-        # dθᵀ diag(w h ψ'') dθ
-        H[: 2 * nc, : 2 * nc] += Q.T @ ((-w * g.h * psi)[:, None] * Q)
-        # 2 dh·diag(w ψ')·dθ  (h appears outside and inside θ)
-        Hhq = o.BT @ ((w * dpsi)[:, None] * Q)
-        H[:nc, : 2 * nc] += Hhq
-        H[: 2 * nc, :nc] += Hhq.T
-        # ∂Φ/∂q · d²q with d²q = 2 dh dκ pointwise -> (h, κ) cross block Bᵀ diag(gq) B
-        hk = hk + o.gram(gq / w)
-    H[:nc, nc : 2 * nc] += hk
-    H[nc : 2 * nc, :nc] += hk.T
+        add_closure_dense(H, g, lam, o, cl, 1.0)
     return H
+
+
+def gram_coeffs(g: Grid, lam: np.ndarray, p: Params, o: Ops, cl: _Closure | None) -> tuple[np.ndarray, np.ndarray]:
+    """Pointwise d_hκ, d_hc whose Gram matrices S(d) are the (h, κ) and (h, c) blocks of
+    Σ λ_j ∇²g_j apart from the dense closure terms (add_closure_dense)."""
+    # turning λ0 Σ w κ h -> (h, κ) block λ0 Bᵀ diag(w) B; mass λ1/2π Σ w c h -> (h, c) block
+    dk = np.full(o.nx, float(lam[0]))
+    dc = np.full(o.nx, lam[1] / (2 * np.pi))
+    if p.closure:
+        # ∂Φ/∂q · d²q with d²q = 2 dh dκ pointwise -> (h, κ) block Bᵀ diag(gq) B, where
+        # Φ = Σ w h ψ(θ), ψ = λx cos θ + λy sin θ, θ = A q, q = κ h and gq = ∂Φ/∂q = Aᵀ(w h ψ')
+        dpsi = -lam[2] * np.sin(cl.theta) + lam[3] * np.cos(cl.theta)
+        dk += (g.h * dpsi) @ o.A  # gq / w
+    return dk, dc
+
+
+def add_closure_dense(H: np.ndarray, g: Grid, lam: np.ndarray, o: Ops, cl: _Closure, sign: float) -> None:
+    """H += sign · (the closure terms of Σ λ_j ∇²g_j that are not Gram matrices of B), in place."""
+    w, nc = o.w, o.nc
+    ct, st = np.cos(cl.theta), np.sin(cl.theta)
+    psi = lam[2] * ct + lam[3] * st  # ψ'' = −ψ
+    dpsi = -lam[2] * st + lam[3] * ct
+    Q = np.hstack([cl.Qh, cl.Qk])  # dθ/d(ĥ, κ̂), (Nx, 2nc)
+    # dθᵀ diag(w h ψ'') dθ
+    H[: 2 * nc, : 2 * nc] += Q.T @ ((-sign * w * g.h * psi)[:, None] * Q)
+    # 2 dh·diag(w ψ')·dθ  (h appears outside and inside θ)
+    Hhq = o.BT @ ((sign * w * dpsi)[:, None] * Q)
+    H[:nc, : 2 * nc] += Hhq
+    H[: 2 * nc, :nc] += Hhq.T

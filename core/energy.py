@@ -97,7 +97,9 @@ def energy_hess(x: np.ndarray, p: Params) -> np.ndarray:
     return _hess_grid(on_grid(x, o), p, o)
 
 
-def _hess_grid(g: Grid, p: Params, o: Ops) -> np.ndarray:
+def _hess_grid(g: Grid, p: Params, o: Ops, lag: tuple | None = None) -> np.ndarray:
+    """∂²E/∂x²; with lag = (d_hκ, d_hc) the Gram matrices S(d) are subtracted from the (h, κ)
+    and (h, c) blocks (the constraint terms of ∇²L, one batched Gram product for both)."""
     fb, fm, al, k0 = p.bend_factor, p.metric_factor, p.alpha, p.kappa0
     a2 = 0.5 * al * p.eps**2
     u = g.k - k0 * g.c
@@ -111,6 +113,9 @@ def _hess_grid(g: Grid, p: Params, o: Ops) -> np.ndarray:
     ecc = 2 * fb * k0 * k0 * h + al * d2W(g.c) * h
     ehp = -2 * a2 * g.cp / h**2
     epp = 2 * a2 / h
+    if lag is not None:
+        ehk = ehk - lag[0]
+        ehc = ehc - lag[1]
     S = o.gram(np.stack([ehh, ehk, ehc, ekk, ekc, ecc, ehp, epp]))
     nc = o.nc
     H = np.empty((3 * nc, 3 * nc))

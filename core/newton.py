@@ -29,7 +29,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
-import scipy.linalg as sla
+from scipy.linalg.lapack import dpotrf, dpotrs
 
 from .problem import Problem
 from .result import Result
@@ -52,6 +52,12 @@ def project(prob: Problem, x: np.ndarray, J: np.ndarray | None = None, max_iter:
     With J given it is reused (chord iteration, cheap for the small corrections of a line
     search); otherwise, and whenever the chord stalls, J is re-evaluated.
     """
+    x, _, ok = _project(prob, x, J, max_iter)
+    return x, ok
+
+
+def _project(prob: Problem, x: np.ndarray, J: np.ndarray | None, max_iter: int = 30) -> tuple[np.ndarray, np.ndarray, bool]:
+    """project(), also returning g at the returned x (the solver's next iterate needs it)."""
     x = np.array(x, dtype=float)
     g = prob.constraints(x)
     norm = np.max(np.abs(g))
@@ -59,15 +65,16 @@ def project(prob: Problem, x: np.ndarray, J: np.ndarray | None = None, max_iter:
     JJ = None
     for _ in range(max_iter):
         if not np.isfinite(norm):
-            return x, False
+            return x, g, False
         if norm <= CTOL:
-            return x, True
+            return x, g, True
         if J is None:
             J = prob.jacobian(x)
             JJ = None
         if JJ is None:
             JJ = J @ J.T
-        dx = J.T @ np.linalg.solve(JJ, g)
+            Jp = np.linalg.solve(JJ, J).T  # Jᵀ(JJᵀ)⁻¹, reused by every chord step with this J
+        dx = Jp @ g
         t = 1.0
         while True:
             xt = x - t * dx
@@ -80,12 +87,12 @@ def project(prob: Problem, x: np.ndarray, J: np.ndarray | None = None, max_iter:
                 break
         if t < 1e-4 or nt > 0.5 * norm:  # poor progress: refresh the Jacobian
             if fresh and t < 1e-4:
-                return x, False
+                return x, g, False
             J, fresh = None, True
             if t < 1e-4:
                 continue
         x, g, norm = xt, gt, nt
-    return x, bool(norm <= CTOL)
+    return x, g, bool(norm <= CTOL)
 
 
 def newton_sqp(prob: Problem, x0: np.ndarray, tol: float = 1e-8, max_iter: int = 200, trace: list | None = None) -> Result:
@@ -100,16 +107,21 @@ def newton_sqp(prob: Problem, x0: np.ndarray, tol: float = 1e-8, max_iter: int =
     nit = 0
     E, grad = prob.energy_grad(x)
     status, message = "max_iter", f"no convergence in {max_iter} iterations"
+    evals = None
+    g = None  # g(x), carried over from the line search's projection
     for nit in range(1, max_iter + 1):
         J = prob.jacobian(x)
-        g = prob.constraints(x)
-        lam, kkt, _ = prob.kkt(x, grad, J)
+        if g is None:
+            g = prob.constraints(x)
+        lam, kkt, kkt_shift = prob.kkt(x, grad, J)
         if not (np.isfinite(E) and np.isfinite(kkt)):
             status, message = "nan", "energy or gradient is not finite"
             break
         if kkt <= tol and np.max(np.abs(g)) <= CTOL:
             status, message = "converged", f"KKT residual {kkt:.2e} <= {tol:g}"
             nit -= 1
+            # E, ∇E, g, J and λ at this x are final: Result.finish need not recompute them
+            evals = (E, grad, g, lam, kkt, kkt_shift)
             break
         HL = prob.lagrangian_hess(x, lam)
         scale = max(1.0, float(np.max(np.abs(np.diag(HL)))))
@@ -125,13 +137,21 @@ def newton_sqp(prob: Problem, x0: np.ndarray, tol: float = 1e-8, max_iter: int =
             ga = np.concatenate([g, [0.0]])
         JJ = Ja @ Ja.T
         rho = 10.0 * scale / max(float(np.min(np.linalg.eigvalsh(JJ))), 1e-12)
-        Kbase = HL + rho * (Ja.T @ Ja)
+        Kbase = HL
+        Kbase += Ja.T @ (rho * Ja)
         # inertia correction (after IPOPT): δ = 0 first; if K is not SPD, restart from
         # the last δ that worked / 16 (or δ_min) and grow ×4 until the Cholesky succeeds
         cf = None
         # after a step that needed δ > 0, skip the δ = 0 trial while δ is still sizeable:
         # it nearly always fails there and a failed Cholesky costs as much as a solve
         skip_zero = SKIP_ZERO and last_delta > ZERO_RETRY * scale
+        # factorise in reversed index order (ĉ, κ̂, ĥ backwards): K is SPD iff its symmetric
+        # permutation is, and an indefinite K then fails within the first columns (the c block,
+        # where the double well has W'' < 0) instead of after the whole (h, κ) part — failed
+        # trials are ~2/3 of all; at the Table point this cut the columns factorised by 40 %
+        Kr = Kbase[::-1, ::-1]
+        diag = np.diag(Kr).copy()
+        K = np.empty_like(Kbase)  # factorised in place
         for trial in range(int(skip_zero), 60):
             if trial == 0:
                 d_try = 0.0
@@ -141,18 +161,23 @@ def newton_sqp(prob: Problem, x0: np.ndarray, tol: float = 1e-8, max_iter: int =
                 d_try *= DELTA_GROW
             if d_try > 1e6 * scale:
                 break
-            try:
-                cf = sla.cho_factor(Kbase + d_try * np.eye(n) if d_try else Kbase, check_finite=False)
+            np.copyto(K, Kr)  # (again after a failed, partial factorisation)
+            K.flat[:: n + 1] = diag + d_try  # K + δI without an identity temporary
+            # LAPACK directly (no cho_factor wrapper or copies): K.T is Fortran-ordered, so it
+            # is factorised in place (its lower triangle = K's upper; K is symmetric to round-off)
+            c, info = dpotrf(K.T, lower=1, clean=0, overwrite_a=1)
+            if info == 0:
+                cf = c
                 break
-            except sla.LinAlgError:
-                continue
+            if info < 0:
+                raise ValueError(f"dpotrf: illegal argument {-info}")
         if cf is not None:
             delta = d_try if d_try > 0 else delta
             last_delta = d_try
         if cf is None:
             status, message = "singular", "inertia correction failed"
             break
-        UV = sla.cho_solve(cf, np.column_stack([grad, Ja.T]), check_finite=False)
+        UV = dpotrs(cf, np.column_stack([grad, Ja.T])[::-1], lower=1)[0][::-1]
         u, V = UV[:, 0], UV[:, 1:]
         nu = np.linalg.solve(Ja @ V, ga - Ja @ u)
         p = -u - V @ nu
@@ -173,7 +198,7 @@ def newton_sqp(prob: Problem, x0: np.ndarray, tol: float = 1e-8, max_iter: int =
         t = tmax
         accepted = False
         while t > 1e-10:
-            xt, okp = project(prob, x + t * p, J)
+            xt, gc, okp = _project(prob, x + t * p, J)
             if okp and prob.min_h(xt) > 0:
                 Et, gt = prob.energy_grad(xt)
                 if np.isfinite(Et) and Et <= E + 1e-4 * t * min(slope, 0.0) + 1e-13 * abs(E):
@@ -187,5 +212,5 @@ def newton_sqp(prob: Problem, x0: np.ndarray, tol: float = 1e-8, max_iter: int =
             break
         if trace is not None:
             trace.append({"it": nit, "E": Et, "kkt": kkt, "t": t, "tmax": tmax, "delta": d_try, "scale": scale})
-        x, E, grad = xt, Et, gt
-    return Result.finish(x, status, message, nit, prob, t0)
+        x, E, grad, g = xt, Et, gt, gc
+    return Result.finish(x, status, message, nit, prob, t0, evals)

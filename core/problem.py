@@ -44,25 +44,40 @@ class Problem:
         """∂g/∂x; the closure geometry it builds is kept for a Hessian at the same x."""
         self.njev += 1
         g = on_grid(x, self.o)
-        cl = _cons._closure_geom(g, self.o, True) if self.p.closure else None
+        # θ only: the Jacobian needs no dθ/dx (Qh, Qk are built by the Hessian, _geom)
+        cl = _cons._closure_geom(g, self.o, False) if self.p.closure else None
         self._memo = (np.array(x), g, cl)
         return _cons._jacobian(g, self.p, self.o, cl)
 
     # -- second order ----------------------------------------------------------------
-    def constraint_hess(self, x: np.ndarray, lam: np.ndarray) -> np.ndarray:
-        """Σ λ_j ∇²g_j."""
+    def _geom(self, x: np.ndarray):
+        """Grid values and closure geometry with dθ/dx at x (reusing the Jacobian's)."""
         memo = getattr(self, "_memo", None)
         if memo is not None and np.array_equal(memo[0], x):
             g, cl = memo[1], memo[2]
+            if cl is not None and cl.Qh is None:
+                cl = _cons._closure_geom(g, self.o, True)
+                self._memo = (memo[0], g, cl)
         else:
             g = on_grid(x, self.o)
             cl = _cons._closure_geom(g, self.o, True) if self.p.closure else None
+        return g, cl
+
+    def constraint_hess(self, x: np.ndarray, lam: np.ndarray) -> np.ndarray:
+        """Σ λ_j ∇²g_j."""
+        g, cl = self._geom(x)
         return _cons.lagrangian_hess(g, np.asarray(lam, float), self.p, self.o, cl)
 
     def lagrangian_hess(self, x: np.ndarray, lam: np.ndarray) -> np.ndarray:
-        """∇²E − Σ λ_j ∇²g_j."""
+        """∇²E − Σ λ_j ∇²g_j, assembled in one matrix: the Gram-type constraint terms join the
+        energy's batched Gram product, the dense closure terms are subtracted in place."""
         self.nhev += 1
-        return _en.energy_hess(x, self.p) - self.constraint_hess(x, lam)
+        lam = np.asarray(lam, float)
+        g, cl = self._geom(x)
+        H = _en._hess_grid(g, self.p, self.o, _cons.gram_coeffs(g, lam, self.p, self.o, cl))
+        if self.p.closure:
+            _cons.add_closure_dense(H, g, lam, self.o, cl, -1.0)
+        return H
 
     def multipliers(self, grad: np.ndarray, J: np.ndarray) -> np.ndarray:
         """Least-squares λ with Jᵀλ ≈ ∇E: the normal equations (J Jᵀ)λ = J∇E (J has 2–4

@@ -42,17 +42,24 @@ class Result:
         return self.status in OK_STATUSES
 
     @classmethod
-    def finish(cls, x: np.ndarray, status: str, message: str, nit: int, prob: Problem, t0: float) -> "Result":
-        """Evaluate the final diagnostics independently of the solver's own bookkeeping."""
+    def finish(cls, x: np.ndarray, status: str, message: str, nit: int, prob: Problem, t0: float,
+               evals: tuple | None = None) -> "Result":
+        """Evaluate the final diagnostics independently of the solver's own bookkeeping.
+
+        ``evals`` = (E, grad, g, lam, kkt, kkt_shift), exactly as Problem computed them at
+        this x, skips re-evaluating them (the Newton loop's converged iterate)."""
         x = np.asarray(x, float)
         with np.errstate(all="ignore"):
-            E, grad = prob.energy_grad(x)
-            g = prob.constraints(x)
-            J = prob.jacobian(x)
-            if np.all(np.isfinite(J)) and np.all(np.isfinite(grad)) and np.all(np.isfinite(x)):
-                lam, kkt, kkt_shift = prob.kkt(x, grad, J)
+            if evals is not None:
+                E, grad, g, lam, kkt, kkt_shift = evals
             else:
-                lam, kkt, kkt_shift = np.full(prob.m, np.nan), np.nan, np.nan
+                E, grad = prob.energy_grad(x)
+                g = prob.constraints(x)
+                J = prob.jacobian(x)
+                if np.all(np.isfinite(J)) and np.all(np.isfinite(grad)) and np.all(np.isfinite(x)):
+                    lam, kkt, kkt_shift = prob.kkt(x, grad, J)
+                else:
+                    lam, kkt, kkt_shift = np.full(prob.m, np.nan), np.nan, np.nan
             parts = energy_parts(x, prob.p)
         mh = prob.min_h(x)
         if not (np.isfinite(E) and np.all(np.isfinite(x))):

@@ -33,6 +33,7 @@ class Ops:
     dperm: np.ndarray  # M @ Dc == M[:, dperm] * dscale (Dc has one non-zero per column)
     dscale: np.ndarray
     G1: np.ndarray  # Bᵀ diag(w) B = diag(2π, π, …, π), the Gram matrix of the basis
+    gidx: np.ndarray  # (2, nc²) gather indices of gram() into [Re F, Im F, −Re F, −Im F]
 
     @property
     def nc(self) -> int:
@@ -60,10 +61,20 @@ class Ops:
     def gram(self, d: np.ndarray) -> np.ndarray:
         """S(d)_ij = Σ_x w d(x) φ_i(x) φ_j(x) = (Bᵀ diag(w d) B)_ij, for d of shape (Nx,) or (K, Nx).
 
-        (A Toeplitz-plus-Hankel assembly from the FFT of d was measured 5x slower than this
-        single BLAS call at N_mode = 32.)
+        Toeplitz-plus-Hankel from one real FFT, F_k = Σ_x (w d/2) e^{−ikσ}: cos m cos n =
+        ½[cos(m−n) + cos(m+n)] etc., so every entry is ±Re F ± Im F at m ± n (exact, since
+        m + n ≤ 2N < Nx); two gathers with precomputed indices (_gram_index), 3x faster
+        than the batched BLAS product Bᵀ((w d) B) at N_mode = 32.
         """
-        return self.BT @ ((self.w * d)[..., None] * self.B)
+        d = np.asarray(d, dtype=float)
+        F = np.fft.rfft((0.5 * self.w) * d, axis=-1)
+        L = F.shape[-1]
+        V = np.empty(d.shape[:-1] + (4 * L,))
+        V[..., :L], V[..., L : 2 * L] = F.real, F.imag
+        np.negative(V[..., : 2 * L], out=V[..., 2 * L :])
+        S = np.take(V, self.gidx[0], axis=-1)
+        S += np.take(V, self.gidx[1], axis=-1)
+        return S.reshape(d.shape[:-1] + (self.nc, self.nc))
 
     def times_Dc(self, M: np.ndarray) -> np.ndarray:
         """M @ Dc without the dense product."""
@@ -72,6 +83,34 @@ class Ops:
     def fine(self, m: int) -> np.ndarray:
         """Basis evaluated on m uniform points (for plotting and counting)."""
         return _basis(self.nmode, np.arange(m) * (2 * np.pi / m))[0]
+
+
+def _gram_index(nmode: int, nx: int) -> np.ndarray:
+    """Indices for Ops.gram into V = [Re F_k, Im F_k, −Re F_k, −Im F_k] (k = 0..Nx/2 each).
+
+    With C_k = Re F_k = Σ (w d/2) cos kσ and S_k = −Im F_k = Σ (w d/2) sin kσ:
+    cos m·cos n = C_{m−n} + C_{m+n},  sin m·sin n = C_{m−n} − C_{m+n},
+    cos m·sin n = S_{n+m} + S_{n−m};  F_{−k} = conj F_k folds k into 0..Nx/2.
+    """
+    L = nx // 2 + 1
+    n = np.arange(1, nmode + 1)
+    fr = np.concatenate([[0], n, n])
+    sn = np.concatenate([np.zeros(nmode + 1, bool), np.ones(nmode, bool)])
+    m_, n_ = fr[:, None], fr[None, :]
+    sm, sj = sn[:, None], sn[None, :]
+
+    def at(imag, k, sign):  # index of sign·(Re or Im) F_k
+        k = k % nx
+        mirror = k > nx // 2
+        k = np.where(mirror, nx - k, k)
+        sign = np.where(mirror & imag, -sign, sign)
+        return np.where(imag, L, 0) + k + np.where(sign < 0, 2 * L, 0)
+
+    even = sm == sj  # cos·cos or sin·sin: Re parts
+    i1 = np.where(even, at(False, m_ - n_, 1), np.where(sj, at(True, n_ + m_, -1), at(True, m_ + n_, -1)))
+    i2 = np.where(even, at(False, m_ + n_, np.where(sm, -1, 1)),
+                  np.where(sj, at(True, n_ - m_, -1), at(True, m_ - n_, -1)))
+    return np.stack([i1.ravel(), i2.ravel()])
 
 
 def _antiderivative(q: np.ndarray, nx: int, axis: int) -> np.ndarray:
@@ -122,7 +161,8 @@ def ops(nmode: int, nx: int) -> Ops:
     dperm = np.concatenate([[0], np.arange(nmode + 1, nc), np.arange(1, nmode + 1)])
     dscale = np.concatenate([[0.0], -np.arange(1, nmode + 1.0), np.arange(1, nmode + 1.0)])
     G1 = BT @ (w * B)
-    arrays = [sigma, freq, B, D, Dc, P, BT, A, dperm, dscale, G1]
+    gidx = _gram_index(nmode, nx)
+    arrays = [sigma, freq, B, D, Dc, P, BT, A, dperm, dscale, G1, gidx]
     for a in arrays:
         a.setflags(write=False)
-    return Ops(nmode, nx, sigma, w, freq, B, D, Dc, P, BT, A, dperm, dscale, G1)
+    return Ops(nmode, nx, sigma, w, freq, B, D, Dc, P, BT, A, dperm, dscale, G1, gidx)
