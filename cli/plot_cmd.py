@@ -317,6 +317,17 @@ def show(source, at, branch_n, output, fmt, dpi):
     return 0
 
 
+def _keep_branch(states, branch_n, missing: str):
+    """The states with N = branch_n (all if None); a one-line error naming what is present."""
+    if branch_n is None:
+        return states
+    have = sorted({s.N for s in states})
+    kept = [s for s in states if s.N == branch_n]
+    if not kept:
+        raise BadInput(f"--branch {branch_n}: {missing} (present: N = {', '.join(map(str, have))})")
+    return kept
+
+
 def _states_from_store(source: str, at: str, branch_n):
     df, meta = _read_store(source)
     from . import figures as F
@@ -351,12 +362,7 @@ def _states_from_store(source: str, at: str, branch_n):
     where = f"{pl.x_axis}={pl.xv[i]:.6g}, {pl.y_axis}={pl.yv[j]:.6g}"
     if not states:
         raise BadInput(f"{source}: no branch was found at {where}")
-    if branch_n is not None:
-        have = sorted({s.N for s in states})
-        states = [s for s in states if s.N == branch_n]
-        if not states:
-            raise BadInput(f"--branch {branch_n}: no N={branch_n} branch at {where} (present: N = "
-                           f"{', '.join(map(str, have))})")
+    states = _keep_branch(states, branch_n, f"no N={branch_n} branch at {where}")
     title = "Branches at " + F.params_text(states[0].params) + f"   [{Path(source).name}]"
     tag = f"-{pl.x_axis}{pl.xv[i]:.4g}-{pl.y_axis}{pl.yv[j]:.4g}"
     return states, title, tag
@@ -410,12 +416,7 @@ def _states_from_file(source: str, branch_n):
     for st, sd in zip(states, seeds):
         if sd:
             st.note = ", ".join(([st.note] if st.note else []) + [("seeds " if len(sd) > 1 else "seed ") + ", ".join(sd)])
-    if branch_n is not None:
-        have = sorted({s.N for s in states})
-        states = [s for s in states if s.N == branch_n]
-        if not states:
-            raise BadInput(f"--branch {branch_n}: {source} has no N={branch_n} state (present: N = "
-                           f"{', '.join(map(str, have))})")
+    states = _keep_branch(states, branch_n, f"{source} has no N={branch_n} state")
     states.sort(key=lambda s: (s.N, s.parts["E"]))
     ps = {s.params for s in states}
     title = (("States at " + F.params_text(states[0].params)) if len(ps) == 1 else "States") + f"   [{Path(source).name}]"
