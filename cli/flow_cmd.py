@@ -296,8 +296,10 @@ def _params(base, overrides: dict):
         raise BadInput(str(e)) from None
 
 
-def parse_at(spec: str) -> dict:
-    out = {}
+def parse_at(spec: str) -> list[tuple[str, str]]:
+    """[(name, text)] of --at, names and numbers checked; the texts are matched to stored
+    values by plot_cmd.match_value (to the digits written)."""
+    out = []
     for part in spec.split(","):
         if not part.strip():
             continue
@@ -307,9 +309,10 @@ def parse_at(spec: str) -> dict:
         if k not in PARAM_NAMES:
             raise BadInput(f"--at: unknown parameter {k!r}; use {', '.join(PARAM_NAMES)}")
         try:
-            out[k] = float(v)
+            float(v)
         except ValueError:
             raise BadInput(f"--at: {k} must be a number, got {v!r}") from None
+        out.append((k, v))
     if not out:
         raise BadInput("--at is empty")
     return out
@@ -325,23 +328,18 @@ def _from_results(path: str, spec: str, branch, N):
 
     from ..core.params import Params
 
-    try:
-        from ..sweep.store import StoreError, read_results
-    except ModuleNotFoundError:  # pragma: no cover - store not installed
-        raise BadInput("results files need loopsweep.sweep.store") from None
-    cols = list(PARAM_NAMES) + ["convention", "closure", "branch", "N", "E", "coef_h", "coef_k", "coef_c"]
-    try:
-        df, meta = read_results(path, columns=cols)
-    except StoreError as e:
-        raise BadInput(str(e)) from None
-    if meta.get("format") not in (None, "loopsweep-results"):
-        raise BadInput(f"{path}: not a loopsweep results file (format {meta.get('format')!r})")
-    parse_at(spec)  # names and numbers checked here
+    from ..sweep.store import StoreError, read_results
+
     from .plot_cmd import match_value  # the same matching as `loopsweep show --at`
 
+    pairs = parse_at(spec)
+    cols = list(PARAM_NAMES) + ["convention", "closure", "branch", "N", "E", "coef_h", "coef_k", "coef_c"]
+    try:
+        df, _ = read_results(path, columns=cols)
+    except StoreError as e:
+        raise BadInput(str(e)) from None
     mask = np.ones(len(df), bool)
-    for part in (q for q in spec.split(",") if q.strip()):
-        k, text = (u.strip() for u in part.split("=", 1))
+    for k, text in pairs:
         values = np.unique(df[k].to_numpy(float))
         mask &= df[k].to_numpy(float) == values[match_value(k, text, values)]
     sub = df[mask]

@@ -7,21 +7,12 @@ import sys
 import pytest
 from click.testing import CliRunner
 
-from loopsweep.cli.main import main
+from clirun import run
 
 JSON_KEYS = ["seed", "N", "morphology", "E", "E_bend", "E_well", "E_interface", "E_metric", "stable",
              "min_eig", "kkt", "max_residual", "iterations", "wall_s", "status"]
 
 
-def run(args):
-    """Run the real entry point in-process; returns (exit code, stdout, stderr)."""
-    import contextlib
-    import io
-
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        code = main(args)
-    return code, out.getvalue(), err.getvalue()
 
 
 def test_json_has_exactly_the_documented_keys(tmp_path):

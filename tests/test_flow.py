@@ -7,8 +7,6 @@ stability theory of 1-D Cahn–Hilliard, and `solve`'s minima.
 
 from __future__ import annotations
 
-import contextlib
-import io
 import json
 
 import numpy as np
@@ -46,13 +44,7 @@ def random_velocity(mob: Mobility, rng, modes: int = 8):
     return field(), field(), field()
 
 
-def run_cli(args):
-    from loopsweep.cli.main import main
-
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        code = main(args)
-    return code, out.getvalue(), err.getvalue()
+from clirun import run as run_cli  # noqa: E402
 
 
 # -- the forces are minus the variational derivative of the minimiser's energy ---------------------

@@ -4,8 +4,6 @@ A real sweep on a tiny (α, C) grid (3 × 3 points at N_mode = 12, a few seconds
 store; edge cases are synthetic stores written through the real ``Store.write_results``.
 """
 
-import contextlib
-import io
 import json
 import subprocess
 import sys
@@ -17,7 +15,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from loopsweep.cli import figures as F
-from loopsweep.cli.main import main
+from clirun import run
 from loopsweep.core.geometry import fine_fields
 from loopsweep.sweep.store import Store, read_results
 
@@ -25,11 +23,6 @@ ALPHAS = [64.0, 256.0, 1024.0]
 CS = [0.2, 0.3, 0.45]
 
 
-def run(args):
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        code = main(args)
-    return code, out.getvalue(), err.getvalue()
 
 
 @pytest.fixture(scope="module")

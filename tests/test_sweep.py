@@ -1,7 +1,5 @@
 """The sweep engine and its store: fixed point, resume, kill -9, determinism, refusals."""
 
-import contextlib
-import io
 import json
 import os
 import signal
@@ -14,18 +12,13 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from loopsweep.cli.main import main
+from clirun import run
 
 # A 3 × 4 plane at N_mode = 16 with wide interfaces (ε = 0.15, well resolved at 16 modes)
 SMALL = ["grid", "alpha", "C", "--alpha", "16,64,256", "--C", "0.3,0.4,0.5,0.6", "--eps", "0.15",
          "--nmode", "16", "--nx", "64", "-q"]
 
 
-def run(args):
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        code = main(args)
-    return code, out.getvalue(), err.getvalue()
 
 
 def census(path):
@@ -195,6 +188,12 @@ def test_bad_input(args, needle, tmp_path):
     ("[grid]\nx = 'alpha'\ny = 'C'\n[colour]\n", "unknown section(s) colour"),
     ("[grid]\nx = 'alpha'\n", "[grid] needs both x and y"),
     ("[grid]\nx = 'alpha'\ny = 'C'\n[axes]\nalpha = 'a:b:c'\n", "range must be START:STOP:COUNT"),
+    # [sweep] settings are validated too
+    ("[grid]\nx = 'alpha'\ny = 'C'\n[sweep]\nseeds = 3\n", "seeds must be a list of seed names"),
+    ("[grid]\nx = 'alpha'\ny = 'C'\n[sweep]\nsolver = 'foo'\n", "unknown solver 'foo'"),
+    ("[grid]\nx = 'alpha'\ny = 'C'\n[sweep]\nmax_escapes = 'x'\n", "max_escapes must be an integer"),
+    ("[grid]\nx = 'alpha'\ny = 'C'\n[sweep]\ne_tol = -1\n", "e_tol must be a number >= 0"),
+    ("[grid]\nx = 'alpha'\ny = 'C'\n[sweep]\ntol = 'abc'\n", "tol must be a number > 0"),
 ])
 def test_bad_grid_file(text, needle, tmp_path):
     f = tmp_path / "g.toml"
@@ -310,20 +309,6 @@ def test_corrupt_config_and_odd_lock_path(tmp_path):
     Path(str(out2) + ".lock").mkdir()
     code, _, se = run(SMALL + ["-o", str(out2)])
     assert code == 2 and "is not a lock file" in se
-
-
-@pytest.mark.parametrize("sweep_toml,needle", [
-    ("seeds = 3", "seeds must be a list of seed names"),
-    ("solver = 'foo'", "unknown solver 'foo'"),
-    ("max_escapes = 'x'", "max_escapes must be an integer"),
-    ("e_tol = -1", "e_tol must be a number >= 0"),
-    ("tol = 'abc'", "tol must be a number > 0"),
-])
-def test_sweep_settings_are_validated(sweep_toml, needle, tmp_path):
-    f = tmp_path / "g.toml"
-    f.write_text(f"[grid]\nx = 'alpha'\ny = 'C'\n[sweep]\n{sweep_toml}\n")
-    code, _, se = run(["grid", "--grid", str(f), "-o", str(tmp_path / "x.parquet")])
-    assert code == 2 and needle in se and len(se.strip().splitlines()) == 1, se
 
 
 def test_closure_must_be_a_boolean_in_grid_files(tmp_path):
