@@ -30,6 +30,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..errors import FigureError
+
 LOG2_AXES = ("alpha",)
 AXIS_TEX = {"alpha": r"\alpha", "C": "C", "kappa0": r"\kappa_0", "eps": r"\varepsilon", "beta": r"\beta",
             "m": "m"}
@@ -46,10 +48,6 @@ SHAPE_POINTS = 192  # points per drawn curve in the phase map
 DEFAULT_ALPHA_CUTS = (128.0, 256.0, 512.0, 1024.0)
 PART_TEX = {"E_bend": r"E_\mathrm{bend}", "E_well": r"E_\mathrm{well}", "E_interface": r"E_\mathrm{int}",
             "E_metric": r"E_\mathrm{metric}"}
-
-
-class FigureError(ValueError):
-    """A store or request that cannot be drawn; the one-line message says why."""
 
 
 def _mpl():

@@ -34,6 +34,7 @@ import tempfile
 
 import click
 
+from ..errors import FlowFileError
 from .main import BadInput, cli
 from .options import model_options
 
@@ -420,10 +421,6 @@ def write_flow(path: str, res, start_info: dict) -> dict:
     table = table.replace_schema_metadata({META_KEY: json.dumps(meta).encode()})
     write_table(path, table)
     return meta
-
-
-class FlowFileError(ValueError):
-    pass
 
 
 def read_flow(path: str):

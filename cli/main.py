@@ -17,6 +17,7 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 import click  # noqa: E402
 
 from .. import __version__  # noqa: E402
+from ..errors import LoopsweepError  # noqa: E402
 
 
 class BadInput(click.ClickException):
@@ -66,6 +67,9 @@ def main(argv: list[str] | None = None) -> int:
     except click.ClickException as e:
         click.echo(f"loopsweep: error: {e.format_message()}", err=True)
         return e.exit_code
+    except LoopsweepError as e:  # every user-facing failure: one line, exit 2
+        click.echo(f"loopsweep: error: {e}", err=True)
+        return 2
     except click.exceptions.Abort:
         click.echo("loopsweep: interrupted", err=True)
         return 130

@@ -3,7 +3,7 @@
 Everything that defines one minimisation problem lives here and nowhere else, so that a
 result can carry the exact object that produced it (``Params.to_dict``) and a store can
 hash it.  Validation happens once, on construction, with a message naming the bad value
-(``ValueError``); the CLI turns that into a one-line error and exit status 2.
+(``loopsweep.errors.ParamError``, a ``ValueError``); the CLI turns that into a one-line error and exit status 2.
 
 Energy convention (SPEC §2): ``equations`` uses the paper's formulas
 E_bend = ½∫(κ−κ0 c)² h dσ and E_metric = β/2 ∫(h−1)² dσ; ``table`` drops both ½ factors,
@@ -17,6 +17,8 @@ import math
 from dataclasses import asdict, dataclass, fields, replace
 
 import numpy as np
+
+from ..errors import ParamError
 
 CONVENTIONS = ("equations", "table")
 
@@ -50,7 +52,7 @@ class Params:
 
     def __post_init__(self) -> None:
         def bad(msg: str) -> None:
-            raise ValueError(msg)
+            raise ParamError(msg)
 
         if not isinstance(self.convention, str):
             bad(f"convention must be one of {', '.join(CONVENTIONS)}, got {self.convention!r}")
@@ -116,5 +118,5 @@ class Params:
         names = {f.name for f in fields(cls)}
         unknown = set(d) - names
         if unknown:
-            raise ValueError(f"unknown parameter(s): {', '.join(sorted(unknown))}")
+            raise ParamError(f"unknown parameter(s): {', '.join(sorted(unknown))}")
         return cls(**d)

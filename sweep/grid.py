@@ -34,14 +34,12 @@ import numpy as np
 
 from .. import __version__
 from ..core.params import Params
+
+from ..errors import GridError
 from ..core.seeds import SEED_NAMES
 
 AXES = ("alpha", "C", "kappa0", "eps", "beta")
 LOG_AXES = ("alpha",)
-
-
-class GridError(ValueError):
-    """A bad grid definition; the message names the problem."""
 
 
 def paper_default(axis: str) -> list[float]:

@@ -19,12 +19,10 @@ import numpy as np
 
 from .atomic import write_text
 
+from ..errors import StateFileError
+
 FORMAT = "loopsweep-state"
 VERSION = 1
-
-
-class StateFileError(ValueError):
-    pass
 
 
 def write_states(path: str, states: list[dict]) -> None:

@@ -33,13 +33,11 @@ import pyarrow.parquet as pq
 
 from .atomic import clean_temporaries, write_table, write_text
 
+from ..errors import StoreError
+
 FORMAT = "loopsweep-results"
 VERSION = 1
 META_KEY = b"loopsweep"
-
-
-class StoreError(ValueError):
-    """A store that cannot be used as asked; the message says why and what to do."""
 
 
 _F, _I, _S, _B = pa.float64(), pa.int32(), pa.string(), pa.bool_()
