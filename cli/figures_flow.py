@@ -42,7 +42,8 @@ def plot_flow(path: str, outdir: str, fmt: str = "png", inset_times=None, curves
 
     from ..core.geometry import embedding, fine_fields
     from ..core.params import Params
-    from .flow_cmd import FlowFileError, read_flow
+    from ..errors import FlowFileError
+    from ..sweep.io.flowfile import read_flow
 
     df, meta = read_flow(path)
     try:

@@ -1,46 +1,25 @@
 """``loopsweep flow``: gradient-flow dynamics from a seed, a saved state or a stored branch.
 
-The flow file (Parquet) holds one row per accepted time step (t = 0 first):
-
-    step, t, dt, order       step number, time, step size, BDF order used (1 or 2)
-    E, E_bend, E_well, E_interface, E_metric    the energy and its four parts (minimiser's functions)
-    dEdt                     ∇E·ẋ, the chain rule along the step's velocity
-    dEdt_fd                  (E_n − E_{n−1})/dt
-    dissipation              (∇E − Jᵀλ)ᵀ𝓜(∇E − Jᵀλ) ≥ 0   (dEdt = −dissipation without the P filter)
-    N                        interface count
-    res_turning, res_mass, res_closure   |constraint residuals| (closure: length of the pair)
-    h_min, vel, rate         min h on a fine grid, RMS velocity (v_t, v_n, J), max |∂t field|
-    newton, err              Newton iterations of the step, its local-error estimate / tol
-    snapshot                 true on rows that carry the state:
-    coef_h, coef_k, coef_c   its Fourier coefficients ([a0, a1..aN, b1..bN]), else null
-
-and file metadata key ``loopsweep``: JSON {"format": "loopsweep-flow", "version": 1,
-"params", "flow" (settings), "start", "events" [{t, step, N_from, N_to, kind}], "stop",
-"stats", "final", "versions"}.
-
-The file is written atomically (``sweep.atomic.write_table``).  An existing -o file is
-refused (exit 2, before integrating) unless --force is given, and even then only a flow
-file is replaced, never a results store or a foreign file.  The check is repeated after
-integrating; if the file may not be written then, the flow goes to a fresh file beside it
-(exit 1), so nothing computed is lost.
+The flow file's format is ``sweep.io.flowfile``.  An existing -o file is refused (exit 2,
+before integrating) unless --force is given, and even then only a flow file is replaced,
+never a results store or a foreign file.  The check is repeated after integrating; if the
+file may not be written then, the flow goes to a fresh file beside it (exit 1), so nothing
+computed is lost.
 """
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import tempfile
 
 import click
 
-from ..errors import FlowFileError
+from ..sweep.io.flowfile import write_flow
+from ..sweep.io.sniff import Kind, sniff
 from .main import BadInput, cli
 from .options import model_options
 
-FORMAT = "loopsweep-flow"
-VERSION = 1
-META_KEY = b"loopsweep"
 PARAM_NAMES = ("alpha", "beta", "eps", "kappa0", "m", "C", "nmode", "nx")
 
 
@@ -139,7 +118,7 @@ def flow(ctx, seed_name, profile, state_file, state_index, results_file, at_spec
         start = seed_name
         start_info.update(kind="seed", seed=seed_name, profile=profile)
     elif state_file:
-        from ..sweep.statefile import StateFileError, read_states
+        from ..sweep.io.statefile import StateFileError, read_states
 
         try:
             states = read_states(state_file)
@@ -199,31 +178,7 @@ def flow(ctx, seed_name, profile, state_file, state_index, results_file, at_spec
     raise click.ClickException(f"{problem}; the flow was saved to {rescue} instead")
 
 
-def flow_file_kind(path: str) -> str:
-    """What an existing file is: "flow" (a loopsweep flow file, any version), "results" (a
-    loopsweep results store), "loopsweep <format>", "parquet" (foreign Parquet) or "other"."""
-    import pyarrow.parquet as pq
-
-    try:
-        with open(path, "rb") as f:
-            if f.read(4) != b"PAR1":
-                return "other"
-        md = pq.read_schema(path).metadata or {}
-    except Exception:  # noqa: BLE001 - unreadable: not a file of ours
-        return "other"
-    if META_KEY not in md:
-        return "parquet"
-    try:
-        fmt = json.loads(md[META_KEY]).get("format")
-    except Exception:  # noqa: BLE001
-        return "parquet"
-    if not isinstance(fmt, str):
-        return "parquet"
-    return {FORMAT: "flow", "loopsweep-results": "results"}.get(fmt, f"loopsweep {fmt}")
-
-
-_KIND_TEXT = {"results": "a loopsweep results store", "parquet": "a Parquet file that is not a loopsweep flow file",
-              "other": "not a loopsweep flow file"}
+_KIND_TEXT = {Kind.RESULTS: "a loopsweep results store", Kind.PARQUET: "a Parquet file that is not a loopsweep flow file"}
 
 
 def check_output(output: str, force: bool, probe: bool = False) -> None:
@@ -237,9 +192,9 @@ def check_output(output: str, force: bool, probe: bool = False) -> None:
     if os.path.isdir(path):
         raise BadInput(f"-o {output} is a directory; name a file, e.g. -o flow.parquet")
     if os.path.lexists(path):
-        kind = flow_file_kind(path)
-        if kind != "flow":
-            what = _KIND_TEXT.get(kind, f"a {kind} file")
+        kind = sniff(path)
+        if kind is not Kind.FLOW:
+            what = _KIND_TEXT.get(kind, "not a loopsweep flow file")
             raise BadInput(f"-o {output} exists and is {what}; refusing to replace it (choose another -o)")
         if not force:
             raise BadInput(f"-o {output} exists (a loopsweep flow file); give --force to replace it, "
@@ -329,7 +284,7 @@ def _from_results(path: str, spec: str, branch, N):
 
     from ..core.params import Params
 
-    from ..sweep.store import StoreError, read_results
+    from ..sweep.io.store import StoreError, read_results
 
     from .plot_cmd import match_value  # the same matching as `loopsweep show --at`
 
@@ -375,87 +330,6 @@ def _from_results(path: str, spec: str, branch, N):
     if x.size != 3 * p.n_coef:
         raise BadInput(f"{path}: the chosen row has {x.size} coefficients, expected {3 * p.n_coef}")
     return p, x, {"branch": int(row["branch"]), "N": int(row["N"]), "E_stored": float(row["E"])}
-
-
-# -- the flow file ------------------------------------------------------------------------------
-def write_flow(path: str, res, start_info: dict) -> dict:
-    """Write a FlowResult as a Parquet flow file (atomically: temporary file, fsync,
-    os.replace); returns the metadata dict.  The caller decides whether ``path`` may be
-    replaced (``check_output``)."""
-    import numpy as np
-    import pyarrow as pa
-
-    from ..core.energy import PARTS, energy_parts
-    from ..core.flow import SERIES
-    from ..sweep.atomic import write_table
-    from ..sweep.store import versions
-
-    s = res.series
-    n = s["t"].size
-    nc = res.params.n_coef
-    coefs = {c: [None] * n for c in ("coef_h", "coef_k", "coef_c")}
-    snap = np.zeros(n, bool)
-    for idx, _, x in res.snapshots:
-        snap[idx] = True
-        for j, c in enumerate(("coef_h", "coef_k", "coef_c")):
-            coefs[c][idx] = [float(v) for v in x[j * nc : (j + 1) * nc]]
-    cols = {}
-    for k in SERIES:
-        arr = np.asarray(s[k])
-        if k in ("step", "order", "N", "newton"):
-            cols[k] = pa.array(arr.astype(np.int64))
-        else:
-            cols[k] = pa.array(arr.astype(float))
-    cols["snapshot"] = pa.array(snap)
-    for c in ("coef_h", "coef_k", "coef_c"):
-        cols[c] = pa.array(coefs[c], type=pa.list_(pa.float64()))
-    table = pa.table(cols)
-    e = energy_parts(res.x, res.params)
-    meta = {
-        "format": FORMAT, "version": VERSION,
-        "params": res.params.to_dict(), "flow": res.settings.to_dict(), "start": _plain(start_info),
-        "events": _plain(res.events), "stop": res.stop, "stats": _plain(res.stats),
-        "final": {"t": float(s["t"][-1]), "N": int(s["N"][-1]), "E": e["E"], **{k: e[k] for k in PARTS}},
-        "versions": versions(),
-    }
-    table = table.replace_schema_metadata({META_KEY: json.dumps(meta).encode()})
-    write_table(path, table)
-    return meta
-
-
-def read_flow(path: str):
-    """(pandas DataFrame, metadata dict) of a flow file; FlowFileError names what is wrong."""
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
-    try:
-        table = pq.read_table(path)
-    except (OSError, pa.ArrowInvalid) as e:
-        raise FlowFileError(f"{path}: not a Parquet file ({str(e).splitlines()[0][:80]})") from None
-    raw = (table.schema.metadata or {}).get(META_KEY)
-    try:
-        meta = json.loads(raw) if raw else {}
-    except json.JSONDecodeError:
-        meta = {}
-    if meta.get("format") != FORMAT:
-        raise FlowFileError(f"{path}: not a loopsweep flow file (format {meta.get('format')!r})")
-    if meta.get("version") != VERSION:
-        raise FlowFileError(f"{path}: flow file version {meta.get('version')!r} is not supported (expected {VERSION})")
-    return table.to_pandas(), meta
-
-
-def _plain(o):
-    import numpy as np
-
-    if isinstance(o, dict):
-        return {k: _plain(v) for k, v in o.items()}
-    if isinstance(o, (list, tuple)):
-        return [_plain(v) for v in o]
-    if isinstance(o, (np.floating, np.integer, np.bool_)):
-        o = o.item()
-    if isinstance(o, float) and not math.isfinite(o):
-        return None
-    return o
 
 
 def _summary(res, meta, output) -> str:

@@ -6,6 +6,7 @@ import sys
 
 import click
 
+from ..sweep.io.store import Store
 from .main import BadInput, cli
 
 AXIS_OPTS = ("alpha", "C", "kappa0", "eps", "beta")
@@ -59,7 +60,6 @@ def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, **opts):
       loopsweep grid alpha C --alpha 1:1024:6:log --C 0.1:0.7:7 --nmode 24
     """
     from ..sweep.grid import AXES, GridError, make_grid, parse_axis, read_grid_file, resolve_grid_path
-    from ..sweep.store import Store, StoreError
 
     if jobs < 1:
         raise BadInput(f"--jobs must be >= 1, got {jobs}")
@@ -113,39 +113,25 @@ def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, **opts):
     except GridError as e:
         raise BadInput(str(e)) from None
 
-    store = Store(output)
-    cfg, h = g.config(), g.config_hash()
-    try:
-        meta = store.check(cfg)
-        if meta is not None and meta.get("complete") and not store.journal.exists():
+    with Store(output).open(g.config(), g.config_hash()) as st:
+        if st.finished:
             # a finished census copied without its journal: nothing to redo, nothing to lose
             click.echo(f"loopsweep grid: {output} is a complete census of this configuration "
                        "(its journal is not here); nothing to do", err=True)
             return 0
-        store.lock()
-    except StoreError as e:
-        raise BadInput(str(e)) from None
-    try:
-        store.init_journal(cfg, h)
-        try:
-            journal = store.load_attempts()  # a corrupt part is reported before any work
-        except StoreError as e:
-            raise BadInput(str(e)) from None
         nx, ny = g.shape
-        what = "resuming" if (meta is not None or any(store.journal.glob("part-*.parquet"))) else "starting"
-        click.echo(f"loopsweep grid: {what} {g.x_axis} × {g.y_axis} = {nx} × {ny} points, nmode={g.base.nmode}, "
-                   f"convention={g.base.convention}, {jobs} job(s) -> {output}", err=True)
+        click.echo(f"loopsweep grid: {'resuming' if st.resuming else 'starting'} {g.x_axis} × {g.y_axis} = "
+                   f"{nx} × {ny} points, nmode={g.base.nmode}, convention={g.base.convention}, {jobs} job(s) "
+                   f"-> {output}", err=True)
         from ..sweep.engine import Sweep
 
         try:
-            summ = Sweep(g, store, jobs=jobs, progress=not quiet).run(started=(meta or {}).get("started"),
-                                                                      journal=journal)
+            summ = Sweep(g, st.store, jobs=jobs, progress=not quiet).run(started=(st.meta or {}).get("started"),
+                                                                         journal=st.attempts)
         except KeyboardInterrupt:
-            click.echo(f"loopsweep grid: interrupted; finished solves are kept in {store.journal} — "
+            click.echo(f"loopsweep grid: interrupted; finished solves are kept in {st.store.journal} — "
                        "rerun the same command to resume", err=True)
             return 130
-    finally:
-        store.unlock()
     click.echo(_summary(summ, output))
     return 0 if summ.complete else 1
 

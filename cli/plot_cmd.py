@@ -14,30 +14,12 @@ from pathlib import Path
 
 import click
 
+from ..sweep.io.sniff import Kind, sniff
 from .main import BadInput, cli
 
 FIGURES = ("phase", "fractions", "census", "cuts")
 FILE_NAMES = {"phase": "phase_map", "fractions": "energy_fractions", "census": "branch_census", "cuts": "energy_cuts"}
 FORMATS = ("png", "pdf", "svg")
-
-
-def _parquet_format(path: str) -> str | None:
-    """The 'format' in a Parquet file's loopsweep metadata, or None (not Parquet / no metadata)."""
-    try:
-        with open(path, "rb") as f:
-            if f.read(4) != b"PAR1":
-                return None
-    except OSError:
-        return None
-    import json
-
-    import pyarrow.parquet as pq
-
-    try:
-        md = pq.read_schema(path).metadata or {}
-        return json.loads(md[b"loopsweep"]).get("format")
-    except Exception:  # noqa: BLE001 - anything unreadable is left to read_results to name
-        return None
 
 
 def _make_dir(out: Path) -> None:
@@ -54,14 +36,6 @@ def _save(F, fig, path: str, dpi: int) -> None:
         raise BadInput(f"cannot write {path} ({e.strerror or e})") from None
 
 
-def _is_parquet(path: str) -> bool:
-    try:
-        with open(path, "rb") as f:
-            return f.read(4) == b"PAR1"
-    except OSError:
-        return False
-
-
 # the columns the figures read; a store lacking one is refused with its name (other columns
 # may come and go between versions without breaking plotting)
 NEEDED_COLUMNS = ["i", "j", "alpha", "beta", "eps", "kappa0", "m", "C", "nmode", "nx", "convention", "closure",
@@ -70,7 +44,7 @@ NEEDED_COLUMNS = ["i", "j", "alpha", "beta", "eps", "kappa0", "m", "C", "nmode",
 
 
 def _read_store(path: str):
-    from ..sweep.store import StoreError, read_results
+    from ..sweep.io.store import StoreError, read_results
 
     try:
         return read_results(path, columns=NEEDED_COLUMNS)
@@ -193,7 +167,7 @@ def plot(results, outdir, fmt, cuts, only, dpi):
     if out.exists() and not out.is_dir():
         raise BadInput(f"{outdir} exists and is not a directory")
 
-    if _parquet_format(results) == "loopsweep-flow":
+    if sniff(results) is Kind.FLOW:
         if cuts or only != ",".join(FIGURES):
             raise BadInput(f"{results} is a flow file: --cut and --only apply to results stores only")
         try:
@@ -203,7 +177,7 @@ def plot(results, outdir, fmt, cuts, only, dpi):
                 raise BadInput(f"{results} is a flow file, and this loopsweep has no flow plotter "
                                "(loopsweep.cli.figures_flow is missing)") from None
             raise
-        from .flow_cmd import FlowFileError
+        from ..errors import FlowFileError
 
         _make_dir(out)
         try:
@@ -292,9 +266,9 @@ def show(source, at, branch_n, output, fmt, dpi):
     if at is not None:
         states, title, tag = _states_from_store(source, at, branch_n)
     else:
-        if _is_parquet(source):
-            fmt_ = _parquet_format(source)
-            if fmt_ == "loopsweep-results":
+        kind = sniff(source)
+        if kind in (Kind.RESULTS, Kind.FLOW, Kind.PARQUET):
+            if kind is Kind.RESULTS:
                 raise BadInput(f"{source} is a results store: choose a grid point with --at X=V,Y=V")
             _read_store(source)  # names the problem (flow file, foreign Parquet, ...)
         states, title, tag = _states_from_file(source, branch_n)
@@ -371,7 +345,7 @@ def _states_from_store(source: str, at: str, branch_n):
 def _states_from_file(source: str, branch_n):
     import numpy as np
 
-    from ..sweep.statefile import StateFileError, read_states
+    from ..sweep.io.statefile import StateFileError, read_states
     from . import figures as F
 
     try:

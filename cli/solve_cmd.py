@@ -72,7 +72,7 @@ def solve(seeds, solver, tol, as_json, save, force, **kw):
             click.echo(f"loopsweep: warning: seed {r['seed']}: under-resolved at nmode={p.nmode} "
                        "(coefficients do not decay); rerun with a larger --nmode", err=True)
     if save:
-        from ..sweep.statefile import write_states
+        from ..sweep.io.statefile import write_states
 
         write_states(save, states)
         click.echo(f"saved {len(states)} state(s) to {save}", err=True)
@@ -84,7 +84,7 @@ def _check_save_path(path: str, force: bool) -> None:
     --force and only if it is a loopsweep state file (never a store or a foreign file)."""
     import os
 
-    from ..sweep.statefile import StateFileError, read_states
+    from ..sweep.io.statefile import StateFileError, read_states
 
     folder = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(folder):

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .grid import Grid
-from .store import Store, _now, versions
+from .io.store import Store, _now, versions
 from .tasks import point_id, task_key
 
 

@@ -23,8 +23,6 @@ Every key is checked; an unknown one is an error naming it.
 
 from __future__ import annotations
 
-import hashlib
-import json
 import math
 import tomllib
 from dataclasses import asdict, dataclass, field, replace
@@ -37,6 +35,7 @@ from ..core.params import Params
 
 from ..errors import GridError
 from ..core.seeds import SEED_NAMES
+from .io.store import hash_config
 
 AXES = ("alpha", "C", "kappa0", "eps", "beta")
 LOG_AXES = ("alpha",)
@@ -223,7 +222,8 @@ class Grid:
         }
 
     def config_hash(self) -> str:
-        return hashlib.sha256(json.dumps(self.config(), sort_keys=True).encode()).hexdigest()[:16]
+        """The content hash of ``config()`` (``sweep.io.store.hash_config``)."""
+        return hash_config(self.config())
 
 
 PARAM_KEYS = ("alpha", "beta", "eps", "kappa0", "m", "C", "nmode", "nx", "convention", "closure")

@@ -27,7 +27,7 @@ def test_json_has_exactly_the_documented_keys(tmp_path):
     assert rows[1]["N"] == 4 and rows[1]["stable"] is True
     # the state file reads back to the same energies
     from loopsweep.core import energy_parts
-    from loopsweep.sweep.statefile import read_states
+    from loopsweep.sweep.io.statefile import read_states
 
     states = read_states(str(tmp_path / "s.json"))
     assert len(states) == 2

@@ -253,7 +253,7 @@ def test_cli_flow_file_and_figure(tmp_path):
                                  "--seed", "acorn", "--perturb", "0.01", "--t-end", "0.05", "-o", str(out), "-q"])
     assert code == 0, err
     assert "t: 0 -> 0.05 (t_end)" in stdout
-    from loopsweep.cli.flow_cmd import read_flow
+    from loopsweep.sweep.io.flowfile import read_flow
 
     df, meta = read_flow(str(out))
     assert meta["format"] == "loopsweep-flow" and meta["version"] == 1
@@ -283,8 +283,8 @@ def test_cli_flow_from_a_saved_state_and_a_results_file(tmp_path):
     assert code == 0, err
     assert "(stationary)" in stdout and "N: 4 -> 4" in stdout  # a minimum stays put
     # a one-branch results file with the store's schema, written by the store itself
-    from loopsweep.sweep.statefile import read_states
-    from loopsweep.sweep.store import BRANCH_SCHEMA, FORMAT, META_KEY, VERSION
+    from loopsweep.sweep.io.statefile import read_states
+    from loopsweep.sweep.io.store import BRANCH_SCHEMA, FORMAT, META_KEY, VERSION
 
     import pyarrow as pa
     import pyarrow.parquet as pq
@@ -354,7 +354,7 @@ def _results_store(path):
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    from loopsweep.sweep.store import BRANCH_SCHEMA, FORMAT, META_KEY, VERSION
+    from loopsweep.sweep.io.store import BRANCH_SCHEMA, FORMAT, META_KEY, VERSION
 
     t = pa.Table.from_pylist([], schema=BRANCH_SCHEMA)
     pq.write_table(t.replace_schema_metadata({META_KEY: json.dumps({"format": FORMAT, "version": VERSION}).encode()}),
@@ -399,7 +399,7 @@ def test_an_existing_output_is_replaced_only_with_force_and_only_if_a_flow_file(
     assert not (tmp_path / "nothere").exists()
     code, stdout, err = run_cli(QUICK[:-3] + ["--t-end", "2e-3", "-q", "-o", str(out), "--force"])
     assert code == 0, err
-    from loopsweep.cli.flow_cmd import read_flow
+    from loopsweep.sweep.io.flowfile import read_flow
 
     _, meta = read_flow(str(out))
     assert meta["flow"]["t_end"] == 2e-3  # replaced
@@ -407,8 +407,8 @@ def test_an_existing_output_is_replaced_only_with_force_and_only_if_a_flow_file(
 
 
 def test_the_flow_file_is_written_by_the_shared_atomic_writer(tmp_path, monkeypatch):
-    import loopsweep.sweep.atomic as atomic
-    from loopsweep.sweep.store import versions
+    import loopsweep.sweep.io.atomic as atomic
+    from loopsweep.sweep.io.store import versions
 
     calls = []
     real = atomic.write_table
@@ -417,7 +417,7 @@ def test_the_flow_file_is_written_by_the_shared_atomic_writer(tmp_path, monkeypa
     code, _, err = run_cli(QUICK + ["-o", str(out)])
     assert code == 0, err
     assert calls == [str(out)]
-    from loopsweep.cli.flow_cmd import read_flow
+    from loopsweep.sweep.io.flowfile import read_flow
 
     assert read_flow(str(out))[1]["versions"] == versions()
 
@@ -426,7 +426,7 @@ def test_a_file_that_appears_during_the_run_is_not_replaced(tmp_path, monkeypatc
     """The output is checked again after integrating: a results store written there in the
     meantime is kept, and the flow goes to a fresh file beside it (nothing is lost)."""
     import loopsweep.core.flow as cf
-    from loopsweep.cli.flow_cmd import read_flow
+    from loopsweep.sweep.io.flowfile import read_flow
 
     out = tmp_path / "f.parquet"
     real = cf.run_flow
@@ -443,14 +443,14 @@ def test_a_file_that_appears_during_the_run_is_not_replaced(tmp_path, monkeypatc
     rescue = err.strip().rsplit("saved to ", 1)[1].split(" instead")[0]
     assert f"wrote {rescue} " in stdout
     assert read_flow(rescue)[1]["format"] == "loopsweep-flow"
-    from loopsweep.sweep.store import read_meta
+    from loopsweep.sweep.io.store import read_meta
 
     assert read_meta(out)["format"] == "loopsweep-results"
 
 
 def test_a_failed_write_saves_the_flow_elsewhere(tmp_path, monkeypatch):
-    import loopsweep.sweep.atomic as atomic
-    from loopsweep.cli.flow_cmd import read_flow
+    import loopsweep.sweep.io.atomic as atomic
+    from loopsweep.sweep.io.flowfile import read_flow
 
     out = tmp_path / "f.parquet"
     real = atomic.write_table

@@ -17,7 +17,7 @@ import pytest
 from loopsweep.cli import figures as F
 from clirun import run
 from loopsweep.core.geometry import fine_fields
-from loopsweep.sweep.store import Store, read_results
+from loopsweep.sweep.io.store import Store, read_results
 
 ALPHAS = [64.0, 256.0, 1024.0]
 CS = [0.2, 0.3, 0.45]
@@ -33,14 +33,8 @@ def store(tmp_path_factory):
     path = tmp_path_factory.mktemp("plots") / "tiny.parquet"
     g = make_grid("alpha", "C", {"alpha": ALPHAS, "C": CS},
                   {"eps": 0.15, "beta": 20, "kappa0": 3, "m": 1, "nmode": 12, "nx": 48, "convention": "table"})
-    s = Store(path)
-    s.check(g.config(), g.config_hash())
-    s.lock()
-    try:
-        s.init_journal(g.config(), g.config_hash())
-        summ = Sweep(g, s, jobs=1, progress=False).run()
-    finally:
-        s.unlock()
+    with Store(path).open(g.config()) as st:
+        summ = Sweep(g, st.store, jobs=1, progress=False).run(journal=st.attempts)
     assert summ.complete
     return path
 
@@ -389,7 +383,7 @@ def test_flow_file_dispatch(tmp_path, monkeypatch):
 
 def test_grid_command_does_not_import_matplotlib():
     code = ("import sys; from loopsweep.cli.main import _register, cli; _register(); "
-            "import loopsweep.sweep.engine, loopsweep.sweep.store; "
+            "import loopsweep.sweep.engine, loopsweep.sweep.io.store; "
             "print(sorted(m for m in sys.modules if m.split('.')[0] == 'matplotlib'))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
@@ -399,7 +393,7 @@ def test_grid_command_does_not_import_matplotlib():
 def _lax_reader(monkeypatch):
     """Read stores without the store reader's own row checks, so that these tests exercise
     the figures' checks (which must hold whatever the reader lets through)."""
-    from loopsweep.sweep import store as S
+    from loopsweep.sweep.io import store as S
 
     def lax(path, columns=None):
         return pq.read_table(path).to_pandas(), S.read_meta(path)
@@ -478,7 +472,7 @@ def test_show_refuses_non_finite_states(tmp_path, monkeypatch):
     (tmp_path / "nanx.json").write_text(json.dumps(doc))
     _one_line_error(*run(["show", str(tmp_path / "nanx.json"), "-o", str(tmp_path / "b.png")]), "nanx.json: state 1")
     # whatever the state-file reader lets through, show checks the coefficients itself
-    from loopsweep.sweep import statefile
+    from loopsweep.sweep.io import statefile
 
     real = statefile.read_states
 

@@ -289,9 +289,12 @@ def test_corrupt_or_foreign_journal_is_a_one_line_error(small_run, tmp_path):
     parts = sorted(jdir.glob("part-*"))
     before = dst.read_bytes()
     parts[0].write_bytes(parts[0].read_bytes()[:100])  # truncated
+    lock = Path(str(dst) + ".lock")
+    lock.write_text("pid 1 since earlier\n")
     code, _, se = run(SMALL + ["-o", str(dst)])
     assert code == 2 and "corrupt or foreign journal part" in se and len(se.strip().splitlines()) == 1
     assert dst.read_bytes() == before
+    assert lock.read_text() == "pid 1 since earlier\n"  # the refusal leaves the lock file as it was
     parts[0].unlink()
     pd.DataFrame({"a": [1]}).to_parquet(jdir / "part-zzz.parquet")  # foreign parquet
     code, _, se = run(SMALL + ["-o", str(dst)])
@@ -339,3 +342,89 @@ def test_code_version_is_part_of_the_configuration(small_run, monkeypatch):
     monkeypatch.setattr(G, "__version__", "9.9.9")
     code, _, se = run(SMALL + ["-o", str(out)])
     assert code == 2 and "loopsweep" in se and "9.9.9" in se and loopsweep.__version__ in se
+
+
+# ---- Store.open, sniff ------------------------------------------------
+TINY_AXES = {"alpha": [64.0], "C": [0.3, 0.4]}
+TINY_PARAMS = {"eps": 0.15, "beta": 20, "kappa0": 3, "m": 1, "nmode": 12, "nx": 48, "convention": "table"}
+
+
+def _tiny_grid():
+    from loopsweep.sweep.grid import make_grid
+
+    return make_grid("alpha", "C", TINY_AXES, TINY_PARAMS)
+
+
+def _tiny_store(path):
+    from loopsweep.sweep.engine import Sweep
+    from loopsweep.sweep.io.store import Store
+
+    g = _tiny_grid()
+    with Store(path).open(g.config()) as st:
+        assert not st.finished and not st.resuming and st.attempts == {}
+        summ = Sweep(g, st.store, jobs=1, progress=False).run(journal=st.attempts)
+    assert summ.complete
+    return summ
+
+
+@pytest.fixture(scope="module")
+def tiny_store(tmp_path_factory):
+    path = tmp_path_factory.mktemp("tiny") / "t.parquet"
+    return path, _tiny_store(path)
+
+
+def test_store_open_resumes_and_refuses(tiny_store):
+    from loopsweep.errors import StoreError
+    from loopsweep.sweep.io.store import Store
+
+    path, summ = tiny_store
+    g = _tiny_grid()
+    with Store(path).open(g.config()) as st:
+        assert st.resuming and not st.finished
+        assert len(st.attempts) == summ.solves  # every solve of the first run is journaled
+        assert st.meta["complete"] is True
+        assert Path(str(path) + ".lock").read_text().startswith(f"pid {os.getpid()} since ")
+        with pytest.raises(StoreError, match="in use by another loopsweep run"):
+            with Store(path).open(g.config()):
+                pass
+    assert Path(str(path) + ".lock").read_text() == ""  # released: the pid is cleared
+    other = _tiny_grid().config()
+    other["fixed"]["eps"] = 0.1
+    with pytest.raises(StoreError, match="different configuration"):
+        with Store(path).open(other):
+            pass
+
+
+def test_sniff_tells_every_kind_apart(tiny_store, tmp_path):
+    from loopsweep.core import Params, solve
+    from loopsweep.sweep.io.sniff import Kind, sniff
+    from loopsweep.sweep.io.statefile import write_states
+
+    path, _ = tiny_store
+    flow = tmp_path / "f.parquet"
+    code, _, se = run(["flow", "--alpha", "64", "--C", "0.43", "--nmode", "8", "--nx", "32", "--seed", "circle",
+                       "--t-end", "1e-3", "-q", "-o", str(flow)])
+    assert code == 0, se
+    p = Params(alpha=64, C=0.43, nmode=8, nx=32)
+    st = tmp_path / "s.json"
+    write_states(str(st), [{"params": p.to_dict(), "seed": "circle", "x": solve(p, "circle").x}])
+    foreign = tmp_path / "foreign.parquet"
+    pd.DataFrame({"a": [1, 2]}).to_parquet(foreign)
+    text = tmp_path / "notes.txt"
+    text.write_text("my precious data")
+    json_other = tmp_path / "other.json"
+    json_other.write_text('{"format": "something-else"}')
+    broken = tmp_path / "broken.parquet"
+    broken.write_bytes(path.read_bytes()[:100])  # starts as Parquet does, unreadable
+    folder = tmp_path / "d"
+    folder.mkdir()
+    assert sniff(path) is Kind.RESULTS
+    assert sniff(str(path) + ".journal") is Kind.JOURNAL
+    assert sniff(flow) is Kind.FLOW
+    assert sniff(st) is Kind.STATE
+    assert sniff(foreign) is Kind.PARQUET
+    assert sniff(broken) is Kind.PARQUET
+    assert sniff(text) is Kind.FILE
+    assert sniff(json_other) is Kind.FILE
+    assert sniff(folder) is Kind.FOLDER
+    assert sniff(tmp_path / "nothing.parquet") is Kind.MISSING

@@ -17,17 +17,26 @@ import json
 
 import numpy as np
 
+from ... import __version__
+from ...core.params import Params
+from ...errors import StateFileError
 from .atomic import write_text
-
-from ..errors import StateFileError
 
 FORMAT = "loopsweep-state"
 VERSION = 1
 
 
 def write_states(path: str, states: list[dict]) -> None:
-    from .. import __version__
+    """Write solved states as a state file (atomically).
 
+    Parameters
+    ----------
+    path : str
+        The file to create or replace (the caller decides whether it may be replaced).
+    states : list of dict
+        ``{"params": dict, "seed": str, "x": array of 3·(2·N_mode+1) coefficients,
+        "summary": dict}`` each.
+    """
     doc = {"format": FORMAT, "version": VERSION, "loopsweep": __version__, "states": [
         {"params": s["params"], "seed": s.get("seed", ""), "x": [float(v) for v in np.asarray(s["x"])],
          "summary": _plain(s.get("summary", {}))} for s in states]}
@@ -35,9 +44,23 @@ def write_states(path: str, states: list[dict]) -> None:
 
 
 def read_states(path: str) -> list[dict]:
-    """[{params: Params, seed, x: ndarray, summary}]; StateFileError names what is wrong."""
-    from ..core.params import Params
+    """The states of a state file.
 
+    Parameters
+    ----------
+    path : str
+        The state file.
+
+    Returns
+    -------
+    list of dict
+        ``{"params": Params, "seed": str, "x": ndarray, "summary": dict}`` each, at least one.
+
+    Raises
+    ------
+    StateFileError
+        Naming what is wrong: not JSON, another format or version, a malformed state.
+    """
     try:
         with open(path) as f:
             doc = json.load(f)

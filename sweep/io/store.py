@@ -22,18 +22,24 @@ Both Parquet tables read with pandas, pyarrow or duckdb without loopsweep instal
 
 from __future__ import annotations
 
+import contextlib
 import datetime as _dt
 import fcntl
+import hashlib
 import json
 import os
+from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
+import scipy
 
+from ... import __version__
+from ...errors import StoreError
 from .atomic import clean_temporaries, write_table, write_text
-
-from ..errors import StoreError
 
 FORMAT = "loopsweep-results"
 VERSION = 1
@@ -70,19 +76,51 @@ def _now() -> str:
 
 
 def versions() -> dict:
-    import numpy
-    import scipy
+    """The versions recorded in every file loopsweep writes.
 
-    from .. import __version__
-
-    return {"loopsweep": __version__, "numpy": numpy.__version__, "scipy": scipy.__version__,
+    Returns
+    -------
+    dict
+        ``{"loopsweep", "numpy", "scipy", "pyarrow"}`` → version strings.
+    """
+    return {"loopsweep": __version__, "numpy": np.__version__, "scipy": scipy.__version__,
             "pyarrow": pa.__version__}
 
 
+def hash_config(config: dict) -> str:
+    """The short content hash of a run configuration (as recorded in the store).
+
+    Parameters
+    ----------
+    config : dict
+        A JSON-serialisable configuration (``Grid.config()``).
+
+    Returns
+    -------
+    str
+        16 hex digits of the SHA-256 of its sorted-key JSON.
+    """
+    return hashlib.sha256(json.dumps(config, sort_keys=True).encode()).hexdigest()[:16]
 
 
 def read_meta(path: str | Path) -> dict:
-    """Provenance of a results file; StoreError if it is not one."""
+    """Provenance of a results file.
+
+    Parameters
+    ----------
+    path : str or Path
+        The results file.
+
+    Returns
+    -------
+    dict
+        The JSON provenance under the file metadata key ``loopsweep``.
+
+    Raises
+    ------
+    StoreError
+        Naming what is wrong if ``path`` is not a results file of this format version.
+    """
     path = Path(path)
     if not path.exists():
         raise StoreError(f"{path}: no such file")
@@ -108,7 +146,25 @@ def read_meta(path: str | Path) -> dict:
 
 
 def read_results(path: str | Path, columns: list[str] | None = None):
-    """(DataFrame of branches, provenance dict); StoreError names what is wrong."""
+    """The branch table of a results file.
+
+    Parameters
+    ----------
+    path : str or Path
+        The results file.
+    columns : list of str, optional
+        Columns that must be present (default: every column of ``BRANCH_SCHEMA``).
+
+    Returns
+    -------
+    (pandas.DataFrame, dict)
+        One row per (grid point, branch), and the provenance (``read_meta``).
+
+    Raises
+    ------
+    StoreError
+        Naming what is wrong: not a results file, a missing column, a corrupt row.
+    """
     meta = read_meta(path)
     try:
         table = pq.read_table(path)
@@ -125,8 +181,6 @@ def read_results(path: str | Path, columns: list[str] | None = None):
 def _check_rows(df, path) -> None:
     """Refuse rows no loopsweep run writes: non-finite energies, coefficient lists of the
     wrong length for their N_mode."""
-    import numpy as np
-
     if "E" in df.columns and len(df) and not np.all(np.isfinite(df["E"].to_numpy(float))):
         bad = df[~np.isfinite(df["E"].to_numpy(float))].iloc[0]
         raise StoreError(f"{path}: corrupt row (non-finite E at i={bad.get('i')}, j={bad.get('j')})")
@@ -141,6 +195,20 @@ def _check_rows(df, path) -> None:
 
 
 def config_diff(a: dict, b: dict, prefix: str = "") -> list[str]:
+    """The differences between two configurations, one short line each.
+
+    Parameters
+    ----------
+    a, b : dict
+        The stored configuration and this run's (nested dicts are compared key by key).
+    prefix : str
+        Dotted path of ``a`` and ``b`` inside the whole configuration.
+
+    Returns
+    -------
+    list of str
+        ``"key: store A vs this run B"`` per differing key, in key order.
+    """
     out = []
     for k in sorted(set(a) | set(b)):
         va, vb = a.get(k, "<absent>"), b.get(k, "<absent>")
@@ -156,19 +224,113 @@ def config_diff(a: dict, b: dict, prefix: str = "") -> list[str]:
     return out
 
 
+@dataclass
+class Opened:
+    """What ``Store.open`` found, for the run that holds the store.
+
+    Attributes
+    ----------
+    store : Store
+        The store (locked unless ``finished``).
+    meta : dict or None
+        Provenance of the existing results file, or None if there is none yet.
+    attempts : dict
+        Every journaled attempt, by task key (empty if ``finished``).
+    finished : bool
+        The results file is a complete census of this configuration and its journal is
+        not there: nothing to redo and nothing to lose, so nothing was locked or created.
+    resuming : bool
+        A results file or journal parts were there already.
+    """
+
+    store: "Store"
+    meta: dict | None
+    attempts: dict[str, dict]
+    finished: bool
+    resuming: bool
+
+
 class Store:
-    """One results store on disk.  ``open()`` validates and locks; use as a context manager."""
+    """One results store on disk.  ``open()`` validates and locks; use as a context manager.
+
+    Parameters
+    ----------
+    path : str or Path
+        The results file; the journal is ``path.journal/``, the lock ``path.lock``.
+    """
 
     def __init__(self, path: str | Path):
         self.path = Path(path)
         self.journal = Path(str(self.path) + ".journal")
         self.lockfile = Path(str(self.path) + ".lock")
         self._lock = None
+        self._stamped = False
         self._seq = 0
 
-    # -- opening, validation, locking ---------------------------------------------------
+    @contextlib.contextmanager
+    def open(self, config: dict, config_hash: str | None = None) -> Iterator[Opened]:
+        """Check, lock, create or replay the store of one run; unlock on leaving.
+
+        In order: refuse a foreign file, a foreign or corrupt journal, an unfinished run
+        without its journal or a different configuration (``check``); a complete census
+        without its journal is handed back as ``finished`` untouched; otherwise take the
+        flock, create the journal (``init_journal``), load every journaled attempt (a
+        corrupt part is refused before any work) and only then write this run's pid into
+        the lock file, so a refusal leaves an existing lock file as it was.
+
+        Parameters
+        ----------
+        config : dict
+            The run's configuration (``Grid.config()``).
+        config_hash : str, optional
+            Its hash (default ``hash_config(config)``).
+
+        Returns
+        -------
+        context manager of Opened
+            What was found; the lock is released when the ``with`` block ends.
+
+        Raises
+        ------
+        StoreError
+            One line naming the refusal (see ``check``, ``lock``, ``load_attempts``).
+        """
+        meta = self.check(config, config_hash)
+        if meta is not None and meta.get("complete") and not self.journal.exists():
+            yield Opened(self, meta, {}, finished=True, resuming=True)
+            return
+        self._acquire()
+        try:
+            self.init_journal(config, config_hash or hash_config(config))
+            attempts = self.load_attempts()
+            self._stamp()
+            resuming = meta is not None or any(self.journal.glob("part-*.parquet"))
+            yield Opened(self, meta, attempts, finished=False, resuming=resuming)
+        finally:
+            self.unlock()
+
     def check(self, config: dict, config_hash: str | None = None) -> dict | None:
-        """Refuse a foreign file or a different configuration; returns existing meta or None."""
+        """Refuse a foreign file or a different configuration.
+
+        Parameters
+        ----------
+        config : dict
+            This run's configuration.
+        config_hash : str, optional
+            Unused (kept for callers that pass it).
+
+        Returns
+        -------
+        dict or None
+            The existing results file's provenance, or None if there is no file yet.
+
+        Raises
+        ------
+        StoreError
+            A folder or foreign file at the path, a missing folder, an odd lock path, a
+            foreign or corrupt journal, an unfinished run without its journal, or a
+            different configuration in the file or the journal.
+        """
         if self.path.exists() and self.path.is_dir():
             raise StoreError(f"{self.path} is a directory; name a file for the results, e.g. -o results.parquet")
         if not self.path.parent.exists():
@@ -205,8 +367,20 @@ class Store:
         return meta
 
     def lock(self) -> None:
-        """An exclusive flock on OUTPUT.lock.  The file itself is never deleted: unlinking it
-        on release would let a second run lock the old inode while a third creates a new one."""
+        """Take the exclusive flock on OUTPUT.lock and write this run's pid into it.
+
+        Raises
+        ------
+        StoreError
+            The lock file cannot be opened, or another run holds the lock.
+        """
+        self._acquire()
+        self._stamp()
+
+    def _acquire(self) -> None:
+        """The flock alone (the lock file is created if missing, its content untouched).
+        The file itself is never deleted: unlinking it on release would let a second run
+        lock the old inode while a third creates a new one."""
         try:
             f = open(self.lockfile, "a+")
         except OSError as e:
@@ -219,24 +393,40 @@ class Store:
             f.close()
             raise StoreError(f"{self.path} is in use by another loopsweep run ({who or 'unknown pid'}); "
                              "wait for it to finish or choose another -o") from None
+        self._lock = f
+
+    def _stamp(self) -> None:
+        """Write "pid P since T" into the held lock file (what a refused second run reports)."""
+        f = self._lock
         f.seek(0)
         f.truncate()
         f.write(f"pid {os.getpid()} since {_now()}\n")
         f.flush()
-        self._lock = f
+        self._stamped = True
 
     def unlock(self) -> None:
+        """Release the lock (clearing the pid if this run wrote it); a no-op if not held."""
         if self._lock is not None:
             try:
-                self._lock.seek(0)
-                self._lock.truncate()
+                if self._stamped:
+                    self._lock.seek(0)
+                    self._lock.truncate()
                 fcntl.flock(self._lock.fileno(), fcntl.LOCK_UN)
             finally:
                 self._lock.close()
                 self._lock = None
+                self._stamped = False
 
     def init_journal(self, config: dict, config_hash: str) -> None:
-        """Create the journal (idempotent) and clear temporary files left by a kill."""
+        """Create the journal (idempotent) and clear temporary files left by a kill.
+
+        Parameters
+        ----------
+        config : dict
+            The configuration, written to ``_config.json`` if the journal is new.
+        config_hash : str
+            Its hash, written beside it.
+        """
         self.journal.mkdir(exist_ok=True)
         clean_temporaries(self.journal)  # parts a kill interrupted mid-write (never renamed)
         cfg = self.journal / "_config.json"
@@ -247,7 +437,18 @@ class Store:
 
     # -- the journal ----------------------------------------------------------------------
     def load_attempts(self) -> dict[str, dict]:
-        """Every journaled attempt, by task key."""
+        """Every journaled attempt.
+
+        Returns
+        -------
+        dict
+            Task key → attempt row (``ATTEMPT_SCHEMA`` fields); a later part wins.
+
+        Raises
+        ------
+        StoreError
+            A corrupt or foreign part file, naming it.
+        """
         out = {}
         for part in sorted(self.journal.glob("part-*.parquet")):
             try:
@@ -263,6 +464,15 @@ class Store:
         return out
 
     def append(self, pass_no: int, rows: list[dict]) -> None:
+        """Journal one finished batch of attempts as a new part file (atomically).
+
+        Parameters
+        ----------
+        pass_no : int
+            The pass the batch belongs to (in the part's name).
+        rows : list of dict
+            Attempt rows (``ATTEMPT_SCHEMA``); nothing is written for none.
+        """
         if not rows:
             return
         table = pa.Table.from_pylist(rows, schema=ATTEMPT_SCHEMA)
@@ -272,6 +482,15 @@ class Store:
 
     # -- the branch table -----------------------------------------------------------------
     def write_results(self, rows: list[dict], meta: dict) -> None:
+        """Rewrite the branch table atomically.
+
+        Parameters
+        ----------
+        rows : list of dict
+            One row per (grid point, branch), ``BRANCH_SCHEMA`` fields.
+        meta : dict
+            Provenance; ``format`` and ``version`` are added.
+        """
         table = pa.Table.from_pylist(rows, schema=BRANCH_SCHEMA)
         md = {META_KEY: json.dumps({"format": FORMAT, "version": VERSION, **meta}, sort_keys=True).encode()}
         write_table(self.path, table.replace_schema_metadata(md))

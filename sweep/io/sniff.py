@@ -1,0 +1,90 @@
+"""What a path holds: one answer for every command that must tell loopsweep's files apart.
+
+``sniff`` only recognises; it does not validate.  A results store, flow file or state file
+of another format version is still that kind (the readers ``read_results``, ``read_flow``
+and ``read_states`` name what is wrong with it).
+"""
+
+from __future__ import annotations
+
+import enum
+import json
+from pathlib import Path
+
+import pyarrow.parquet as pq
+
+from .flowfile import FORMAT as FLOW_FORMAT
+from .statefile import FORMAT as STATE_FORMAT
+from .store import FORMAT as RESULTS_FORMAT
+from .store import META_KEY
+
+PARQUET_MAGIC = b"PAR1"
+
+
+class Kind(enum.Enum):
+    """The kinds of path ``sniff`` tells apart."""
+
+    MISSING = "missing"  # nothing there (or a dangling link)
+    FOLDER = "folder"  # a folder that is not a journal
+    JOURNAL = "journal"  # a results journal folder (it holds _config.json)
+    RESULTS = "results"  # a loopsweep results store (Parquet, metadata format loopsweep-results)
+    FLOW = "flow"  # a loopsweep flow file (Parquet, metadata format loopsweep-flow)
+    STATE = "state"  # a loopsweep state file (JSON, format loopsweep-state)
+    PARQUET = "parquet"  # any other file that starts as Parquet does (foreign, unreadable, other metadata)
+    FILE = "file"  # any other file
+
+
+def sniff(path: str | Path) -> Kind:
+    """Tell what ``path`` holds, by its content (never by its name).
+
+    Parameters
+    ----------
+    path : str or Path
+        Any path.
+
+    Returns
+    -------
+    Kind
+        MISSING, FOLDER, JOURNAL, RESULTS, FLOW, STATE, PARQUET or FILE.  Any version of a
+        loopsweep format counts as that format; anything unreadable as PARQUET (if it starts
+        with the Parquet magic bytes) or FILE.
+    """
+    path = Path(path)
+    if not path.exists():
+        return Kind.MISSING
+    if path.is_dir():
+        return Kind.JOURNAL if (path / "_config.json").is_file() else Kind.FOLDER
+    try:
+        with open(path, "rb") as f:
+            magic = f.read(len(PARQUET_MAGIC))
+    except OSError:
+        return Kind.FILE
+    if magic == PARQUET_MAGIC:
+        return {RESULTS_FORMAT: Kind.RESULTS, FLOW_FORMAT: Kind.FLOW}.get(parquet_format(path), Kind.PARQUET)
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError):
+        return Kind.FILE
+    return Kind.STATE if isinstance(doc, dict) and doc.get("format") == STATE_FORMAT else Kind.FILE
+
+
+def parquet_format(path: str | Path) -> str | None:
+    """The ``format`` in a Parquet file's loopsweep metadata.
+
+    Parameters
+    ----------
+    path : str or Path
+        A Parquet file.
+
+    Returns
+    -------
+    str or None
+        The format string, or None if the file is unreadable, has no loopsweep metadata, or
+        its metadata is not a JSON object with a string ``format``.
+    """
+    try:
+        md = pq.read_schema(path).metadata or {}
+        fmt = json.loads(md[META_KEY]).get("format")
+    except Exception:  # noqa: BLE001 - unreadable or foreign metadata: not a file of ours
+        return None
+    return fmt if isinstance(fmt, str) else None
