@@ -5,7 +5,10 @@ from __future__ import annotations
 import sys
 
 import click
+from tqdm import tqdm
 
+from ..sweep.engine import Sweep
+from ..sweep.executors import make_executor
 from ..sweep.io.store import Store
 from .main import BadInput, cli
 
@@ -123,17 +126,33 @@ def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, **opts):
         click.echo(f"loopsweep grid: {'resuming' if st.resuming else 'starting'} {g.x_axis} × {g.y_axis} = "
                    f"{nx} × {ny} points, nmode={g.base.nmode}, convention={g.base.convention}, {jobs} job(s) "
                    f"-> {output}", err=True)
-        from ..sweep.engine import Sweep
-
         try:
-            summ = Sweep(g, st.store, jobs=jobs, progress=not quiet).run(started=(st.meta or {}).get("started"),
-                                                                         journal=st.attempts)
+            summ = Sweep(g, st.store, executor=make_executor("auto", jobs), progress=None if quiet else _Bar).run(
+                started=(st.meta or {}).get("started"), journal=st.attempts)
         except KeyboardInterrupt:
             click.echo(f"loopsweep grid: interrupted; finished solves are kept in {st.store.journal} — "
                        "rerun the same command to resume", err=True)
             return 130
     click.echo(_summary(summ, output))
     return 0 if summ.complete else 1
+
+
+class _Bar:
+    """A tqdm bar per pass, for the engine's progress callback."""
+
+    def __init__(self, total: int, initial: int, label: str):
+        self.bar = tqdm(total=total, initial=initial, desc=label, unit="solve", leave=True, dynamic_ncols=True)
+
+    def update(self, n: int, **info) -> None:
+        self.bar.update(n)
+        if info:
+            self.bar.set_postfix(**info, refresh=False)
+
+    def close(self, **info) -> None:
+        if info:
+            self.bar.set_postfix(**info, refresh=False)
+        self.bar.close()
+
 
 
 def _summary(s, output) -> str:

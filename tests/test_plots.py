@@ -34,7 +34,7 @@ def store(tmp_path_factory):
     g = make_grid("alpha", "C", {"alpha": ALPHAS, "C": CS},
                   {"eps": 0.15, "beta": 20, "kappa0": 3, "m": 1, "nmode": 12, "nx": 48, "convention": "table"})
     with Store(path).open(g.config()) as st:
-        summ = Sweep(g, st.store, jobs=1, progress=False).run(journal=st.attempts)
+        summ = Sweep(g, st.store).run(journal=st.attempts)
     assert summ.complete
     return path
 

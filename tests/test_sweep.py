@@ -344,7 +344,7 @@ def test_code_version_is_part_of_the_configuration(small_run, monkeypatch):
     assert code == 2 and "loopsweep" in se and "9.9.9" in se and loopsweep.__version__ in se
 
 
-# ---- Store.open, sniff ------------------------------------------------
+# ---- Store.open, executors, strategies, sniff ------------------------------------------------
 TINY_AXES = {"alpha": [64.0], "C": [0.3, 0.4]}
 TINY_PARAMS = {"eps": 0.15, "beta": 20, "kappa0": 3, "m": 1, "nmode": 12, "nx": 48, "convention": "table"}
 
@@ -355,14 +355,14 @@ def _tiny_grid():
     return make_grid("alpha", "C", TINY_AXES, TINY_PARAMS)
 
 
-def _tiny_store(path):
+def _tiny_store(path, executor=None):
     from loopsweep.sweep.engine import Sweep
     from loopsweep.sweep.io.store import Store
 
     g = _tiny_grid()
     with Store(path).open(g.config()) as st:
         assert not st.finished and not st.resuming and st.attempts == {}
-        summ = Sweep(g, st.store, jobs=1, progress=False).run(journal=st.attempts)
+        summ = Sweep(g, st.store, executor=executor).run(journal=st.attempts)
     assert summ.complete
     return summ
 
@@ -393,6 +393,71 @@ def test_store_open_resumes_and_refuses(tiny_store):
     with pytest.raises(StoreError, match="different configuration"):
         with Store(path).open(other):
             pass
+
+
+class _Reversed:
+    """An executor that hands batches back in the reverse order (as an unordered pool may)."""
+
+    jobs = 3
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+    def map(self, chunks, settings):
+        from loopsweep.sweep.tasks import run_chunk
+
+        for c in reversed(chunks):
+            yield run_chunk(c, settings)
+
+
+def test_the_census_does_not_depend_on_the_executor(tiny_store, tmp_path):
+    path, summ = tiny_store
+    other = tmp_path / "rev.parquet"
+    summ2 = _tiny_store(other, executor=_Reversed())
+    assert summ2.solves_per_pass == summ.solves_per_pass and summ2.passes == summ.passes
+    a, b = pd.read_parquet(path), pd.read_parquet(other)
+    pd.testing.assert_frame_equal(a.drop(columns=["wall_s"]), b.drop(columns=["wall_s"]))
+
+
+def test_make_executor():
+    from loopsweep.sweep.executors import LokyExecutor, SerialExecutor, make_executor
+
+    assert isinstance(make_executor("auto", 1), SerialExecutor)
+    ex = make_executor("auto", 3)
+    assert isinstance(ex, LokyExecutor) and ex.jobs == 3
+    with pytest.raises(ValueError, match="unknown executor 'dusk'"):
+        make_executor("dusk", 2)
+
+
+def test_progress_is_reported_per_pass(tmp_path):
+    from loopsweep.sweep.engine import Sweep
+    from loopsweep.sweep.io.store import Store
+
+    calls = []
+
+    class Rec:
+        def __init__(self, total, initial, label):
+            calls.append([label, total, initial, 0, None])
+
+        def update(self, n, **info):
+            calls[-1][3] += n
+
+        def close(self, **info):
+            calls[-1][4] = info
+
+    g = _tiny_grid()
+    with Store(tmp_path / "p.parquet").open(g.config()) as st:
+        summ = Sweep(g, st.store, progress=Rec).run(journal=st.attempts)
+    census = [c for c in calls if c[0].startswith("pass ")]
+    assert [c[0] for c in census] == [f"pass {k}" for k in range(summ.passes)]
+    assert [c[1] for c in calls] == summ.solves_per_pass
+    assert all(c[3] == c[1] and c[2] == 0 for c in calls)  # a fresh store: every task solved here
+    assert census[-1][4]["new"] == 0  # the fixed point: the last pass added no branch
+    if len(calls) > len(census):
+        assert calls[-1][0] == "verify ×2 modes" and calls[-1][4] == {}
 
 
 def test_sniff_tells_every_kind_apart(tiny_store, tmp_path):

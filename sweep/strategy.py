@@ -1,0 +1,240 @@
+"""Sweep strategies: what work a phase of the sweep asks for, and how its results are merged.
+
+The engine runs a list of strategies in turn; each is asked for the tasks of its next pass
+until it has none (its fixed point).  A later strategy runs only if every earlier one
+reached its fixed point.  A new way of finding branches (deflation, boundary refinement)
+is a new class here with the ``Strategy`` methods, not an edit of the pass loop.
+
+    NeighbourSeeding   paper App. D: pass 0 every point from every default seed; pass k every
+                       point from every branch at its 3×3 neighbours not yet used there;
+                       stop when a pass adds no branch (the fixed point)
+    ResolutionCheck    re-solve every weakly stable branch at verify_factor × N_mode from its
+                       own coefficients and record the outcome (verify_* fields); the census
+                       itself is not changed
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+
+from .census import Branch, Census, Summary
+from .grid import SweepSettings
+
+
+class Strategy(Protocol):
+    """One phase of a sweep.
+
+    Attributes
+    ----------
+    census_pass : bool
+        Its steps are passes of the census: counted in ``passes``, their attempts in the
+        saddle/failure counts, the store rewritten after each, progress shown with branch
+        counts.
+    max_steps : int or None
+        Stop after this many steps without a fixed point (the run is then not complete).
+    """
+
+    census_pass: bool
+    max_steps: int | None
+
+    def label(self, k: int) -> str:
+        """The progress label of the step run as pass ``k``."""
+        ...
+
+    def tasks(self, census: Census, k: int) -> list[dict]:
+        """The tasks of the next step, run as pass ``k``; none at the fixed point.
+
+        Parameters
+        ----------
+        census : Census
+            The branches so far (read only here).
+        k : int
+            The pass number the tasks carry (and the journal records).
+
+        Returns
+        -------
+        list of dict
+            Task dicts (``Census.task``); empty when this strategy has no more work.
+        """
+        ...
+
+    def merge(self, census: Census, rows: list[dict], k: int) -> int:
+        """Take the step's attempt rows into the census.
+
+        Parameters
+        ----------
+        census : Census
+            Extended in place.
+        rows : list of dict
+            One attempt row per task of the step, in task order.
+        k : int
+            The pass number.
+
+        Returns
+        -------
+        int
+            How many branches were added.
+        """
+        ...
+
+    def summarise(self, summary: Summary) -> None:
+        """Add this strategy's own counts to the run summary."""
+        ...
+
+
+class NeighbourSeeding:
+    """Neighbour-seeded continuation to the fixed point (paper App. D).
+
+    Passes are Jacobi-style: every task of pass k sees the census at the end of pass k−1.
+    A certified minimum joins its point's census unless a branch with the same N and
+    |ΔE| ≤ e_tol·max(1, |E|) is there already (two copies of one branch differ by the
+    σ-shift, so coefficients are not compared); rows merge in task-key order.
+
+    Parameters
+    ----------
+    seeds : tuple of str
+        The default seeds of the first pass.
+    e_tol : float
+        The relative energy tolerance of the duplicate test.
+    max_passes : int
+        Stop after this many passes even without a fixed point.
+    """
+
+    census_pass = True
+
+    def __init__(self, seeds: tuple[str, ...], e_tol: float, max_passes: int):
+        self.seeds = tuple(seeds)
+        self.e_tol = e_tol
+        self.max_steps: int | None = max_passes
+        self._started = False
+        self.tried: dict[tuple[int, int], set[str]] = {}
+
+    def label(self, k: int) -> str:
+        return f"pass {k}"
+
+    def tasks(self, census: Census, k: int) -> list[dict]:
+        grid = census.grid
+        out = []
+        if not self._started:
+            self._started = True
+            self.tried = {pt: set() for pt in grid.points()}
+            for pt in grid.points():
+                for s in self.seeds:
+                    out.append(census.task(pt, f"seed:{s}", k))
+            return out
+        for pt in grid.points():
+            for q in grid.neighbours(*pt):
+                for b in census.branches[q]:
+                    if b.uid in self.tried[pt]:
+                        continue
+                    self.tried[pt].add(b.uid)
+                    out.append(census.task(pt, "neighbour", k, b.x, (q[0], q[1], b.uid)))
+        return out
+
+    def merge(self, census: Census, rows: list[dict], k: int) -> int:
+        new = 0
+        for r in sorted(rows, key=lambda r: r["task_key"]):
+            if not (r["status"] == "converged" and r["stable"]):
+                continue
+            pt = (r["i"], r["j"])
+            E = r["E"]
+            tol = self.e_tol * max(1.0, abs(E))
+            if any(b.row["N"] == r["N"] and abs(b.row["E"] - E) <= tol for b in census.branches[pt]):
+                continue
+            x = np.concatenate([r["coef_h"], r["coef_k"], r["coef_c"]])
+            census.branches[pt].append(Branch(r["task_key"], r, x, k))
+            new += 1
+        return new
+
+    def summarise(self, summary: Summary) -> None:
+        pass
+
+
+class ResolutionCheck:
+    """Re-solve every weakly stable branch (min_eig < verify_eig) at ``factor`` × N_mode.
+
+    Each such branch gets ``verify`` = {nmode, status, N, E, min_eig}, status "confirmed"
+    (same N, E within 1e-3), "moved" (it went elsewhere), "saddle" or "failed".  One step.
+
+    Parameters
+    ----------
+    verify_eig : float
+        Branches with a smaller reduced-Hessian eigenvalue are re-solved.
+    factor : int
+        N_mode and the quadrature points are multiplied by it.
+    """
+
+    census_pass = False
+    max_steps: int | None = None
+
+    def __init__(self, verify_eig: float, factor: int):
+        self.verify_eig = verify_eig
+        self.factor = factor
+        self._owners: dict[str, Branch] = {}
+        self._done = False
+        self.verified: dict[str, int] = {}
+
+    def label(self, k: int) -> str:
+        return f"verify ×{self.factor} modes"
+
+    def tasks(self, census: Census, k: int) -> list[dict]:
+        if self._done:
+            return []
+        self._done = True
+        f = self.factor
+        out = []
+        for pt in census.grid.points():
+            for b in census.branches[pt]:
+                if not (b.row["min_eig"] < self.verify_eig):
+                    continue
+                p = census.grid.params(*pt)
+                pf = p.with_(nmode=p.nmode * f, nx=p.nx * f)
+                t = census.task(pt, "verify", k, b.x, (pt[0], pt[1], b.uid), params=pf)
+                out.append(t)
+                self._owners[t["key"]] = b
+        return out
+
+    def merge(self, census: Census, rows: list[dict], k: int) -> int:
+        done = {r["task_key"]: r for r in rows}
+        for key, b in self._owners.items():
+            r = done[key]
+            E0 = b.row["E"]
+            if r["status"] != "converged":
+                st = "failed"
+            elif not r["stable"]:
+                st = "saddle"
+            # same N and E within 1e-3: at ε = 0.05 the confirmed branches of the paper's (α, C)
+            # census moved by ≤ 1.8e-5 (the N_mode = 32 discretisation error), the rejected
+            # ones by ≥ 1e-2 (they slid to another state)
+            elif r["N"] == b.row["N"] and abs(r["E"] - E0) <= 1e-3 * max(1.0, abs(E0)):
+                st = "confirmed"
+            else:
+                st = "moved"
+            b.verify = {"nmode": r["nmode"], "status": st, "N": r["N"], "E": r["E"], "min_eig": r["min_eig"]}
+            self.verified[st] = self.verified.get(st, 0) + 1
+        return 0
+
+    def summarise(self, summary: Summary) -> None:
+        for st, n in self.verified.items():
+            summary.verified[st] = summary.verified.get(st, 0) + n
+
+
+def default_strategies(s: SweepSettings) -> list[Strategy]:
+    """Today's sweep: neighbour seeding, then (if ``verify_eig`` > 0) the resolution check.
+
+    Parameters
+    ----------
+    s : SweepSettings
+        The grid's sweep settings.
+
+    Returns
+    -------
+    list of Strategy
+        In the order they run.
+    """
+    out: list[Strategy] = [NeighbourSeeding(s.seeds, s.e_tol, s.max_passes)]
+    if s.verify_eig > 0:
+        out.append(ResolutionCheck(s.verify_eig, s.verify_factor))
+    return out
