@@ -48,7 +48,8 @@ def test_fixed_point_and_summary(small_run):
     assert meta["passes"] == len(meta["solves_per_pass"])
     # the fixed point: replaying the engine's rule, the last pass found nothing new —
     # every branch's origin pass is earlier than the last pass
-    assert d["pass"].max() < meta["passes"] - 1 or meta["passes"] == 1
+    assert meta["passes"] > 1  # this grid needs neighbour passes (pass 0 alone is no fixed point test)
+    assert d["pass"].max() < meta["passes"] - 1
     assert "complete:" in so and "ground-state N" in so
     # every grid point has at least the uniform state or a phase-separated minimum
     assert len(d.groupby(["i", "j"])) == 12
@@ -271,7 +272,9 @@ def test_builtin_grid_name_not_hidden_by_a_folder(tmp_path, monkeypatch):
     (tmp_path / "demo").mkdir()
     assert resolve_grid_path("demo") == builtin_grids()["demo"]
     (tmp_path / "mine.toml").write_text("[grid]\nx='alpha'\ny='C'\n")
-    assert resolve_grid_path("mine.toml") == tmp_path / "mine.toml" or resolve_grid_path("mine.toml").name == "mine.toml"
+    # a name ending in .toml is a path, taken as given (relative to the working folder)
+    assert resolve_grid_path("mine.toml") == Path("mine.toml")
+    assert resolve_grid_path("mine.toml").resolve() == (tmp_path / "mine.toml").resolve()
 
 
 def _copy_store(src, dst):
