@@ -33,9 +33,23 @@ import os
 import tempfile
 
 import click
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+from click.core import ParameterSource
 
-from ..errors import FlowFileError
-from .main import BadInput, cli
+from ..core.energy import PARTS, energy_parts
+from ..core import flow as core_flow  # module-qualified: tests replace run_flow
+from ..core.flow import SERIES, FlowSettings, start_state
+from ..core.params import Params
+from ..core.state import resample
+from ..errors import FlowFileError, GridValueError, OutputError, ParamError, StoreError
+from ..sweep import atomic  # module-qualified: tests replace write_table
+from ..sweep.lookup import rows_at
+from ..sweep.statefile import read_states
+from ..sweep.store import read_results, versions
+from .app import cli
+from .options import FLOW_DEFAULTS as FS
 from .options import model_options
 
 FORMAT = "loopsweep-flow"
@@ -63,21 +77,21 @@ PARAM_NAMES = ("alpha", "beta", "eps", "kappa0", "m", "C", "nmode", "nx")
               help="instead of --branch: the store's branch index at that point (0 = lowest energy)")
 @click.option("--perturb", type=float, default=0.0, help="std of a Gaussian added to every non-zero c mode (paper: 0.01)")
 @click.option("--rng-seed", type=int, default=0, help="seed of that perturbation")
-@click.option("--M", "mobility", type=float, default=1.0, help="mobility M of the coverage flux J = −M ∂s μ")
-@click.option("--t-end", type=float, default=2.0, help="integrate to this time")
-@click.option("--dt", type=float, default=None, help="fixed time step (default: adaptive)")
-@click.option("--dt0", type=float, default=1e-7, help="first step of an adaptive run")
+@click.option("--M", "mobility", type=float, default=FS["M"], help="mobility M of the coverage flux J = −M ∂s μ")
+@click.option("--t-end", type=float, default=FS["t_end"], help="integrate to this time")
+@click.option("--dt", type=float, default=FS["dt"], help="fixed time step (default: adaptive)")
+@click.option("--dt0", type=float, default=FS["dt0"], help="first step of an adaptive run")
 @click.option("--dt-max", type=float, default=None, help="largest adaptive step (default: none)")
-@click.option("--tol", type=float, default=1e-4, help="local-error tolerance per step (on the grid fields)")
-@click.option("--filter-P", "filter_P", type=float, default=0.0,
+@click.option("--tol", type=float, default=FS["tol"], help="local-error tolerance per step (on the grid fields)")
+@click.option("--filter-P", "filter_P", type=float, default=FS["filter_P"],
               help="strength s of the low-pass filter exp(−s(k/N)^q) on the stress P (0 = off; not variational)")
-@click.option("--filter-vn", type=float, default=0.0, help="strength of the same filter on v_n (0 = off; keeps dE/dt ≤ 0)")
-@click.option("--filter-order", type=int, default=16, help="order q of both filters")
-@click.option("--dealias", type=float, default=1.5, help="velocity grid = dealias × nx points (1.5 = the 3/2 rule)")
-@click.option("--stat-tol", type=float, default=1e-10, help="stationary when |dE/dt| ≤ stat-tol·max(1,|E|) ...")
-@click.option("--vel-tol", type=float, default=1e-7, help="... and the RMS velocity ≤ vel-tol")
-@click.option("--max-steps", type=int, default=1_000_000, help="stop after this many steps")
-@click.option("--snapshots", type=int, default=40, help="log-spaced snapshot times (plus t=0, events and the end)")
+@click.option("--filter-vn", type=float, default=FS["filter_vn"], help="strength of the same filter on v_n (0 = off; keeps dE/dt ≤ 0)")
+@click.option("--filter-order", type=int, default=FS["filter_order"], help="order q of both filters")
+@click.option("--dealias", type=float, default=FS["dealias"], help="velocity grid = dealias × nx points (1.5 = the 3/2 rule)")
+@click.option("--stat-tol", type=float, default=FS["stat_dE"], help="stationary when |dE/dt| ≤ stat-tol·max(1,|E|) ...")
+@click.option("--vel-tol", type=float, default=FS["stat_vel"], help="... and the RMS velocity ≤ vel-tol")
+@click.option("--max-steps", type=int, default=FS["max_steps"], help="stop after this many steps")
+@click.option("--snapshots", type=int, default=FS["snapshots"], help="log-spaced snapshot times (plus t=0, events and the end)")
 @click.option("--no-energy-check", is_flag=True, help="do not reject steps that raise E")
 @click.option("-o", "--output", default="flow.parquet", type=click.Path(dir_okay=False),
               help="the flow file (Parquet); an existing file is refused unless --force")
@@ -106,72 +120,59 @@ def flow(ctx, seed_name, profile, state_file, state_index, results_file, at_spec
     An existing -o file is never replaced unless --force is given, and then only if it is
     a flow file itself: a results store or any other file is refused.
     """
-    import numpy as np
-
-    from ..core.flow import FlowSettings, run_flow, start_state
-
     for name, v in (("--t-end", t_end), ("--dt", dt), ("--dt0", dt0), ("--dt-max", dt_max), ("--tol", tol),
                     ("--M", mobility)):
         if v is not None and not (v > 0 and math.isfinite(v)):
-            raise BadInput(f"{name} must be a positive number, got {v:g}")
+            raise ParamError(f"{name} must be a positive number, got {v:g}")
     if not (perturb >= 0 and math.isfinite(perturb)):
-        raise BadInput(f"--perturb must be >= 0, got {perturb:g}")
+        raise ParamError(f"--perturb must be >= 0, got {perturb:g}")
     sources = [s for s in (seed_name and "--seed", state_file and "--state", results_file and "--from") if s]
     if len(sources) != 1:
-        raise BadInput("give exactly one start: --seed NAME, --state FILE or --from RESULTS"
+        raise ParamError("give exactly one start: --seed NAME, --state FILE or --from RESULTS"
                        + (f" (got {' and '.join(sources)})" if sources else ""))
     try:
         fs = FlowSettings(M=mobility, t_end=t_end, dt=dt, dt0=dt0, dt_max=math.inf if dt_max is None else dt_max,
                           tol=tol, filter_P=filter_P, filter_vn=filter_vn, filter_order=filter_order,
                           dealias=dealias, stat_dE=stat_tol, stat_vel=vel_tol, max_steps=max_steps,
                           energy_check=not no_energy_check, snapshots=snapshots)
-    except ValueError as e:
-        raise BadInput(f"flow setting: {e}") from None
+    except ValueError as e:  # core/flow.py raises a plain ValueError here (not a ParamError)
+        raise ParamError(f"flow setting: {e}") from None
 
     if kw.get("no_closure"):
-        raise BadInput("--no-closure has no meaning for the flow: the kinematics of a closed curve keep it closed")
+        raise ParamError("--no-closure has no meaning for the flow: the kinematics of a closed curve keep it closed")
     explicit = {k: v for k, v in kw.items() if _given(ctx, k)}
     start_info = {"perturb": perturb, "rng_seed": rng_seed}
     if seed_name:
         if kw.get("alpha") is None or kw.get("C") is None:
-            raise BadInput("--seed needs --alpha and --C")
+            raise ParamError("--seed needs --alpha and --C")
         p = _params(None, kw)
         start = seed_name
         start_info.update(kind="seed", seed=seed_name, profile=profile)
     elif state_file:
-        from ..sweep.statefile import StateFileError, read_states
-
-        try:
-            states = read_states(state_file)
-        except StateFileError as e:
-            raise BadInput(str(e)) from None
+        states = read_states(state_file)
         if not 0 <= state_index < len(states):
-            raise BadInput(f"--index {state_index} out of range: {state_file} holds {len(states)} state(s)")
+            raise ParamError(f"--index {state_index} out of range: {state_file} holds {len(states)} state(s)")
         st = states[state_index]
         p = _params(st["params"], explicit)
         start = np.asarray(st["x"], float)
         if p.nmode != st["params"].nmode:
-            from ..core.state import resample
-
             start = resample(start, st["params"].n_coef, p.nmode)
         start_info.update(kind="state", file=os.path.abspath(state_file), index=state_index, seed=st.get("seed", ""))
     else:
         if not at_spec:
-            raise BadInput("--from needs --at, e.g. --at alpha=64,C=0.43")
+            raise GridValueError("--from needs --at, e.g. --at alpha=64,C=0.43")
         if (branch is None) == (branch_N is None):
-            raise BadInput("--from needs exactly one of --branch (interface count) or --branch-index")
+            raise GridValueError("--from needs exactly one of --branch (interface count) or --branch-index")
         row_params, start, info = _from_results(results_file, at_spec, branch, branch_N)
         p = _params(row_params, explicit)
         if p.nmode != row_params.nmode:
-            from ..core.state import resample
-
             start = resample(start, row_params.n_coef, p.nmode)
         start_info.update(kind="results", file=os.path.abspath(results_file), at=at_spec, **info)
 
     try:
         x0 = start_state(p, start, perturb=perturb, rng_seed=rng_seed, profile=profile)
-    except ValueError as e:
-        raise BadInput(str(e)) from None
+    except ValueError as e:  # core/flow.py raises a plain ValueError here (not a ParamError)
+        raise ParamError(str(e)) from None
     check_output(output, force, probe=True)  # fail fast: before any integrating
 
     def progress(row):
@@ -179,13 +180,13 @@ def flow(ctx, seed_name, profile, state_file, state_index, results_file, at_spec
             click.echo(f"  step {row['step']:6d}  t={row['t']:.4g}  dt={row['dt']:.3g}  E={row['E']:.8g}  N={row['N']}",
                        err=True)
 
-    res = run_flow(p, x0, fs, callback=progress)
+    res = core_flow.run_flow(p, x0, fs, callback=progress)
     # the output is checked again: the file may have appeared (or changed kind) during the run
     try:
         check_output(output, force)
         problem = None
-    except BadInput as e:
-        problem = e.format_message()
+    except OutputError as e:
+        problem = str(e)
     if problem is None:
         try:
             meta = write_flow(output, res, start_info)
@@ -202,8 +203,6 @@ def flow(ctx, seed_name, profile, state_file, state_index, results_file, at_spec
 def flow_file_kind(path: str) -> str:
     """What an existing file is: "flow" (a loopsweep flow file, any version), "results" (a
     loopsweep results store), "loopsweep <format>", "parquet" (foreign Parquet) or "other"."""
-    import pyarrow.parquet as pq
-
     try:
         with open(path, "rb") as f:
             if f.read(4) != b"PAR1":
@@ -227,22 +226,22 @@ _KIND_TEXT = {"results": "a loopsweep results store", "parquet": "a Parquet file
 
 
 def check_output(output: str, force: bool, probe: bool = False) -> None:
-    """BadInput unless ``output`` may be written: its folder exists (and, with ``probe``,
+    """OutputError unless ``output`` may be written: its folder exists (and, with ``probe``,
     takes a file), and an existing file there is replaced only with --force and only if it
     is a loopsweep flow file."""
     path = os.path.abspath(output)
     d = os.path.dirname(path)
     if not os.path.isdir(d):
-        raise BadInput(f"-o {output}: the folder {d} does not exist")
+        raise OutputError(f"-o {output}: the folder {d} does not exist")
     if os.path.isdir(path):
-        raise BadInput(f"-o {output} is a directory; name a file, e.g. -o flow.parquet")
+        raise OutputError(f"-o {output} is a directory; name a file, e.g. -o flow.parquet")
     if os.path.lexists(path):
         kind = flow_file_kind(path)
         if kind != "flow":
             what = _KIND_TEXT.get(kind, f"a {kind} file")
-            raise BadInput(f"-o {output} exists and is {what}; refusing to replace it (choose another -o)")
+            raise OutputError(f"-o {output} exists and is {what}; refusing to replace it (choose another -o)")
         if not force:
-            raise BadInput(f"-o {output} exists (a loopsweep flow file); give --force to replace it, "
+            raise OutputError(f"-o {output} exists (a loopsweep flow file); give --force to replace it, "
                            "or choose another -o")
     if probe:
         try:
@@ -250,7 +249,7 @@ def check_output(output: str, force: bool, probe: bool = False) -> None:
             os.close(fd)
             os.unlink(tmp)
         except OSError as e:
-            raise BadInput(f"-o {output}: cannot write in {d} ({e.strerror or e})") from None
+            raise OutputError(f"-o {output}: cannot write in {d} ({e.strerror or e})") from None
 
 
 def _write_elsewhere(output: str, res, start_info: dict):
@@ -274,16 +273,12 @@ def _write_elsewhere(output: str, res, start_info: dict):
 
 
 def _given(ctx, name: str) -> bool:
-    from click.core import ParameterSource
-
     src = ctx.get_parameter_source(name)
     return src is not None and src not in (ParameterSource.DEFAULT, ParameterSource.DEFAULT_MAP)
 
 
 def _params(base, overrides: dict):
-    """Params from a base (Params or None) with CLI values over it; BadInput on a bad value."""
-    from ..core.params import Params
-
+    """Params from a base (Params or None) with CLI values over it (ParamError on a bad value)."""
     d = base.to_dict() if base is not None else {}
     for k, v in overrides.items():
         if k == "no_closure":
@@ -291,32 +286,7 @@ def _params(base, overrides: dict):
                 d["closure"] = not v
         elif v is not None:
             d[k] = v
-    try:
-        return Params(**d)
-    except (TypeError, ValueError) as e:
-        raise BadInput(str(e)) from None
-
-
-def parse_at(spec: str) -> list[tuple[str, str]]:
-    """[(name, text)] of --at, names and numbers checked; the texts are matched to stored
-    values by plot_cmd.match_value (to the digits written)."""
-    out = []
-    for part in spec.split(","):
-        if not part.strip():
-            continue
-        if "=" not in part:
-            raise BadInput(f"--at: expected name=value, got {part.strip()!r}")
-        k, v = (s.strip() for s in part.split("=", 1))
-        if k not in PARAM_NAMES:
-            raise BadInput(f"--at: unknown parameter {k!r}; use {', '.join(PARAM_NAMES)}")
-        try:
-            float(v)
-        except ValueError:
-            raise BadInput(f"--at: {k} must be a number, got {v!r}") from None
-        out.append((k, v))
-    if not out:
-        raise BadInput("--at is empty")
-    return out
+    return Params(**d)
 
 
 def _from_results(path: str, spec: str, branch, N):
@@ -325,40 +295,24 @@ def _from_results(path: str, spec: str, branch, N):
     not name 0.4775);
     --branch-index picks the store's branch index (0 = lowest E at the point), --branch N the
     lowest-energy branch with N interfaces."""
-    import numpy as np
-
-    from ..core.params import Params
-
-    from ..sweep.store import StoreError, read_results
-
-    from .plot_cmd import match_value  # the same matching as `loopsweep show --at`
-
-    pairs = parse_at(spec)
     cols = list(PARAM_NAMES) + ["convention", "closure", "branch", "N", "E", "coef_h", "coef_k", "coef_c"]
-    try:
-        df, _ = read_results(path, columns=cols)
-    except StoreError as e:
-        raise BadInput(str(e)) from None
-    mask = np.ones(len(df), bool)
-    for k, text in pairs:
-        values = np.unique(df[k].to_numpy(float))
-        mask &= df[k].to_numpy(float) == values[match_value(k, text, values)]
-    sub = df[mask]
+    df, _ = read_results(path, columns=cols)
+    sub = df[rows_at(df, spec, PARAM_NAMES)]  # the same matching as `loopsweep show --at`
     if sub.empty:
-        raise BadInput(f"{path}: no branch at {spec}")
+        raise GridValueError(f"{path}: no branch at {spec}")
     keys = list(PARAM_NAMES) + ["convention", "closure"]
     points = sub[keys].drop_duplicates()
     if len(points) > 1:
         free = [k for k in keys if sub[k].nunique() > 1]
-        raise BadInput(f"{path}: {len(points)} parameter points match {spec}; add {', '.join(free)} to --at")
+        raise GridValueError(f"{path}: {len(points)} parameter points match {spec}; add {', '.join(free)} to --at")
     if branch is not None:
         pick = sub[sub["branch"] == branch]
         if pick.empty:
-            raise BadInput(f"{path}: no branch index {branch} at {spec} (indices: {sorted(sub['branch'].tolist())})")
+            raise GridValueError(f"{path}: no branch index {branch} at {spec} (indices: {sorted(sub['branch'].tolist())})")
     else:
         pick = sub[sub["N"] == N].sort_values("E")
         if pick.empty:
-            raise BadInput(f"{path}: no branch with N={N} at {spec} (N present: {sorted(set(sub['N'].tolist()))})")
+            raise GridValueError(f"{path}: no branch with N={N} at {spec} (N present: {sorted(set(sub['N'].tolist()))})")
     row = pick.iloc[0]
     d = {k: row[k] for k in keys}
     for k in ("m", "nmode", "nx"):
@@ -369,11 +323,11 @@ def _from_results(path: str, spec: str, branch, N):
     d["convention"] = str(d["convention"])
     try:
         p = Params(**d)
-    except ValueError as e:
-        raise BadInput(f"{path}: bad parameters in the chosen row ({e})") from None
+    except ParamError as e:
+        raise StoreError(f"{path}: bad parameters in the chosen row ({e})") from None
     x = np.concatenate([np.asarray(row[c], float) for c in ("coef_h", "coef_k", "coef_c")])
     if x.size != 3 * p.n_coef:
-        raise BadInput(f"{path}: the chosen row has {x.size} coefficients, expected {3 * p.n_coef}")
+        raise StoreError(f"{path}: the chosen row has {x.size} coefficients, expected {3 * p.n_coef}")
     return p, x, {"branch": int(row["branch"]), "N": int(row["N"]), "E_stored": float(row["E"])}
 
 
@@ -382,14 +336,6 @@ def write_flow(path: str, res, start_info: dict) -> dict:
     """Write a FlowResult as a Parquet flow file (atomically: temporary file, fsync,
     os.replace); returns the metadata dict.  The caller decides whether ``path`` may be
     replaced (``check_output``)."""
-    import numpy as np
-    import pyarrow as pa
-
-    from ..core.energy import PARTS, energy_parts
-    from ..core.flow import SERIES
-    from ..sweep.atomic import write_table
-    from ..sweep.store import versions
-
     s = res.series
     n = s["t"].size
     nc = res.params.n_coef
@@ -419,15 +365,12 @@ def write_flow(path: str, res, start_info: dict) -> dict:
         "versions": versions(),
     }
     table = table.replace_schema_metadata({META_KEY: json.dumps(meta).encode()})
-    write_table(path, table)
+    atomic.write_table(path, table)
     return meta
 
 
 def read_flow(path: str):
     """(pandas DataFrame, metadata dict) of a flow file; FlowFileError names what is wrong."""
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
     try:
         table = pq.read_table(path)
     except (OSError, pa.ArrowInvalid) as e:
@@ -445,8 +388,6 @@ def read_flow(path: str):
 
 
 def _plain(o):
-    import numpy as np
-
     if isinstance(o, dict):
         return {k: _plain(v) for k, v in o.items()}
     if isinstance(o, (list, tuple)):

@@ -2,14 +2,18 @@
 
 from __future__ import annotations
 
-import sys
-
 import click
 
-from .main import BadInput, cli
+from ..errors import GridError
+from ..sweep.engine import Sweep
+from ..sweep.grid import AXES, make_grid, parse_axis, read_grid_file, resolve_grid_path
+from ..sweep.store import Store
+from .app import cli
+from .options import PARAM_DEFAULTS as P
+from .options import SWEEP_DEFAULTS as S
 
 AXIS_OPTS = ("alpha", "C", "kappa0", "eps", "beta")
-FIXED_DEFAULTS = {"eps": 0.05, "beta": 20.0, "kappa0": 3.0}
+FIXED_DEFAULTS = {k: P[k] for k in ("eps", "beta", "kappa0")}
 
 
 def _axis_option(name, help_):
@@ -23,18 +27,18 @@ def _axis_option(name, help_):
               help="read the grid from a TOML file, or a built-in grid by name (demo, alphaC_eps005, ...)")
 @_axis_option("alpha", "α: axis values if swept (e.g. 1:1024:11:log, or 1,4,16), else its fixed value [axis default 2^0..2^10]")
 @_axis_option("C", "C: axis values if swept (e.g. 0.05:0.95:19), else its fixed value [axis default C_total/2π, C_total = 0.3..6.0]")
-@_axis_option("kappa0", "κ0: axis values if swept, else fixed  [fixed default 3; axis default -6..6]")
-@_axis_option("eps", "ε: axis values if swept, else fixed  [fixed default 0.05]")
-@_axis_option("beta", "β: axis values if swept, else fixed  [fixed default 20]")
-@click.option("--m", "m", type=int, default=None, help="turning number  [default: 1]")
-@click.option("--nmode", type=int, default=None, help="Fourier modes per field  [default: 32]")
-@click.option("--nx", type=int, default=None, help="quadrature points  [default: 128]")
+@_axis_option("kappa0", f"κ0: axis values if swept, else fixed  [fixed default {P['kappa0']:g}; axis default -6..6]")
+@_axis_option("eps", f"ε: axis values if swept, else fixed  [fixed default {P['eps']:g}]")
+@_axis_option("beta", f"β: axis values if swept, else fixed  [fixed default {P['beta']:g}]")
+@click.option("--m", "m", type=int, default=None, help=f"turning number  [default: {P['m']}]")
+@click.option("--nmode", type=int, default=None, help=f"Fourier modes per field  [default: {P['nmode']}]")
+@click.option("--nx", type=int, default=None, help=f"quadrature points  [default: {P['nx']}]")
 @click.option("--convention", type=click.Choice(["equations", "table"]), default=None,
-              help="energy convention (see README)  [default: equations; the paper-figure grids use table]")
+              help=f"energy convention (see README)  [default: {P['convention']}; the paper-figure grids use table]")
 @click.option("--no-closure", "no_closure", is_flag=True, default=None, help="drop the closure constraint")
-@click.option("--seeds", default=None, help="default seeds at every point, comma-separated  [default: circle,acorn,peanut,polygon]")
-@click.option("--perturbation", type=float, default=None, help="std of the Gaussian on the c modes of warm starts  [default: 0.01]")
-@click.option("--max-passes", type=int, default=None, help="stop after this many passes even without a fixed point  [default: 30]")
+@click.option("--seeds", default=None, help=f"default seeds at every point, comma-separated  [default: {','.join(S['seeds'])}]")
+@click.option("--perturbation", type=float, default=None, help=f"std of the Gaussian on the c modes of warm starts  [default: {S['perturbation']:g}]")
+@click.option("--max-passes", type=int, default=None, help=f"stop after this many passes even without a fixed point  [default: {S['max_passes']}]")
 @click.option("-o", "--output", default="results.parquet", show_default=True, type=click.Path(dir_okay=False),
               help="the results store (a rerun of the same command resumes it)")
 @click.option("-j", "--jobs", type=int, default=2, show_default=True, help="worker processes")
@@ -58,85 +62,71 @@ def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, **opts):
       loopsweep grid kappa0 C --alpha 64 --convention table
       loopsweep grid alpha C --alpha 1:1024:6:log --C 0.1:0.7:7 --nmode 24
     """
-    from ..sweep.grid import AXES, GridError, make_grid, parse_axis, read_grid_file, resolve_grid_path
-    from ..sweep.store import Store, StoreError
-
     if jobs < 1:
-        raise BadInput(f"--jobs must be >= 1, got {jobs}")
-    try:
-        file_spec = {"axes": {}, "params": {}, "sweep": {}, "name": ""}
-        if grid_file is not None:
-            file_spec = read_grid_file(resolve_grid_path(grid_file))
-            for given, name in ((x_axis, file_spec["x"]), (y_axis, file_spec["y"])):
-                if given is not None and given != name:
-                    raise BadInput(f"axes {x_axis} {y_axis} do not match the grid file's {file_spec['x']} {file_spec['y']}")
-            x_axis, y_axis = file_spec["x"], file_spec["y"]
-        if x_axis is None or y_axis is None:
-            raise BadInput("name two axes (e.g. 'loopsweep grid alpha C') or a grid file with --grid")
-        for a in (x_axis, y_axis):
-            if a not in AXES:
-                raise BadInput(f"unknown axis {a!r}; choose from {', '.join(AXES)}")
-        if x_axis == y_axis:
-            raise BadInput(f"the two axes must differ, got {x_axis} twice")
-        axes = dict(file_spec["axes"])
-        params = {k: v for k, v in FIXED_DEFAULTS.items()}
-        params.update(file_spec["params"])
-        for name in AXIS_OPTS:
-            val = opts.get(name)
-            if val is None:
-                continue
-            if name in (x_axis, y_axis):
-                axes[name] = parse_axis(name, val)
-            else:
-                try:
-                    params[name] = float(val)
-                except ValueError:
-                    raise BadInput(f"--{name} must be a single number when {name} is not an axis, got {val!r}") from None
-        for name in (x_axis, y_axis):
-            params.pop(name, None)
-        for a in AXIS_OPTS:
-            if a not in (x_axis, y_axis) and a not in params:
-                raise BadInput(f"{a} is not an axis: give its value with --{a}")
-        for name in ("m", "nmode", "nx", "convention"):
-            if opts.get(name) is not None:
-                params[name] = opts[name]
-        if opts.get("no_closure"):
-            params["closure"] = False
-        sweep = dict(file_spec["sweep"])
-        if opts.get("seeds") is not None:
-            sweep["seeds"] = tuple(s.strip() for s in opts["seeds"].split(",") if s.strip())
-        if opts.get("perturbation") is not None:
-            sweep["perturbation"] = opts["perturbation"]
-        if opts.get("max_passes") is not None:
-            sweep["max_passes"] = opts["max_passes"]
-        g = make_grid(x_axis, y_axis, axes, params, sweep, name=file_spec.get("name", ""))
-    except GridError as e:
-        raise BadInput(str(e)) from None
+        raise GridError(f"--jobs must be >= 1, got {jobs}")
+    file_spec = {"axes": {}, "params": {}, "sweep": {}, "name": ""}
+    if grid_file is not None:
+        file_spec = read_grid_file(resolve_grid_path(grid_file))
+        for given, name in ((x_axis, file_spec["x"]), (y_axis, file_spec["y"])):
+            if given is not None and given != name:
+                raise GridError(f"axes {x_axis} {y_axis} do not match the grid file's {file_spec['x']} {file_spec['y']}")
+        x_axis, y_axis = file_spec["x"], file_spec["y"]
+    if x_axis is None or y_axis is None:
+        raise GridError("name two axes (e.g. 'loopsweep grid alpha C') or a grid file with --grid")
+    for a in (x_axis, y_axis):
+        if a not in AXES:
+            raise GridError(f"unknown axis {a!r}; choose from {', '.join(AXES)}")
+    if x_axis == y_axis:
+        raise GridError(f"the two axes must differ, got {x_axis} twice")
+    axes = dict(file_spec["axes"])
+    params = {k: v for k, v in FIXED_DEFAULTS.items()}
+    params.update(file_spec["params"])
+    for name in AXIS_OPTS:
+        val = opts.get(name)
+        if val is None:
+            continue
+        if name in (x_axis, y_axis):
+            axes[name] = parse_axis(name, val)
+        else:
+            try:
+                params[name] = float(val)
+            except ValueError:
+                raise GridError(f"--{name} must be a single number when {name} is not an axis, got {val!r}") from None
+    for name in (x_axis, y_axis):
+        params.pop(name, None)
+    for a in AXIS_OPTS:
+        if a not in (x_axis, y_axis) and a not in params:
+            raise GridError(f"{a} is not an axis: give its value with --{a}")
+    for name in ("m", "nmode", "nx", "convention"):
+        if opts.get(name) is not None:
+            params[name] = opts[name]
+    if opts.get("no_closure"):
+        params["closure"] = False
+    sweep = dict(file_spec["sweep"])
+    if opts.get("seeds") is not None:
+        sweep["seeds"] = tuple(s.strip() for s in opts["seeds"].split(",") if s.strip())
+    if opts.get("perturbation") is not None:
+        sweep["perturbation"] = opts["perturbation"]
+    if opts.get("max_passes") is not None:
+        sweep["max_passes"] = opts["max_passes"]
+    g = make_grid(x_axis, y_axis, axes, params, sweep, name=file_spec.get("name", ""))
 
     store = Store(output)
     cfg, h = g.config(), g.config_hash()
-    try:
-        meta = store.check(cfg)
-        if meta is not None and meta.get("complete") and not store.journal.exists():
-            # a finished census copied without its journal: nothing to redo, nothing to lose
-            click.echo(f"loopsweep grid: {output} is a complete census of this configuration "
-                       "(its journal is not here); nothing to do", err=True)
-            return 0
-        store.lock()
-    except StoreError as e:
-        raise BadInput(str(e)) from None
+    meta = store.check(cfg)
+    if meta is not None and meta.get("complete") and not store.journal.exists():
+        # a finished census copied without its journal: nothing to redo, nothing to lose
+        click.echo(f"loopsweep grid: {output} is a complete census of this configuration "
+                   "(its journal is not here); nothing to do", err=True)
+        return 0
+    store.lock()
     try:
         store.init_journal(cfg, h)
-        try:
-            journal = store.load_attempts()  # a corrupt part is reported before any work
-        except StoreError as e:
-            raise BadInput(str(e)) from None
+        journal = store.load_attempts()  # a corrupt part is reported before any work
         nx, ny = g.shape
         what = "resuming" if (meta is not None or any(store.journal.glob("part-*.parquet"))) else "starting"
         click.echo(f"loopsweep grid: {what} {g.x_axis} × {g.y_axis} = {nx} × {ny} points, nmode={g.base.nmode}, "
                    f"convention={g.base.convention}, {jobs} job(s) -> {output}", err=True)
-        from ..sweep.engine import Sweep
-
         try:
             summ = Sweep(g, store, jobs=jobs, progress=not quiet).run(started=(meta or {}).get("started"),
                                                                       journal=journal)

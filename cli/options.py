@@ -1,8 +1,19 @@
-"""Shared click options: the model parameters with the paper's defaults."""
+"""Shared click options: the model parameters, their defaults read from ``Params`` itself."""
 
 from __future__ import annotations
 
+from dataclasses import fields
+
 import click
+
+from ..core.params import CONVENTIONS, Params
+from ..core.flow import FlowSettings
+from ..sweep.grid import SweepSettings
+
+# every default is the dataclass's own: defined once, in core/ and sweep/
+PARAM_DEFAULTS = {f.name: f.default for f in fields(Params)}
+FLOW_DEFAULTS = {f.name: f.default for f in fields(FlowSettings)}
+SWEEP_DEFAULTS = {f.name: f.default for f in fields(SweepSettings)}
 
 PARAM_HELP = {
     "alpha": "mixing strength α",
@@ -14,10 +25,10 @@ PARAM_HELP = {
     "nmode": "Fourier modes per field (N_mode)",
     "nx": "quadrature points (≥ 2·nmode + 2)",
 }
-DEFAULTS = {"beta": 20.0, "eps": 0.05, "kappa0": 3.0, "m": 1, "nmode": 32, "nx": 128}
+POINT = ("alpha", "C")  # the parameter point is always named: no CLI default
 
 
-def model_options(required=("alpha", "C"), skip=()):
+def model_options(required=POINT, skip=()):
     """Decorator adding --alpha --beta --eps --kappa0 --m --C --nmode --nx --convention --no-closure."""
 
     def deco(f):
@@ -25,13 +36,15 @@ def model_options(required=("alpha", "C"), skip=()):
         for name in ("alpha", "beta", "eps", "kappa0", "m", "C", "nmode", "nx"):
             if name in skip:
                 continue
-            typ = int if name in ("m", "nmode", "nx") else float
+            typ = type(PARAM_DEFAULTS[name])
             if name in required:
                 opts.append(click.option(f"--{name}", name, type=typ, required=True, help=PARAM_HELP[name]))
             else:
-                opts.append(click.option(f"--{name}", name, type=typ, default=DEFAULTS.get(name), help=PARAM_HELP[name]))
+                default = None if name in POINT else PARAM_DEFAULTS[name]
+                opts.append(click.option(f"--{name}", name, type=typ, default=default, help=PARAM_HELP[name]))
         if "convention" not in skip:
-            opts.append(click.option("--convention", type=click.Choice(["equations", "table"]), default="equations",
+            opts.append(click.option("--convention", type=click.Choice(CONVENTIONS),
+                                     default=PARAM_DEFAULTS["convention"],
                                      help="energy convention: 'equations' = the paper's formulas (½ on bending and "
                                           "stretching); 'table' = no ½, reproduces the paper's Table 1"))
         if "closure" not in skip:
@@ -44,14 +57,7 @@ def model_options(required=("alpha", "C"), skip=()):
     return deco
 
 
-def make_params(**kw):
-    """Params from CLI values; a ValueError becomes a one-line error with exit status 2."""
-    from ..core.params import Params
-
-    from .main import BadInput
-
+def make_params(**kw) -> Params:
+    """Params from CLI values (a bad value raises ParamError: one line, exit status 2)."""
     closure = not kw.pop("no_closure", False)
-    try:
-        return Params(closure=closure, **kw)
-    except ValueError as e:
-        raise BadInput(str(e)) from None
+    return Params(closure=closure, **kw)

@@ -1,20 +1,30 @@
 """``loopsweep plot`` and ``loopsweep show``: the paper's figures from a results file.
 
 Nothing here re-solves: every figure is drawn from the store (or state file) alone.
-matplotlib is imported only inside the commands (via ``figures``), so ``loopsweep grid``
-and ``loopsweep solve`` never pay for it.
+matplotlib is imported only when a figure is drawn (``plots.style._mpl``), so
+``loopsweep grid`` and ``loopsweep solve`` never pay for it.
 """
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import time
 from pathlib import Path
 
 import click
+import numpy as np
+import pyarrow.parquet as pq
 
-from .main import BadInput, cli
+from ..core import classify, energy_parts
+from ..errors import FigureError, GridValueError, OutputError, StateFileError
+from ..sweep.lookup import cut_indices, grid_point
+from ..sweep.plane import ShowState, plane, states_at
+from ..sweep import statefile, store  # module-qualified: tests replace the readers
+from . import plots
+from .app import cli
+from .plots import flow as flow_figure
 
 FIGURES = ("phase", "fractions", "census", "cuts")
 FILE_NAMES = {"phase": "phase_map", "fractions": "energy_fractions", "census": "branch_census", "cuts": "energy_cuts"}
@@ -29,10 +39,6 @@ def _parquet_format(path: str) -> str | None:
                 return None
     except OSError:
         return None
-    import json
-
-    import pyarrow.parquet as pq
-
     try:
         md = pq.read_schema(path).metadata or {}
         return json.loads(md[b"loopsweep"]).get("format")
@@ -44,14 +50,14 @@ def _make_dir(out: Path) -> None:
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as e:
-        raise BadInput(f"-o {out}: cannot create the folder ({e.strerror or e})") from None
+        raise OutputError(f"-o {out}: cannot create the folder ({e.strerror or e})") from None
 
 
-def _save(F, fig, path: str, dpi: int) -> None:
+def _save(fig, path: str, dpi: int) -> None:
     try:
-        F.save(fig, path, dpi=dpi)
+        plots.save(fig, path, dpi=dpi)
     except OSError as e:
-        raise BadInput(f"cannot write {path} ({e.strerror or e})") from None
+        raise OutputError(f"cannot write {path} ({e.strerror or e})") from None
 
 
 def _is_parquet(path: str) -> bool:
@@ -70,88 +76,15 @@ NEEDED_COLUMNS = ["i", "j", "alpha", "beta", "eps", "kappa0", "m", "C", "nmode",
 
 
 def _read_store(path: str):
-    from ..sweep.store import StoreError, read_results
+    return store.read_results(path, columns=NEEDED_COLUMNS)
 
+
+def _in(source: str, fn, *args):
+    """fn(*args), a FigureError naming ``source`` (the figures' data model does not know the path)."""
     try:
-        return read_results(path, columns=NEEDED_COLUMNS)
-    except StoreError as e:
-        raise BadInput(str(e)) from None
-
-
-AT_REL_TOL = 0.01  # a value written with few digits still names a grid value only within 1 %
-
-
-def match_value(axis: str, text: str, values) -> int:
-    """Index of the grid value named by ``text``.
-
-    A value v names a grid value u when u equals v to the digits written *and* lies within
-    1 % of it (|u − v| ≤ 0.01·|v|): "0.43" names 0.4297 (C_total/2π grids print rounded),
-    "64" names 63.99999999999999, but "0.5" does not name 0.4775 (which rounds to 0.5 at
-    one digit, yet is 4.5 % off).  A value in e-notation names u within 1e-6 relative; any
-    value names a grid value equal to it within 1e-9.  A value that matches none, or more
-    than one, is an error naming the grid."""
-    try:
-        v = float(text)
-    except ValueError:
-        raise BadInput(f"{axis}={text!r} is not a number") from None
-    if not math.isfinite(v):
-        raise BadInput(f"{axis}={text!r} is not a finite number")
-    vals = [float(u) for u in values]
-    exact = [k for k, u in enumerate(vals) if abs(u - v) <= 1e-9 * max(1.0, abs(u))]
-    if len(exact) == 1:
-        return exact[0]
-    t = text.strip().lower()
-    if "e" in t:
-        cand = [k for k, u in enumerate(vals) if abs(u - v) <= 1e-6 * max(1.0, abs(u))]
-    else:
-        d = len(t.split(".", 1)[1]) if "." in t else 0
-        half = 0.5 * 10.0**-d * (1 + 1e-9)
-        rel = AT_REL_TOL * abs(v) * (1 + 1e-9)
-        cand = [k for k, u in enumerate(vals) if abs(u - v) <= min(half, rel)]
-    grid = ", ".join(f"{u:.4g}" for u in vals)
-    if not cand:
-        raise BadInput(f"{axis}={text} is not a grid value (the {axis} grid: {grid})")
-    if len(cand) > 1:
-        raise BadInput(f"{axis}={text} is ambiguous (matches {', '.join(f'{vals[k]:.6g}' for k in cand)}); "
-                       "give more digits")
-    return cand[0]
-
-
-def _parse_pairs(spec: str, what: str) -> list[tuple[str, str]]:
-    out = []
-    for part in spec.split(","):
-        part = part.strip()
-        if not part:
-            continue
-        if "=" not in part:
-            if out:  # a comma list of values for the previous name: alpha=128,256
-                out.append((out[-1][0], part))
-                continue
-            raise BadInput(f"{what} must look like NAME=VALUE[,NAME=VALUE], got {spec!r}")
-        k, v = part.split("=", 1)
-        out.append((k.strip(), v.strip()))
-    if not out:
-        raise BadInput(f"{what} is empty")
-    return out
-
-
-def _cut_indices(pl, cuts: tuple[str, ...]):
-    from .figures import cut_axes
-
-    if not cuts:
-        return None
-    along, across = cut_axes(pl)
-    vals = pl.xv if across == pl.x_axis else pl.yv
-    idx = []
-    for spec in cuts:
-        for name, val in _parse_pairs(spec, "--cut"):
-            if name != across:
-                raise BadInput(f"--cut {name}=...: the cuts of this store are at fixed {across} "
-                               f"(E against {along}); use --cut {across}=VALUE")
-            k = match_value(across, val, vals)
-            if k not in idx:
-                idx.append(k)
-    return idx
+        return fn(*args)
+    except FigureError as e:
+        raise FigureError(f"{source}: {e}") from None
 
 
 @cli.command()
@@ -182,51 +115,35 @@ def plot(results, outdir, fmt, cuts, only, dpi):
       loopsweep plot aC.parquet -o figs/ --cut alpha=256,1024
     """
     if dpi < 20 or dpi > 1200:
-        raise BadInput(f"--dpi must be between 20 and 1200, got {dpi}")
+        raise OutputError(f"--dpi must be between 20 and 1200, got {dpi}")
     want = [w.strip() for w in only.split(",") if w.strip()]
     for w in want:
         if w not in FIGURES:
-            raise BadInput(f"--only: unknown figure {w!r}; choose from {', '.join(FIGURES)}")
+            raise FigureError(f"--only: unknown figure {w!r}; choose from {', '.join(FIGURES)}")
     if not want:
-        raise BadInput("--only names no figure")
+        raise FigureError("--only names no figure")
     out = Path(outdir)
     if out.exists() and not out.is_dir():
-        raise BadInput(f"{outdir} exists and is not a directory")
+        raise OutputError(f"{outdir} exists and is not a directory")
 
     if _parquet_format(results) == "loopsweep-flow":
         if cuts or only != ",".join(FIGURES):
-            raise BadInput(f"{results} is a flow file: --cut and --only apply to results stores only")
-        try:
-            from .figures_flow import plot_flow
-        except ModuleNotFoundError as e:
-            if e.name and e.name.endswith("figures_flow"):
-                raise BadInput(f"{results} is a flow file, and this loopsweep has no flow plotter "
-                               "(loopsweep.cli.figures_flow is missing)") from None
-            raise
-        from .flow_cmd import FlowFileError
-
+            raise FigureError(f"{results} is a flow file: --cut and --only apply to results stores only")
         _make_dir(out)
         try:
-            paths = plot_flow(results, str(out), fmt)
-        except FlowFileError as e:
-            raise BadInput(str(e)) from None
+            paths = flow_figure.plot_flow(results, str(out), fmt)
         except OSError as e:
-            raise BadInput(f"{results}: cannot write its figure in {out} ({e.strerror or e})") from None
+            raise OutputError(f"{results}: cannot write its figure in {out} ({e.strerror or e})") from None
         for p in paths:
             click.echo(p)
         return 0
 
     t0 = time.perf_counter()
     df, meta = _read_store(results)
-    from . import figures as F
-
-    try:
-        pl = F.plane(df, meta)
-        if len(df) == 0:
-            raise BadInput(f"{results}: holds no branches yet (is the run still starting?)")
-        idx = _cut_indices(pl, cuts)
-    except F.FigureError as e:
-        raise BadInput(f"{results}: {e}") from None
+    pl = _in(results, plane, df, meta)
+    if len(df) == 0:
+        raise FigureError(f"{results}: holds no branches yet (is the run still starting?)")
+    idx = cut_indices(pl, cuts)
     if not meta.get("complete", False):
         click.echo(f"loopsweep: warning: {results} is not complete (a run in progress or interrupted); "
                    "drawing what it holds", err=True)
@@ -235,16 +152,13 @@ def plot(results, outdir, fmt, cuts, only, dpi):
     for suf in (".parquet", ".pq"):
         if stem.endswith(suf):
             stem = stem[: -len(suf)]
-    makers = {"phase": lambda: F.phase_map(df, meta), "fractions": lambda: F.energy_fractions(df, meta),
-              "census": lambda: F.branch_census(df, meta), "cuts": lambda: F.energy_cuts(df, meta, idx)}
+    makers = {"phase": lambda: plots.phase_map(df, meta), "fractions": lambda: plots.energy_fractions(df, meta),
+              "census": lambda: plots.branch_census(df, meta), "cuts": lambda: plots.energy_cuts(df, meta, idx)}
     written = []
     for w in want:
-        try:
-            res = makers[w]()
-        except F.FigureError as e:
-            raise BadInput(f"{results}: {e}") from None
+        res = _in(results, makers[w])
         path = out / f"{stem}-{FILE_NAMES[w]}.{fmt}"
-        _save(F, res.fig, str(path), dpi)
+        _save(res.fig, str(path), dpi)
         written.append(str(path))
         click.echo(str(path))
     nx, ny = pl.shape
@@ -278,16 +192,16 @@ def show(source, at, branch_n, output, fmt, dpi):
       loopsweep solve --alpha 1024 --C 0.43 --convention table --save t1.json && loopsweep show t1.json
     """
     if dpi < 20 or dpi > 1200:
-        raise BadInput(f"--dpi must be between 20 and 1200, got {dpi}")
+        raise OutputError(f"--dpi must be between 20 and 1200, got {dpi}")
     if not os.path.exists(source):
-        raise BadInput(f"{source}: no such file")
+        raise StateFileError(f"{source}: no such file")
     if output is not None:
         ext = Path(output).suffix.lower().lstrip(".")
         if ext not in FORMATS:
-            raise BadInput(f"-o {output}: name a .png, .pdf or .svg file")
+            raise OutputError(f"-o {output}: name a .png, .pdf or .svg file")
         d = os.path.dirname(os.path.abspath(output))
         if not os.path.isdir(d):
-            raise BadInput(f"-o {output}: the folder {d} does not exist")
+            raise OutputError(f"-o {output}: the folder {d} does not exist")
     stem = Path(source).stem
     if at is not None:
         states, title, tag = _states_from_store(source, at, branch_n)
@@ -295,19 +209,14 @@ def show(source, at, branch_n, output, fmt, dpi):
         if _is_parquet(source):
             fmt_ = _parquet_format(source)
             if fmt_ == "loopsweep-results":
-                raise BadInput(f"{source} is a results store: choose a grid point with --at X=V,Y=V")
+                raise StateFileError(f"{source} is a results store: choose a grid point with --at X=V,Y=V")
             _read_store(source)  # names the problem (flow file, foreign Parquet, ...)
         states, title, tag = _states_from_file(source, branch_n)
-    from . import figures as F
-
-    try:
-        res = F.show_states(states, title)
-    except F.FigureError as e:
-        raise BadInput(f"{source}: {e}") from None
+    res = _in(source, plots.show_states, states, title)
     path = output or f"{stem}-show{tag}.{fmt}"
     if os.path.isdir(path):
-        raise BadInput(f"{path} is a directory; name a file with -o")
-    _save(F, res.fig, path, dpi)
+        raise OutputError(f"{path} is a directory; name a file with -o")
+    _save(res.fig, path, dpi)
     for st in states:
         p = st.parts
         click.echo(f"N={st.N:<2} E={p['E']:.6g}  E_bend={p['E_bend']:.4g}  E_well={p['E_well']:.4g}  "
@@ -324,79 +233,43 @@ def _keep_branch(states, branch_n, missing: str):
     have = sorted({s.N for s in states})
     kept = [s for s in states if s.N == branch_n]
     if not kept:
-        raise BadInput(f"--branch {branch_n}: {missing} (present: N = {', '.join(map(str, have))})")
+        raise GridValueError(f"--branch {branch_n}: {missing} (present: N = {', '.join(map(str, have))})")
     return kept
 
 
 def _states_from_store(source: str, at: str, branch_n):
     df, meta = _read_store(source)
-    from . import figures as F
-
-    try:
-        pl = F.plane(df, meta)
-    except F.FigureError as e:
-        raise BadInput(f"{source}: {e}") from None
-    pairs = _parse_pairs(at, "--at")
-    got = {}
-    for name, val in pairs:
-        if name in got:
-            raise BadInput(f"--at names {name} twice")
-        if name == pl.x_axis:
-            got[name] = match_value(name, val, pl.xv)
-        elif name == pl.y_axis:
-            got[name] = match_value(name, val, pl.yv)
-        elif name in pl.fixed and name not in ("convention", "closure"):
-            try:
-                ok = abs(float(val) - float(pl.fixed[name])) <= 1e-9 * max(1.0, abs(float(pl.fixed[name])))
-            except ValueError:
-                ok = False
-            if not ok:
-                raise BadInput(f"--at {name}={val}: {name} is fixed at {pl.fixed[name]:g} in {source}")
-        else:
-            raise BadInput(f"--at {name}=...: {name} is not an axis of {source} (its axes: {pl.x_axis}, {pl.y_axis})")
-    for a in (pl.x_axis, pl.y_axis):
-        if a not in got:
-            raise BadInput(f"--at must give both axes of {source}: {pl.x_axis}=V,{pl.y_axis}=V (missing {a})")
-    i, j = got[pl.x_axis], got[pl.y_axis]
-    states = F.states_at(pl, i, j)
+    pl = _in(source, plane, df, meta)
+    i, j = grid_point(pl, at, source)
+    states = states_at(pl, i, j)
     where = f"{pl.x_axis}={pl.xv[i]:.6g}, {pl.y_axis}={pl.yv[j]:.6g}"
     if not states:
-        raise BadInput(f"{source}: no branch was found at {where}")
+        raise GridValueError(f"{source}: no branch was found at {where}")
     states = _keep_branch(states, branch_n, f"no N={branch_n} branch at {where}")
-    title = "Branches at " + F.params_text(states[0].params) + f"   [{Path(source).name}]"
+    title = "Branches at " + plots.params_text(states[0].params) + f"   [{Path(source).name}]"
     tag = f"-{pl.x_axis}{pl.xv[i]:.4g}-{pl.y_axis}{pl.yv[j]:.4g}"
     return states, title, tag
 
 
 def _states_from_file(source: str, branch_n):
-    import numpy as np
-
-    from ..sweep.statefile import StateFileError, read_states
-    from . import figures as F
-
-    try:
-        raw = read_states(source)
-    except StateFileError as e:
-        raise BadInput(str(e)) from None
-    from ..core import classify, energy_parts
-
+    raw = statefile.read_states(source)
     states, seeds = [], []
     for n, s in enumerate(raw):
         p, x, summ = s["params"], s["x"], s.get("summary") or {}
         where = (f"state {n}" + (f" (seed {s['seed']})" if s.get("seed") else "")
                  + f" at alpha={p.alpha:g}, C={p.C:g}")
         if not np.all(np.isfinite(x)):
-            raise BadInput(f"{source}: {where} has non-finite coefficients ({int(np.sum(~np.isfinite(x)))} of "
+            raise StateFileError(f"{source}: {where} has non-finite coefficients ({int(np.sum(~np.isfinite(x)))} of "
                            f"{x.size}); it cannot be drawn")
         try:
             parts = {k: float(summ[k]) for k in ("E", "E_bend", "E_well", "E_interface", "E_metric") if k in summ}
         except (TypeError, ValueError):
-            raise BadInput(f"{source}: {where} has a summary energy that is not a number") from None
+            raise StateFileError(f"{source}: {where} has a summary energy that is not a number") from None
         if len(parts) < 5:
             parts = {k: float(v) for k, v in energy_parts(x, p).items()}
         bad = [k for k, v in parts.items() if not math.isfinite(v)]
         if bad:
-            raise BadInput(f"{source}: {where} has non-finite {', '.join(bad)}; it cannot be drawn")
+            raise StateFileError(f"{source}: {where} has non-finite {', '.join(bad)}; it cannot be drawn")
         N = int(summ["N"]) if "N" in summ else int(classify(x, p)["N"])
         note = []
         if summ.get("status") not in (None, "converged"):
@@ -411,7 +284,7 @@ def _states_from_file(source: str, branch_n):
             if s.get("seed"):
                 seeds[dup].append(s["seed"])
             continue
-        states.append(F.ShowState(p, x, N, parts, ", ".join(note)))
+        states.append(ShowState(p, x, N, parts, ", ".join(note)))
         seeds.append([s["seed"]] if s.get("seed") else [])
     for st, sd in zip(states, seeds):
         if sd:
@@ -419,5 +292,5 @@ def _states_from_file(source: str, branch_n):
     states = _keep_branch(states, branch_n, f"{source} has no N={branch_n} state")
     states.sort(key=lambda s: (s.N, s.parts["E"]))
     ps = {s.params for s in states}
-    title = (("States at " + F.params_text(states[0].params)) if len(ps) == 1 else "States") + f"   [{Path(source).name}]"
+    title = (("States at " + plots.params_text(states[0].params)) if len(ps) == 1 else "States") + f"   [{Path(source).name}]"
     return states, title, ""

@@ -4,10 +4,15 @@ from __future__ import annotations
 
 import json
 import math
+import os
 
 import click
 
-from .main import BadInput, cli
+from ..core import SEED_NAMES
+from ..core.solve import solve as core_solve
+from ..errors import OutputError, ParamError, StateFileError
+from ..sweep.statefile import read_states, write_states
+from .app import cli
 from .options import make_params, model_options
 
 JSON_KEYS = ("seed", "N", "morphology", "E", "E_bend", "E_well", "E_interface", "E_metric", "stable",
@@ -35,12 +40,9 @@ def solve(seeds, solver, tol, as_json, save, force, **kw):
     Example (the paper's Table 1 point):
       loopsweep solve --alpha 1024 --C 0.43 --convention table --nmode 64 --nx 256
     """
-    from ..core import SEED_NAMES
-    from ..core.solve import solve as core_solve
-
     p = make_params(**kw)
     if not (tol > 0 and math.isfinite(tol)):
-        raise BadInput(f"--tol must be a positive number, got {tol:g}")
+        raise ParamError(f"--tol must be a positive number, got {tol:g}")
     if save:
         _check_save_path(save, force)
     names = []
@@ -52,7 +54,7 @@ def solve(seeds, solver, tol, as_json, save, force, **kw):
             elif part in SEED_NAMES:
                 names.append(part)
             else:
-                raise BadInput(f"unknown seed {part!r}; choose from {', '.join(SEED_NAMES)} or all")
+                raise ParamError(f"unknown seed {part!r}; choose from {', '.join(SEED_NAMES)} or all")
     names = list(dict.fromkeys(names))
     rows, states = [], []
     for name in names:
@@ -72,8 +74,6 @@ def solve(seeds, solver, tol, as_json, save, force, **kw):
             click.echo(f"loopsweep: warning: seed {r['seed']}: under-resolved at nmode={p.nmode} "
                        "(coefficients do not decay); rerun with a larger --nmode", err=True)
     if save:
-        from ..sweep.statefile import write_states
-
         write_states(save, states)
         click.echo(f"saved {len(states)} state(s) to {save}", err=True)
     return 0
@@ -82,22 +82,18 @@ def solve(seeds, solver, tol, as_json, save, force, **kw):
 def _check_save_path(path: str, force: bool) -> None:
     """Before any solving: the folder must exist, and an existing file is replaced only with
     --force and only if it is a loopsweep state file (never a store or a foreign file)."""
-    import os
-
-    from ..sweep.statefile import StateFileError, read_states
-
     folder = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(folder):
-        raise BadInput(f"--save: folder {folder} does not exist")
+        raise OutputError(f"--save: folder {folder} does not exist")
     if os.path.isdir(path):
-        raise BadInput(f"--save: {path} is a folder")
+        raise OutputError(f"--save: {path} is a folder")
     if os.path.exists(path):
         if not force:
-            raise BadInput(f"--save: {path} exists; use --force to replace it, or choose another name")
+            raise OutputError(f"--save: {path} exists; use --force to replace it, or choose another name")
         try:
             read_states(path)
         except StateFileError:
-            raise BadInput(f"--save: {path} exists and is not a loopsweep state file; refusing to replace it") from None
+            raise OutputError(f"--save: {path} exists and is not a loopsweep state file; refusing to replace it") from None
 
 
 def _j(v):

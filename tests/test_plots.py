@@ -14,7 +14,10 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
-from loopsweep.cli import figures as F
+from loopsweep.cli import plots as F
+from loopsweep.cli.plots import style
+from loopsweep.errors import FigureError
+from loopsweep.sweep import plane as SP
 from clirun import run
 from loopsweep.core.geometry import fine_fields
 from loopsweep.sweep.store import Store, read_results
@@ -91,7 +94,7 @@ def test_phase_map_draws_one_shape_per_cell_inside_its_cell(loaded):
         # coloured by the stored ground state's c (mean of c at the segment ends)
         r = G[(i, j)]
         x = np.concatenate([r.coef_h, r.coef_k, r.coef_c])
-        _, _, c = F.curve(x, F.row_params(df.loc[r.Index]), F.SHAPE_POINTS)
+        _, _, c = F.curve(x, SP.row_params(df.loc[r.Index]), F.SHAPE_POINTS)
         assert np.allclose(lc.get_array(), 0.5 * (c + np.roll(c, -1)))
     # the N = 0 cells are the shaded ones
     assert sorted(res.n0_cells) == sorted(k for k, r in G.items() if r.N == 0)
@@ -181,21 +184,28 @@ def test_branch_census_light_and_dark(loaded):
 
 
 def test_census_marks_branches_the_resolution_check_rejected(loaded):
+    """A point whose only N-branch failed the 2x-N_mode check is drawn as 3 (unconfirmed) in
+    the N panel, and as 1 (metastable) once confirmed; the expected codes are read off the
+    frame, not off the census."""
     df, meta = loaded
     df = df.copy()
-    # pretend one non-ground branch moved when re-solved at twice the modes
-    cand = df[~df["is_ground_state"]]
-    if not len(cand):
-        pytest.skip("no metastable branch in the tiny store")
-    k = cand.index[0]
-    df.loc[k, "verify_status"] = "moved"
+    ground_N = {(int(r.i), int(r.j)): int(r.N) for r in df[df["is_ground_state"]].itertuples()}
+    per_point = df.groupby(["i", "j", "N"]).size()
+    # a metastable branch alone of its N at its point, at a point whose ground state has another N
+    cand = [k for k, r in df[~df["is_ground_state"]].iterrows()
+            if per_point[(r["i"], r["j"], r["N"])] == 1 and ground_N[(int(r["i"]), int(r["j"]))] != int(r["N"])]
+    assert cand, "the tiny store has metastable branches (fixture changed?)"
+    k = cand[0]
     i, j, N = int(df.loc[k, "i"]), int(df.loc[k, "j"]), int(df.loc[k, "N"])
-    others = df[(df.i == i) & (df.j == j) & (df.N == N) & (df.index != k)]
-    A = F.census_arrays(F.plane(df, meta))[N]
-    if others.empty and not (F.plane(df, meta).ground[i, j] == N):
-        assert A[i, j] == 3
-    df.loc[k, "verify_status"] = "confirmed"
-    assert F.census_arrays(F.plane(df, meta))[N][i, j] in (1, 2)
+    df["verify_status"] = "confirmed"
+    before = SP.census_arrays(SP.plane(df, meta))[N]
+    assert before[i, j] == 1
+    for status in ("moved", "saddle", "failed"):
+        df.loc[k, "verify_status"] = status
+        after = SP.census_arrays(SP.plane(df, meta))[N]
+        assert after[i, j] == 3
+        changed = np.argwhere(after != before)
+        assert changed.tolist() == [[i, j]]  # no other cell of the panel changes
 
 
 def test_energy_cuts_follow_the_store(loaded):
@@ -224,8 +234,8 @@ def test_show_draws_one_column_per_branch(loaded):
     counts = df.groupby(["i", "j"]).size()
     (i, j) = counts.idxmax()
     assert counts.max() >= 2
-    pl = F.plane(df, meta)
-    states = F.states_at(pl, int(i), int(j))
+    pl = SP.plane(df, meta)
+    states = SP.states_at(pl, int(i), int(j))
     res = F.show_states(states, "t")
     here = df[(df["i"] == i) & (df["j"] == j)]
     assert len(res.columns) == len(here)
@@ -334,7 +344,7 @@ def test_plot_bad_cut(store, tmp_path):
 
 
 def test_grid_values_match_to_the_digits_given():
-    from loopsweep.cli.plot_cmd import match_value
+    from loopsweep.sweep.lookup import match_value
 
     paper_C = [0.3 * k / (2 * np.pi) for k in range(1, 21)]
     assert match_value("C", "0.43", paper_C) == 8  # 0.4297: C_total = 2.7
@@ -350,7 +360,7 @@ def test_grid_values_match_to_the_digits_given():
 def test_at_values_name_a_grid_value_only_within_one_percent():
     """To the digits written is not enough: 0.4775 rounds to 0.5 at one digit but is 4.5 %
     off, so C=0.5 must not name it (it used to)."""
-    from loopsweep.cli.plot_cmd import match_value
+    from loopsweep.sweep.lookup import match_value
 
     grid = [0.382, 0.4775, 0.573]
     with pytest.raises(Exception, match="C=0.5 is not a grid value"):
@@ -372,23 +382,20 @@ def _flow_file(path):
 
 
 def test_flow_file_dispatch(tmp_path, monkeypatch):
-    import types
+    from loopsweep.cli.plots import flow as flow_figure
 
     _flow_file(tmp_path / "f.parquet")
     calls = []
-    fake = types.ModuleType("loopsweep.cli.figures_flow")
-    fake.plot_flow = lambda path, outdir, fmt: calls.append((path, outdir, fmt)) or [f"{outdir}/flow.{fmt}"]
-    monkeypatch.setitem(sys.modules, "loopsweep.cli.figures_flow", fake)
+    fake = lambda path, outdir, fmt: calls.append((path, outdir, fmt)) or [f"{outdir}/flow.{fmt}"]  # noqa: E731
+    monkeypatch.setattr(flow_figure, "plot_flow", fake)
     code, out, err = run(["plot", str(tmp_path / "f.parquet"), "-o", str(tmp_path / "o"), "--format", "pdf"])
     assert code == 0, err
     assert calls == [(str(tmp_path / "f.parquet"), str(tmp_path / "o"), "pdf")]
     assert out.strip() == f"{tmp_path / 'o'}/flow.pdf"
-    monkeypatch.setitem(sys.modules, "loopsweep.cli.figures_flow", None)  # the module is absent
-    _one_line_error(*run(["plot", str(tmp_path / "f.parquet"), "-o", str(tmp_path / "o")]), "no flow plotter")
 
 
 def test_grid_command_does_not_import_matplotlib():
-    code = ("import sys; from loopsweep.cli.main import _register, cli; _register(); "
+    code = ("import sys; from loopsweep.cli.main import cli; "
             "import loopsweep.sweep.engine, loopsweep.sweep.store; "
             "print(sorted(m for m in sys.modules if m.split('.')[0] == 'matplotlib'))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
@@ -434,11 +441,11 @@ def test_plane_refuses_rows_it_cannot_draw(loaded, what, needle):
     df, meta = loaded
     d, k = _corrupt(df, what)
     where = f"alpha=256, C=0.45 (branch {int(d.loc[k, 'branch'])}, N={int(d.loc[k, 'N'])})"
-    with pytest.raises(F.FigureError, match="corrupt row at ") as e:
-        F.plane(d, meta)
+    with pytest.raises(FigureError, match="corrupt row at ") as e:
+        SP.plane(d, meta)
     assert where in str(e.value) and needle in str(e.value)
     for fn in (F.phase_map, F.energy_fractions, F.branch_census, F.energy_cuts):
-        with pytest.raises(F.FigureError):
+        with pytest.raises(FigureError):
             fn(d, meta)
 
 
@@ -460,7 +467,7 @@ def test_plot_and_show_refuse_corrupt_stores(loaded, tmp_path, monkeypatch, what
 
 
 def test_fmt_of_a_non_finite_number_is_text():
-    assert F._fmt(float("nan")) == r"\mathrm{nan}" and F._fmt(float("inf")) == r"\mathrm{inf}"
+    assert style.math_num(float("nan")) == r"\mathrm{nan}" and style.math_num(float("inf")) == r"\mathrm{inf}"
 
 
 def test_show_refuses_non_finite_states(tmp_path, monkeypatch):

@@ -8,9 +8,12 @@ import os
 
 import numpy as np
 
-COLORS = {"c": "#d62728", "k": "#ff7f0e", "g": "#2ca02c"}
-ENERGY_STYLE = [("E", "E", "k", "-"), ("E_bend", "E_bend", "#ff7f0e", "-"), ("E_well", "E_well", "#1f77b4", "-"),
-                ("E_interface", "E_interface", "#9467bd", "-"), ("E_metric", "E_metric", "#2ca02c", "-")]
+from ...core.geometry import embedding, fine_fields
+from ...core.params import Params
+from ...errors import FlowFileError
+from ..flow_cmd import read_flow
+from .style import ENERGY_STYLE
+from .style import FLOW_COLORS as COLORS
 
 
 def _choose(ts: np.ndarray, n: int, must=()) -> list[int]:
@@ -39,10 +42,6 @@ def plot_flow(path: str, outdir: str, fmt: str = "png", inset_times=None, curves
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from matplotlib.collections import LineCollection
-
-    from ..core.geometry import embedding, fine_fields
-    from ..core.params import Params
-    from .flow_cmd import FlowFileError, read_flow
 
     df, meta = read_flow(path)
     try:

@@ -1,0 +1,89 @@
+"""Paper Fig. metastable_phasediagram, bottom row: E of each branch against C at fixed α
+(markers: local minima), C* dotted."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ...errors import FigureError
+from ...sweep.plane import LOG2_AXES, cut_axes, default_cuts, plane
+from .style import AXIS_TEX, fixed_text, _mpl, n_color, num
+
+
+
+@dataclass
+class Cuts:
+    fig: object
+    axes: list
+    along: str  # the axis E is plotted against (C when C is swept)
+    across: str  # the axis held fixed in each panel
+    values: list  # the fixed values, one panel each
+    curves: dict  # panel value -> {N: (along values, E, is_ground)} (NaN where no such minimum)
+
+
+
+def energy_cuts(df, meta, cut_indices: list[int] | None = None) -> Cuts:
+    mpl, Figure = _mpl()
+    from matplotlib.lines import Line2D
+
+    pl = plane(df, meta)
+    along, across = cut_axes(pl)
+    along_is_y = along == pl.y_axis
+    avals = pl.yv if along_is_y else pl.xv
+    cvals = pl.xv if along_is_y else pl.yv
+    idx = list(cut_indices) if cut_indices is not None else default_cuts(pl)
+    if not idx:
+        raise FigureError("no cut to draw")
+    Ns = sorted(int(n) for n in df["N"].unique())
+    n = len(idx)
+    fig = Figure(figsize=(n * 2.55 + 0.6, 3.4), layout="constrained")
+    axs = np.atleast_1d(fig.subplots(1, n, sharey=False))
+    curves = {}
+    m = float(pl.fixed.get("m", 1))
+    for ax, k in zip(axs, idx):
+        sel = df[(df["i"] == k)] if along_is_y else df[(df["j"] == k)]
+        pos = "j" if along_is_y else "i"
+        per_n = {}
+        for N in Ns:
+            E = np.full(len(avals), np.nan)
+            gs = np.zeros(len(avals), bool)
+            s = sel[sel["N"] == N]
+            for p, e, g in zip(s[pos].to_numpy(), s["E"].to_numpy(), s["is_ground_state"].to_numpy()):
+                p = int(p)
+                if not (e >= E[p]):  # lowest E of that N at the point (NaN compares False)
+                    E[p] = e
+                    gs[p] = bool(g)
+            if np.any(np.isfinite(E)):
+                per_n[N] = (np.asarray(avals, float), E, gs)
+                col = n_color(N)
+                ax.plot(avals, E, "-", color=col, lw=1.3, zorder=2, gid=f"cut N={N}")
+                fin = np.isfinite(E)
+                ax.plot(np.asarray(avals)[fin & ~gs], E[fin & ~gs], "o", ms=4, mfc="white", mec=col, mew=1.2,
+                        ls="none", zorder=3)
+                ax.plot(np.asarray(avals)[fin & gs], E[fin & gs], "o", ms=4, color=col, ls="none", zorder=3)
+        curves[float(cvals[k])] = per_n
+        if along == "C":
+            k0 = float(cvals[k]) if across == "kappa0" else pl.fixed.get("kappa0")
+            if k0:
+                cs = m / float(k0)
+                if avals.min() - 0.05 <= cs <= avals.max() + 0.05:
+                    ax.axvline(cs, color="k", ls=":", lw=1.1, zorder=1, gid="C*")
+        ax.set_xlabel(f"${AXIS_TEX.get(along, along)}$")
+        if along in LOG2_AXES:
+            ax.set_xscale("log", base=2)
+        ax.set_title(f"${AXIS_TEX.get(across, across)}={num(cvals[k])}$")
+        ax.grid(alpha=0.25, lw=0.5)
+    axs[0].set_ylabel("$E$")
+    handles = [Line2D([], [], color=n_color(N), marker="o", lw=1.3, ms=4, label=f"$N={N}$") for N in Ns]
+    handles += [Line2D([], [], color="0.3", marker="o", mfc="white", ls="none", ms=4, label="local minimum"),
+                Line2D([], [], color="0.3", marker="o", ls="none", ms=4, label="ground state")]
+    if along == "C":
+        handles.append(Line2D([], [], color="k", ls=":", label="$C^*=m/\\kappa_0$"))
+    fig.legend(handles=handles, loc="outside lower center", ncols=min(len(handles), 7), frameon=False)
+    fig.suptitle(f"Energy of each branch against ${AXIS_TEX.get(along, along)}$ (markers: local minima)\n"
+                 + fixed_text(pl), fontsize=9)
+    return Cuts(fig, list(axs), along, across, [float(cvals[k]) for k in idx], curves)
+
+

@@ -1,0 +1,54 @@
+"""Paper Fig. energy_decomp: E_bend/E and E_metric/E of the ground state, phase boundaries dashed."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ...sweep.plane import Segment, boundaries, ground_array, plane
+from .style import PART_TEX, c_star_line, draw_boundaries, fixed_text, format_axes, _mpl, panel_size, pcolor
+
+
+
+@dataclass
+class Fractions:
+    fig: object
+    axes: list
+    arrays: dict  # "bend" / "metric" -> (nx, ny) array of E_part/E of the ground state (NaN: none)
+    segments: list[Segment]
+
+
+def _ratio(part):
+    def f(r):
+        E = float(r["E"])
+        return float(r[part]) / E if E != 0 else np.nan
+
+    return f
+
+
+def energy_fractions(df, meta) -> Fractions:
+    mpl, Figure = _mpl()
+    pl = plane(df, meta)
+    w, h = panel_size(pl)
+    fig = Figure(figsize=(2 * (w + 1.55) + 0.2, h + 1.25), layout="constrained")
+    axes = fig.subplots(1, 2)
+    segs = boundaries(pl)
+    arrays = {}
+    for ax, (key, part, cmap) in zip(axes, (("bend", "E_bend", "viridis"), ("metric", "E_metric", "cividis"))):
+        A = ground_array(pl, _ratio(part))
+        arrays[key] = A
+        fin = A[np.isfinite(A)]
+        vmax = float(fin.max()) if fin.size else 1.0
+        qm = pcolor(ax, pl, A, cmap=cmap, vmin=0.0, vmax=max(vmax, 1e-12), gid=f"heatmap {key}")
+        draw_boundaries(ax, segs, dashed=True, by_kind=False, lw=1.6)
+        c_star_line(ax, pl, color="w", lw=1.0)
+        format_axes(ax, pl, max_x=int(w / 0.33), max_y=int(h / 0.2))
+        cb = fig.colorbar(qm, ax=ax, shrink=0.9, pad=0.02)
+        cb.set_label(rf"${PART_TEX[part]}/E$")
+        ax.set_title(rf"${PART_TEX[part]}/E$ of the ground state")
+    fig.suptitle("Energy fractions; dashed: phase boundaries" + ("; dotted: $C^*=m/\\kappa_0$"
+                 if "C" in (pl.x_axis, pl.y_axis) else "") + "\n" + fixed_text(pl), fontsize=9)
+    return Fractions(fig, list(axes), arrays, segs)
+
+
