@@ -38,8 +38,8 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 from click.core import ParameterSource
 
-from ..core.energy import PARTS, energy_parts
 from ..core import flow as core_flow  # module-qualified: tests replace run_flow
+from ..core.energy import PARTS, energy_parts
 from ..core.flow import SERIES, FlowSettings, start_state
 from ..core.params import Params
 from ..core.state import resample
@@ -69,13 +69,15 @@ PARAM_NAMES = ("alpha", "beta", "eps", "kappa0", "m", "C", "nmode", "nx")
 @click.option("--index", "state_index", type=int, default=0, help="which state of --state (0-based)")
 @click.option("--from", "results_file", default=None, type=click.Path(dir_okay=False),
               help="start from a branch of a results file (with --at and --branch or --branch-index)")
-@click.option("--at", "at_spec", default=None, help="parameter point in --from, e.g. alpha=64,C=0.43 (as in `show`: a value names the stored value "
+@click.option("--at", "at_spec", default=None,
+              help="parameter point in --from, e.g. alpha=64,C=0.43 (as in `show`: a value names the stored value "
                    "equal to it to the digits given and within 1 %)")
 @click.option("--branch", "branch_N", type=int, default=None, metavar="N",
               help="the lowest-energy branch with N interfaces at that point (as in `loopsweep show`)")
 @click.option("--branch-index", "branch", type=int, default=None,
               help="instead of --branch: the store's branch index at that point (0 = lowest energy)")
-@click.option("--perturb", type=float, default=0.0, help="std of a Gaussian added to every non-zero c mode (paper: 0.01)")
+@click.option("--perturb", type=float, default=0.0,
+              help="std of a Gaussian added to every non-zero c mode (paper: 0.01)")
 @click.option("--rng-seed", type=int, default=0, help="seed of that perturbation")
 @click.option("--M", "mobility", type=float, default=FS["M"], help="mobility M of the coverage flux J = −M ∂s μ")
 @click.option("--t-end", type=float, default=FS["t_end"], help="integrate to this time")
@@ -85,13 +87,16 @@ PARAM_NAMES = ("alpha", "beta", "eps", "kappa0", "m", "C", "nmode", "nx")
 @click.option("--tol", type=float, default=FS["tol"], help="local-error tolerance per step (on the grid fields)")
 @click.option("--filter-P", "filter_P", type=float, default=FS["filter_P"],
               help="strength s of the low-pass filter exp(−s(k/N)^q) on the stress P (0 = off; not variational)")
-@click.option("--filter-vn", type=float, default=FS["filter_vn"], help="strength of the same filter on v_n (0 = off; keeps dE/dt ≤ 0)")
+@click.option("--filter-vn", type=float, default=FS["filter_vn"],
+              help="strength of the same filter on v_n (0 = off; keeps dE/dt ≤ 0)")
 @click.option("--filter-order", type=int, default=FS["filter_order"], help="order q of both filters")
-@click.option("--dealias", type=float, default=FS["dealias"], help="velocity grid = dealias × nx points (1.5 = the 3/2 rule)")
+@click.option("--dealias", type=float, default=FS["dealias"],
+              help="velocity grid = dealias × nx points (1.5 = the 3/2 rule)")
 @click.option("--stat-tol", type=float, default=FS["stat_dE"], help="stationary when |dE/dt| ≤ stat-tol·max(1,|E|) ...")
 @click.option("--vel-tol", type=float, default=FS["stat_vel"], help="... and the RMS velocity ≤ vel-tol")
 @click.option("--max-steps", type=int, default=FS["max_steps"], help="stop after this many steps")
-@click.option("--snapshots", type=int, default=FS["snapshots"], help="log-spaced snapshot times (plus t=0, events and the end)")
+@click.option("--snapshots", type=int, default=FS["snapshots"],
+              help="log-spaced snapshot times (plus t=0, events and the end)")
 @click.option("--no-energy-check", is_flag=True, help="do not reject steps that raise E")
 @click.option("-o", "--output", default="flow.parquet", type=click.Path(dir_okay=False),
               help="the flow file (Parquet); an existing file is refused unless --force")
@@ -308,11 +313,13 @@ def _from_results(path: str, spec: str, branch, N):
     if branch is not None:
         pick = sub[sub["branch"] == branch]
         if pick.empty:
-            raise GridValueError(f"{path}: no branch index {branch} at {spec} (indices: {sorted(sub['branch'].tolist())})")
+            raise GridValueError(f"{path}: no branch index {branch} at {spec} "
+                                 f"(indices: {sorted(sub['branch'].tolist())})")
     else:
         pick = sub[sub["N"] == N].sort_values("E")
         if pick.empty:
-            raise GridValueError(f"{path}: no branch with N={N} at {spec} (N present: {sorted(set(sub['N'].tolist()))})")
+            raise GridValueError(f"{path}: no branch with N={N} at {spec} "
+                                 f"(N present: {sorted(set(sub['N'].tolist()))})")
     row = pick.iloc[0]
     d = {k: row[k] for k in keys}
     for k in ("m", "nmode", "nx"):

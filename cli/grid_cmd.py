@@ -25,8 +25,10 @@ def _axis_option(name, help_):
 @click.argument("y_axis", required=False, metavar="Y")
 @click.option("--grid", "grid_file", default=None, metavar="FILE|NAME",
               help="read the grid from a TOML file, or a built-in grid by name (demo, alphaC_eps005, ...)")
-@_axis_option("alpha", "α: axis values if swept (e.g. 1:1024:11:log, or 1,4,16), else its fixed value [axis default 2^0..2^10]")
-@_axis_option("C", "C: axis values if swept (e.g. 0.05:0.95:19), else its fixed value [axis default C_total/2π, C_total = 0.3..6.0]")
+@_axis_option("alpha", "α: axis values if swept (e.g. 1:1024:11:log, or 1,4,16), else its fixed value "
+                       "[axis default 2^0..2^10]")
+@_axis_option("C", "C: axis values if swept (e.g. 0.05:0.95:19), else its fixed value "
+                   "[axis default C_total/2π, C_total = 0.3..6.0]")
 @_axis_option("kappa0", f"κ0: axis values if swept, else fixed  [fixed default {P['kappa0']:g}; axis default -6..6]")
 @_axis_option("eps", f"ε: axis values if swept, else fixed  [fixed default {P['eps']:g}]")
 @_axis_option("beta", f"β: axis values if swept, else fixed  [fixed default {P['beta']:g}]")
@@ -36,9 +38,12 @@ def _axis_option(name, help_):
 @click.option("--convention", type=click.Choice(["equations", "table"]), default=None,
               help=f"energy convention (see README)  [default: {P['convention']}; the paper-figure grids use table]")
 @click.option("--no-closure", "no_closure", is_flag=True, default=None, help="drop the closure constraint")
-@click.option("--seeds", default=None, help=f"default seeds at every point, comma-separated  [default: {','.join(S['seeds'])}]")
-@click.option("--perturbation", type=float, default=None, help=f"std of the Gaussian on the c modes of warm starts  [default: {S['perturbation']:g}]")
-@click.option("--max-passes", type=int, default=None, help=f"stop after this many passes even without a fixed point  [default: {S['max_passes']}]")
+@click.option("--seeds", default=None,
+              help=f"default seeds at every point, comma-separated  [default: {','.join(S['seeds'])}]")
+@click.option("--perturbation", type=float, default=None,
+              help=f"std of the Gaussian on the c modes of warm starts  [default: {S['perturbation']:g}]")
+@click.option("--max-passes", type=int, default=None,
+              help=f"stop after this many passes even without a fixed point  [default: {S['max_passes']}]")
 @click.option("-o", "--output", default="results.parquet", show_default=True, type=click.Path(dir_okay=False),
               help="the results store (a rerun of the same command resumes it)")
 @click.option("-j", "--jobs", type=int, default=2, show_default=True, help="worker processes")
@@ -69,7 +74,8 @@ def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, **opts):
         file_spec = read_grid_file(resolve_grid_path(grid_file))
         for given, name in ((x_axis, file_spec["x"]), (y_axis, file_spec["y"])):
             if given is not None and given != name:
-                raise GridError(f"axes {x_axis} {y_axis} do not match the grid file's {file_spec['x']} {file_spec['y']}")
+                raise GridError(f"axes {x_axis} {y_axis} do not match the grid file's "
+                                f"{file_spec['x']} {file_spec['y']}")
         x_axis, y_axis = file_spec["x"], file_spec["y"]
     if x_axis is None or y_axis is None:
         raise GridError("name two axes (e.g. 'loopsweep grid alpha C') or a grid file with --grid")

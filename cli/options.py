@@ -6,8 +6,8 @@ from dataclasses import fields
 
 import click
 
-from ..core.params import CONVENTIONS, Params
 from ..core.flow import FlowSettings
+from ..core.params import CONVENTIONS, Params
 from ..sweep.grid import SweepSettings
 
 # every default is the dataclass's own: defined once, in core/ and sweep/

@@ -19,9 +19,9 @@ import pyarrow.parquet as pq
 
 from ..core import classify, energy_parts
 from ..errors import FigureError, GridValueError, OutputError, StateFileError
+from ..sweep import statefile, store  # module-qualified: tests replace the readers
 from ..sweep.lookup import cut_indices, grid_point
 from ..sweep.plane import ShowState, plane, states_at
-from ..sweep import statefile, store  # module-qualified: tests replace the readers
 from . import plots
 from .app import cli
 from .plots import flow as flow_figure
@@ -286,11 +286,13 @@ def _states_from_file(source: str, branch_n):
             continue
         states.append(ShowState(p, x, N, parts, ", ".join(note)))
         seeds.append([s["seed"]] if s.get("seed") else [])
-    for st, sd in zip(states, seeds):
+    for st, sd in zip(states, seeds, strict=True):
         if sd:
-            st.note = ", ".join(([st.note] if st.note else []) + [("seeds " if len(sd) > 1 else "seed ") + ", ".join(sd)])
+            seeds_text = ("seeds " if len(sd) > 1 else "seed ") + ", ".join(sd)
+            st.note = ", ".join(([st.note] if st.note else []) + [seeds_text])
     states = _keep_branch(states, branch_n, f"{source} has no N={branch_n} state")
     states.sort(key=lambda s: (s.N, s.parts["E"]))
     ps = {s.params for s in states}
-    title = (("States at " + plots.params_text(states[0].params)) if len(ps) == 1 else "States") + f"   [{Path(source).name}]"
+    title = ((("States at " + plots.params_text(states[0].params)) if len(ps) == 1 else "States")
+             + f"   [{Path(source).name}]")
     return states, title, ""

@@ -93,7 +93,8 @@ def _check_save_path(path: str, force: bool) -> None:
         try:
             read_states(path)
         except StateFileError:
-            raise OutputError(f"--save: {path} exists and is not a loopsweep state file; refusing to replace it") from None
+            raise OutputError(f"--save: {path} exists and is not a loopsweep state file; "
+                              "refusing to replace it") from None
 
 
 def _j(v):
@@ -104,20 +105,25 @@ def _j(v):
 
 def _table(p, rows, solver) -> str:
     head = (f"alpha={p.alpha:g} beta={p.beta:g} eps={p.eps:g} kappa0={p.kappa0:g} m={p.m} C={p.C:g} "
-            f"nmode={p.nmode} nx={p.nx} convention={p.convention} closure={'on' if p.closure else 'off'} solver={solver}")
+            f"nmode={p.nmode} nx={p.nx} convention={p.convention} closure={'on' if p.closure else 'off'} "
+            f"solver={solver}")
     cols = [("seed", "{:<8}"), ("N", "{:>2}"), ("morphology", "{:<10}"), ("E", "{:>11.5g}"), ("E_bend", "{:>10.4g}"),
             ("E_well", "{:>10.4g}"), ("E_interface", "{:>11.4g}"), ("E_metric", "{:>10.4g}"), ("stability", "{:<9}"),
-            ("min_eig", "{:>10.3g}"), ("kkt", "{:>9.2g}"), ("max_residual", "{:>12.2g}"), ("iter", "{:>4}"), ("esc", "{:>3}"),
+            ("min_eig", "{:>10.3g}"), ("kkt", "{:>9.2g}"), ("max_residual", "{:>12.2g}"), ("iter", "{:>4}"),
+            ("esc", "{:>3}"),
             ("wall_ms", "{:>8.1f}"), ("status", "{}")]
     body = []
     for r in rows:
         vals = {**r, "stability": "minimum" if r["stable"] else "saddle" if r["status"] == "converged" else "-",
                 "iter": r["iterations"], "esc": r["escapes"], "wall_ms": 1e3 * r["wall_s"]}
-        flags = (" self-intersecting" if r["self_intersect"] else "") + (" under-resolved" if r["under_resolved"] else "")
+        flags = ((" self-intersecting" if r["self_intersect"] else "")
+                 + (" under-resolved" if r["under_resolved"] else ""))
         body.append([f.format(vals[c]) for c, f in cols[:-1]] + [vals["status"] + flags])
     table = [[c for c, _ in cols]] + body
     widths = [max(len(row[i]) for row in table) for i in range(len(cols))]
     out = [head]
     for row in table:
-        out.append("  ".join(s.rjust(w) if i not in (0, 2, 8, len(cols) - 1) else s.ljust(w) for i, (s, w) in enumerate(zip(row, widths))).rstrip())
+        cells = enumerate(zip(row, widths, strict=True))
+        left = (0, 2, 8, len(cols) - 1)  # text columns
+        out.append("  ".join(s.ljust(w) if i in left else s.rjust(w) for i, (s, w) in cells).rstrip())
     return "\n".join(out)

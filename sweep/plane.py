@@ -162,7 +162,7 @@ def plane(df, meta: dict) -> Plane:
     g = df[df["is_ground_state"].astype(bool)]
     if len(g):
         g = g.sort_values("E", kind="stable")
-        for idx, i, j, N in zip(g.index, g["i"].to_numpy(), g["j"].to_numpy(), g["N"].to_numpy()):
+        for idx, i, j, N in zip(g.index, g["i"].to_numpy(), g["j"].to_numpy(), g["N"].to_numpy(), strict=True):
             key = (int(i), int(j))
             if key not in gidx:
                 gidx[key] = idx

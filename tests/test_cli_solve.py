@@ -5,8 +5,6 @@ import subprocess
 import sys
 
 import pytest
-from click.testing import CliRunner
-
 from clirun import run
 
 JSON_KEYS = ["seed", "N", "morphology", "E", "E_bend", "E_well", "E_interface", "E_metric", "stable",
@@ -31,7 +29,7 @@ def test_json_has_exactly_the_documented_keys(tmp_path):
 
     states = read_states(str(tmp_path / "s.json"))
     assert len(states) == 2
-    for st, r in zip(states, rows):
+    for st, r in zip(states, rows, strict=True):
         assert energy_parts(st["x"], st["params"])["E"] == pytest.approx(r["E"], rel=1e-12)
 
 
@@ -88,3 +86,15 @@ def test_save_never_clobbers(tmp_path):
     assert run(base + ["--save", str(good)])[0] == 0
     assert run(base + ["--save", str(good)])[0] == 2
     assert run(base + ["--save", str(good), "--force"])[0] == 0
+
+
+def test_debug_shows_the_traceback_instead_of_one_line():
+    code, out, err = run(["solve", "--alpha", "64", "--C", "1.5"])
+    assert code == 2 and out == "" and err == "loopsweep: error: C must lie in (0, 1), got 1.5\n"
+    code, out, err = run(["--debug", "solve", "--alpha", "64", "--C", "1.5"])
+    assert code == 2 and out == ""
+    assert err.startswith("Traceback (most recent call last):")
+    assert err.rstrip().endswith("loopsweep.errors.ParamError: C must lie in (0, 1), got 1.5")
+    # --debug is the group's option: after the command name it is the command's (unknown) option
+    code, _, err = run(["solve", "--debug", "--alpha", "64", "--C", "0.5"])
+    assert code == 2 and "No such option '--debug'" in err and "Traceback" not in err

@@ -15,9 +15,8 @@ import importlib.util
 import pkgutil
 from pathlib import Path
 
-import pytest
-
 import loopsweep
+import pytest
 
 # imports allowed inside a function body, with the reason
 LAZY_ALLOWED = {

@@ -13,13 +13,12 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
-
+from clirun import run
 from loopsweep.cli import plots as F
 from loopsweep.cli.plots import style
+from loopsweep.core.geometry import fine_fields
 from loopsweep.errors import FigureError
 from loopsweep.sweep import plane as SP
-from clirun import run
-from loopsweep.core.geometry import fine_fields
 from loopsweep.sweep.store import Store, read_results
 
 ALPHAS = [64.0, 256.0, 1024.0]
@@ -113,7 +112,7 @@ def test_boundaries_lie_on_the_edges_where_ground_N_differs(loaded):
     assert {(s.a, s.b) for s in res.segments} == expected
     xe, ye = edges(np.log2(ALPHAS)), edges(CS)
     for s in res.segments:
-        (i, j), (i2, j2) = s.a, s.b
+        (i, j), (i2, _) = s.a, s.b
         assert s.kind == tuple(sorted((G[s.a], G[s.b])))
         if i2 == i + 1:  # vertical edge between horizontal neighbours
             assert s.p0 == pytest.approx((xe[i + 1], ye[j]), abs=1e-12)
@@ -215,7 +214,7 @@ def test_energy_cuts_follow_the_store(loaded):
     assert res.values == [256.0, 1024.0]  # of the defaults 128, 256, 512, 1024, those on the grid
     for a, per_n in res.curves.items():
         i = ALPHAS.index(a)
-        for N, (C, E, gs) in per_n.items():
+        for N, (_, E, gs) in per_n.items():
             for j in range(len(CS)):
                 sel = df[(df["i"] == i) & (df["j"] == j) & (df["N"] == N)]
                 if len(sel):
@@ -240,12 +239,12 @@ def test_show_draws_one_column_per_branch(loaded):
     here = df[(df["i"] == i) & (df["j"] == j)]
     assert len(res.columns) == len(here)
     assert [s.N for s in res.states] == sorted(here["N"])
-    for (top, bot), st, d in zip(res.columns, res.states, res.data):
+    for (top, bot), st, d in zip(res.columns, res.states, res.data, strict=True):
         assert f"N={st.N}" in top.get_title().replace("$", "")
         assert len(bot.lines) >= 3  # c, κ, g
         _, h, k, c = fine_fields(st.x, st.params, 512)
         assert np.allclose(d["c"], c) and np.allclose(d["kappa"], k) and np.allclose(d["g"], h**2)
-        for ln, want in zip(bot.lines[:3], (c, k, h**2)):
+        for ln, want in zip(bot.lines[:3], (c, k, h**2), strict=True):
             assert np.allclose(ln.get_ydata(), want)
         curve = [c_ for c_ in top.collections if c_.get_gid() == "state curve"]
         assert len(curve) == 1 and np.allclose(curve[0].get_array(), 0.5 * (c + np.roll(c, -1)))
@@ -270,7 +269,8 @@ def test_plot_and_show_cli(store, tmp_path):
     df, _ = read_results(store)
     n_here = int(((df["i"] == 1) & (df["j"] == 1)).sum())
     assert len([l for l in out.splitlines() if l.startswith("N=")]) == n_here
-    code, out, err = run(["show", str(store), "--at", "C=0.3,alpha=256", "--branch", "2", "-o", str(tmp_path / "b.pdf")])
+    code, out, err = run(["show", str(store), "--at", "C=0.3,alpha=256", "--branch", "2",
+                          "-o", str(tmp_path / "b.pdf")])
     assert code == 0, err
     assert [l.split()[0] for l in out.splitlines() if l.startswith("N=")] == ["N=2"] * int(
         ((df["i"] == 1) & (df["j"] == 1) & (df["N"] == 2)).sum())
@@ -308,7 +308,8 @@ def test_bad_stores(store, tmp_path):
     pq.write_table(t.drop(["E_metric"]).replace_schema_metadata(t.schema.metadata), tmp_path / "cut.parquet")
     _one_line_error(*run(["plot", str(tmp_path / "cut.parquet"), "-o", str(tmp_path)]), "missing column(s) E_metric")
     pd.DataFrame({"a": [1, 2]}).to_parquet(tmp_path / "foreign.parquet")
-    _one_line_error(*run(["plot", str(tmp_path / "foreign.parquet"), "-o", str(tmp_path)]), "not a loopsweep results file")
+    _one_line_error(*run(["plot", str(tmp_path / "foreign.parquet"), "-o", str(tmp_path)]),
+                    "not a loopsweep results file")
     (tmp_path / "notes.txt").write_text("hello\n")
     _one_line_error(*run(["plot", str(tmp_path / "notes.txt"), "-o", str(tmp_path)]), "not a Parquet file")
     _one_line_error(*run(["plot", str(tmp_path / "nothere.parquet")]), "no such file")
@@ -338,7 +339,8 @@ def test_show_bad_points(store, tmp_path, args, needle):
 
 
 def test_plot_bad_cut(store, tmp_path):
-    _one_line_error(*run(["plot", str(store), "-o", str(tmp_path), "--cut", "alpha=100"]), "alpha=100 is not a grid value")
+    _one_line_error(*run(["plot", str(store), "-o", str(tmp_path), "--cut", "alpha=100"]),
+                    "alpha=100 is not a grid value")
     _one_line_error(*run(["plot", str(store), "-o", str(tmp_path), "--cut", "C=0.3"]), "use --cut alpha=VALUE")
     _one_line_error(*run(["plot", str(store), "-o", str(tmp_path), "--only", "maps"]), "unknown figure 'maps'")
 

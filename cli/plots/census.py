@@ -9,8 +9,7 @@ import numpy as np
 
 from ...errors import FigureError
 from ...sweep.plane import Segment, boundaries, census_arrays, plane
-from .style import OI, draw_boundaries, fixed_text, format_axes, morph_name, _mpl, n_color, panel_size, pcolor, tint
-
+from .style import OI, _mpl, draw_boundaries, fixed_text, format_axes, morph_name, n_color, panel_size, pcolor, tint
 
 
 @dataclass
@@ -38,7 +37,7 @@ def branch_census(df, meta) -> Census:
     axs = np.atleast_1d(fig.subplots(1, n, sharey=True))
     segs = boundaries(pl)
     axes = {}
-    for k, (ax, (N, A)) in enumerate(zip(axs, arrays.items())):
+    for k, (ax, (N, A)) in enumerate(zip(axs, arrays.items(), strict=True)):
         col = n_color(N)
         cmap = ListedColormap(["white", tint(col, 0.35), col, "0.88"])
         pcolor(ax, pl, A.astype(float), cmap=cmap, vmin=-0.5, vmax=3.5, gid=f"census {N}")

@@ -9,8 +9,7 @@ import numpy as np
 
 from ...errors import FigureError
 from ...sweep.plane import LOG2_AXES, cut_axes, default_cuts, plane
-from .style import AXIS_TEX, fixed_text, _mpl, n_color, num
-
+from .style import AXIS_TEX, _mpl, fixed_text, n_color, num
 
 
 @dataclass
@@ -42,7 +41,7 @@ def energy_cuts(df, meta, cut_indices: list[int] | None = None) -> Cuts:
     axs = np.atleast_1d(fig.subplots(1, n, sharey=False))
     curves = {}
     m = float(pl.fixed.get("m", 1))
-    for ax, k in zip(axs, idx):
+    for ax, k in zip(axs, idx, strict=True):
         sel = df[(df["i"] == k)] if along_is_y else df[(df["j"] == k)]
         pos = "j" if along_is_y else "i"
         per_n = {}
@@ -50,7 +49,7 @@ def energy_cuts(df, meta, cut_indices: list[int] | None = None) -> Cuts:
             E = np.full(len(avals), np.nan)
             gs = np.zeros(len(avals), bool)
             s = sel[sel["N"] == N]
-            for p, e, g in zip(s[pos].to_numpy(), s["E"].to_numpy(), s["is_ground_state"].to_numpy()):
+            for p, e, g in zip(s[pos].to_numpy(), s["E"].to_numpy(), s["is_ground_state"].to_numpy(), strict=True):
                 p = int(p)
                 if not (e >= E[p]):  # lowest E of that N at the point (NaN compares False)
                     E[p] = e

@@ -55,7 +55,7 @@ def plot_flow(path: str, outdir: str, fmt: str = "png", inset_times=None, curves
     X = []
     for n, r in snaps.iterrows():
         parts = [np.asarray(r[c] if r[c] is not None else [], float) for c in ("coef_h", "coef_k", "coef_c")]
-        for c, a in zip(("coef_h", "coef_k", "coef_c"), parts):
+        for c, a in zip(("coef_h", "coef_k", "coef_c"), parts, strict=True):
             if a.size != p.n_coef:
                 raise FlowFileError(f"{path}: snapshot at t={ts[n]:.6g} has {a.size} {c} coefficients, expected "
                                     f"{p.n_coef} (2·nmode+1 for nmode={p.nmode})")
@@ -110,7 +110,7 @@ def plot_flow(path: str, outdir: str, fmt: str = "png", inset_times=None, curves
     lo = min(min(f[3].min(), f[2].min(), (f[1] ** 2).min()) for f in fields)
     hi = max(max(f[3].max(), f[2].max(), (f[1] ** 2).max()) for f in fields)
     step = 0.55 * (hi - lo)
-    for row, (i, (sig, h, k, c)) in enumerate(zip(wf, fields)):
+    for row, (i, (sig, h, k, c)) in enumerate(zip(wf, fields, strict=True)):
         off = row * step
         ax.plot(sig, c + off, color=COLORS["c"], lw=1.3, label="c" if row == 0 else None)
         ax.plot(sig, k + off, color=COLORS["k"], lw=1.1, label="κ" if row == 0 else None)

@@ -7,8 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...sweep.plane import Segment, boundaries, ground_array, plane
-from .style import PART_TEX, c_star_line, draw_boundaries, fixed_text, format_axes, _mpl, panel_size, pcolor
-
+from .style import PART_TEX, _mpl, c_star_line, draw_boundaries, fixed_text, format_axes, panel_size, pcolor
 
 
 @dataclass
@@ -35,7 +34,8 @@ def energy_fractions(df, meta) -> Fractions:
     axes = fig.subplots(1, 2)
     segs = boundaries(pl)
     arrays = {}
-    for ax, (key, part, cmap) in zip(axes, (("bend", "E_bend", "viridis"), ("metric", "E_metric", "cividis"))):
+    panels = (("bend", "E_bend", "viridis"), ("metric", "E_metric", "cividis"))
+    for ax, (key, part, cmap) in zip(axes, panels, strict=True):
         A = ground_array(pl, _ratio(part))
         arrays[key] = A
         fin = A[np.isfinite(A)]

@@ -10,7 +10,17 @@ import numpy as np
 
 from ...core.geometry import embedding, fine_fields
 from ...sweep.plane import Segment, boundaries, plane, row_params, state_x
-from .style import AXIS_TEX, N0_SHADE, closed_segments, draw_boundaries, fixed_text, format_axes, _mpl, pair_color, pcolor
+from .style import (
+    AXIS_TEX,
+    N0_SHADE,
+    _mpl,
+    closed_segments,
+    draw_boundaries,
+    fixed_text,
+    format_axes,
+    pair_color,
+    pcolor,
+)
 
 SHAPE_POINTS = 192  # points per drawn curve in the phase map
 

@@ -10,8 +10,7 @@ import numpy as np
 from ...core.geometry import embedding, fine_fields
 from ...errors import FigureError
 from ...sweep.plane import ShowState
-from .style import OI, PART_TEX, closed_segments, math_num, morph_name, _mpl
-
+from .style import OI, PART_TEX, _mpl, closed_segments, math_num, morph_name
 
 
 @dataclass
@@ -47,7 +46,7 @@ def show_states(states: list[ShowState], title: str = "") -> Show:
         data.append({"sigma": sig, "c": c, "kappa": k, "g": h**2, "X": X, "Y": Y})
     R = 1.08 * max(1.0, max(max(np.abs(X).max(), np.abs(Y).max()) for X, Y in curves))
     top0 = None
-    for col, (st, (X, Y), d) in enumerate(zip(states, curves, data)):
+    for col, (st, (X, Y), d) in enumerate(zip(states, curves, data, strict=True)):
         top = fig.add_subplot(gs[0, col], sharex=top0, sharey=top0)
         top0 = top0 or top
         bot = fig.add_subplot(gs[1, col])
@@ -64,7 +63,8 @@ def show_states(states: list[ShowState], title: str = "") -> Show:
         p = st.parts
         extra = f" — {st.note}" if st.note else ""
         top.set_title(f"$N={st.N}$ ({morph_name(st.N)}){extra}\n$E={math_num(p['E'])}$\n"
-                      + rf"${PART_TEX['E_bend']}={math_num(p['E_bend'])}$, ${PART_TEX['E_well']}={math_num(p['E_well'])}$"
+                      + rf"${PART_TEX['E_bend']}={math_num(p['E_bend'])}$, "
+                      + rf"${PART_TEX['E_well']}={math_num(p['E_well'])}$"
                       + "\n" + rf"${PART_TEX['E_interface']}={math_num(p['E_interface'])}$, "
                       + rf"${PART_TEX['E_metric']}={math_num(p['E_metric'])}$", fontsize=8)
         s = d["sigma"]

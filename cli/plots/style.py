@@ -143,14 +143,16 @@ def format_axes(ax, pl: Plane, max_x: int = 12, max_y: int = 20, secondary: bool
         a.set_minor_locator(FixedLocator(list(t)))
         a.set_minor_formatter(NullFormatter())
     if xlabel:
-        ax.set_xlabel(f"${AXIS_TEX.get(pl.x_axis, pl.x_axis)}$" + (r"  (log$_2$ axis)" if pl.x_axis in LOG2_AXES else ""))
+        ax.set_xlabel(f"${AXIS_TEX.get(pl.x_axis, pl.x_axis)}$"
+                      + (r"  (log$_2$ axis)" if pl.x_axis in LOG2_AXES else ""))
     if ylabel:
-        ax.set_ylabel(f"${AXIS_TEX.get(pl.y_axis, pl.y_axis)}$" + (r"  (log$_2$ axis)" if pl.y_axis in LOG2_AXES else ""))
+        ax.set_ylabel(f"${AXIS_TEX.get(pl.y_axis, pl.y_axis)}$"
+                      + (r"  (log$_2$ axis)" if pl.y_axis in LOG2_AXES else ""))
     sec = None
     if secondary:
+        two_pi = 2 * np.pi
         for which, axis, vals, mx in (("y", pl.y_axis, pl.yv, max_y), ("x", pl.x_axis, pl.xv, max_x)):
             if axis == "C" and ctotal_helps(vals):
-                two_pi = 2 * np.pi
                 if which == "y":
                     sec = ax.secondary_yaxis("right", functions=(lambda c: two_pi * c, lambda t: t / two_pi))
                 else:
