@@ -215,10 +215,13 @@ def rows_at(df, spec: str, names: tuple[str, ...]) -> np.ndarray:
     Raises
     ------
     GridValueError
-        If a name is not one of ``names``, a value is not a number or names no stored value.
+        If a name is repeated or not one of ``names``, a value is not a number or names no
+        stored value.
     """
     pairs = parse_pairs(spec, "--at")
-    for k, v in pairs:
+    for n, (k, v) in enumerate(pairs):
+        if any(k == other for other, _ in pairs[:n]):
+            raise GridValueError(f"--at names {k} twice")
         if k not in names:
             raise GridValueError(f"--at: unknown parameter {k!r}; use {', '.join(names)}")
         try:
