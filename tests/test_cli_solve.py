@@ -98,3 +98,27 @@ def test_debug_shows_the_traceback_instead_of_one_line():
     # --debug is the group's option: after the command name it is the command's (unknown) option
     code, _, err = run(["solve", "--debug", "--alpha", "64", "--C", "0.5"])
     assert code == 2 and "No such option '--debug'" in err and "Traceback" not in err
+
+
+def test_option_defaults_are_the_dataclass_defaults():
+    """Each default is defined once, on Params / FlowSettings: the commands' click defaults
+    (as shown by --help) are those fields' values, whatever they are."""
+    from dataclasses import fields
+
+    from loopsweep.cli.app import cli
+    from loopsweep.cli.main import main  # noqa: F401 - registers the commands
+    from loopsweep.core.flow import FlowSettings
+    from loopsweep.core.params import Params
+
+    P = {f.name: f.default for f in fields(Params)}
+    F = {f.name: f.default for f in fields(FlowSettings)}
+    for cmd in ("solve", "flow"):
+        opts = {p.name: p.default for p in cli.commands[cmd].params}
+        for name in ("beta", "eps", "kappa0", "m", "nmode", "nx", "convention"):
+            assert opts[name] == P[name], (cmd, name)
+    opts = {p.name: p.default for p in cli.commands["flow"].params}
+    for opt, field in (("mobility", "M"), ("t_end", "t_end"), ("dt", "dt"), ("dt0", "dt0"), ("tol", "tol"),
+                       ("filter_P", "filter_P"), ("filter_vn", "filter_vn"), ("filter_order", "filter_order"),
+                       ("dealias", "dealias"), ("stat_tol", "stat_dE"), ("vel_tol", "stat_vel"),
+                       ("max_steps", "max_steps"), ("snapshots", "snapshots")):
+        assert opts[opt] == F[field], opt
