@@ -4,10 +4,15 @@ from __future__ import annotations
 
 import json
 import math
+import os
 
 import click
 
-from .main import BadInput, cli
+from ..core import SEED_NAMES
+from ..core.solve import solve as core_solve
+from ..errors import OutputError, ParamError, StateFileError
+from ..sweep.io.statefile import read_states, write_states
+from .app import cli
 from .options import make_params, model_options
 
 JSON_KEYS = ("seed", "N", "morphology", "E", "E_bend", "E_well", "E_interface", "E_metric", "stable",
@@ -35,12 +40,9 @@ def solve(seeds, solver, tol, as_json, save, force, **kw):
     Example (the paper's Table 1 point):
       loopsweep solve --alpha 1024 --C 0.43 --convention table --nmode 64 --nx 256
     """
-    from ..core import SEED_NAMES
-    from ..core.solve import solve as core_solve
-
     p = make_params(**kw)
     if not (tol > 0 and math.isfinite(tol)):
-        raise BadInput(f"--tol must be a positive number, got {tol:g}")
+        raise ParamError(f"--tol must be a positive number, got {tol:g}")
     if save:
         _check_save_path(save, force)
     names = []
@@ -52,7 +54,7 @@ def solve(seeds, solver, tol, as_json, save, force, **kw):
             elif part in SEED_NAMES:
                 names.append(part)
             else:
-                raise BadInput(f"unknown seed {part!r}; choose from {', '.join(SEED_NAMES)} or all")
+                raise ParamError(f"unknown seed {part!r}; choose from {', '.join(SEED_NAMES)} or all")
     names = list(dict.fromkeys(names))
     rows, states = [], []
     for name in names:
@@ -72,8 +74,6 @@ def solve(seeds, solver, tol, as_json, save, force, **kw):
             click.echo(f"loopsweep: warning: seed {r['seed']}: under-resolved at nmode={p.nmode} "
                        "(coefficients do not decay); rerun with a larger --nmode", err=True)
     if save:
-        from ..sweep.io.statefile import write_states
-
         write_states(save, states)
         click.echo(f"saved {len(states)} state(s) to {save}", err=True)
     return 0
@@ -82,22 +82,19 @@ def solve(seeds, solver, tol, as_json, save, force, **kw):
 def _check_save_path(path: str, force: bool) -> None:
     """Before any solving: the folder must exist, and an existing file is replaced only with
     --force and only if it is a loopsweep state file (never a store or a foreign file)."""
-    import os
-
-    from ..sweep.io.statefile import StateFileError, read_states
-
     folder = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(folder):
-        raise BadInput(f"--save: folder {folder} does not exist")
+        raise OutputError(f"--save: folder {folder} does not exist")
     if os.path.isdir(path):
-        raise BadInput(f"--save: {path} is a folder")
+        raise OutputError(f"--save: {path} is a folder")
     if os.path.exists(path):
         if not force:
-            raise BadInput(f"--save: {path} exists; use --force to replace it, or choose another name")
+            raise OutputError(f"--save: {path} exists; use --force to replace it, or choose another name")
         try:
             read_states(path)
         except StateFileError:
-            raise BadInput(f"--save: {path} exists and is not a loopsweep state file; refusing to replace it") from None
+            raise OutputError(f"--save: {path} exists and is not a loopsweep state file; "
+                              "refusing to replace it") from None
 
 
 def _j(v):
@@ -108,20 +105,25 @@ def _j(v):
 
 def _table(p, rows, solver) -> str:
     head = (f"alpha={p.alpha:g} beta={p.beta:g} eps={p.eps:g} kappa0={p.kappa0:g} m={p.m} C={p.C:g} "
-            f"nmode={p.nmode} nx={p.nx} convention={p.convention} closure={'on' if p.closure else 'off'} solver={solver}")
+            f"nmode={p.nmode} nx={p.nx} convention={p.convention} closure={'on' if p.closure else 'off'} "
+            f"solver={solver}")
     cols = [("seed", "{:<8}"), ("N", "{:>2}"), ("morphology", "{:<10}"), ("E", "{:>11.5g}"), ("E_bend", "{:>10.4g}"),
             ("E_well", "{:>10.4g}"), ("E_interface", "{:>11.4g}"), ("E_metric", "{:>10.4g}"), ("stability", "{:<9}"),
-            ("min_eig", "{:>10.3g}"), ("kkt", "{:>9.2g}"), ("max_residual", "{:>12.2g}"), ("iter", "{:>4}"), ("esc", "{:>3}"),
+            ("min_eig", "{:>10.3g}"), ("kkt", "{:>9.2g}"), ("max_residual", "{:>12.2g}"), ("iter", "{:>4}"),
+            ("esc", "{:>3}"),
             ("wall_ms", "{:>8.1f}"), ("status", "{}")]
     body = []
     for r in rows:
         vals = {**r, "stability": "minimum" if r["stable"] else "saddle" if r["status"] == "converged" else "-",
                 "iter": r["iterations"], "esc": r["escapes"], "wall_ms": 1e3 * r["wall_s"]}
-        flags = (" self-intersecting" if r["self_intersect"] else "") + (" under-resolved" if r["under_resolved"] else "")
+        flags = ((" self-intersecting" if r["self_intersect"] else "")
+                 + (" under-resolved" if r["under_resolved"] else ""))
         body.append([f.format(vals[c]) for c, f in cols[:-1]] + [vals["status"] + flags])
     table = [[c for c, _ in cols]] + body
     widths = [max(len(row[i]) for row in table) for i in range(len(cols))]
     out = [head]
     for row in table:
-        out.append("  ".join(s.rjust(w) if i not in (0, 2, 8, len(cols) - 1) else s.ljust(w) for i, (s, w) in enumerate(zip(row, widths))).rstrip())
+        cells = enumerate(zip(row, widths, strict=True))
+        left = (0, 2, 8, len(cols) - 1)  # text columns
+        out.append("  ".join(s.ljust(w) if i in left else s.rjust(w) for i, (s, w) in cells).rstrip())
     return "\n".join(out)

@@ -13,10 +13,12 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
-
-from loopsweep.cli import figures as F
 from clirun import run
+from loopsweep.cli import plots as F
+from loopsweep.cli.plots import style
 from loopsweep.core.geometry import fine_fields
+from loopsweep.errors import FigureError
+from loopsweep.sweep import plane as SP
 from loopsweep.sweep.io.store import Store, read_results
 
 ALPHAS = [64.0, 256.0, 1024.0]
@@ -85,7 +87,7 @@ def test_phase_map_draws_one_shape_per_cell_inside_its_cell(loaded):
         # coloured by the stored ground state's c (mean of c at the segment ends)
         r = G[(i, j)]
         x = np.concatenate([r.coef_h, r.coef_k, r.coef_c])
-        _, _, c = F.curve(x, F.row_params(df.loc[r.Index]), F.SHAPE_POINTS)
+        _, _, c = F.curve(x, SP.row_params(df.loc[r.Index]), F.SHAPE_POINTS)
         assert np.allclose(lc.get_array(), 0.5 * (c + np.roll(c, -1)))
     # the N = 0 cells are the shaded ones
     assert sorted(res.n0_cells) == sorted(k for k, r in G.items() if r.N == 0)
@@ -104,7 +106,7 @@ def test_boundaries_lie_on_the_edges_where_ground_N_differs(loaded):
     assert {(s.a, s.b) for s in res.segments} == expected
     xe, ye = edges(np.log2(ALPHAS)), edges(CS)
     for s in res.segments:
-        (i, j), (i2, j2) = s.a, s.b
+        (i, j), (i2, _) = s.a, s.b
         assert s.kind == tuple(sorted((G[s.a], G[s.b])))
         if i2 == i + 1:  # vertical edge between horizontal neighbours
             assert s.p0 == pytest.approx((xe[i + 1], ye[j]), abs=1e-12)
@@ -175,21 +177,28 @@ def test_branch_census_light_and_dark(loaded):
 
 
 def test_census_marks_branches_the_resolution_check_rejected(loaded):
+    """A point whose only N-branch failed the 2x-N_mode check is drawn as 3 (unconfirmed) in
+    the N panel, and as 1 (metastable) once confirmed; the expected codes are read off the
+    frame, not off the census."""
     df, meta = loaded
     df = df.copy()
-    # pretend one non-ground branch moved when re-solved at twice the modes
-    cand = df[~df["is_ground_state"]]
-    if not len(cand):
-        pytest.skip("no metastable branch in the tiny store")
-    k = cand.index[0]
-    df.loc[k, "verify_status"] = "moved"
+    ground_N = {(int(r.i), int(r.j)): int(r.N) for r in df[df["is_ground_state"]].itertuples()}
+    per_point = df.groupby(["i", "j", "N"]).size()
+    # a metastable branch alone of its N at its point, at a point whose ground state has another N
+    cand = [k for k, r in df[~df["is_ground_state"]].iterrows()
+            if per_point[(r["i"], r["j"], r["N"])] == 1 and ground_N[(int(r["i"]), int(r["j"]))] != int(r["N"])]
+    assert cand, "the tiny store has metastable branches (fixture changed?)"
+    k = cand[0]
     i, j, N = int(df.loc[k, "i"]), int(df.loc[k, "j"]), int(df.loc[k, "N"])
-    others = df[(df.i == i) & (df.j == j) & (df.N == N) & (df.index != k)]
-    A = F.census_arrays(F.plane(df, meta))[N]
-    if others.empty and not (F.plane(df, meta).ground[i, j] == N):
-        assert A[i, j] == 3
-    df.loc[k, "verify_status"] = "confirmed"
-    assert F.census_arrays(F.plane(df, meta))[N][i, j] in (1, 2)
+    df["verify_status"] = "confirmed"
+    before = SP.census_arrays(SP.plane(df, meta))[N]
+    assert before[i, j] == 1
+    for status in ("moved", "saddle", "failed"):
+        df.loc[k, "verify_status"] = status
+        after = SP.census_arrays(SP.plane(df, meta))[N]
+        assert after[i, j] == 3
+        changed = np.argwhere(after != before)
+        assert changed.tolist() == [[i, j]]  # no other cell of the panel changes
 
 
 def test_energy_cuts_follow_the_store(loaded):
@@ -199,7 +208,7 @@ def test_energy_cuts_follow_the_store(loaded):
     assert res.values == [256.0, 1024.0]  # of the defaults 128, 256, 512, 1024, those on the grid
     for a, per_n in res.curves.items():
         i = ALPHAS.index(a)
-        for N, (C, E, gs) in per_n.items():
+        for N, (_, E, gs) in per_n.items():
             for j in range(len(CS)):
                 sel = df[(df["i"] == i) & (df["j"] == j) & (df["N"] == N)]
                 if len(sel):
@@ -218,18 +227,18 @@ def test_show_draws_one_column_per_branch(loaded):
     counts = df.groupby(["i", "j"]).size()
     (i, j) = counts.idxmax()
     assert counts.max() >= 2
-    pl = F.plane(df, meta)
-    states = F.states_at(pl, int(i), int(j))
+    pl = SP.plane(df, meta)
+    states = SP.states_at(pl, int(i), int(j))
     res = F.show_states(states, "t")
     here = df[(df["i"] == i) & (df["j"] == j)]
     assert len(res.columns) == len(here)
     assert [s.N for s in res.states] == sorted(here["N"])
-    for (top, bot), st, d in zip(res.columns, res.states, res.data):
+    for (top, bot), st, d in zip(res.columns, res.states, res.data, strict=True):
         assert f"N={st.N}" in top.get_title().replace("$", "")
         assert len(bot.lines) >= 3  # c, κ, g
         _, h, k, c = fine_fields(st.x, st.params, 512)
         assert np.allclose(d["c"], c) and np.allclose(d["kappa"], k) and np.allclose(d["g"], h**2)
-        for ln, want in zip(bot.lines[:3], (c, k, h**2)):
+        for ln, want in zip(bot.lines[:3], (c, k, h**2), strict=True):
             assert np.allclose(ln.get_ydata(), want)
         curve = [c_ for c_ in top.collections if c_.get_gid() == "state curve"]
         assert len(curve) == 1 and np.allclose(curve[0].get_array(), 0.5 * (c + np.roll(c, -1)))
@@ -254,7 +263,8 @@ def test_plot_and_show_cli(store, tmp_path):
     df, _ = read_results(store)
     n_here = int(((df["i"] == 1) & (df["j"] == 1)).sum())
     assert len([l for l in out.splitlines() if l.startswith("N=")]) == n_here
-    code, out, err = run(["show", str(store), "--at", "C=0.3,alpha=256", "--branch", "2", "-o", str(tmp_path / "b.pdf")])
+    code, out, err = run(["show", str(store), "--at", "C=0.3,alpha=256", "--branch", "2",
+                          "-o", str(tmp_path / "b.pdf")])
     assert code == 0, err
     assert [l.split()[0] for l in out.splitlines() if l.startswith("N=")] == ["N=2"] * int(
         ((df["i"] == 1) & (df["j"] == 1) & (df["N"] == 2)).sum())
@@ -292,7 +302,8 @@ def test_bad_stores(store, tmp_path):
     pq.write_table(t.drop(["E_metric"]).replace_schema_metadata(t.schema.metadata), tmp_path / "cut.parquet")
     _one_line_error(*run(["plot", str(tmp_path / "cut.parquet"), "-o", str(tmp_path)]), "missing column(s) E_metric")
     pd.DataFrame({"a": [1, 2]}).to_parquet(tmp_path / "foreign.parquet")
-    _one_line_error(*run(["plot", str(tmp_path / "foreign.parquet"), "-o", str(tmp_path)]), "not a loopsweep results file")
+    _one_line_error(*run(["plot", str(tmp_path / "foreign.parquet"), "-o", str(tmp_path)]),
+                    "not a loopsweep results file")
     (tmp_path / "notes.txt").write_text("hello\n")
     _one_line_error(*run(["plot", str(tmp_path / "notes.txt"), "-o", str(tmp_path)]), "not a Parquet file")
     _one_line_error(*run(["plot", str(tmp_path / "nothere.parquet")]), "no such file")
@@ -322,13 +333,14 @@ def test_show_bad_points(store, tmp_path, args, needle):
 
 
 def test_plot_bad_cut(store, tmp_path):
-    _one_line_error(*run(["plot", str(store), "-o", str(tmp_path), "--cut", "alpha=100"]), "alpha=100 is not a grid value")
+    _one_line_error(*run(["plot", str(store), "-o", str(tmp_path), "--cut", "alpha=100"]),
+                    "alpha=100 is not a grid value")
     _one_line_error(*run(["plot", str(store), "-o", str(tmp_path), "--cut", "C=0.3"]), "use --cut alpha=VALUE")
     _one_line_error(*run(["plot", str(store), "-o", str(tmp_path), "--only", "maps"]), "unknown figure 'maps'")
 
 
 def test_grid_values_match_to_the_digits_given():
-    from loopsweep.cli.plot_cmd import match_value
+    from loopsweep.sweep.lookup import match_value
 
     paper_C = [0.3 * k / (2 * np.pi) for k in range(1, 21)]
     assert match_value("C", "0.43", paper_C) == 8  # 0.4297: C_total = 2.7
@@ -344,7 +356,7 @@ def test_grid_values_match_to_the_digits_given():
 def test_at_values_name_a_grid_value_only_within_one_percent():
     """To the digits written is not enough: 0.4775 rounds to 0.5 at one digit but is 4.5 %
     off, so C=0.5 must not name it (it used to)."""
-    from loopsweep.cli.plot_cmd import match_value
+    from loopsweep.sweep.lookup import match_value
 
     grid = [0.382, 0.4775, 0.573]
     with pytest.raises(Exception, match="C=0.5 is not a grid value"):
@@ -366,23 +378,20 @@ def _flow_file(path):
 
 
 def test_flow_file_dispatch(tmp_path, monkeypatch):
-    import types
+    from loopsweep.cli.plots import flow as flow_figure
 
     _flow_file(tmp_path / "f.parquet")
     calls = []
-    fake = types.ModuleType("loopsweep.cli.figures_flow")
-    fake.plot_flow = lambda path, outdir, fmt: calls.append((path, outdir, fmt)) or [f"{outdir}/flow.{fmt}"]
-    monkeypatch.setitem(sys.modules, "loopsweep.cli.figures_flow", fake)
+    fake = lambda path, outdir, fmt: calls.append((path, outdir, fmt)) or [f"{outdir}/flow.{fmt}"]  # noqa: E731
+    monkeypatch.setattr(flow_figure, "plot_flow", fake)
     code, out, err = run(["plot", str(tmp_path / "f.parquet"), "-o", str(tmp_path / "o"), "--format", "pdf"])
     assert code == 0, err
     assert calls == [(str(tmp_path / "f.parquet"), str(tmp_path / "o"), "pdf")]
     assert out.strip() == f"{tmp_path / 'o'}/flow.pdf"
-    monkeypatch.setitem(sys.modules, "loopsweep.cli.figures_flow", None)  # the module is absent
-    _one_line_error(*run(["plot", str(tmp_path / "f.parquet"), "-o", str(tmp_path / "o")]), "no flow plotter")
 
 
 def test_grid_command_does_not_import_matplotlib():
-    code = ("import sys; from loopsweep.cli.main import _register, cli; _register(); "
+    code = ("import sys; from loopsweep.cli.main import cli; "
             "import loopsweep.sweep.engine, loopsweep.sweep.io.store; "
             "print(sorted(m for m in sys.modules if m.split('.')[0] == 'matplotlib'))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
@@ -428,11 +437,11 @@ def test_plane_refuses_rows_it_cannot_draw(loaded, what, needle):
     df, meta = loaded
     d, k = _corrupt(df, what)
     where = f"alpha=256, C=0.45 (branch {int(d.loc[k, 'branch'])}, N={int(d.loc[k, 'N'])})"
-    with pytest.raises(F.FigureError, match="corrupt row at ") as e:
-        F.plane(d, meta)
+    with pytest.raises(FigureError, match="corrupt row at ") as e:
+        SP.plane(d, meta)
     assert where in str(e.value) and needle in str(e.value)
     for fn in (F.phase_map, F.energy_fractions, F.branch_census, F.energy_cuts):
-        with pytest.raises(F.FigureError):
+        with pytest.raises(FigureError):
             fn(d, meta)
 
 
@@ -454,7 +463,7 @@ def test_plot_and_show_refuse_corrupt_stores(loaded, tmp_path, monkeypatch, what
 
 
 def test_fmt_of_a_non_finite_number_is_text():
-    assert F._fmt(float("nan")) == r"\mathrm{nan}" and F._fmt(float("inf")) == r"\mathrm{inf}"
+    assert style.math_num(float("nan")) == r"\mathrm{nan}" and style.math_num(float("inf")) == r"\mathrm{inf}"
 
 
 def test_show_refuses_non_finite_states(tmp_path, monkeypatch):

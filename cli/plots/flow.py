@@ -8,9 +8,12 @@ import os
 
 import numpy as np
 
-COLORS = {"c": "#d62728", "k": "#ff7f0e", "g": "#2ca02c"}
-ENERGY_STYLE = [("E", "E", "k", "-"), ("E_bend", "E_bend", "#ff7f0e", "-"), ("E_well", "E_well", "#1f77b4", "-"),
-                ("E_interface", "E_interface", "#9467bd", "-"), ("E_metric", "E_metric", "#2ca02c", "-")]
+from ...core.geometry import embedding, fine_fields
+from ...core.params import Params
+from ...errors import FlowFileError
+from ...sweep.io.flowfile import read_flow
+from .style import ENERGY_STYLE
+from .style import FLOW_COLORS as COLORS
 
 
 def _choose(ts: np.ndarray, n: int, must=()) -> list[int]:
@@ -40,11 +43,6 @@ def plot_flow(path: str, outdir: str, fmt: str = "png", inset_times=None, curves
     import matplotlib.pyplot as plt
     from matplotlib.collections import LineCollection
 
-    from ..core.geometry import embedding, fine_fields
-    from ..core.params import Params
-    from ..errors import FlowFileError
-    from ..sweep.io.flowfile import read_flow
-
     df, meta = read_flow(path)
     try:
         p = Params.from_dict(meta["params"])
@@ -57,7 +55,7 @@ def plot_flow(path: str, outdir: str, fmt: str = "png", inset_times=None, curves
     X = []
     for n, r in snaps.iterrows():
         parts = [np.asarray(r[c] if r[c] is not None else [], float) for c in ("coef_h", "coef_k", "coef_c")]
-        for c, a in zip(("coef_h", "coef_k", "coef_c"), parts):
+        for c, a in zip(("coef_h", "coef_k", "coef_c"), parts, strict=True):
             if a.size != p.n_coef:
                 raise FlowFileError(f"{path}: snapshot at t={ts[n]:.6g} has {a.size} {c} coefficients, expected "
                                     f"{p.n_coef} (2·nmode+1 for nmode={p.nmode})")
@@ -112,7 +110,7 @@ def plot_flow(path: str, outdir: str, fmt: str = "png", inset_times=None, curves
     lo = min(min(f[3].min(), f[2].min(), (f[1] ** 2).min()) for f in fields)
     hi = max(max(f[3].max(), f[2].max(), (f[1] ** 2).max()) for f in fields)
     step = 0.55 * (hi - lo)
-    for row, (i, (sig, h, k, c)) in enumerate(zip(wf, fields)):
+    for row, (i, (sig, h, k, c)) in enumerate(zip(wf, fields, strict=True)):
         off = row * step
         ax.plot(sig, c + off, color=COLORS["c"], lw=1.3, label="c" if row == 0 else None)
         ax.plot(sig, k + off, color=COLORS["k"], lw=1.1, label="κ" if row == 0 else None)
