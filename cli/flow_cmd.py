@@ -34,6 +34,7 @@ import tempfile
 
 import click
 
+from ..core.seeds import PROFILES, seed_help
 from ..errors import FlowFileError
 from .main import BadInput, cli
 from .options import model_options
@@ -47,8 +48,8 @@ PARAM_NAMES = ("alpha", "beta", "eps", "kappa0", "m", "C", "nmode", "nx")
 @cli.command()
 @model_options(required=())
 @click.option("--seed", "seed_name", default=None,
-              help="start from a named seed: uniform (h≡1, κ≡m, c≡C), circle, acorn, peanut, polygon")
-@click.option("--profile", type=click.Choice(["sharp", "cosine"]), default="sharp",
+              help="start from a named seed: " + seed_help())
+@click.option("--profile", type=click.Choice(PROFILES), default="sharp",
               help="c profile of the acorn/peanut/polygon seeds: sharp tanh domains, or solve's cosine seed")
 @click.option("--state", "state_file", default=None, type=click.Path(dir_okay=False),
               help="start from a state written by 'loopsweep solve --save' (parameters taken from it)")

@@ -7,6 +7,9 @@ import math
 
 import click
 
+from ..core.seeds import SEED_NAMES
+from ..core.solve import SOLVERS
+from ..core.solvers import solver_help
 from .main import BadInput, cli
 from .options import make_params, model_options
 
@@ -17,9 +20,8 @@ JSON_KEYS = ("seed", "N", "morphology", "E", "E_bend", "E_well", "E_interface", 
 @cli.command()
 @model_options()
 @click.option("--seed", "seeds", multiple=True, default=("all",),
-              help="start: circle, acorn, peanut, polygon or all (repeatable)")
-@click.option("--solver", type=click.Choice(["newton", "trust-constr", "trust-constr-bfgs", "slsqp"]),
-              default="newton", help="newton = fast Newton SQP (default); trust-constr = the paper's method")
+              help=f"start: {', '.join(SEED_NAMES)} or all (repeatable)")
+@click.option("--solver", type=click.Choice(SOLVERS), default="newton", help=solver_help())
 @click.option("--tol", type=float, default=1e-8, help="stop at this KKT residual ‖∇E − Jᵀλ‖∞")
 @click.option("--json", "as_json", is_flag=True, help="print a JSON array, one object per seed")
 @click.option("--save", type=click.Path(dir_okay=False), default=None,
@@ -35,7 +37,6 @@ def solve(seeds, solver, tol, as_json, save, force, **kw):
     Example (the paper's Table 1 point):
       loopsweep solve --alpha 1024 --C 0.43 --convention table --nmode 64 --nx 256
     """
-    from ..core import SEED_NAMES
     from ..core.solve import solve as core_solve
 
     p = make_params(**kw)

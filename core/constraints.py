@@ -25,8 +25,8 @@ NAMES = ("turning", "mass", "closure_x", "closure_y")
 
 class _Closure(NamedTuple):
     theta: np.ndarray
-    Qh: np.ndarray  # (Nx, nc) dθ/dĥ
-    Qk: np.ndarray  # (Nx, nc) dθ/dκ̂
+    Qh: np.ndarray | None  # (Nx, nc) dθ/dĥ (None when built without derivatives)
+    Qk: np.ndarray | None  # (Nx, nc) dθ/dκ̂
 
 
 def _closure_geom(g: Grid, o: Ops, with_derivs: bool) -> _Closure:
@@ -70,6 +70,7 @@ def _jacobian(g: Grid, p: Params, o: Ops, cl: _Closure | None) -> np.ndarray:
     J[1, :nc] = w * g.c @ o.B / (2 * np.pi)
     J[1, 2 * nc :] = w * g.h @ o.B / (2 * np.pi)
     if p.closure:
+        assert cl is not None  # built whenever p.closure
         ct, st = np.cos(cl.theta), np.sin(cl.theta)
         for row, (val, dval) in ((2, (ct, -st)), (3, (st, ct))):
             # ∂/∂θ of Σ w h ψ(θ), pulled back through θ = A q: r·Qh = ((Aᵀr)κ)·B, r·Qk = ((Aᵀr)h)·B
@@ -90,6 +91,7 @@ def lagrangian_hess(g: Grid, lam: np.ndarray, p: Params, o: Ops, cl: _Closure | 
     H[:nc, 2 * nc :] = S[1]
     H[2 * nc :, :nc] = S[1].T
     if p.closure:
+        assert cl is not None
         add_closure_dense(H, g, lam, o, cl, 1.0)
     return H
 
@@ -101,6 +103,7 @@ def gram_coeffs(g: Grid, lam: np.ndarray, p: Params, o: Ops, cl: _Closure | None
     dk = np.full(o.nx, float(lam[0]))
     dc = np.full(o.nx, lam[1] / (2 * np.pi))
     if p.closure:
+        assert cl is not None
         # ∂Φ/∂q · d²q with d²q = 2 dh dκ pointwise -> (h, κ) block Bᵀ diag(gq) B, where
         # Φ = Σ w h ψ(θ), ψ = λx cos θ + λy sin θ, θ = A q, q = κ h and gq = ∂Φ/∂q = Aᵀ(w h ψ')
         dpsi = -lam[2] * np.sin(cl.theta) + lam[3] * np.cos(cl.theta)
@@ -114,6 +117,7 @@ def add_closure_dense(H: np.ndarray, g: Grid, lam: np.ndarray, o: Ops, cl: _Clos
     ct, st = np.cos(cl.theta), np.sin(cl.theta)
     psi = lam[2] * ct + lam[3] * st  # ψ'' = −ψ
     dpsi = -lam[2] * st + lam[3] * ct
+    assert cl.Qh is not None and cl.Qk is not None  # the Hessian path builds the derivatives
     Q = np.hstack([cl.Qh, cl.Qk])  # dθ/d(ĥ, κ̂), (Nx, 2nc)
     # dθᵀ diag(w h ψ'') dθ
     H[: 2 * nc, : 2 * nc] += Q.T @ ((-sign * w * g.h * psi)[:, None] * Q)

@@ -14,7 +14,8 @@ with one more row in J for the step only: tᵀp = 0, t the σ-shift generator (t
 exact zero mode of E and g; pinning the phase of the step keeps K well conditioned),
 then a fraction-to-boundary cap keeps h ≥ 0.5·h on the grid (E is unbounded below once
 h < 0), a step cap keeps |Δc| ≤ 0.3 on the grid (a trust radius: near a saddle the
-regularised step can be huge along the negative-curvature direction), and a backtracking Armijo search on E along x + t p, each trial point projected
+regularised step can be huge along the negative-curvature direction), and a backtracking
+Armijo search on E along x + t p, each trial point projected
 back onto g = 0 by min-norm Gauss–Newton (chord) steps x ← x − Jᵀ(JJᵀ)⁻¹g(x).  Because
 every iterate is feasible, E itself is the merit function and the constraint residuals at
 the end are at round-off.
@@ -32,10 +33,13 @@ import numpy as np
 from scipy.linalg.lapack import dpotrf, dpotrs
 
 from .problem import Problem
-from .result import Result
+from .result import Result, Status
+from .solvers import SolverDef, register
 from .stability import shift_generator
 
-DC_MAX = 0.3  # largest change of c on the grid in one step (c lives in [0, 1]); 0.1 cost 15 % more iterations from seeds, with the same minima
+# largest change of c on the grid in one step (c lives in [0, 1]); 0.1 cost 15 % more
+# iterations from seeds, with the same minima
+DC_MAX = 0.3
 DELTA_DECAY, DELTA_GROW = 16.0, 4.0  # inertia-correction restart and growth factors
 SKIP_ZERO, ZERO_RETRY = True, 1e-5
 H_KEEP = 0.5  # a step may at most halve h at any grid point (fraction to the boundary h = 0)
@@ -56,7 +60,8 @@ def project(prob: Problem, x: np.ndarray, J: np.ndarray | None = None, max_iter:
     return x, ok
 
 
-def _project(prob: Problem, x: np.ndarray, J: np.ndarray | None, max_iter: int = 30) -> tuple[np.ndarray, np.ndarray, bool]:
+def _project(prob: Problem, x: np.ndarray, J: np.ndarray | None,
+             max_iter: int = 30) -> tuple[np.ndarray, np.ndarray, bool]:
     """project(), also returning g at the returned x (the solver's next iterate needs it)."""
     x = np.array(x, dtype=float)
     g = prob.constraints(x)
@@ -95,18 +100,38 @@ def _project(prob: Problem, x: np.ndarray, J: np.ndarray | None, max_iter: int =
     return x, g, bool(norm <= CTOL)
 
 
-def newton_sqp(prob: Problem, x0: np.ndarray, tol: float = 1e-8, max_iter: int = 200, trace: list | None = None) -> Result:
+def newton_sqp(prob: Problem, x0: np.ndarray, tol: float = 1e-8, max_iter: int = 200) -> Result:
+    """Minimise E on g = 0 from x0 by the feasible-path Newton SQP of the module docstring.
+
+    Parameters
+    ----------
+    prob : Problem
+        The program (parameters, operators, evaluation counters).
+    x0 : ndarray
+        Start; projected onto g = 0 first.
+    tol : float
+        Stop when ‖P(∇E − Jᵀλ)‖∞ ≤ tol and ‖g‖∞ ≤ CTOL.
+    max_iter : int
+        Iteration limit.
+
+    Returns
+    -------
+    Result
+        Status converged, max_iter, line_search_failed, singular, h_collapse, nan,
+        h_nonpositive or infeasible.
+    """
     t0 = time.perf_counter()
     n = prob.n
     x, ok = project(prob, x0)
     if not ok or prob.min_h(x) <= 0:
-        return Result.failed(x, "infeasible", "could not project the start onto the constraints with h > 0", prob, t0)
+        return Result.failed(x, Status.INFEASIBLE, "could not project the start onto the constraints with h > 0",
+                             prob, t0)
     delta_min = 1e-12
     delta = 0.0
     last_delta = 0.0
     nit = 0
     E, grad = prob.energy_grad(x)
-    status, message = "max_iter", f"no convergence in {max_iter} iterations"
+    status, message = Status.MAX_ITER, f"no convergence in {max_iter} iterations"
     evals = None
     g = None  # g(x), carried over from the line search's projection
     for nit in range(1, max_iter + 1):
@@ -115,10 +140,10 @@ def newton_sqp(prob: Problem, x0: np.ndarray, tol: float = 1e-8, max_iter: int =
             g = prob.constraints(x)
         lam, kkt, kkt_shift = prob.kkt(x, grad, J)
         if not (np.isfinite(E) and np.isfinite(kkt)):
-            status, message = "nan", "energy or gradient is not finite"
+            status, message = Status.NAN, "energy or gradient is not finite"
             break
         if kkt <= tol and np.max(np.abs(g)) <= CTOL:
-            status, message = "converged", f"KKT residual {kkt:.2e} <= {tol:g}"
+            status, message = Status.CONVERGED, f"KKT residual {kkt:.2e} <= {tol:g}"
             nit -= 1
             # E, ∇E, g, J and λ at this x are final: Result.finish need not recompute them
             evals = (E, grad, g, lam, kkt, kkt_shift)
@@ -175,7 +200,7 @@ def newton_sqp(prob: Problem, x0: np.ndarray, tol: float = 1e-8, max_iter: int =
             delta = d_try if d_try > 0 else delta
             last_delta = d_try
         if cf is None:
-            status, message = "singular", "inertia correction failed"
+            status, message = Status.SINGULAR, "inertia correction failed"
             break
         UV = dpotrs(cf, np.column_stack([grad, Ja.T])[::-1], lower=1)[0][::-1]
         u, V = UV[:, 0], UV[:, 1:]
@@ -184,7 +209,7 @@ def newton_sqp(prob: Problem, x0: np.ndarray, tol: float = 1e-8, max_iter: int =
         # fraction to boundary on the grid values of h: h + t·dh ≥ H_KEEP·h
         h = prob.o.B @ x[: prob.o.nc]
         if float(h.min()) < H_COLLAPSE:
-            status, message = "h_collapse", f"min h = {h.min():.2e} < {H_COLLAPSE:g}: the filament pinches"
+            status, message = Status.H_COLLAPSE, f"min h = {h.min():.2e} < {H_COLLAPSE:g}: the filament pinches"
             break
         dh = prob.o.B @ p[: prob.o.nc]
         neg = dh < 0
@@ -208,9 +233,11 @@ def newton_sqp(prob: Problem, x0: np.ndarray, tol: float = 1e-8, max_iter: int =
         if not accepted:
             # never "converged" above tol: a stall is a recorded failure (it did not occur in
             # the 3738 solves of the paper's (α, C) census)
-            status, message = "line_search_failed", f"no decrease along the Newton direction (KKT {kkt:.2e} > {tol:g})"
+            status = Status.LINE_SEARCH_FAILED
+            message = f"no decrease along the Newton direction (KKT {kkt:.2e} > {tol:g})"
             break
-        if trace is not None:
-            trace.append({"it": nit, "E": Et, "kkt": kkt, "t": t, "tmax": tmax, "delta": d_try, "scale": scale})
         x, E, grad, g = xt, Et, gt, gc
     return Result.finish(x, status, message, nit, prob, t0, evals)
+
+
+register(SolverDef("newton", "fast Newton SQP (default)", newton_sqp))

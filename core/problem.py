@@ -99,7 +99,7 @@ class Problem:
         r = grad - J.T @ lam
         t = np.concatenate([self.o.Dc @ blk for blk in x.reshape(3, self.o.nc)])
         tn = np.linalg.norm(t)
-        if tn > 1e-8 * max(1.0, np.linalg.norm(x)):
+        if tn > 1e-8 * max(1.0, float(np.linalg.norm(x))):
             t = t / tn
             rs = float(r @ t)
             r = r - rs * t

@@ -16,18 +16,20 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import geometry
-from .newton import newton_sqp, project
+from . import reference as _reference  # noqa: F401  (registers the SciPy reference solvers)
+from .newton import project
 from .params import Params
 from .problem import Problem
-from .result import Result
+from .result import Result, Status
 from .seeds import comply, seed
-from .stability import EIG_TOL, certificate
+from .solvers import SOLVER_REGISTRY, get_solver
+from .stability import certificate
 
 # A small push: large enough to leave the saddles neighbourhood, small enough that the
 # re-minimisation lands in the nearest minimum rather than jumping branches.
 ESCAPE_DC = 0.005
 
-SOLVERS = ("newton", "trust-constr", "trust-constr-bfgs", "slsqp")
+SOLVERS = tuple(SOLVER_REGISTRY)  # newton, trust-constr, trust-constr-bfgs, slsqp (registration order)
 
 
 @dataclass
@@ -45,17 +47,26 @@ class Solution:
 
     @property
     def x(self) -> np.ndarray:
+        """The final state."""
         return self.result.x
 
     @property
-    def status(self) -> str:
+    def status(self) -> Status:
+        """The minimisation outcome (a str enum)."""
         return self.result.status
 
     @property
     def E(self) -> float:
+        """The final energy (NaN if there is none)."""
         return self.result.energies.get("E", float("nan"))
 
     def summary(self) -> dict:
+        """One flat row: N, morphology, E and its parts, certificate, residuals, work, status (plain str).
+
+        Returns
+        -------
+        dict
+        """
         r = self.result
         e = r.energies
         return {
@@ -72,29 +83,78 @@ class Solution:
             "max_residual": float(r.max_residual),
             "iterations": int(r.nit),
             "wall_s": float(self.wall_s),
-            "status": r.status,
+            "status": str(r.status),
         }
 
 
-def minimise(p: Params, x0: np.ndarray, solver: str = "newton", tol: float = 1e-8, prob: Problem | None = None) -> Result:
+def minimise(p: Params, x0: np.ndarray, solver: str = "newton", tol: float = 1e-8,
+             prob: Problem | None = None) -> Result:
+    """One run of a registered solver (no certificate, no saddle escape).
+
+    Parameters
+    ----------
+    p : Params
+        Model parameters.
+    x0 : ndarray
+        Start (projected onto g = 0 by the solver).
+    solver : str
+        A name in ``SOLVERS``.
+    tol : float
+        KKT tolerance.
+    prob : Problem, optional
+        Reuse this problem (and its evaluation counters).
+
+    Returns
+    -------
+    Result
+    """
     prob = prob or Problem(p)
-    if solver == "newton":
-        return newton_sqp(prob, x0, tol=tol)
-    from .reference import scipy_solve  # the paper's method and friends, kept as references
-
-    return scipy_solve(prob, x0, solver, tol=tol)
+    return get_solver(solver).run(prob, x0, tol)
 
 
-def start_vector(p: Params, start) -> np.ndarray:
+def start_vector(p: Params, start: str | np.ndarray) -> np.ndarray:
+    """The coefficient vector of a start: a seed name, or a warm start made compliant.
+
+    Parameters
+    ----------
+    p : Params
+        Model parameters.
+    start : str or ndarray
+        A name in ``SEED_NAMES`` or a coefficient vector (any N_mode).
+
+    Returns
+    -------
+    ndarray
+    """
     if isinstance(start, str):
         return seed(start, p)
     return comply(np.asarray(start, float), p)
 
 
-def solve(p: Params, start="circle", solver: str = "newton", tol: float = 1e-8, max_escapes: int = 4,
-          certify: bool = True) -> Solution:
-    if solver not in SOLVERS:
-        raise ValueError(f"unknown solver {solver!r}; choose from {', '.join(SOLVERS)}")
+def solve(p: Params, start: str | np.ndarray = "circle", solver: str = "newton", tol: float = 1e-8,
+          max_escapes: int = 4, certify: bool = True) -> Solution:
+    """Minimise, certify, escape saddles and classify at one parameter point.
+
+    Parameters
+    ----------
+    p : Params
+        Model parameters and resolution.
+    start : str or ndarray
+        A seed name (``SEED_NAMES``) or a warm-start coefficient vector.
+    solver : str
+        A name in ``SOLVERS``.
+    tol : float
+        KKT tolerance.
+    max_escapes : int
+        At most this many pushes off a certified saddle.
+    certify : bool
+        Compute the stability certificate (and escape saddles); False leaves ``stable`` False.
+
+    Returns
+    -------
+    Solution
+    """
+    get_solver(solver)  # unknown names fail before any work
     t0 = time.perf_counter()
     prob = Problem(p)
     x0 = start_vector(p, start)

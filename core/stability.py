@@ -46,7 +46,7 @@ def certificate(prob: Problem, x: np.ndarray, lam: np.ndarray | None = None, k: 
     HL = prob.lagrangian_hess(x, lam)
     t = shift_generator(x, prob)
     A = J.T
-    if np.linalg.norm(t) > 1e-10 * max(1.0, np.linalg.norm(x)):
+    if np.linalg.norm(t) > 1e-10 * max(1.0, float(np.linalg.norm(x))):
         A = np.hstack([A, t[:, None]])
     # Zᵀ ∇²L Z by Householder reflections (LAPACK ormqr on both sides, O(k n²)) instead of
     # forming Z: 10x cheaper than two dense GEMMs at N_mode = 32

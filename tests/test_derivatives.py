@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-
 from loopsweep.core import constraints as cons
 from loopsweep.core import energy
 from loopsweep.core.params import Params

@@ -11,12 +11,19 @@ import json
 
 import numpy as np
 import pytest
-
 from loopsweep.core import Params, energy_parts, solve
 from loopsweep.core import constraints as cons
 from loopsweep.core.energy import d2W, energy_grad
-from loopsweep.core.flow import (ENERGY_SLACK, FlowSettings, Mobility, energy_forces, paper_velocities, rhs,
-                                 run_flow, start_state)
+from loopsweep.core.flow import (
+    ENERGY_SLACK,
+    FlowSettings,
+    Mobility,
+    energy_forces,
+    paper_velocities,
+    rhs,
+    run_flow,
+    start_state,
+)
 from loopsweep.core.seeds import uniform_h
 
 LEFT = Params(alpha=64, C=0.43)  # the paper's left panel (β = 20, ε = 0.05, κ0 = 3, m = 1)
@@ -242,7 +249,7 @@ def test_cahn_hilliard_linear_growth_rates():
     assert theory[0] > 0 and theory[-1] < 0  # growing and decaying modes are both tested
     # residual coupling through h is O(α c0² |W''|/β) ≈ 1e-5 relative (measured 1e-5; the
     # decaying k = 6 3e-5); k = 5 is nearly neutral (ω ≈ 3.5e-4), so it gets an absolute bound
-    for k, th, me in zip(ks, theory, measured):
+    for k, th, me in zip(ks, theory, measured, strict=True):
         assert abs(me - th) <= 1e-4 * abs(th) + 2e-6, (k, th, me)
 
 
@@ -283,11 +290,10 @@ def test_cli_flow_from_a_saved_state_and_a_results_file(tmp_path):
     assert code == 0, err
     assert "(stationary)" in stdout and "N: 4 -> 4" in stdout  # a minimum stays put
     # a one-branch results file with the store's schema, written by the store itself
-    from loopsweep.sweep.statefile import read_states
-    from loopsweep.sweep.store import BRANCH_SCHEMA, FORMAT, META_KEY, VERSION
-
     import pyarrow as pa
     import pyarrow.parquet as pq
+    from loopsweep.sweep.statefile import read_states
+    from loopsweep.sweep.store import BRANCH_SCHEMA, FORMAT, META_KEY, VERSION
 
     s = read_states(str(st))[0]
     p, x = s["params"], s["x"]
@@ -353,7 +359,6 @@ QUICK = ["flow", "--alpha", "64", "--C", "0.43", "--nmode", "8", "--nx", "32", "
 def _results_store(path):
     import pyarrow as pa
     import pyarrow.parquet as pq
-
     from loopsweep.sweep.store import BRANCH_SCHEMA, FORMAT, META_KEY, VERSION
 
     t = pa.Table.from_pylist([], schema=BRANCH_SCHEMA)

@@ -1,8 +1,6 @@
 """Geometry and classification against constructed shapes."""
 
 import numpy as np
-import pytest
-
 from loopsweep.core import Params
 from loopsweep.core.geometry import count_interfaces, embedding, self_intersects
 from loopsweep.core.spectral import ops
@@ -11,7 +9,8 @@ from loopsweep.core.spectral import ops
 def test_self_intersection_of_known_curves():
     t = np.linspace(0, 2 * np.pi, 256, endpoint=False)
     assert not self_intersects(np.cos(t), np.sin(t))  # circle
-    assert not self_intersects((1 + 0.3 * np.cos(2 * t)) * np.cos(t), (1 + 0.3 * np.cos(2 * t)) * np.sin(t))  # peanut-like
+    r = 1 + 0.3 * np.cos(2 * t)  # peanut-like
+    assert not self_intersects(r * np.cos(t), r * np.sin(t))
     assert self_intersects(np.sin(t), np.sin(t) * np.cos(t))  # lemniscate (figure 8)
     # limaçon with an inner loop: r = 0.5 + cos t crosses itself at the origin
     r = 0.5 + np.cos(t)

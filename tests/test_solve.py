@@ -2,16 +2,18 @@
 theory, a circle's analytic energy, N_mode convergence, constraint invariants, the
 stability certificate, the closure comparison and the issue's hard cases."""
 
+import json
 import math
 
 import numpy as np
 import pytest
-
-from loopsweep.core import Params, solve
-from loopsweep.core.energy import energy_parts
-from loopsweep.core.newton import project
+from loopsweep.core import SEED_NAMES, SEED_REGISTRY, SOLVER_REGISTRY, SOLVERS, Params, solve
+from loopsweep.core.energy import W
+from loopsweep.core.geometry import count_interfaces, fine_fields
+from loopsweep.core.newton import CTOL, project
 from loopsweep.core.problem import Problem
-from loopsweep.core.seeds import seed, uniform_energy, uniform_h
+from loopsweep.core.result import STATUS_MESSAGES, Status
+from loopsweep.core.seeds import PROFILES, START_SEEDS, seed, sharp_state, start_state, uniform_energy, uniform_h
 
 TABLE_POINT = dict(alpha=1024, beta=20, eps=0.05, kappa0=3, C=0.43, m=1)
 
@@ -64,7 +66,8 @@ TABLE1 = {
     4: dict(E=2.5e1, E_bend=5.2e-1, E_well=1.2e1, E_interface=1.2e1, E_metric=5.4e-4),
     6: dict(E=3.7e1, E_bend=5.2e-1, E_well=1.8e1, E_interface=1.8e1, E_metric=5.4e-4),
 }
-SEED_FOR = {0: "circle", 2: "acorn", 4: "peanut", 6: "polygon"}
+# the minimiser seed aiming at each interface count N = 2·domains (circle, acorn, peanut, polygon)
+SEED_FOR = {2 * d.domains: name for name, d in SEED_REGISTRY.items() if d.minimiser}
 
 
 @pytest.fixture(scope="module")
@@ -191,9 +194,17 @@ def test_uniform_seed_at_spinodal_point():
     """At α = 1024, C = 0.43 (table) the best uniform state has h ≈ 0.45 (c = C/h ≈ 0.95,
     outside the spinodal), while the naive c ≡ C, h ≡ 1 is spinodal (W''(0.43) < 0)."""
     p = Params(**TABLE_POINT, nmode=32, nx=128, convention="table")
-    assert uniform_h(p) == pytest.approx(0.45, abs=0.01)
-    c = 0.43
-    assert 0.5 * (1 - 6 * c + 6 * c * c) < 0
+    h = uniform_h(p)
+    assert h == pytest.approx(0.45, abs=0.01)
+
+    def d2W_fd(c: float) -> float:
+        # W'' by a central second difference of the model's W (not its coded d2W); the O(δ²)
+        # error is ~1e-6 and round-off ~eps/δ² ~ 1e-8, while |W''| ≥ 0.2 at both points
+        d = 1e-4
+        return float((W(c + d) - 2 * W(c) + W(c - d)) / d**2)
+
+    assert d2W_fd(p.C) < -0.1  # W''(0.43) = ½(1 − 6c + 6c²) = −0.235: spinodal
+    assert d2W_fd(p.C / h) > 0.1  # c = C/h ≈ 0.95: outside the spinodal (W'' ≈ 0.37)
     sol = solve(p, "circle")
     assert sol.stable and sol.info["N"] == 0 and sol.info["h_min"] > 0
 
@@ -219,7 +230,7 @@ def test_energy_converges_geometrically_in_nmode():
     assert err[0] > 1e-5
     # each +4 modes cuts the error by ≥ 20x (measured ~100x); algebraic convergence of
     # order k would give (n/(n+4))^k, under 10x for k ≤ 4 at these n
-    for a, b in zip(err, err[1:]):
+    for a, b in zip(err, err[1:], strict=False):
         assert b < a / 20 or b < 1e-12
 
 
@@ -268,8 +279,6 @@ def test_hard_cases_are_clean(name, kw):
 def test_diffuse_profile_count_is_stable():
     """ε = 0.15: the N count of the minimum does not depend on resolution or the
     hysteresis band (no flicker on a diffuse profile)."""
-    from loopsweep.core.geometry import count_interfaces, fine_fields
-
     counts = set()
     for n in (16, 32):
         p = Params(alpha=64, C=0.5, eps=0.15, nmode=n, nx=4 * n)
@@ -334,3 +343,105 @@ def test_h_stays_positive_where_scipy_fails():
             assert b.info["h_min"] > 0 and np.isfinite(b.E) and b.result.kkt <= 1e-7
         else:
             assert not b.result.success
+
+
+# -- every registered solver and seed on problems with known answers -------------------------------
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_every_solver_finds_the_analytic_circle(solver):
+    """From the flat state h ≡ 1, κ ≡ m, c ≡ C (not a KKT point: de/dh ≠ 0 there) every solver
+    reaches the circle of the 1-D analytic optimum uniform_h (C = 0.1: c = C/h outside the
+    spinodal, so the circle is the minimum; see test_circle_analytic).
+
+    E is second order in the KKT residual: even SLSQP's 3e-7 moves E by ≲ 1e-13 relative
+    (measured ≤ 1.2e-14 for all four), so rel 1e-9 leaves four decades and still catches a
+    solver stopping on a wrong h (a 1e-4 change of h moves E by ~1e-8 relative).  SLSQP stops
+    on its own ftol slightly above 10·tol in KKT; its status then says not_converged, which is
+    the honest verdict and is accepted for the reference solvers only (KKT ≤ 1e-6)."""
+    p = Params(alpha=7.0, C=0.1, nmode=8, nx=32)
+    x0 = SEED_REGISTRY["uniform"].build(p, None)
+    sol = solve(p, x0, solver=solver)
+    if solver == "newton":
+        assert sol.status == Status.CONVERGED
+    else:
+        assert SOLVER_REGISTRY[solver].reference
+        assert sol.status in (Status.CONVERGED, Status.NOT_CONVERGED), sol.result.message
+        assert sol.result.kkt <= 1e-6
+    assert sol.E == pytest.approx(float(uniform_energy(uniform_h(p), p)), rel=1e-9)
+    assert sol.info["N"] == 0 and sol.info["h_min"] > 0
+    assert sol.result.max_residual <= 1e-10  # constraint residuals at round-off (O(1) sums)
+    assert sol.status != Status.CONVERGED or sol.stable
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_every_solver_holds_the_table1_peanut(table_solutions, solver):
+    """Table 1, N = 4 (α = 1024, C = 0.43, 'table', N_mode = 64): every solver, started on the
+    Newton minimum, accepts it — status converged by our own KKT test (≤ 10·tol), not only by
+    the solver's — and stays there: the same energy to 1e-12 relative (a KKT point moves by
+    O(KKT) at most, E by O(KKT²)) and the Table's rounded entries within the 3 % of
+    test_table1.  (From a perturbed start the quasi-Newton references need hundreds of
+    iterations at 387 unknowns, ~10 s each; their search is checked on the analytic circle
+    above, trust-constr's also in test_trust_constr_reference_agrees.)"""
+    ref = table_solutions[4]
+    sol = solve(ref.params, ref.x, solver=solver, certify=False)
+    assert sol.status == Status.CONVERGED, sol.result.message
+    assert sol.info["N"] == 4
+    assert sol.E == pytest.approx(ref.E, rel=1e-12)
+    for key, tab in TABLE1[4].items():
+        assert abs(sol.result.energies[key] - tab) / tab <= 0.03, (key, sol.result.energies[key], tab)
+
+
+SEED_P = [Params(**TABLE_POINT, nmode=16, nx=64, convention="table"), Params(alpha=64, C=0.55, nmode=16, nx=64)]
+
+
+@pytest.mark.parametrize("name", START_SEEDS)
+@pytest.mark.parametrize("pi", range(len(SEED_P)))
+def test_every_seed_keeps_its_promises(name, pi):
+    """Every registered seed satisfies all four constraints as built (turning, mass and closure
+    by construction: uniform c, the round curve, or symmetry), and has the number of c-domains
+    its definition states, counted independently on the fine grid (N = 2·domains).
+
+    The constraint values are O(1) sums of Nx = 64 terms: round-off is ~Nx·eps ≈ 1e-14
+    (measured ≤ 2e-15); 1e-13 would still catch any construction error, all of which are
+    O(amplitude) = O(0.1)."""
+    p = SEED_P[pi]
+    d = SEED_REGISTRY[name]
+    x = d.build(p, None)
+    assert np.max(np.abs(Problem(p).constraints(x))) <= 1e-13
+    _, h, _, c = fine_fields(x, p)
+    assert np.all(h > 0) and count_interfaces(c) == 2 * d.domains
+    if d.domains:
+        _, _, _, cs = fine_fields(sharp_state(p, d.domains), p)
+        assert count_interfaces(cs) == 2 * d.domains
+
+
+@pytest.mark.parametrize("profile", PROFILES)
+@pytest.mark.parametrize("name", START_SEEDS)
+def test_every_flow_start_is_on_the_constraints(name, profile):
+    """start_state (the flow's starts, every seed and profile) returns a state with h > 0 and
+    g = 0 to the projection's target CTOL (1e-11, ~1e4 ulp of the O(1) constraint sums)."""
+    p = SEED_P[1]
+    x = start_state(p, name, perturb=0.01, profile=profile)
+    assert np.max(np.abs(Problem(p).constraints(x))) <= CTOL
+    assert Problem(p).min_h(x) > 0
+
+
+def test_registries_are_what_the_names_say():
+    """The derived name tuples come from the registries, and a status is its plain string."""
+    assert SEED_NAMES == tuple(n for n, d in SEED_REGISTRY.items() if d.minimiser)
+    assert set(SEED_NAMES) < set(START_SEEDS) == set(SEED_REGISTRY)
+    assert SOLVERS == tuple(SOLVER_REGISTRY) and SOLVERS[0] == "newton"
+    assert set(STATUS_MESSAGES) == set(Status)
+    with pytest.raises(ValueError, match="unknown solver"):
+        solve(SEED_P[0], "circle", solver="nope")
+    with pytest.raises(ValueError, match="unknown seed"):
+        seed("uniform", SEED_P[0])  # a flow start only, not a minimiser seed
+
+
+def test_status_is_stored_as_a_plain_string():
+    """summary()['status'] is a plain str, and the enum member itself prints, formats and
+    JSON-encodes exactly as its value (what the store and the CLI write)."""
+    sol = solve(SEED_P[0], "circle")
+    assert type(sol.summary()["status"]) is str and sol.summary()["status"] == "converged"
+    st = sol.status
+    assert isinstance(st, Status) and st == "converged"
+    assert (str(st), f"{st}", json.dumps(st)) == ("converged", "converged", '"converged"')
