@@ -39,7 +39,20 @@ def _closure_geom(g: Grid, o: Ops, with_derivs: bool) -> _Closure:
 
 
 def constraints(x: np.ndarray, p: Params) -> np.ndarray:
-    """Residual vector g(x) (length 4, or 2 without closure)."""
+    """The constraint residuals g(x): turning, mass and closure (eqs. turning, c_total_nd, closure).
+
+    Parameters
+    ----------
+    x : ndarray
+        State [ĥ, κ̂, ĉ].
+    p : Params
+        Model parameters (``closure`` decides whether the closure pair is imposed).
+
+    Returns
+    -------
+    ndarray
+        g, length 4 (2 without closure), ordered as ``NAMES``.
+    """
     o = ops(p.nmode, p.nx)
     return _values(on_grid(x, o), p, o)
 
@@ -56,7 +69,20 @@ def _values(g: Grid, p: Params, o: Ops, theta: np.ndarray | None = None) -> np.n
 
 
 def jacobian(x: np.ndarray, p: Params) -> np.ndarray:
-    """∂g/∂x, shape (n_constraints, 3nc)."""
+    """The constraint Jacobian ∂g/∂x.
+
+    Parameters
+    ----------
+    x : ndarray
+        State [ĥ, κ̂, ĉ].
+    p : Params
+        Model parameters.
+
+    Returns
+    -------
+    ndarray
+        Shape (n_constraints, 3nc).
+    """
     o = ops(p.nmode, p.nx)
     g = on_grid(x, o)
     return _jacobian(g, p, o, _closure_geom(g, o, p.closure) if p.closure else None)
@@ -81,7 +107,26 @@ def _jacobian(g: Grid, p: Params, o: Ops, cl: _Closure | None) -> np.ndarray:
 
 
 def lagrangian_hess(g: Grid, lam: np.ndarray, p: Params, o: Ops, cl: _Closure | None) -> np.ndarray:
-    """Σ_j λ_j ∂²g_j/∂x² (symmetric 3nc × 3nc)."""
+    """Σ_j λ_j ∂²g_j/∂x², the constraint part of the Lagrangian Hessian.
+
+    Parameters
+    ----------
+    g : Grid
+        Grid values at x.
+    lam : ndarray
+        Multipliers λ.
+    p : Params
+        Model parameters.
+    o : Ops
+        Spectral operators.
+    cl : _Closure or None
+        Closure geometry with derivatives (None without closure).
+
+    Returns
+    -------
+    ndarray
+        Symmetric (3nc, 3nc).
+    """
     nc = o.nc
     H = np.zeros((3 * nc, 3 * nc))
     dk, dc = gram_coeffs(g, lam, p, o, cl)
@@ -97,8 +142,28 @@ def lagrangian_hess(g: Grid, lam: np.ndarray, p: Params, o: Ops, cl: _Closure | 
 
 
 def gram_coeffs(g: Grid, lam: np.ndarray, p: Params, o: Ops, cl: _Closure | None) -> tuple[np.ndarray, np.ndarray]:
-    """Pointwise d_hκ, d_hc whose Gram matrices S(d) are the (h, κ) and (h, c) blocks of
-    Σ λ_j ∇²g_j apart from the dense closure terms (add_closure_dense)."""
+    """Pointwise d_hκ, d_hc whose Gram matrices are the (h, κ) and (h, c) blocks of Σ λ_j ∇²g_j.
+
+    The dense closure terms are not included (``add_closure_dense``).
+
+    Parameters
+    ----------
+    g : Grid
+        Grid values at x.
+    lam : ndarray
+        Multipliers λ.
+    p : Params
+        Model parameters.
+    o : Ops
+        Spectral operators.
+    cl : _Closure or None
+        Closure geometry (None without closure).
+
+    Returns
+    -------
+    tuple of ndarray
+        (d_hκ, d_hc), each of length Nx (per unit weight).
+    """
     # turning λ0 Σ w κ h -> (h, κ) block λ0 Bᵀ diag(w) B; mass λ1/2π Σ w c h -> (h, c) block
     dk = np.full(o.nx, float(lam[0]))
     dc = np.full(o.nx, lam[1] / (2 * np.pi))
@@ -112,7 +177,27 @@ def gram_coeffs(g: Grid, lam: np.ndarray, p: Params, o: Ops, cl: _Closure | None
 
 
 def add_closure_dense(H: np.ndarray, g: Grid, lam: np.ndarray, o: Ops, cl: _Closure, sign: float) -> None:
-    """H += sign · (the closure terms of Σ λ_j ∇²g_j that are not Gram matrices of B), in place."""
+    """H += sign · (the closure terms of Σ λ_j ∇²g_j that are not Gram matrices of B), in place.
+
+    Parameters
+    ----------
+    H : ndarray
+        (3nc, 3nc) matrix, modified in place.
+    g : Grid
+        Grid values at x.
+    lam : ndarray
+        Multipliers (λ_x, λ_y are lam[2], lam[3]).
+    o : Ops
+        Spectral operators.
+    cl : _Closure
+        Closure geometry with derivatives.
+    sign : float
+        +1 or −1.
+
+    Returns
+    -------
+    None
+    """
     w, nc = o.w, o.nc
     ct, st = np.cos(cl.theta), np.sin(cl.theta)
     psi = lam[2] * ct + lam[3] * st  # ψ'' = −ψ

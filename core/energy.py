@@ -24,21 +24,67 @@ PARTS = ("E_bend", "E_well", "E_interface", "E_metric")
 
 
 def W(c):
-    """Double well ¼c²(1−c)²."""
+    """Double well W(c) = ¼c²(1−c)² (paper eq. cahn).
+
+    Parameters
+    ----------
+    c : float or ndarray
+        Coverage.
+
+    Returns
+    -------
+    float or ndarray
+    """
     return 0.25 * c * c * (1 - c) ** 2
 
 
 def dW(c):
-    """W'(c) = ½ c(1−c)(1−2c)."""
+    """W'(c) = ½ c(1−c)(1−2c).
+
+    Parameters
+    ----------
+    c : float or ndarray
+        Coverage.
+
+    Returns
+    -------
+    float or ndarray
+    """
     return 0.5 * c * (1 - c) * (1 - 2 * c)
 
 
 def d2W(c):
-    """W''(c) = ½(1 − 6c + 6c²)."""
+    """W''(c) = ½(1 − 6c + 6c²); negative on the spinodal interval.
+
+    Parameters
+    ----------
+    c : float or ndarray
+        Coverage.
+
+    Returns
+    -------
+    float or ndarray
+    """
     return 0.5 * (1 - 6 * c + 6 * c * c)
 
 
 def parts_on_grid(g: Grid, p: Params, w: float) -> dict[str, float]:
+    """The four parts of E from grid values (module docstring; paper eq. energy_full_nd).
+
+    Parameters
+    ----------
+    g : Grid
+        h, κ, c, ∂σc on the quadrature grid.
+    p : Params
+        Model parameters (convention included).
+    w : float
+        Trapezoid weight 2π/Nx.
+
+    Returns
+    -------
+    dict
+        E_bend, E_well, E_interface, E_metric.
+    """
     u = g.k - p.kappa0 * g.c
     return {
         "E_bend": p.bend_factor * w * float(np.sum(u * u * g.h)),
@@ -49,7 +95,20 @@ def parts_on_grid(g: Grid, p: Params, w: float) -> dict[str, float]:
 
 
 def energy_parts(x: np.ndarray, p: Params) -> dict[str, float]:
-    """The four parts and their sum 'E'."""
+    """The four parts of the discrete energy and their sum (paper eq. energy_full_nd).
+
+    Parameters
+    ----------
+    x : ndarray
+        State [ĥ, κ̂, ĉ].
+    p : Params
+        Model parameters.
+
+    Returns
+    -------
+    dict
+        E_bend, E_well, E_interface, E_metric and E.
+    """
     o = ops(p.nmode, p.nx)
     d = parts_on_grid(on_grid(x, o), p, o.w)
     d["E"] = sum(d[k] for k in PARTS)
@@ -57,6 +116,19 @@ def energy_parts(x: np.ndarray, p: Params) -> dict[str, float]:
 
 
 def energy(x: np.ndarray, p: Params) -> float:
+    """The discrete energy E(x) (paper eq. energy_full_nd), summed in one pass.
+
+    Parameters
+    ----------
+    x : ndarray
+        State [ĥ, κ̂, ĉ].
+    p : Params
+        Model parameters.
+
+    Returns
+    -------
+    float
+    """
     o = ops(p.nmode, p.nx)
     return _energy_grid(on_grid(x, o), p, o.w)
 
@@ -70,7 +142,20 @@ def _energy_grid(g: Grid, p: Params, w: float) -> float:
 
 
 def grid_gradient(g: Grid, p: Params) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Pointwise ∂e/∂h, ∂e/∂κ, ∂e/∂c, ∂e/∂p (without the weight w)."""
+    """Pointwise ∂e/∂h, ∂e/∂κ, ∂e/∂c, ∂e/∂p of the energy density (without the weight w).
+
+    Parameters
+    ----------
+    g : Grid
+        Grid values.
+    p : Params
+        Model parameters.
+
+    Returns
+    -------
+    tuple of ndarray
+        (e_h, e_κ, e_c, e_p), each of length Nx.
+    """
     fb, fm, al, k0 = p.bend_factor, p.metric_factor, p.alpha, p.kappa0
     a2 = 0.5 * al * p.eps**2
     u = g.k - k0 * g.c
@@ -82,7 +167,21 @@ def grid_gradient(g: Grid, p: Params) -> tuple[np.ndarray, np.ndarray, np.ndarra
 
 
 def energy_grad(x: np.ndarray, p: Params) -> tuple[float, np.ndarray]:
-    """E and ∂E/∂x."""
+    """E and its gradient ∂E/∂x in coefficient space.
+
+    Parameters
+    ----------
+    x : ndarray
+        State [ĥ, κ̂, ĉ].
+    p : Params
+        Model parameters.
+
+    Returns
+    -------
+    E : float
+    grad : ndarray
+        ∂E/∂x, same shape as x.
+    """
     o = ops(p.nmode, p.nx)
     g = on_grid(x, o)
     eh, ek, ec, ep = grid_gradient(g, p)
@@ -92,7 +191,20 @@ def energy_grad(x: np.ndarray, p: Params) -> tuple[float, np.ndarray]:
 
 
 def energy_hess(x: np.ndarray, p: Params) -> np.ndarray:
-    """Exact ∂²E/∂x² (symmetric, 3nc × 3nc)."""
+    """The exact Hessian ∂²E/∂x² (sum of Gram matrices, module docstring).
+
+    Parameters
+    ----------
+    x : ndarray
+        State [ĥ, κ̂, ĉ].
+    p : Params
+        Model parameters.
+
+    Returns
+    -------
+    ndarray
+        Symmetric (3nc, 3nc).
+    """
     o = ops(p.nmode, p.nx)
     return _hess_grid(on_grid(x, o), p, o)
 

@@ -24,7 +24,22 @@ TAIL_TOL = 1e-2
 
 
 def fine_fields(x: np.ndarray, p: Params, m: int = FINE) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(σ, h, κ, c) on m uniform points."""
+    """(σ, h, κ, c) on m uniform points, from the coefficient series (exact there).
+
+    Parameters
+    ----------
+    x : ndarray
+        State [ĥ, κ̂, ĉ].
+    p : Params
+        Model parameters (N_mode).
+    m : int
+        Number of points.
+
+    Returns
+    -------
+    tuple of ndarray
+        σ, h, κ, c, each of length m.
+    """
     o = ops(p.nmode, p.nx)
     Bf = o.fine(m)
     X = x.reshape(3, o.nc)
@@ -33,7 +48,24 @@ def fine_fields(x: np.ndarray, p: Params, m: int = FINE) -> tuple[np.ndarray, np
 
 
 def embedding(x: np.ndarray, p: Params, m: int = FINE) -> tuple[np.ndarray, np.ndarray]:
-    """Curve points (X, Y) at m uniform σ, with x(0) = 0 and θ(0) = 0."""
+    """Curve points from θ = ∫κh dσ and x = ∫(cos θ, sin θ) h dσ (eqs. theta, reconstruction_sigma).
+
+    x(0) = 0 and θ(0) = 0.
+
+    Parameters
+    ----------
+    x : ndarray
+        State [ĥ, κ̂, ĉ].
+    p : Params
+        Model parameters.
+    m : int
+        Number of uniform σ points.
+
+    Returns
+    -------
+    X, Y : ndarray
+        Coordinates, each of length m.
+    """
     _, h, k, _ = fine_fields(x, p, m)
     theta = _antiderivative(k * h, m, 0)
     X = _antiderivative(np.cos(theta) * h, m, 0)
@@ -47,6 +79,18 @@ def count_interfaces(c: np.ndarray, band: float = SCHMITT) -> int:
     A crossing counts only when c passes from below ½ − band to above ½ + band (or back),
     so a profile that only grazes ½ (diffuse interfaces at large ε, or noise on a
     near-uniform state) does not make the count flicker.  The count is cyclic, hence even.
+
+    Parameters
+    ----------
+    c : ndarray
+        c on a uniform grid around the loop.
+    band : float
+        Hysteresis half-band.
+
+    Returns
+    -------
+    int
+        The interface count N.
     """
     lo = c < 0.5 - band
     hi = c > 0.5 + band
@@ -58,6 +102,18 @@ def count_interfaces(c: np.ndarray, band: float = SCHMITT) -> int:
 
 
 def morphology(N: int) -> str:
+    """The shape name of an interface count: circle (0), acorn (2), peanut (4), polygon (≥ 6).
+
+    Parameters
+    ----------
+    N : int
+        Interface count.
+
+    Returns
+    -------
+    str
+        The name (``N<k>`` for other counts).
+    """
     return {0: "circle", 2: "acorn", 4: "peanut"}.get(N, "polygon" if N >= 6 else f"N{N}")
 
 
@@ -65,7 +121,17 @@ def self_intersects(X: np.ndarray, Y: np.ndarray) -> bool:
     """True if two non-adjacent segments of the closed polyline cross (figure-8 shapes).
 
     Bounding boxes prune the pairs (an n×n boolean test), then orientation signs decide the
-    few candidates: O(n²) cheap comparisons instead of O(n²) orientation tests."""
+    few candidates: O(n²) cheap comparisons instead of O(n²) orientation tests.
+
+    Parameters
+    ----------
+    X, Y : ndarray
+        Vertices of the closed polyline.
+
+    Returns
+    -------
+    bool
+    """
     P = np.stack([X, Y], 1)
     if not np.all(np.isfinite(P)):
         return False
@@ -89,9 +155,24 @@ def self_intersects(X: np.ndarray, Y: np.ndarray) -> bool:
 
 
 def tail_ratio(x: np.ndarray, p: Params) -> float:
-    """Spectral-decay indicator: for κ and c, the largest mode amplitude in the top quarter
-    of the modes divided by the field's scale max(|a0|, largest amplitude); the larger of
-    the two.  (h is left out: its modulation is a tiny response, ~1e-4 of its mean.)"""
+    """Spectral-decay indicator of a state.
+
+    For κ and c, the largest mode amplitude in the top quarter of the modes divided by the
+    field's scale max(|a0|, largest amplitude); the larger of the two.  (h is left out: its
+    modulation is a tiny response, ~1e-4 of its mean.)
+
+    Parameters
+    ----------
+    x : ndarray
+        State [ĥ, κ̂, ĉ].
+    p : Params
+        Model parameters.
+
+    Returns
+    -------
+    float
+        Compared with ``TAIL_TOL`` by ``classify``.
+    """
     o = ops(p.nmode, p.nx)
     N = p.nmode
     worst = 0.0
@@ -105,7 +186,20 @@ def tail_ratio(x: np.ndarray, p: Params) -> float:
 
 
 def classify(x: np.ndarray, p: Params) -> dict:
-    """Interface count, morphology, self-intersection and resolution flags of a state."""
+    """Interface count, morphology, self-intersection and resolution flags of a state.
+
+    Parameters
+    ----------
+    x : ndarray
+        State [ĥ, κ̂, ĉ].
+    p : Params
+        Model parameters.
+
+    Returns
+    -------
+    dict
+        N, morphology, self_intersect, tail_ratio, under_resolved, c_min, c_max, h_min.
+    """
     _, h, k, c = fine_fields(x, p)
     N = count_interfaces(c)
     tr = tail_ratio(x, p)

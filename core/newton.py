@@ -51,10 +51,28 @@ CTOL = 1e-11  # constraint residual target: the g_j are O(1) sums of Nx terms, s
 
 
 def project(prob: Problem, x: np.ndarray, J: np.ndarray | None = None, max_iter: int = 30) -> tuple[np.ndarray, bool]:
-    """Move x onto g(x) = 0 by min-norm Gauss–Newton steps; (x, success).
+    """Move x onto g(x) = 0 by min-norm Gauss–Newton steps x ← x − Jᵀ(JJᵀ)⁻¹g(x).
 
     With J given it is reused (chord iteration, cheap for the small corrections of a line
     search); otherwise, and whenever the chord stalls, J is re-evaluated.
+
+    Parameters
+    ----------
+    prob : Problem
+        The problem.
+    x : ndarray
+        State.
+    J : ndarray, optional
+        A Jacobian to reuse.
+    max_iter : int
+        Step limit.
+
+    Returns
+    -------
+    x : ndarray
+        The projected state.
+    ok : bool
+        ‖g‖∞ ≤ CTOL reached with h > 0.
     """
     x, _, ok = _project(prob, x, J, max_iter)
     return x, ok

@@ -91,16 +91,17 @@ class Params:
     # -- derived -------------------------------------------------------------------
     @property
     def bend_factor(self) -> float:
-        """Prefactor of ∫(κ−κ0c)²h dσ: ½ ('equations') or 1 ('table')."""
+        """Prefactor f_b of ∫(κ−κ0c)²h dσ: ½ ('equations', eq. bend) or 1 ('table')."""
         return 0.5 if self.convention == "equations" else 1.0
 
     @property
     def metric_factor(self) -> float:
-        """Prefactor of ∫(h−1)² dσ: β/2 ('equations') or β ('table')."""
+        """Prefactor f_m of ∫(h−1)² dσ: β/2 ('equations', eq. E_metric) or β ('table')."""
         return 0.5 * self.beta if self.convention == "equations" else self.beta
 
     @property
     def n_constraints(self) -> int:
+        """Number of equality constraints: 4 with closure, 2 without."""
         return 4 if self.closure else 2
 
     @property
@@ -109,14 +110,41 @@ class Params:
         return 2 * self.nmode + 1
 
     def with_(self, **changes) -> Params:
-        """A copy with some fields changed (validated again)."""
+        """A copy with some fields changed (validated again).
+
+        Parameters
+        ----------
+        **changes
+            Field values.
+
+        Returns
+        -------
+        Params
+        """
         return replace(self, **changes)
 
     def to_dict(self) -> dict:
+        """All fields as a plain dict (``from_dict`` inverts it).
+
+        Returns
+        -------
+        dict
+        """
         return asdict(self)
 
     @classmethod
     def from_dict(cls, d: dict) -> Params:
+        """Params from a dict of fields; unknown keys raise ``ParamError``.
+
+        Parameters
+        ----------
+        d : dict
+            Field values.
+
+        Returns
+        -------
+        Params
+        """
         names = {f.name for f in fields(cls)}
         unknown = set(d) - names
         if unknown:

@@ -16,6 +16,14 @@ from .state import on_grid
 
 
 class Problem:
+    """min E(x) s.t. g(x) = 0 at one ``Params``, with cached operators and evaluation counters.
+
+    Parameters
+    ----------
+    p : Params
+        Model parameters and resolution.
+    """
+
     def __init__(self, p: Params):
         self.p = p
         self.o = ops(p.nmode, p.nx)
@@ -28,20 +36,66 @@ class Problem:
 
     # -- objective -----------------------------------------------------------------
     def energy(self, x: np.ndarray) -> float:
+        """E(x) (counted as an energy evaluation).
+
+        Parameters
+        ----------
+        x : ndarray
+            State.
+
+        Returns
+        -------
+        float
+        """
         self.nfev += 1
         return _en._energy_grid(on_grid(x, self.o), self.p, self.o.w)
 
     def energy_grad(self, x: np.ndarray) -> tuple[float, np.ndarray]:
+        """(E, ∂E/∂x) (counted as an energy evaluation).
+
+        Parameters
+        ----------
+        x : ndarray
+            State.
+
+        Returns
+        -------
+        tuple
+            (float, ndarray)
+        """
         self.nfev += 1
         return _en.energy_grad(x, self.p)
 
     # -- constraints ---------------------------------------------------------------
     def constraints(self, x: np.ndarray) -> np.ndarray:
+        """g(x) (counted).
+
+        Parameters
+        ----------
+        x : ndarray
+            State.
+
+        Returns
+        -------
+        ndarray
+            Length n_constraints.
+        """
         self.ncev += 1
         return _cons._values(on_grid(x, self.o), self.p, self.o)
 
     def jacobian(self, x: np.ndarray) -> np.ndarray:
-        """∂g/∂x; the closure geometry it builds is kept for a Hessian at the same x."""
+        """∂g/∂x; the closure geometry it builds is kept for a Hessian at the same x.
+
+        Parameters
+        ----------
+        x : ndarray
+            State.
+
+        Returns
+        -------
+        ndarray
+            (n_constraints, 3nc).
+        """
         self.njev += 1
         g = on_grid(x, self.o)
         # θ only: the Jacobian needs no dθ/dx (Qh, Qk are built by the Hessian, _geom)
@@ -64,13 +118,41 @@ class Problem:
         return g, cl
 
     def constraint_hess(self, x: np.ndarray, lam: np.ndarray) -> np.ndarray:
-        """Σ λ_j ∇²g_j."""
+        """Σ λ_j ∇²g_j.
+
+        Parameters
+        ----------
+        x : ndarray
+            State.
+        lam : ndarray
+            Multipliers.
+
+        Returns
+        -------
+        ndarray
+            (3nc, 3nc).
+        """
         g, cl = self._geom(x)
         return _cons.lagrangian_hess(g, np.asarray(lam, float), self.p, self.o, cl)
 
     def lagrangian_hess(self, x: np.ndarray, lam: np.ndarray) -> np.ndarray:
-        """∇²E − Σ λ_j ∇²g_j, assembled in one matrix: the Gram-type constraint terms join the
-        energy's batched Gram product, the dense closure terms are subtracted in place."""
+        """∇²E − Σ λ_j ∇²g_j, assembled in one matrix.
+
+        The Gram-type constraint terms join the energy's batched Gram product, the dense closure
+        terms are subtracted in place.
+
+        Parameters
+        ----------
+        x : ndarray
+            State.
+        lam : ndarray
+            Multipliers.
+
+        Returns
+        -------
+        ndarray
+            (3nc, 3nc), symmetric.
+        """
         self.nhev += 1
         lam = np.asarray(lam, float)
         g, cl = self._geom(x)
@@ -80,21 +162,51 @@ class Problem:
         return H
 
     def multipliers(self, grad: np.ndarray, J: np.ndarray) -> np.ndarray:
-        """Least-squares λ with Jᵀλ ≈ ∇E: the normal equations (J Jᵀ)λ = J∇E (J has 2–4
-        well-conditioned rows, so this is as accurate as an SVD and 5x cheaper)."""
+        """Least-squares λ with Jᵀλ ≈ ∇E.
+
+        The normal equations (J Jᵀ)λ = J∇E (J has 2–4 well-conditioned rows, so this is as
+        accurate as an SVD and 5x cheaper).
+
+        Parameters
+        ----------
+        grad : ndarray
+            ∇E.
+        J : ndarray
+            Constraint Jacobian.
+
+        Returns
+        -------
+        ndarray
+            λ.
+        """
         try:
             return np.linalg.solve(J @ J.T, J @ grad)
         except np.linalg.LinAlgError:
             return np.linalg.lstsq(J.T, grad, rcond=None)[0]
 
     def kkt(self, x: np.ndarray, grad: np.ndarray, J: np.ndarray) -> tuple[np.ndarray, float, float]:
-        """(λ, ‖P r‖∞, |r·t̂|): the Lagrangian gradient r = ∇E − Jᵀλ split into its part
-        orthogonal to the σ-shift generator t and its component along t.
+        """(λ, ‖P r‖∞, |r·t̂|) for the Lagrangian gradient r = ∇E − Jᵀλ.
 
+        r is split into its part orthogonal to the σ-shift generator t and its component along t.
         The continuous problem is exactly shift-invariant, so r·t̂ = 0 there; on the grid the
-        quadrature of the non-polynomial integrands (W(c)h, (∂σc)²/h) aliases and leaves a
-        tiny pinning force along t (≈1e-7 at N_mode = 16, α = 256).  It measures
-        discretisation, not convergence, so the stopping test uses the orthogonal part."""
+        quadrature of the non-polynomial integrands (W(c)h, (∂σc)²/h) aliases and leaves a tiny
+        pinning force along t (≈1e-7 at N_mode = 16, α = 256).  It measures discretisation, not
+        convergence, so the stopping test uses the orthogonal part.
+
+        Parameters
+        ----------
+        x : ndarray
+            State.
+        grad : ndarray
+            ∇E at x.
+        J : ndarray
+            Constraint Jacobian at x.
+
+        Returns
+        -------
+        tuple
+            (λ, KKT residual, shift component).
+        """
         lam = self.multipliers(grad, J)
         r = grad - J.T @ lam
         t = np.concatenate([self.o.Dc @ blk for blk in x.reshape(3, self.o.nc)])
@@ -108,7 +220,25 @@ class Problem:
         return lam, float(np.max(np.abs(r))), abs(rs)
 
     def min_h(self, x: np.ndarray) -> float:
+        """min h on the quadrature grid.
+
+        Parameters
+        ----------
+        x : ndarray
+            State.
+
+        Returns
+        -------
+        float
+        """
         return float(np.min(self.o.B @ x[: self.o.nc]))
 
     def counts(self) -> dict[str, int]:
+        """The evaluation counters.
+
+        Returns
+        -------
+        dict
+            nfev, ncev, njev, nhev.
+        """
         return {"nfev": self.nfev, "ncev": self.ncev, "njev": self.njev, "nhev": self.nhev}

@@ -19,6 +19,16 @@ import numpy as np
 
 @dataclass(frozen=True)
 class Ops:
+    """Read-only operators of the truncated Fourier basis for one (N_mode, Nx) (build with ``ops``).
+
+    Parameters
+    ----------
+    nmode, nx : int
+        Modes per field and quadrature points.
+    sigma, w, freq, B, D, Dc, P, BT, A, dperm, dscale, gidx
+        Grid, weight and matrices, as in the field comments.
+    """
+
     nmode: int
     nx: int
     sigma: np.ndarray  # (Nx,) grid points
@@ -32,20 +42,42 @@ class Ops:
     A: np.ndarray  # (Nx, Nx) antiderivative matrix: θ = A q (same map as antiderivative)
     dperm: np.ndarray  # M @ Dc == M[:, dperm] * dscale (Dc has one non-zero per column)
     dscale: np.ndarray
-    G1: np.ndarray  # Bᵀ diag(w) B = diag(2π, π, …, π), the Gram matrix of the basis
     gidx: np.ndarray  # (2, nc²) gather indices of gram() into [Re F, Im F, −Re F, −Im F]
 
     @property
     def nc(self) -> int:
+        """Coefficients per field, 2·N_mode + 1."""
         return 2 * self.nmode + 1
 
     # -- transforms ----------------------------------------------------------------
     def to_grid(self, a: np.ndarray) -> np.ndarray:
-        """F(σ_j) = B a (works on the last axis of a stack of coefficient vectors)."""
+        """F(σ_j) = B a (works on the last axis of a stack of coefficient vectors).
+
+        Parameters
+        ----------
+        a : ndarray
+            Coefficients, shape (..., nc).
+
+        Returns
+        -------
+        ndarray
+            Grid values, shape (..., Nx).
+        """
         return a @ self.B.T
 
     def from_grid(self, F: np.ndarray) -> np.ndarray:
-        """Coefficients of the trigonometric interpolant, truncated to N modes."""
+        """Coefficients of the trigonometric interpolant, truncated to N modes.
+
+        Parameters
+        ----------
+        F : ndarray
+            Grid values, shape (..., Nx).
+
+        Returns
+        -------
+        ndarray
+            Coefficients, shape (..., nc).
+        """
         return F @ self.P.T
 
     # -- integration ---------------------------------------------------------------
@@ -53,8 +85,20 @@ class Ops:
         """θ(σ_j) = ∫_0^{σ_j} q dσ', spectrally, for grid data q (along ``axis``).
 
         θ = q̂_0 σ + Σ_{k≠0} q̂_k (e^{ikσ} − 1)/(ik): the linear part (mean of q)·σ plus the
-        periodic antiderivative of q − mean, shifted so θ(0) = 0 (SPEC §3).  The Nyquist mode
-        (Nx even) has no resolved antiderivative and is dropped.
+        periodic antiderivative of q − mean, shifted so θ(0) = 0 (SPEC §3; paper eq. theta).  The
+        Nyquist mode (Nx even) has no resolved antiderivative and is dropped.
+
+        Parameters
+        ----------
+        q : ndarray
+            Grid data.
+        axis : int
+            The grid axis.
+
+        Returns
+        -------
+        ndarray
+            θ on the grid, same shape as q.
         """
         return _antiderivative(q, self.nx, axis)
 
@@ -65,6 +109,16 @@ class Ops:
         ½[cos(m−n) + cos(m+n)] etc., so every entry is ±Re F ± Im F at m ± n (exact, since
         m + n ≤ 2N < Nx); two gathers with precomputed indices (_gram_index), 3x faster
         than the batched BLAS product Bᵀ((w d) B) at N_mode = 32.
+
+        Parameters
+        ----------
+        d : ndarray
+            Pointwise weights, shape (Nx,) or (K, Nx).
+
+        Returns
+        -------
+        ndarray
+            Shape (nc, nc) or (K, nc, nc).
         """
         d = np.asarray(d, dtype=float)
         F = np.fft.rfft((0.5 * self.w) * d, axis=-1)
@@ -77,11 +131,33 @@ class Ops:
         return S.reshape(d.shape[:-1] + (self.nc, self.nc))
 
     def times_Dc(self, M: np.ndarray) -> np.ndarray:
-        """M @ Dc without the dense product."""
+        """M @ Dc without the dense product (Dc is a signed column permutation).
+
+        Parameters
+        ----------
+        M : ndarray
+            Shape (k, nc).
+
+        Returns
+        -------
+        ndarray
+            M @ Dc.
+        """
         return M[:, self.dperm] * self.dscale
 
     def fine(self, m: int) -> np.ndarray:
-        """Basis evaluated on m uniform points (for plotting and counting)."""
+        """The basis evaluated on m uniform points (for plotting and counting).
+
+        Parameters
+        ----------
+        m : int
+            Number of points.
+
+        Returns
+        -------
+        ndarray
+            Shape (m, nc).
+        """
         return _basis(self.nmode, np.arange(m) * (2 * np.pi / m))[0]
 
 
@@ -138,7 +214,19 @@ def _basis(nmode: int, sigma: np.ndarray):
 
 @lru_cache(maxsize=32)
 def ops(nmode: int, nx: int) -> Ops:
-    """The cached operator set for (N_mode, Nx)."""
+    """The cached operator set for (N_mode, Nx).
+
+    Parameters
+    ----------
+    nmode : int
+        Modes per field.
+    nx : int
+        Quadrature points, ≥ 2·nmode + 2.
+
+    Returns
+    -------
+    Ops
+    """
     if nx < 2 * nmode + 2:
         raise ValueError(f"nx={nx} cannot resolve nmode={nmode} (need nx >= {2 * nmode + 2})")
     sigma = np.arange(nx) * (2 * np.pi / nx)
@@ -160,9 +248,8 @@ def ops(nmode: int, nx: int) -> Ops:
     # (M Dc)[:, n] = −n M[:, N+n] and (M Dc)[:, N+n] = n M[:, n]: a signed column permutation
     dperm = np.concatenate([[0], np.arange(nmode + 1, nc), np.arange(1, nmode + 1)])
     dscale = np.concatenate([[0.0], -np.arange(1, nmode + 1.0), np.arange(1, nmode + 1.0)])
-    G1 = BT @ (w * B)
     gidx = _gram_index(nmode, nx)
-    arrays = [sigma, freq, B, D, Dc, P, BT, A, dperm, dscale, G1, gidx]
+    arrays = [sigma, freq, B, D, Dc, P, BT, A, dperm, dscale, gidx]
     for a in arrays:
         a.setflags(write=False)
-    return Ops(nmode, nx, sigma, w, freq, B, D, Dc, P, BT, A, dperm, dscale, G1, gidx)
+    return Ops(nmode, nx, sigma, w, freq, B, D, Dc, P, BT, A, dperm, dscale, gidx)

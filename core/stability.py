@@ -27,6 +27,8 @@ EIG_TOL = 1e-6
 
 
 class Certificate(NamedTuple):
+    """The verdict of ``certificate``: smallest reduced eigenvalues, stability, lowest mode."""
+
     min_eig: float
     eigs: np.ndarray  # a few smallest eigenvalues, ascending
     stable: bool
@@ -34,11 +36,43 @@ class Certificate(NamedTuple):
 
 
 def shift_generator(x: np.ndarray, prob: Problem) -> np.ndarray:
+    """The generator t = (∂σĥ, ∂σκ̂, ∂σĉ) of the rigid σ-shift, an exact zero mode of E and g.
+
+    Parameters
+    ----------
+    x : ndarray
+        State [ĥ, κ̂, ĉ].
+    prob : Problem
+        The problem (its operators).
+
+    Returns
+    -------
+    ndarray
+        t, same shape as x (zero for a uniform state).
+    """
     Dc = prob.o.Dc
     return np.concatenate([Dc @ blk for blk in x.reshape(3, prob.o.nc)])
 
 
 def certificate(prob: Problem, x: np.ndarray, lam: np.ndarray | None = None, k: int = 4) -> Certificate:
+    """Stability certificate: the smallest eigenvalues of Zᵀ∇²L Z (module docstring).
+
+    Parameters
+    ----------
+    prob : Problem
+        The problem.
+    x : ndarray
+        A KKT point.
+    lam : ndarray, optional
+        Its multipliers (least-squares ones if omitted).
+    k : int
+        Number of smallest eigenvalues to return.
+
+    Returns
+    -------
+    Certificate
+        min_eig, eigs, stable (min_eig ≥ −EIG_TOL) and the unit direction of the lowest mode.
+    """
     _, grad = prob.energy_grad(x)
     J = prob.jacobian(x)
     if lam is None:

@@ -23,14 +23,41 @@ class Grid(NamedTuple):
 
 
 def on_grid(x: np.ndarray, o: Ops) -> Grid:
-    """Grid values: (h, κ, c) = B·(ĥ, κ̂, ĉ), ∂σc = D·ĉ."""
+    """Grid values: (h, κ, c) = B·(ĥ, κ̂, ĉ), ∂σc = D·ĉ.
+
+    Parameters
+    ----------
+    x : ndarray
+        State [ĥ, κ̂, ĉ].
+    o : Ops
+        Spectral operators.
+
+    Returns
+    -------
+    Grid
+    """
     X = x.reshape(3, o.nc)
     G = X @ o.BT  # (3, Nx)
     return Grid(G[0], G[1], G[2], o.D @ X[2])
 
 
 def resample(x: np.ndarray, nc_from: int, nmode_to: int) -> np.ndarray:
-    """Change N_mode by zero-padding or truncating each field's coefficients."""
+    """Change N_mode by zero-padding or truncating each field's coefficients.
+
+    Parameters
+    ----------
+    x : ndarray
+        State with 3·nc_from entries.
+    nc_from : int
+        Its coefficients per field.
+    nmode_to : int
+        Target N_mode.
+
+    Returns
+    -------
+    ndarray
+        State with 3·(2·nmode_to + 1) entries.
+    """
     n_from = (nc_from - 1) // 2
     out = []
     for blk in x.reshape(3, nc_from):

@@ -18,7 +18,22 @@ from .settings import FlowSettings
 
 
 def stress(f: Fields, p: Params, d: DynOps) -> np.ndarray:
-    """The chemical stress P = c μ_field − f + ε²(∂s c)² on the velocity grid (eq. P_stress)."""
+    """The chemical stress P = c μ_field − f + ε²(∂s c)² on the velocity grid (eq. P_stress).
+
+    Parameters
+    ----------
+    f : Fields
+        Fields on the velocity grid.
+    p : Params
+        Model parameters.
+    d : DynOps
+        Velocity-grid operators.
+
+    Returns
+    -------
+    ndarray
+        P, length Mg.
+    """
     cs = f.cp / f.h
     css = (d.Dg @ cs) / f.h
     mu_f = dW(f.c) - p.eps**2 * css
@@ -28,8 +43,25 @@ def stress(f: Fields, p: Params, d: DynOps) -> np.ndarray:
 
 
 def energy_forces(x: np.ndarray, p: Params, fs: FlowSettings | None = None) -> dict:
-    """Forces of the discrete energy alone (no multipliers): F_t, F_n, μ, ∂σμ on the velocity
-    grid, from the explicit formulas of the module docstring (independent of the matrix K)."""
+    """Forces of the discrete energy alone (no multipliers) on the velocity grid.
+
+    From the explicit formulas of the package docstring (independent of the matrix K):
+    F_t = h⁻¹[−∂σE_h + (∂σκ)E_κ/h + ∂σ(cμ)], F_n = −κE_h + ∂s²(E_κ/h) + κ²E_κ/h + κcμ, μ = E_c/h.
+
+    Parameters
+    ----------
+    x : ndarray
+        State [ĥ, κ̂, ĉ].
+    p : Params
+        Model parameters.
+    fs : FlowSettings, optional
+        Velocity grid and filters (defaults if omitted).
+
+    Returns
+    -------
+    dict
+        sigma, h, F_t, F_n, mu, dmu (∂σμ) and the grid weight w.
+    """
     fs = fs or FlowSettings()
     d = dyn(p, fs)
     f = Fields(x, d)
@@ -44,12 +76,29 @@ def energy_forces(x: np.ndarray, p: Params, fs: FlowSettings | None = None) -> d
 
 
 def paper_velocities(x: np.ndarray, p: Params, M: float = 1.0, m: int | None = None) -> dict:
-    """The paper's literal velocity formulas (eqs. vt_vn, P_stress, chemical_potential_nd),
-    generalised to the energy convention (½ -> f_b, β/2 -> f_m), evaluated pseudo-spectrally
+    """The paper's literal velocity formulas (eqs. vt_vn, P_stress, chemical_potential_nd).
+
+    Generalised to the energy convention (½ -> f_b, β/2 -> f_m), evaluated pseudo-spectrally
     on m uniform points (default 4·Nx, fine enough that products are resolved):
 
         v_t = 2 f_b κ0 c ∂s u + ∂s T,   v_n = −2 f_b (∂s² u + ½ κ u²) + κ T,
         T = 2 f_m (h − 1) − α P,  μ = α μ_field − 2 f_b κ0 u,  u = κ − κ0 c.
+
+    Parameters
+    ----------
+    x : ndarray
+        State [ĥ, κ̂, ĉ].
+    p : Params
+        Model parameters.
+    M : float
+        Mobility of the flux J = −M ∂s μ.
+    m : int, optional
+        Number of points.
+
+    Returns
+    -------
+    dict
+        sigma, v_t, v_n, mu, J, P on the m points.
     """
     o = ops(p.nmode, p.nx)
     m = m or 4 * p.nx

@@ -20,6 +20,8 @@ from .settings import FlowSettings
 
 @dataclass(frozen=True)
 class DynOps:
+    """Read-only operators on the velocity grid (build with ``dyn_ops``); fields as commented."""
+
     mg: int  # velocity (de-aliased) grid size
     wm: float  # its trapezoid weight
     B: np.ndarray  # (Mg, nc) basis on the velocity grid
@@ -39,6 +41,27 @@ def _multiplier_matrix(mg: int, mult) -> np.ndarray:
 
 @lru_cache(maxsize=16)
 def dyn_ops(nmode: int, nx: int, dealias: float, filter_P: float, filter_vn: float, order: int) -> DynOps:
+    """The cached velocity-grid operators.
+
+    Mg = max(⌈dealias·Nx⌉, 2·N_mode + 2), rounded up to even; Dg is the spectral derivative
+    on that grid (Nyquist dropped, made exactly antisymmetric); the filters are
+    exp(−s (k/N)^q) (Φ_n^{1/2} for v_n, Φ_P for the stress), None when their strength is 0.
+
+    Parameters
+    ----------
+    nmode, nx : int
+        Resolution of the state.
+    dealias : float
+        Velocity-grid factor (1.5 = the 3/2 rule).
+    filter_P, filter_vn : float
+        Filter strengths s (0 = off).
+    order : int
+        Filter order q.
+
+    Returns
+    -------
+    DynOps
+    """
     mg = max(int(math.ceil(dealias * nx)), 2 * nmode + 2)
     mg += mg % 2
     o = ops(nmode, mg)
@@ -66,11 +89,32 @@ def dyn_ops(nmode: int, nx: int, dealias: float, filter_P: float, filter_vn: flo
 
 
 def dyn(p: Params, fs: FlowSettings) -> DynOps:
+    """``dyn_ops`` for one (Params, FlowSettings).
+
+    Parameters
+    ----------
+    p : Params
+        Model parameters (resolution).
+    fs : FlowSettings
+        Dealiasing and filters.
+
+    Returns
+    -------
+    DynOps
+    """
     return dyn_ops(p.nmode, p.nx, fs.dealias, fs.filter_P, fs.filter_vn, fs.filter_order)
 
 
 class Fields:
-    """h, κ, c and their σ-derivatives on the velocity grid."""
+    """h, κ, c and the σ-derivatives κ', c' on the velocity grid.
+
+    Parameters
+    ----------
+    x : ndarray
+        State [ĥ, κ̂, ĉ].
+    d : DynOps
+        Velocity-grid operators.
+    """
 
     def __init__(self, x: np.ndarray, d: DynOps):
         X = x.reshape(3, -1)

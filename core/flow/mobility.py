@@ -21,7 +21,21 @@ from .settings import FlowSettings
 
 
 class Mobility:
-    """K(x), the velocity metric, 𝓜 = K Q Kᵀ + s Π_N and the constraint Jacobian at one state."""
+    """K(x), the velocity metric, 𝓜 = K Q Kᵀ + s Π_N and the constraint Jacobian at one state.
+
+    K maps a velocity (v_t, v_n, J) on the velocity grid to ẋ (eqs. ht, gtkt, c_t); Q is the
+    metric of the dissipation (ζ = 1, filter Φ_n on v_n, M on J); Π_N projects onto the
+    constraint normals.
+
+    Parameters
+    ----------
+    x : ndarray
+        The state at which the mobility is frozen.
+    p : Params
+        Model parameters.
+    fs : FlowSettings
+        Mobility M, velocity grid, filters.
+    """
 
     def __init__(self, x: np.ndarray, p: Params, fs: FlowSettings):
         d = dyn(p, fs)
@@ -61,13 +75,35 @@ class Mobility:
 
     # velocities from a covector z (the gradient of E or of the Lagrangian)
     def forces(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(F_t, F_n, ∂σμ) on the velocity grid: y = Kᵀ z divided by the grid measure."""
+        """(F_t, F_n, ∂σμ) on the velocity grid: y = Kᵀ z divided by the grid measure.
+
+        Parameters
+        ----------
+        z : ndarray
+            A covector in coefficient space (∇E or ∇E − Jᵀλ).
+
+        Returns
+        -------
+        tuple of ndarray
+        """
         mg, wm, h = self.d.mg, self.d.wm, self.f.h
         y = self.K.T @ z
         return y[:mg] / (wm * h), y[mg : 2 * mg] / (wm * h), y[2 * mg :] / wm
 
     def velocities(self, z: np.ndarray, dF: tuple | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(v_t, v_n, J) = −Q Kᵀ z, plus the stress-filter correction dF = (δF_t, δF_n)."""
+        """(v_t, v_n, J) = −Q Kᵀ z, plus the stress-filter correction dF = (δF_t, δF_n).
+
+        Parameters
+        ----------
+        z : ndarray
+            A covector in coefficient space.
+        dF : tuple, optional
+            Force corrections of the stress filter.
+
+        Returns
+        -------
+        tuple of ndarray
+        """
         Ft, Fn, dmu = self.forces(z)
         if dF is not None:
             Ft, Fn = Ft + dF[0], Fn + dF[1]
@@ -81,7 +117,17 @@ class Mobility:
         return (ph @ (ph @ (sh * Fn))) / sh
 
     def rate(self, v: tuple) -> np.ndarray:
-        """ẋ = K v."""
+        """ẋ = K v.
+
+        Parameters
+        ----------
+        v : tuple of ndarray
+            (v_t, v_n, J) on the velocity grid.
+
+        Returns
+        -------
+        ndarray
+        """
         return self.K @ np.concatenate(v)
 
     def _filter_P_term(self) -> np.ndarray:
@@ -93,6 +139,12 @@ class Mobility:
         return self.rate((dvt, dvn, np.zeros_like(h)))
 
     def stress_filter_dF(self) -> tuple[np.ndarray, np.ndarray]:
+        """(δF_t, δF_n): the force change from replacing P by Φ_P P (paper's stress filter).
+
+        Returns
+        -------
+        tuple of ndarray
+        """
         f, p, d = self.f, self.p, self.d
         P = stress(f, p, d)
         dP = d.phi_P @ P - P
@@ -102,6 +154,8 @@ class Mobility:
 # -- the semi-discrete right-hand side ----------------------------------------------------------
 @dataclass
 class RHS:
+    """The semi-discrete right-hand side at one state and its diagnostics (fields as commented)."""
+
     xdot: np.ndarray
     lam: np.ndarray
     dEdt: float  # ∇E·ẋ (chain rule)
@@ -114,7 +168,24 @@ class RHS:
 
 
 def rhs(x: np.ndarray, p: Params, fs: FlowSettings, mob: Mobility | None = None) -> RHS:
-    """ẋ = −𝓜(∇E − Jᵀλ) + f_P with J ẋ = 0, and the diagnostics that go with it."""
+    """ẋ = −𝓜(∇E − Jᵀλ) + f_P with λ fixed by J ẋ = 0, and the diagnostics that go with it.
+
+    Parameters
+    ----------
+    x : ndarray
+        State.
+    p : Params
+        Model parameters.
+    fs : FlowSettings
+        Flow settings.
+    mob : Mobility, optional
+        Reuse a mobility built at x.
+
+    Returns
+    -------
+    RHS
+        ẋ, λ, dE/dt = ∇E·ẋ, dissipation, the velocities, E and h on the velocity grid.
+    """
     mob = mob or Mobility(x, p, fs)
     E, grad = energy_grad(x, p)
     J, Mob = mob.J, mob.Mob

@@ -78,9 +78,16 @@ class FlowSettings:
 
     @property
     def adaptive(self) -> bool:
+        """True when the step size is adaptive (``dt`` is None)."""
         return self.dt is None
 
     def to_dict(self) -> dict:
+        """All fields as a JSON-able dict (dt_max = ∞ is written as None).
+
+        Returns
+        -------
+        dict
+        """
         d = asdict(self)
         if math.isinf(d["dt_max"]):
             d["dt_max"] = None
@@ -88,6 +95,17 @@ class FlowSettings:
 
     @classmethod
     def from_dict(cls, d: dict) -> FlowSettings:
+        """FlowSettings from a dict (unknown keys ignored; dt_max None = ∞).
+
+        Parameters
+        ----------
+        d : dict
+            Field values.
+
+        Returns
+        -------
+        FlowSettings
+        """
         names = {f.name for f in fields(cls)}
         d = {k: v for k, v in d.items() if k in names}
         if d.get("dt_max") is None:
