@@ -20,6 +20,7 @@ from click.core import ParameterSource
 from ..core import flow as core_flow  # module-qualified: tests replace run_flow
 from ..core.flow import FlowSettings, start_state
 from ..core.params import Params
+from ..core.seeds import PROFILES, seed_help
 from ..core.state import resample
 from ..errors import GridValueError, OutputError, ParamError, StoreError
 from ..sweep.io.flowfile import write_flow
@@ -37,8 +38,8 @@ PARAM_NAMES = ("alpha", "beta", "eps", "kappa0", "m", "C", "nmode", "nx")
 @cli.command()
 @model_options(required=())
 @click.option("--seed", "seed_name", default=None,
-              help="start from a named seed: uniform (h≡1, κ≡m, c≡C), circle, acorn, peanut, polygon")
-@click.option("--profile", type=click.Choice(["sharp", "cosine"]), default="sharp",
+              help="start from a named seed: " + seed_help())
+@click.option("--profile", type=click.Choice(PROFILES), default="sharp",
               help="c profile of the acorn/peanut/polygon seeds: sharp tanh domains, or solve's cosine seed")
 @click.option("--state", "state_file", default=None, type=click.Path(dir_okay=False),
               help="start from a state written by 'loopsweep solve --save' (parameters taken from it)")

@@ -8,8 +8,10 @@ import os
 
 import click
 
-from ..core import SEED_NAMES
+from ..core.seeds import SEED_NAMES
+from ..core.solve import SOLVERS
 from ..core.solve import solve as core_solve
+from ..core.solvers import solver_help
 from ..errors import OutputError, ParamError, StateFileError
 from ..sweep.io.statefile import read_states, write_states
 from .app import cli
@@ -22,9 +24,8 @@ JSON_KEYS = ("seed", "N", "morphology", "E", "E_bend", "E_well", "E_interface", 
 @cli.command()
 @model_options()
 @click.option("--seed", "seeds", multiple=True, default=("all",),
-              help="start: circle, acorn, peanut, polygon or all (repeatable)")
-@click.option("--solver", type=click.Choice(["newton", "trust-constr", "trust-constr-bfgs", "slsqp"]),
-              default="newton", help="newton = fast Newton SQP (default); trust-constr = the paper's method")
+              help=f"start: {', '.join(SEED_NAMES)} or all (repeatable)")
+@click.option("--solver", type=click.Choice(SOLVERS), default="newton", help=solver_help())
 @click.option("--tol", type=float, default=1e-8, help="stop at this KKT residual ‖∇E − Jᵀλ‖∞")
 @click.option("--json", "as_json", is_flag=True, help="print a JSON array, one object per seed")
 @click.option("--save", type=click.Path(dir_okay=False), default=None,

@@ -74,10 +74,12 @@ class Params:
         if isinstance(self.m, bool) or not isinstance(self.m, (int, float)) or int(self.m) != self.m or self.m == 0:
             bad(f"m (turning number) must be a non-zero integer, got {self.m!r}")
         object.__setattr__(self, "m", int(self.m))
-        if isinstance(self.nmode, bool) or not isinstance(self.nmode, (int, float)) or int(self.nmode) != self.nmode or self.nmode < 3:
+        if (isinstance(self.nmode, bool) or not isinstance(self.nmode, (int, float)) or int(self.nmode) != self.nmode
+                or self.nmode < 3):
             bad(f"nmode must be an integer >= 3, got {self.nmode!r}")
         object.__setattr__(self, "nmode", int(self.nmode))
-        if isinstance(self.nx, bool) or not isinstance(self.nx, (int, float)) or int(self.nx) != self.nx or self.nx < 2 * self.nmode + 2:
+        if (isinstance(self.nx, bool) or not isinstance(self.nx, (int, float)) or int(self.nx) != self.nx
+                or self.nx < 2 * self.nmode + 2):
             bad(f"nx must be an integer >= 2*nmode+2 = {2 * self.nmode + 2} for nmode={self.nmode}, got {self.nx!r}")
         object.__setattr__(self, "nx", int(self.nx))
         if self.convention not in CONVENTIONS:
@@ -89,16 +91,17 @@ class Params:
     # -- derived -------------------------------------------------------------------
     @property
     def bend_factor(self) -> float:
-        """Prefactor of ∫(κ−κ0c)²h dσ: ½ ('equations') or 1 ('table')."""
+        """Prefactor f_b of ∫(κ−κ0c)²h dσ: ½ ('equations', eq. bend) or 1 ('table')."""
         return 0.5 if self.convention == "equations" else 1.0
 
     @property
     def metric_factor(self) -> float:
-        """Prefactor of ∫(h−1)² dσ: β/2 ('equations') or β ('table')."""
+        """Prefactor f_m of ∫(h−1)² dσ: β/2 ('equations', eq. E_metric) or β ('table')."""
         return 0.5 * self.beta if self.convention == "equations" else self.beta
 
     @property
     def n_constraints(self) -> int:
+        """Number of equality constraints: 4 with closure, 2 without."""
         return 4 if self.closure else 2
 
     @property
@@ -106,15 +109,42 @@ class Params:
         """Coefficients per field, 2·N_mode + 1."""
         return 2 * self.nmode + 1
 
-    def with_(self, **changes) -> "Params":
-        """A copy with some fields changed (validated again)."""
+    def with_(self, **changes) -> Params:
+        """A copy with some fields changed (validated again).
+
+        Parameters
+        ----------
+        **changes
+            Field values.
+
+        Returns
+        -------
+        Params
+        """
         return replace(self, **changes)
 
     def to_dict(self) -> dict:
+        """All fields as a plain dict (``from_dict`` inverts it).
+
+        Returns
+        -------
+        dict
+        """
         return asdict(self)
 
     @classmethod
-    def from_dict(cls, d: dict) -> "Params":
+    def from_dict(cls, d: dict) -> Params:
+        """Params from a dict of fields; unknown keys raise ``ParamError``.
+
+        Parameters
+        ----------
+        d : dict
+            Field values.
+
+        Returns
+        -------
+        Params
+        """
         names = {f.name for f in fields(cls)}
         unknown = set(d) - names
         if unknown:

@@ -33,8 +33,9 @@ import numpy as np
 from .. import __version__
 from ..core.params import Params
 
-from ..errors import GridError
 from ..core.seeds import SEED_NAMES
+from ..core.solve import SOLVERS
+from ..errors import GridError
 from .io.store import hash_config
 
 AXES = ("alpha", "C", "kappa0", "eps", "beta")
@@ -131,8 +132,6 @@ class SweepSettings:
     verify_factor: int = 2
 
     def __post_init__(self):
-        from ..core.solve import SOLVERS
-
         if isinstance(self.seeds, str) or not isinstance(self.seeds, (tuple, list)):
             raise GridError(f"seeds must be a list of seed names, got {self.seeds!r}")
         bad = [str(s) for s in self.seeds if s not in SEED_NAMES]

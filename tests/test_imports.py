@@ -28,7 +28,7 @@ LAZY_ALLOWED = {
 # modules whose function-body imports are being removed on the core/ and sweep/ branches of
 # the same issue; strict, so that each entry fails (XPASS) as soon as its module is clean
 # and must then be deleted here
-PENDING = {"loopsweep.core.flow", "loopsweep.core.seeds", "loopsweep.core.solve", "loopsweep.sweep.grid"}
+PENDING: set[str] = set()
 
 
 def package_sources(pkg) -> dict[str, tuple[Path, bool]]:
