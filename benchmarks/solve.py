@@ -52,7 +52,10 @@ def main():
     solvers = ["newton", "trust-constr"] + ([] if a.no_bfgs else ["trust-constr-bfgs"])
     ref = {s: solve(Params(**POINT, nmode=96, nx=384), s, max_escapes=0).E for s in SEEDS}
     print(f"# Table 1 point {POINT}; reference: N_mode=96 Newton per seed; median of {a.repeat}")
-    hdr = f"{'nmode':>5} {'seed':<8} {'solver':<18} {'wall_ms':>9} {'iter':>5} {'kkt':>9} {'resid':>9} {'E':>12} {'|dE|/E96':>9} {'status':<12}"
+    hdr = (
+        f"{'nmode':>5} {'seed':<8} {'solver':<18} {'wall_ms':>9} {'iter':>5} {'kkt':>9} {'resid':>9} {'E':>12} "
+        f"{'|dE|/E96':>9} {'status':<12}"
+    )
     print(hdr)
     ratios = {}
     for nm in nmodes:
@@ -65,8 +68,11 @@ def main():
                 E = r.energies.get("E", np.nan)
                 err = abs(E - ref[s]) / abs(ref[s])
                 ratios.setdefault((nm, sv), []).append(w)
-                print(f"{nm:>5} {s:<8} {sv:<18} {1e3 * w:>9.1f} {r.nit:>5} {r.kkt:>9.1e} {r.max_residual:>9.1e} "
-                      f"{E:>12.6f} {err:>9.1e} {r.status:<12}", flush=True)
+                print(
+                    f"{nm:>5} {s:<8} {sv:<18} {1e3 * w:>9.1f} {r.nit:>5} {r.kkt:>9.1e} {r.max_residual:>9.1e} "
+                    f"{E:>12.6f} {err:>9.1e} {r.status:<12}",
+                    flush=True,
+                )
     print("\n# median wall time over seeds, and speed-up of newton")
     for nm in nmodes:
         med = {sv: statistics.median(ratios[(nm, sv)]) for sv in solvers}

@@ -49,7 +49,9 @@ def main():
     print(f"solves             {len(j)}  ({len(j) / wall:.1f} solves/s on {a.jobs} workers)")
     print(f"per-solve median   {1e3 * j.wall_s.median():.1f} ms, mean {1e3 * j.wall_s.mean():.1f} ms (in-worker)")
     kind = j.found_by.where(j.found_by.str.startswith("seed"), "neighbour")
-    print("median by start    " + ", ".join(f"{k} {1e3 * v:.0f} ms" for k, v in j.groupby(kind).wall_s.median().items()))
+    print(
+        "median by start    " + ", ".join(f"{k} {1e3 * v:.0f} ms" for k, v in j.groupby(kind).wall_s.median().items())
+    )
     print(report)
     if not a.keep:
         shutil.rmtree(d)

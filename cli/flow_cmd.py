@@ -37,24 +37,53 @@ PARAM_NAMES = ("alpha", "beta", "eps", "kappa0", "m", "C", "nmode", "nx")
 
 @cli.command()
 @model_options(required=())
-@click.option("--seed", "seed_name", default=None,
-              help="start from a named seed: " + seed_help())
-@click.option("--profile", type=click.Choice(PROFILES), default="sharp",
-              help="c profile of the acorn/peanut/polygon seeds: sharp tanh domains, or solve's cosine seed")
-@click.option("--state", "state_file", default=None, type=click.Path(dir_okay=False),
-              help="start from a state written by 'loopsweep solve --save' (parameters taken from it)")
+@click.option("--seed", "seed_name", default=None, help="start from a named seed: " + seed_help())
+@click.option(
+    "--profile",
+    type=click.Choice(PROFILES),
+    default="sharp",
+    help="c profile of the acorn/peanut/polygon seeds: sharp tanh domains, or solve's cosine seed",
+)
+@click.option(
+    "--state",
+    "state_file",
+    default=None,
+    type=click.Path(dir_okay=False),
+    help="start from a state written by 'loopsweep solve --save' (parameters taken from it)",
+)
 @click.option("--index", "state_index", type=int, default=0, help="which state of --state (0-based)")
-@click.option("--from", "results_file", default=None, type=click.Path(dir_okay=False),
-              help="start from a branch of a results file (with --at and --branch or --branch-index)")
-@click.option("--at", "at_spec", default=None,
-              help="parameter point in --from, e.g. alpha=64,C=0.43 (as in `show`: a value names the stored value "
-                   "equal to it to the digits given and within 1 %)")
-@click.option("--branch", "branch_N", type=int, default=None, metavar="N",
-              help="the lowest-energy branch with N interfaces at that point (as in `loopsweep show`)")
-@click.option("--branch-index", "branch", type=int, default=None,
-              help="instead of --branch: the store's branch index at that point (0 = lowest energy)")
-@click.option("--perturb", type=float, default=0.0,
-              help="std of a Gaussian added to every non-zero c mode (paper: 0.01)")
+@click.option(
+    "--from",
+    "results_file",
+    default=None,
+    type=click.Path(dir_okay=False),
+    help="start from a branch of a results file (with --at and --branch or --branch-index)",
+)
+@click.option(
+    "--at",
+    "at_spec",
+    default=None,
+    help="parameter point in --from, e.g. alpha=64,C=0.43 (as in `show`: a value names the stored value "
+    "equal to it to the digits given and within 1 %)",
+)
+@click.option(
+    "--branch",
+    "branch_N",
+    type=int,
+    default=None,
+    metavar="N",
+    help="the lowest-energy branch with N interfaces at that point (as in `loopsweep show`)",
+)
+@click.option(
+    "--branch-index",
+    "branch",
+    type=int,
+    default=None,
+    help="instead of --branch: the store's branch index at that point (0 = lowest energy)",
+)
+@click.option(
+    "--perturb", type=float, default=0.0, help="std of a Gaussian added to every non-zero c mode (paper: 0.01)"
+)
 @click.option("--rng-seed", type=int, default=0, help="seed of that perturbation")
 @click.option("--M", "mobility", type=float, default=FS["M"], help="mobility M of the coverage flux J = −M ∂s μ")
 @click.option("--t-end", type=float, default=FS["t_end"], help="integrate to this time")
@@ -62,29 +91,76 @@ PARAM_NAMES = ("alpha", "beta", "eps", "kappa0", "m", "C", "nmode", "nx")
 @click.option("--dt0", type=float, default=FS["dt0"], help="first step of an adaptive run")
 @click.option("--dt-max", type=float, default=None, help="largest adaptive step (default: none)")
 @click.option("--tol", type=float, default=FS["tol"], help="local-error tolerance per step (on the grid fields)")
-@click.option("--filter-P", "filter_P", type=float, default=FS["filter_P"],
-              help="strength s of the low-pass filter exp(−s(k/N)^q) on the stress P (0 = off; not variational)")
-@click.option("--filter-vn", type=float, default=FS["filter_vn"],
-              help="strength of the same filter on v_n (0 = off; keeps dE/dt ≤ 0)")
+@click.option(
+    "--filter-P",
+    "filter_P",
+    type=float,
+    default=FS["filter_P"],
+    help="strength s of the low-pass filter exp(−s(k/N)^q) on the stress P (0 = off; not variational)",
+)
+@click.option(
+    "--filter-vn",
+    type=float,
+    default=FS["filter_vn"],
+    help="strength of the same filter on v_n (0 = off; keeps dE/dt ≤ 0)",
+)
 @click.option("--filter-order", type=int, default=FS["filter_order"], help="order q of both filters")
-@click.option("--dealias", type=float, default=FS["dealias"],
-              help="velocity grid = dealias × nx points (1.5 = the 3/2 rule)")
+@click.option(
+    "--dealias", type=float, default=FS["dealias"], help="velocity grid = dealias × nx points (1.5 = the 3/2 rule)"
+)
 @click.option("--stat-tol", type=float, default=FS["stat_dE"], help="stationary when |dE/dt| ≤ stat-tol·max(1,|E|) ...")
 @click.option("--vel-tol", type=float, default=FS["stat_vel"], help="... and the RMS velocity ≤ vel-tol")
 @click.option("--max-steps", type=int, default=FS["max_steps"], help="stop after this many steps")
-@click.option("--snapshots", type=int, default=FS["snapshots"],
-              help="log-spaced snapshot times (plus t=0, events and the end)")
+@click.option(
+    "--snapshots", type=int, default=FS["snapshots"], help="log-spaced snapshot times (plus t=0, events and the end)"
+)
 @click.option("--no-energy-check", is_flag=True, help="do not reject steps that raise E")
-@click.option("-o", "--output", default="flow.parquet", type=click.Path(dir_okay=False),
-              help="the flow file (Parquet); an existing file is refused unless --force")
-@click.option("--force", is_flag=True,
-              help="replace an existing -o file; only ever a loopsweep flow file, never a results store or "
-                   "any other file")
+@click.option(
+    "-o",
+    "--output",
+    default="flow.parquet",
+    type=click.Path(dir_okay=False),
+    help="the flow file (Parquet); an existing file is refused unless --force",
+)
+@click.option(
+    "--force",
+    is_flag=True,
+    help="replace an existing -o file; only ever a loopsweep flow file, never a results store or any other file",
+)
 @click.option("-q", "--quiet", is_flag=True, help="no progress lines on stderr")
 @click.pass_context
-def flow(ctx, seed_name, profile, state_file, state_index, results_file, at_spec, branch, branch_N, perturb, rng_seed,
-         mobility, t_end, dt, dt0, dt_max, tol, filter_P, filter_vn, filter_order, dealias, stat_tol, vel_tol,
-         max_steps, snapshots, no_energy_check, output, force, quiet, **kw):
+def flow(
+    ctx,
+    seed_name,
+    profile,
+    state_file,
+    state_index,
+    results_file,
+    at_spec,
+    branch,
+    branch_N,
+    perturb,
+    rng_seed,
+    mobility,
+    t_end,
+    dt,
+    dt0,
+    dt_max,
+    tol,
+    filter_P,
+    filter_vn,
+    filter_order,
+    dealias,
+    stat_tol,
+    vel_tol,
+    max_steps,
+    snapshots,
+    no_energy_check,
+    output,
+    force,
+    quiet,
+    **kw,
+):
     """Integrate the coupled h, κ, c gradient flow (paper eqs. evolution_gkc, vt_vn).
 
     The forces are those of the energy 'solve' minimises (same discretisation and
@@ -102,21 +178,42 @@ def flow(ctx, seed_name, profile, state_file, state_index, results_file, at_spec
     An existing -o file is never replaced unless --force is given, and then only if it is
     a flow file itself: a results store or any other file is refused.
     """
-    for name, v in (("--t-end", t_end), ("--dt", dt), ("--dt0", dt0), ("--dt-max", dt_max), ("--tol", tol),
-                    ("--M", mobility)):
+    for name, v in (
+        ("--t-end", t_end),
+        ("--dt", dt),
+        ("--dt0", dt0),
+        ("--dt-max", dt_max),
+        ("--tol", tol),
+        ("--M", mobility),
+    ):
         if v is not None and not (v > 0 and math.isfinite(v)):
             raise ParamError(f"{name} must be a positive number, got {v:g}")
     if not (perturb >= 0 and math.isfinite(perturb)):
         raise ParamError(f"--perturb must be >= 0, got {perturb:g}")
     sources = [s for s in (seed_name and "--seed", state_file and "--state", results_file and "--from") if s]
     if len(sources) != 1:
-        raise ParamError("give exactly one start: --seed NAME, --state FILE or --from RESULTS"
-                       + (f" (got {' and '.join(sources)})" if sources else ""))
+        raise ParamError(
+            "give exactly one start: --seed NAME, --state FILE or --from RESULTS"
+            + (f" (got {' and '.join(sources)})" if sources else "")
+        )
     try:
-        fs = FlowSettings(M=mobility, t_end=t_end, dt=dt, dt0=dt0, dt_max=math.inf if dt_max is None else dt_max,
-                          tol=tol, filter_P=filter_P, filter_vn=filter_vn, filter_order=filter_order,
-                          dealias=dealias, stat_dE=stat_tol, stat_vel=vel_tol, max_steps=max_steps,
-                          energy_check=not no_energy_check, snapshots=snapshots)
+        fs = FlowSettings(
+            M=mobility,
+            t_end=t_end,
+            dt=dt,
+            dt0=dt0,
+            dt_max=math.inf if dt_max is None else dt_max,
+            tol=tol,
+            filter_P=filter_P,
+            filter_vn=filter_vn,
+            filter_order=filter_order,
+            dealias=dealias,
+            stat_dE=stat_tol,
+            stat_vel=vel_tol,
+            max_steps=max_steps,
+            energy_check=not no_energy_check,
+            snapshots=snapshots,
+        )
     except ValueError as e:  # core/flow.py raises a plain ValueError here (not a ParamError)
         raise ParamError(f"flow setting: {e}") from None
 
@@ -159,8 +256,10 @@ def flow(ctx, seed_name, profile, state_file, state_index, results_file, at_spec
 
     def progress(row):
         if not quiet and row["step"] % 200 == 0:
-            click.echo(f"  step {row['step']:6d}  t={row['t']:.4g}  dt={row['dt']:.3g}  E={row['E']:.8g}  N={row['N']}",
-                       err=True)
+            click.echo(
+                f"  step {row['step']:6d}  t={row['t']:.4g}  dt={row['dt']:.3g}  E={row['E']:.8g}  N={row['N']}",
+                err=True,
+            )
 
     res = core_flow.run_flow(p, x0, fs, callback=progress)
     # the output is checked again: the file may have appeared (or changed kind) during the run
@@ -182,8 +281,10 @@ def flow(ctx, seed_name, profile, state_file, state_index, results_file, at_spec
     raise click.ClickException(f"{problem}; the flow was saved to {rescue} instead")
 
 
-_KIND_TEXT = {Kind.RESULTS: "a loopsweep results store",
-              Kind.PARQUET: "a Parquet file that is not a loopsweep flow file"}
+_KIND_TEXT = {
+    Kind.RESULTS: "a loopsweep results store",
+    Kind.PARQUET: "a Parquet file that is not a loopsweep flow file",
+}
 
 
 def check_output(output: str, force: bool, probe: bool = False) -> None:
@@ -202,8 +303,9 @@ def check_output(output: str, force: bool, probe: bool = False) -> None:
             what = _KIND_TEXT.get(kind, "not a loopsweep flow file")
             raise OutputError(f"-o {output} exists and is {what}; refusing to replace it (choose another -o)")
         if not force:
-            raise OutputError(f"-o {output} exists (a loopsweep flow file); give --force to replace it, "
-                           "or choose another -o")
+            raise OutputError(
+                f"-o {output} exists (a loopsweep flow file); give --force to replace it, or choose another -o"
+            )
     if probe:
         try:
             fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".parquet", dir=d)
@@ -229,8 +331,9 @@ def _write_elsewhere(output: str, res, start_info: dict):
                 os.unlink(path)
             except OSError:
                 pass
-    raise click.ClickException(f"cannot write {output} nor a file beside it or in {tempfile.gettempdir()}; "
-                               "the flow is lost")
+    raise click.ClickException(
+        f"cannot write {output} nor a file beside it or in {tempfile.gettempdir()}; the flow is lost"
+    )
 
 
 def _given(ctx, name: str) -> bool:
@@ -269,13 +372,15 @@ def _from_results(path: str, spec: str, branch, N):
     if branch is not None:
         pick = sub[sub["branch"] == branch]
         if pick.empty:
-            raise GridValueError(f"{path}: no branch index {branch} at {spec} "
-                                 f"(indices: {sorted(sub['branch'].tolist())})")
+            raise GridValueError(
+                f"{path}: no branch index {branch} at {spec} (indices: {sorted(sub['branch'].tolist())})"
+            )
     else:
         pick = sub[sub["N"] == N].sort_values("E")
         if pick.empty:
-            raise GridValueError(f"{path}: no branch with N={N} at {spec} "
-                                 f"(N present: {sorted(set(sub['N'].tolist()))})")
+            raise GridValueError(
+                f"{path}: no branch with N={N} at {spec} (N present: {sorted(set(sub['N'].tolist()))})"
+            )
     row = pick.iloc[0]
     d = {k: row[k] for k in keys}
     for k in ("m", "nmode", "nx"):
@@ -296,19 +401,21 @@ def _from_results(path: str, spec: str, branch, N):
 
 def _summary(res, meta, output) -> str:
     p, s, st = res.params, res.series, res.stats
-    lines = [f"alpha={p.alpha:g} beta={p.beta:g} eps={p.eps:g} kappa0={p.kappa0:g} m={p.m} C={p.C:g} nmode={p.nmode} "
-             f"nx={p.nx} convention={p.convention} closure={'on' if p.closure else 'off'} M={res.settings.M:g}",
-             f"start: {_start_text(meta['start'])}",
-             f"t: 0 -> {s['t'][-1]:.6g} ({res.stop}) in {st['steps']} steps "
-             f"({st['rejected_error']} rejected by error, {st['rejected_energy']} by energy, "
-             f"{st['rejected_newton']} by Newton), {st['wall_s']:.1f} s",
-             f"E: {s['E'][0]:.10g} -> {s['E'][-1]:.10g}   N: {s['N'][0]} -> {s['N'][-1]}   "
-             f"max energy rise {st['max_energy_rise']:.2g}",
-             f"final parts: E_bend={s['E_bend'][-1]:.6g} E_well={s['E_well'][-1]:.6g} "
-             f"E_interface={s['E_interface'][-1]:.6g} E_metric={s['E_metric'][-1]:.6g}  dE/dt={s['dEdt'][-1]:.3g} "
-             f"vel={s['vel'][-1]:.3g}",
-             f"max residuals: turning {st['max_res_turning']:.2g}, mass {st['max_res_mass']:.2g}, "
-             f"closure {st['max_res_closure']:.2g}"]
+    lines = [
+        f"alpha={p.alpha:g} beta={p.beta:g} eps={p.eps:g} kappa0={p.kappa0:g} m={p.m} C={p.C:g} nmode={p.nmode} "
+        f"nx={p.nx} convention={p.convention} closure={'on' if p.closure else 'off'} M={res.settings.M:g}",
+        f"start: {_start_text(meta['start'])}",
+        f"t: 0 -> {s['t'][-1]:.6g} ({res.stop}) in {st['steps']} steps "
+        f"({st['rejected_error']} rejected by error, {st['rejected_energy']} by energy, "
+        f"{st['rejected_newton']} by Newton), {st['wall_s']:.1f} s",
+        f"E: {s['E'][0]:.10g} -> {s['E'][-1]:.10g}   N: {s['N'][0]} -> {s['N'][-1]}   "
+        f"max energy rise {st['max_energy_rise']:.2g}",
+        f"final parts: E_bend={s['E_bend'][-1]:.6g} E_well={s['E_well'][-1]:.6g} "
+        f"E_interface={s['E_interface'][-1]:.6g} E_metric={s['E_metric'][-1]:.6g}  dE/dt={s['dEdt'][-1]:.3g} "
+        f"vel={s['vel'][-1]:.3g}",
+        f"max residuals: turning {st['max_res_turning']:.2g}, mass {st['max_res_mass']:.2g}, "
+        f"closure {st['max_res_closure']:.2g}",
+    ]
     if res.events:
         lines.append(f"events ({len(res.events)}):")
         for e in res.events:

@@ -25,29 +25,56 @@ def _axis_option(name, help_):
 @cli.command()
 @click.argument("x_axis", required=False, metavar="X")
 @click.argument("y_axis", required=False, metavar="Y")
-@click.option("--grid", "grid_file", default=None, metavar="FILE|NAME",
-              help="read the grid from a TOML file, or a built-in grid by name (demo, alphaC_eps005, ...)")
-@_axis_option("alpha", "α: axis values if swept (e.g. 1:1024:11:log, or 1,4,16), else its fixed value "
-                       "[axis default 2^0..2^10]")
-@_axis_option("C", "C: axis values if swept (e.g. 0.05:0.95:19), else its fixed value "
-                   "[axis default C_total/2π, C_total = 0.3..6.0]")
+@click.option(
+    "--grid",
+    "grid_file",
+    default=None,
+    metavar="FILE|NAME",
+    help="read the grid from a TOML file, or a built-in grid by name (demo, alphaC_eps005, ...)",
+)
+@_axis_option(
+    "alpha", "α: axis values if swept (e.g. 1:1024:11:log, or 1,4,16), else its fixed value [axis default 2^0..2^10]"
+)
+@_axis_option(
+    "C",
+    "C: axis values if swept (e.g. 0.05:0.95:19), else its fixed value [axis default C_total/2π, C_total = 0.3..6.0]",
+)
 @_axis_option("kappa0", f"κ0: axis values if swept, else fixed  [fixed default {P['kappa0']:g}; axis default -6..6]")
 @_axis_option("eps", f"ε: axis values if swept, else fixed  [fixed default {P['eps']:g}]")
 @_axis_option("beta", f"β: axis values if swept, else fixed  [fixed default {P['beta']:g}]")
 @click.option("--m", "m", type=int, default=None, help=f"turning number  [default: {P['m']}]")
 @click.option("--nmode", type=int, default=None, help=f"Fourier modes per field  [default: {P['nmode']}]")
 @click.option("--nx", type=int, default=None, help=f"quadrature points  [default: {P['nx']}]")
-@click.option("--convention", type=click.Choice(["equations", "table"]), default=None,
-              help=f"energy convention (see README)  [default: {P['convention']}; the paper-figure grids use table]")
+@click.option(
+    "--convention",
+    type=click.Choice(["equations", "table"]),
+    default=None,
+    help=f"energy convention (see README)  [default: {P['convention']}; the paper-figure grids use table]",
+)
 @click.option("--no-closure", "no_closure", is_flag=True, default=None, help="drop the closure constraint")
-@click.option("--seeds", default=None,
-              help=f"default seeds at every point, comma-separated  [default: {','.join(S['seeds'])}]")
-@click.option("--perturbation", type=float, default=None,
-              help=f"std of the Gaussian on the c modes of warm starts  [default: {S['perturbation']:g}]")
-@click.option("--max-passes", type=int, default=None,
-              help=f"stop after this many passes even without a fixed point  [default: {S['max_passes']}]")
-@click.option("-o", "--output", default="results.parquet", show_default=True, type=click.Path(dir_okay=False),
-              help="the results store (a rerun of the same command resumes it)")
+@click.option(
+    "--seeds", default=None, help=f"default seeds at every point, comma-separated  [default: {','.join(S['seeds'])}]"
+)
+@click.option(
+    "--perturbation",
+    type=float,
+    default=None,
+    help=f"std of the Gaussian on the c modes of warm starts  [default: {S['perturbation']:g}]",
+)
+@click.option(
+    "--max-passes",
+    type=int,
+    default=None,
+    help=f"stop after this many passes even without a fixed point  [default: {S['max_passes']}]",
+)
+@click.option(
+    "-o",
+    "--output",
+    default="results.parquet",
+    show_default=True,
+    type=click.Path(dir_okay=False),
+    help="the results store (a rerun of the same command resumes it)",
+)
 @click.option("-j", "--jobs", type=int, default=2, show_default=True, help="worker processes")
 @click.option("-q", "--quiet", is_flag=True, help="no progress bars")
 @click.pass_context
@@ -76,8 +103,9 @@ def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, **opts):
         file_spec = read_grid_file(resolve_grid_path(grid_file))
         for given, name in ((x_axis, file_spec["x"]), (y_axis, file_spec["y"])):
             if given is not None and given != name:
-                raise GridError(f"axes {x_axis} {y_axis} do not match the grid file's "
-                                f"{file_spec['x']} {file_spec['y']}")
+                raise GridError(
+                    f"axes {x_axis} {y_axis} do not match the grid file's {file_spec['x']} {file_spec['y']}"
+                )
         x_axis, y_axis = file_spec["x"], file_spec["y"]
     if x_axis is None or y_axis is None:
         raise GridError("name two axes (e.g. 'loopsweep grid alpha C') or a grid file with --grid")
@@ -122,19 +150,29 @@ def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, **opts):
     with Store(output).open(g.config(), g.config_hash()) as st:
         if st.finished:
             # a finished census copied without its journal: nothing to redo, nothing to lose
-            click.echo(f"loopsweep grid: {output} is a complete census of this configuration "
-                       "(its journal is not here); nothing to do", err=True)
+            click.echo(
+                f"loopsweep grid: {output} is a complete census of this configuration "
+                "(its journal is not here); nothing to do",
+                err=True,
+            )
             return 0
         nx, ny = g.shape
-        click.echo(f"loopsweep grid: {'resuming' if st.resuming else 'starting'} {g.x_axis} × {g.y_axis} = "
-                   f"{nx} × {ny} points, nmode={g.base.nmode}, convention={g.base.convention}, {jobs} job(s) "
-                   f"-> {output}", err=True)
+        click.echo(
+            f"loopsweep grid: {'resuming' if st.resuming else 'starting'} {g.x_axis} × {g.y_axis} = "
+            f"{nx} × {ny} points, nmode={g.base.nmode}, convention={g.base.convention}, {jobs} job(s) "
+            f"-> {output}",
+            err=True,
+        )
         try:
             summ = Sweep(g, st.store, executor=make_executor("auto", jobs), progress=None if quiet else _Bar).run(
-                started=(st.meta or {}).get("started"), journal=st.attempts)
+                started=(st.meta or {}).get("started"), journal=st.attempts
+            )
         except KeyboardInterrupt:
-            click.echo(f"loopsweep grid: interrupted; finished solves are kept in {st.store.journal} — "
-                       "rerun the same command to resume", err=True)
+            click.echo(
+                f"loopsweep grid: interrupted; finished solves are kept in {st.store.journal} — "
+                "rerun the same command to resume",
+                err=True,
+            )
             return 130
     click.echo(_summary(summ, output))
     return 0 if summ.complete else 1

@@ -43,13 +43,24 @@ def model_options(required=POINT, skip=()):
                 default = None if name in POINT else PARAM_DEFAULTS[name]
                 opts.append(click.option(f"--{name}", name, type=typ, default=default, help=PARAM_HELP[name]))
         if "convention" not in skip:
-            opts.append(click.option("--convention", type=click.Choice(CONVENTIONS),
-                                     default=PARAM_DEFAULTS["convention"],
-                                     help="energy convention: 'equations' = the paper's formulas (½ on bending and "
-                                          "stretching); 'table' = no ½, reproduces the paper's Table 1"))
+            opts.append(
+                click.option(
+                    "--convention",
+                    type=click.Choice(CONVENTIONS),
+                    default=PARAM_DEFAULTS["convention"],
+                    help="energy convention: 'equations' = the paper's formulas (½ on bending and "
+                    "stretching); 'table' = no ½, reproduces the paper's Table 1",
+                )
+            )
         if "closure" not in skip:
-            opts.append(click.option("--no-closure", "no_closure", is_flag=True,
-                                     help="impose only turning number and mass (the paper's closure comparison)"))
+            opts.append(
+                click.option(
+                    "--no-closure",
+                    "no_closure",
+                    is_flag=True,
+                    help="impose only turning number and mass (the paper's closure comparison)",
+                )
+            )
         for o in reversed(opts):
             f = o(f)
         return f

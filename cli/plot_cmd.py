@@ -46,9 +46,32 @@ def _save(fig, path: str, dpi: int) -> None:
 
 # the columns the figures read; a store lacking one is refused with its name (other columns
 # may come and go between versions without breaking plotting)
-NEEDED_COLUMNS = ["i", "j", "alpha", "beta", "eps", "kappa0", "m", "C", "nmode", "nx", "convention", "closure",
-                  "branch", "is_ground_state", "N", "E", "E_bend", "E_well", "E_interface", "E_metric",
-                  "self_intersect", "coef_h", "coef_k", "coef_c"]
+NEEDED_COLUMNS = [
+    "i",
+    "j",
+    "alpha",
+    "beta",
+    "eps",
+    "kappa0",
+    "m",
+    "C",
+    "nmode",
+    "nx",
+    "convention",
+    "closure",
+    "branch",
+    "is_ground_state",
+    "N",
+    "E",
+    "E_bend",
+    "E_well",
+    "E_interface",
+    "E_metric",
+    "self_intersect",
+    "coef_h",
+    "coef_k",
+    "coef_c",
+]
 
 
 def _read_store(path: str):
@@ -65,14 +88,29 @@ def _in(source: str, fn, *args):
 
 @cli.command()
 @click.argument("results", metavar="RESULTS", type=click.Path(dir_okay=False))
-@click.option("-o", "--outdir", default=".", show_default=True, type=click.Path(file_okay=False),
-              help="directory for the figures (created if missing)")
+@click.option(
+    "-o",
+    "--outdir",
+    default=".",
+    show_default=True,
+    type=click.Path(file_okay=False),
+    help="directory for the figures (created if missing)",
+)
 @click.option("--format", "fmt", type=click.Choice(FORMATS), default="png", help="image format")
-@click.option("--cut", "cuts", multiple=True, metavar="AXIS=V[,V..]",
-              help="energy cuts at these values of the non-C axis (repeatable)  [default: alpha=128,256,512,1024 "
-                   "where present, else up to 4 grid values]")
-@click.option("--only", default=",".join(FIGURES), show_default=True,
-              help="which figures, comma-separated, out of " + ", ".join(FIGURES))
+@click.option(
+    "--cut",
+    "cuts",
+    multiple=True,
+    metavar="AXIS=V[,V..]",
+    help="energy cuts at these values of the non-C axis (repeatable)  [default: alpha=128,256,512,1024 "
+    "where present, else up to 4 grid values]",
+)
+@click.option(
+    "--only",
+    default=",".join(FIGURES),
+    show_default=True,
+    help="which figures, comma-separated, out of " + ", ".join(FIGURES),
+)
 @click.option("--dpi", type=int, default=200, help="resolution of png output")
 def plot(results, outdir, fmt, cuts, only, dpi):
     """Draw the paper's figures from a results store (no re-solving).
@@ -121,15 +159,21 @@ def plot(results, outdir, fmt, cuts, only, dpi):
         raise FigureError(f"{results}: holds no branches yet (is the run still starting?)")
     idx = cut_indices(pl, cuts)
     if not meta.get("complete", False):
-        click.echo(f"loopsweep: warning: {results} is not complete (a run in progress or interrupted); "
-                   "drawing what it holds", err=True)
+        click.echo(
+            f"loopsweep: warning: {results} is not complete (a run in progress or interrupted); drawing what it holds",
+            err=True,
+        )
     _make_dir(out)
     stem = Path(results).name
     for suf in (".parquet", ".pq"):
         if stem.endswith(suf):
             stem = stem[: -len(suf)]
-    makers = {"phase": lambda: plots.phase_map(df, meta), "fractions": lambda: plots.energy_fractions(df, meta),
-              "census": lambda: plots.branch_census(df, meta), "cuts": lambda: plots.energy_cuts(df, meta, idx)}
+    makers = {
+        "phase": lambda: plots.phase_map(df, meta),
+        "fractions": lambda: plots.energy_fractions(df, meta),
+        "census": lambda: plots.branch_census(df, meta),
+        "cuts": lambda: plots.energy_cuts(df, meta, idx),
+    }
     written = []
     for w in want:
         res = _in(results, makers[w])
@@ -138,20 +182,32 @@ def plot(results, outdir, fmt, cuts, only, dpi):
         written.append(str(path))
         click.echo(str(path))
     nx, ny = pl.shape
-    click.echo(f"loopsweep plot: {len(written)} figure(s) of {pl.x_axis} × {pl.y_axis} = {nx} × {ny} points, "
-               f"{len(df)} branches, in {time.perf_counter() - t0:.1f} s", err=True)
+    click.echo(
+        f"loopsweep plot: {len(written)} figure(s) of {pl.x_axis} × {pl.y_axis} = {nx} × {ny} points, "
+        f"{len(df)} branches, in {time.perf_counter() - t0:.1f} s",
+        err=True,
+    )
     return 0
 
 
 @cli.command()
 @click.argument("source", metavar="RESULTS|STATE", type=click.Path(dir_okay=False))
-@click.option("--at", "at", default=None, metavar="X=V,Y=V",
-              help="the grid point of a results store, e.g. alpha=1024,C=0.43 (a value names the grid value "
-                   "equal to it to the digits given and within 1 %)")
-@click.option("--branch", "branch_n", type=int, default=None, metavar="N",
-              help="only the branch(es) with N interfaces")
-@click.option("-o", "--output", default=None, type=click.Path(dir_okay=False),
-              help="figure file  [default: <stem>-show[-<point>].<format> in the current directory]")
+@click.option(
+    "--at",
+    "at",
+    default=None,
+    metavar="X=V,Y=V",
+    help="the grid point of a results store, e.g. alpha=1024,C=0.43 (a value names the grid value "
+    "equal to it to the digits given and within 1 %)",
+)
+@click.option("--branch", "branch_n", type=int, default=None, metavar="N", help="only the branch(es) with N interfaces")
+@click.option(
+    "-o",
+    "--output",
+    default=None,
+    type=click.Path(dir_okay=False),
+    help="figure file  [default: <stem>-show[-<point>].<format> in the current directory]",
+)
 @click.option("--format", "fmt", type=click.Choice(FORMATS), default="png", help="image format (without -o)")
 @click.option("--dpi", type=int, default=200, help="resolution of png output")
 def show(source, at, branch_n, output, fmt, dpi):
@@ -195,9 +251,10 @@ def show(source, at, branch_n, output, fmt, dpi):
     _save(res.fig, path, dpi)
     for st in states:
         p = st.parts
-        click.echo(f"N={st.N:<2} E={p['E']:.6g}  E_bend={p['E_bend']:.4g}  E_well={p['E_well']:.4g}  "
-                   f"E_interface={p['E_interface']:.4g}  E_metric={p['E_metric']:.4g}"
-                   + (f"  ({st.note})" if st.note else ""))
+        click.echo(
+            f"N={st.N:<2} E={p['E']:.6g}  E_bend={p['E_bend']:.4g}  E_well={p['E_well']:.4g}  "
+            f"E_interface={p['E_interface']:.4g}  E_metric={p['E_metric']:.4g}" + (f"  ({st.note})" if st.note else "")
+        )
     click.echo(path)
     return 0
 
@@ -232,11 +289,12 @@ def _states_from_file(source: str, branch_n):
     states, seeds = [], []
     for n, s in enumerate(raw):
         p, x, summ = s["params"], s["x"], s.get("summary") or {}
-        where = (f"state {n}" + (f" (seed {s['seed']})" if s.get("seed") else "")
-                 + f" at alpha={p.alpha:g}, C={p.C:g}")
+        where = f"state {n}" + (f" (seed {s['seed']})" if s.get("seed") else "") + f" at alpha={p.alpha:g}, C={p.C:g}"
         if not np.all(np.isfinite(x)):
-            raise StateFileError(f"{source}: {where} has non-finite coefficients ({int(np.sum(~np.isfinite(x)))} of "
-                           f"{x.size}); it cannot be drawn")
+            raise StateFileError(
+                f"{source}: {where} has non-finite coefficients ({int(np.sum(~np.isfinite(x)))} of "
+                f"{x.size}); it cannot be drawn"
+            )
         try:
             parts = {k: float(summ[k]) for k in ("E", "E_bend", "E_well", "E_interface", "E_metric") if k in summ}
         except (TypeError, ValueError):
@@ -254,8 +312,14 @@ def _states_from_file(source: str, branch_n):
             note.append("saddle")
         if summ.get("self_intersect"):
             note.append("self-intersecting")
-        dup = next((k for k, t in enumerate(states) if t.N == N and t.params == p
-                    and abs(t.parts["E"] - parts["E"]) <= 1e-5 * max(1.0, abs(parts["E"]))), None)
+        dup = next(
+            (
+                k
+                for k, t in enumerate(states)
+                if t.N == N and t.params == p and abs(t.parts["E"] - parts["E"]) <= 1e-5 * max(1.0, abs(parts["E"]))
+            ),
+            None,
+        )
         if dup is not None:  # the same branch again (σ-shift copy): count its seed only
             if s.get("seed"):
                 seeds[dup].append(s["seed"])
@@ -269,6 +333,7 @@ def _states_from_file(source: str, branch_n):
     states = _keep_branch(states, branch_n, f"{source} has no N={branch_n} state")
     states.sort(key=lambda s: (s.N, s.parts["E"]))
     ps = {s.params for s in states}
-    title = ((("States at " + plots.params_text(states[0].params)) if len(ps) == 1 else "States")
-             + f"   [{Path(source).name}]")
+    title = (
+        ("States at " + plots.params_text(states[0].params)) if len(ps) == 1 else "States"
+    ) + f"   [{Path(source).name}]"
     return states, title, ""

@@ -17,19 +17,39 @@ from ..sweep.io.statefile import read_states, write_states
 from .app import cli
 from .options import make_params, model_options
 
-JSON_KEYS = ("seed", "N", "morphology", "E", "E_bend", "E_well", "E_interface", "E_metric", "stable",
-             "min_eig", "kkt", "max_residual", "iterations", "wall_s", "status")
+JSON_KEYS = (
+    "seed",
+    "N",
+    "morphology",
+    "E",
+    "E_bend",
+    "E_well",
+    "E_interface",
+    "E_metric",
+    "stable",
+    "min_eig",
+    "kkt",
+    "max_residual",
+    "iterations",
+    "wall_s",
+    "status",
+)
 
 
 @cli.command()
 @model_options()
-@click.option("--seed", "seeds", multiple=True, default=("all",),
-              help=f"start: {', '.join(SEED_NAMES)} or all (repeatable)")
+@click.option(
+    "--seed", "seeds", multiple=True, default=("all",), help=f"start: {', '.join(SEED_NAMES)} or all (repeatable)"
+)
 @click.option("--solver", type=click.Choice(SOLVERS), default="newton", help=solver_help())
 @click.option("--tol", type=float, default=1e-8, help="stop at this KKT residual ‖∇E − Jᵀλ‖∞")
 @click.option("--json", "as_json", is_flag=True, help="print a JSON array, one object per seed")
-@click.option("--save", type=click.Path(dir_okay=False), default=None,
-              help="write the solved states (parameters + coefficients, JSON) to this file")
+@click.option(
+    "--save",
+    type=click.Path(dir_okay=False),
+    default=None,
+    help="write the solved states (parameters + coefficients, JSON) to this file",
+)
 @click.option("--force", is_flag=True, help="with --save: replace an existing loopsweep state file")
 def solve(seeds, solver, tol, as_json, save, force, **kw):
     """Minimise the energy at one parameter point from each seed.
@@ -72,8 +92,11 @@ def solve(seeds, solver, tol, as_json, save, force, **kw):
         click.echo(_table(p, rows, solver))
     for r in rows:
         if r["under_resolved"]:
-            click.echo(f"loopsweep: warning: seed {r['seed']}: under-resolved at nmode={p.nmode} "
-                       "(coefficients do not decay); rerun with a larger --nmode", err=True)
+            click.echo(
+                f"loopsweep: warning: seed {r['seed']}: under-resolved at nmode={p.nmode} "
+                "(coefficients do not decay); rerun with a larger --nmode",
+                err=True,
+            )
     if save:
         write_states(save, states)
         click.echo(f"saved {len(states)} state(s) to {save}", err=True)
@@ -94,8 +117,9 @@ def _check_save_path(path: str, force: bool) -> None:
         try:
             read_states(path)
         except StateFileError:
-            raise OutputError(f"--save: {path} exists and is not a loopsweep state file; "
-                              "refusing to replace it") from None
+            raise OutputError(
+                f"--save: {path} exists and is not a loopsweep state file; refusing to replace it"
+            ) from None
 
 
 def _j(v):
@@ -105,20 +129,41 @@ def _j(v):
 
 
 def _table(p, rows, solver) -> str:
-    head = (f"alpha={p.alpha:g} beta={p.beta:g} eps={p.eps:g} kappa0={p.kappa0:g} m={p.m} C={p.C:g} "
-            f"nmode={p.nmode} nx={p.nx} convention={p.convention} closure={'on' if p.closure else 'off'} "
-            f"solver={solver}")
-    cols = [("seed", "{:<8}"), ("N", "{:>2}"), ("morphology", "{:<10}"), ("E", "{:>11.5g}"), ("E_bend", "{:>10.4g}"),
-            ("E_well", "{:>10.4g}"), ("E_interface", "{:>11.4g}"), ("E_metric", "{:>10.4g}"), ("stability", "{:<9}"),
-            ("min_eig", "{:>10.3g}"), ("kkt", "{:>9.2g}"), ("max_residual", "{:>12.2g}"), ("iter", "{:>4}"),
-            ("esc", "{:>3}"),
-            ("wall_ms", "{:>8.1f}"), ("status", "{}")]
+    head = (
+        f"alpha={p.alpha:g} beta={p.beta:g} eps={p.eps:g} kappa0={p.kappa0:g} m={p.m} C={p.C:g} "
+        f"nmode={p.nmode} nx={p.nx} convention={p.convention} closure={'on' if p.closure else 'off'} "
+        f"solver={solver}"
+    )
+    cols = [
+        ("seed", "{:<8}"),
+        ("N", "{:>2}"),
+        ("morphology", "{:<10}"),
+        ("E", "{:>11.5g}"),
+        ("E_bend", "{:>10.4g}"),
+        ("E_well", "{:>10.4g}"),
+        ("E_interface", "{:>11.4g}"),
+        ("E_metric", "{:>10.4g}"),
+        ("stability", "{:<9}"),
+        ("min_eig", "{:>10.3g}"),
+        ("kkt", "{:>9.2g}"),
+        ("max_residual", "{:>12.2g}"),
+        ("iter", "{:>4}"),
+        ("esc", "{:>3}"),
+        ("wall_ms", "{:>8.1f}"),
+        ("status", "{}"),
+    ]
     body = []
     for r in rows:
-        vals = {**r, "stability": "minimum" if r["stable"] else "saddle" if r["status"] == "converged" else "-",
-                "iter": r["iterations"], "esc": r["escapes"], "wall_ms": 1e3 * r["wall_s"]}
-        flags = ((" self-intersecting" if r["self_intersect"] else "")
-                 + (" under-resolved" if r["under_resolved"] else ""))
+        vals = {
+            **r,
+            "stability": "minimum" if r["stable"] else "saddle" if r["status"] == "converged" else "-",
+            "iter": r["iterations"],
+            "esc": r["escapes"],
+            "wall_ms": 1e3 * r["wall_s"],
+        }
+        flags = (" self-intersecting" if r["self_intersect"] else "") + (
+            " under-resolved" if r["under_resolved"] else ""
+        )
         body.append([f.format(vals[c]) for c, f in cols[:-1]] + [vals["status"] + flags])
     table = [[c for c, _ in cols]] + body
     widths = [max(len(row[i]) for row in table) for i in range(len(cols))]

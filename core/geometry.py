@@ -138,8 +138,12 @@ def self_intersects(X: np.ndarray, Y: np.ndarray) -> bool:
     Q = np.roll(P, -1, 0)
     n = P.shape[0]
     lo, hi = np.minimum(P, Q), np.maximum(P, Q)
-    ov = ((lo[:, None, 0] <= hi[None, :, 0]) & (lo[None, :, 0] <= hi[:, None, 0])
-          & (lo[:, None, 1] <= hi[None, :, 1]) & (lo[None, :, 1] <= hi[:, None, 1]))
+    ov = (
+        (lo[:, None, 0] <= hi[None, :, 0])
+        & (lo[None, :, 0] <= hi[:, None, 0])
+        & (lo[:, None, 1] <= hi[None, :, 1])
+        & (lo[None, :, 1] <= hi[:, None, 1])
+    )
     ov = np.triu(ov, k=2)
     ov[0, n - 1] = False  # the first and last segments share a vertex
     i, j = np.nonzero(ov)

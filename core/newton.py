@@ -78,8 +78,9 @@ def project(prob: Problem, x: np.ndarray, J: np.ndarray | None = None, max_iter:
     return x, ok
 
 
-def _project(prob: Problem, x: np.ndarray, J: np.ndarray | None,
-             max_iter: int = 30) -> tuple[np.ndarray, np.ndarray, bool]:
+def _project(
+    prob: Problem, x: np.ndarray, J: np.ndarray | None, max_iter: int = 30
+) -> tuple[np.ndarray, np.ndarray, bool]:
     """project(), also returning g at the returned x (the solver's next iterate needs it)."""
     x = np.array(x, dtype=float)
     g = prob.constraints(x)
@@ -142,8 +143,9 @@ def newton_sqp(prob: Problem, x0: np.ndarray, tol: float = 1e-8, max_iter: int =
     n = prob.n
     x, ok = project(prob, x0)
     if not ok or prob.min_h(x) <= 0:
-        return Result.failed(x, Status.INFEASIBLE, "could not project the start onto the constraints with h > 0",
-                             prob, t0)
+        return Result.failed(
+            x, Status.INFEASIBLE, "could not project the start onto the constraints with h > 0", prob, t0
+        )
     delta_min = 1e-12
     delta = 0.0
     last_delta = 0.0

@@ -74,12 +74,20 @@ class Params:
         if isinstance(self.m, bool) or not isinstance(self.m, (int, float)) or int(self.m) != self.m or self.m == 0:
             bad(f"m (turning number) must be a non-zero integer, got {self.m!r}")
         object.__setattr__(self, "m", int(self.m))
-        if (isinstance(self.nmode, bool) or not isinstance(self.nmode, (int, float)) or int(self.nmode) != self.nmode
-                or self.nmode < 3):
+        if (
+            isinstance(self.nmode, bool)
+            or not isinstance(self.nmode, (int, float))
+            or int(self.nmode) != self.nmode
+            or self.nmode < 3
+        ):
             bad(f"nmode must be an integer >= 3, got {self.nmode!r}")
         object.__setattr__(self, "nmode", int(self.nmode))
-        if (isinstance(self.nx, bool) or not isinstance(self.nx, (int, float)) or int(self.nx) != self.nx
-                or self.nx < 2 * self.nmode + 2):
+        if (
+            isinstance(self.nx, bool)
+            or not isinstance(self.nx, (int, float))
+            or int(self.nx) != self.nx
+            or self.nx < 2 * self.nmode + 2
+        ):
             bad(f"nx must be an integer >= 2*nmode+2 = {2 * self.nmode + 2} for nmode={self.nmode}, got {self.nx!r}")
         object.__setattr__(self, "nx", int(self.nx))
         if self.convention not in CONVENTIONS:

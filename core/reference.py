@@ -39,13 +39,21 @@ ScipyRun = Callable[[Problem, np.ndarray, float, int], tuple[Any, Status, int]]
 def _trust_constr(prob: Problem, x: np.ndarray, tol: float, max_iter: int, exact: bool) -> tuple[Any, Status, int]:
     p = prob.p
     con = NonlinearConstraint(
-        prob.constraints, 0.0, 0.0, jac=prob.jacobian,
+        prob.constraints,
+        0.0,
+        0.0,
+        jac=prob.jacobian,
         hess=(lambda x, v: prob.constraint_hess(x, v)) if exact else BFGS(),
     )
-    r = minimize(prob.energy_grad, x, jac=True, method="trust-constr",
-                 hess=(lambda x: energy_hess(x, p)) if exact else BFGS(),
-                 constraints=[con],
-                 options={"gtol": tol, "xtol": 1e-14, "maxiter": max_iter})
+    r = minimize(
+        prob.energy_grad,
+        x,
+        jac=True,
+        method="trust-constr",
+        hess=(lambda x: energy_hess(x, p)) if exact else BFGS(),
+        constraints=[con],
+        options={"gtol": tol, "xtol": 1e-14, "maxiter": max_iter},
+    )
     status = Status.CONVERGED if r.status in (1, 2) else (Status.MAX_ITER if r.status == 0 else Status.SOLVER_ERROR)
     return r, status, int(r.nit)
 
@@ -57,9 +65,14 @@ def _slsqp(prob: Problem, x: np.ndarray, tol: float, max_iter: int) -> tuple[Any
         E, g = prob.energy_grad(z)
         return E * scale, g * scale
 
-    r = minimize(fg, x, jac=True, method="SLSQP",
-                 constraints=[{"type": "eq", "fun": prob.constraints, "jac": prob.jacobian}],
-                 options={"ftol": tol * 1e-4, "maxiter": max_iter})
+    r = minimize(
+        fg,
+        x,
+        jac=True,
+        method="SLSQP",
+        constraints=[{"type": "eq", "fun": prob.constraints, "jac": prob.jacobian}],
+        options={"ftol": tol * 1e-4, "maxiter": max_iter},
+    )
     status = Status.CONVERGED if r.status == 0 else (Status.MAX_ITER if r.status == 9 else Status.SOLVER_ERROR)
     return r, status, int(r.nit)
 
@@ -112,8 +125,20 @@ def _reference(method: ScipyRun) -> Callable[[Problem, np.ndarray, float], Resul
     return run
 
 
-register(SolverDef("trust-constr", "the paper's method (SciPy trust-constr, exact Hessians)",
-                   _reference(partial(_trust_constr, exact=True)), reference=True))
-register(SolverDef("trust-constr-bfgs", "trust-constr with BFGS Hessians",
-                   _reference(partial(_trust_constr, exact=False)), reference=True))
+register(
+    SolverDef(
+        "trust-constr",
+        "the paper's method (SciPy trust-constr, exact Hessians)",
+        _reference(partial(_trust_constr, exact=True)),
+        reference=True,
+    )
+)
+register(
+    SolverDef(
+        "trust-constr-bfgs",
+        "trust-constr with BFGS Hessians",
+        _reference(partial(_trust_constr, exact=False)),
+        reference=True,
+    )
+)
 register(SolverDef("slsqp", "SciPy SLSQP (objective scaled by 1/max(1, |E(x0)|))", _reference(_slsqp), reference=True))

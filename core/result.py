@@ -117,8 +117,16 @@ class Result:
         return self.status in OK_STATUSES
 
     @classmethod
-    def finish(cls, x: np.ndarray, status: Status | str, message: str, nit: int, prob: Problem, t0: float,
-               evals: tuple | None = None) -> Result:
+    def finish(
+        cls,
+        x: np.ndarray,
+        status: Status | str,
+        message: str,
+        nit: int,
+        prob: Problem,
+        t0: float,
+        evals: tuple | None = None,
+    ) -> Result:
         """Evaluate the final diagnostics independently of the solver's own bookkeeping.
 
         A non-finite state is 'nan' and h ≤ 0 on the grid is 'h_nonpositive', whatever the
@@ -166,8 +174,23 @@ class Result:
         elif mh <= 0:
             status, message = Status.H_NONPOSITIVE, f"min h = {mh:.3g} <= 0 on the grid"
         c = prob.counts()
-        return cls(x, status, message, nit, c["nfev"], c["njev"], c["nhev"], kkt, float(np.max(np.abs(g))), g, lam,
-                   time.perf_counter() - t0, parts, mh, kkt_shift)
+        return cls(
+            x,
+            status,
+            message,
+            nit,
+            c["nfev"],
+            c["njev"],
+            c["nhev"],
+            kkt,
+            float(np.max(np.abs(g))),
+            g,
+            lam,
+            time.perf_counter() - t0,
+            parts,
+            mh,
+            kkt_shift,
+        )
 
     @classmethod
     def failed(cls, x: np.ndarray, status: Status, message: str, prob: Problem, t0: float) -> Result:

@@ -104,8 +104,11 @@ def uniform_energy(h: np.ndarray | float, p: Params) -> np.ndarray:
         e(h), same shape as ``h``.
     """
     h = np.asarray(h, float)
-    return 2 * np.pi * (p.bend_factor * (p.m - p.kappa0 * p.C) ** 2 / h + p.metric_factor * (h - 1) ** 2
-                        + p.alpha * h * W(p.C / h))
+    return (
+        2
+        * np.pi
+        * (p.bend_factor * (p.m - p.kappa0 * p.C) ** 2 / h + p.metric_factor * (h - 1) ** 2 + p.alpha * h * W(p.C / h))
+    )
 
 
 def uniform_denergy(h: np.ndarray | float, p: Params) -> np.ndarray:
@@ -125,8 +128,15 @@ def uniform_denergy(h: np.ndarray | float, p: Params) -> np.ndarray:
     """
     h = np.asarray(h, float)
     c = p.C / h
-    return 2 * np.pi * (-p.bend_factor * (p.m - p.kappa0 * p.C) ** 2 / h**2 + 2 * p.metric_factor * (h - 1)
-                        + p.alpha * (W(c) - c * dW(c)))
+    return (
+        2
+        * np.pi
+        * (
+            -p.bend_factor * (p.m - p.kappa0 * p.C) ** 2 / h**2
+            + 2 * p.metric_factor * (h - 1)
+            + p.alpha * (W(c) - c * dW(c))
+        )
+    )
 
 
 def uniform_h(p: Params) -> float:
@@ -152,8 +162,9 @@ def uniform_h(p: Params) -> float:
     flo, fhi = uniform_denergy(lo, p), uniform_denergy(hi, p)
     if flo < 0 < fhi:
         return float(brentq(lambda h: float(uniform_denergy(h, p)), lo, hi, xtol=1e-15, rtol=1e-15))
-    r = minimize_scalar(lambda h: float(uniform_energy(h, p)), bounds=(lo, hi), method="bounded",
-                        options={"xatol": 1e-13})
+    r = minimize_scalar(
+        lambda h: float(uniform_energy(h, p)), bounds=(lo, hi), method="bounded", options={"xatol": 1e-13}
+    )
     return float(r.x) if r.fun <= e[i] else float(hs[i])
 
 
@@ -283,7 +294,7 @@ def comply(x: np.ndarray, p: Params) -> np.ndarray:
         A new coefficient vector at p.nmode.
     """
     o = ops(p.nmode, p.nx)
-    nc_from = (x.size // 3)
+    nc_from = x.size // 3
     if nc_from != o.nc:
         x = resample(x, nc_from, p.nmode)
     x = np.array(x, float)
@@ -360,8 +371,9 @@ def sharp_state(p: Params, domains: int) -> np.ndarray:
     return x
 
 
-def start_state(p: Params, start: str | np.ndarray, perturb: float = 0.0, rng_seed: int = 0,
-                profile: str = "sharp") -> np.ndarray:
+def start_state(
+    p: Params, start: str | np.ndarray, perturb: float = 0.0, rng_seed: int = 0, profile: str = "sharp"
+) -> np.ndarray:
     """A constraint-compliant start for the gradient flow.
 
     ``start`` is a seed name (``START_SEEDS``) or a coefficient vector.  'uniform' = h ≡ 1,

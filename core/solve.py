@@ -87,8 +87,9 @@ class Solution:
         }
 
 
-def minimise(p: Params, x0: np.ndarray, solver: str = "newton", tol: float = 1e-8,
-             prob: Problem | None = None) -> Result:
+def minimise(
+    p: Params, x0: np.ndarray, solver: str = "newton", tol: float = 1e-8, prob: Problem | None = None
+) -> Result:
     """One run of a registered solver (no certificate, no saddle escape).
 
     Parameters
@@ -131,8 +132,14 @@ def start_vector(p: Params, start: str | np.ndarray) -> np.ndarray:
     return comply(np.asarray(start, float), p)
 
 
-def solve(p: Params, start: str | np.ndarray = "circle", solver: str = "newton", tol: float = 1e-8,
-          max_escapes: int = 4, certify: bool = True) -> Solution:
+def solve(
+    p: Params,
+    start: str | np.ndarray = "circle",
+    solver: str = "newton",
+    tol: float = 1e-8,
+    max_escapes: int = 4,
+    certify: bool = True,
+) -> Solution:
     """Minimise, certify, escape saddles and classify at one parameter point.
 
     Parameters
@@ -192,8 +199,10 @@ def _escape(prob: Problem, res: Result, d: np.ndarray, solver: str, tol: float) 
         r = minimise(prob.p, xt, solver, tol, prob)
         # of the two sides keep the nearest minimum (smallest energy drop): the saddle's own
         # neighbourhood, not the deepest basin somewhere else (the sweep finds those anyway)
-        if r.success and r.energies["E"] < res.energies["E"] - 1e-12 * abs(res.energies["E"]) and (
-            best is None or r.energies["E"] > best.energies["E"]
+        if (
+            r.success
+            and r.energies["E"] < res.energies["E"] - 1e-12 * abs(res.energies["E"])
+            and (best is None or r.energies["E"] > best.energies["E"])
         ):
             best = r
     return best

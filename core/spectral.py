@@ -184,8 +184,9 @@ def _gram_index(nmode: int, nx: int) -> np.ndarray:
 
     even = sm == sj  # cos·cos or sin·sin: Re parts
     i1 = np.where(even, at(False, m_ - n_, 1), np.where(sj, at(True, n_ + m_, -1), at(True, m_ + n_, -1)))
-    i2 = np.where(even, at(False, m_ + n_, np.where(sm, -1, 1)),
-                  np.where(sj, at(True, n_ - m_, -1), at(True, m_ - n_, -1)))
+    i2 = np.where(
+        even, at(False, m_ + n_, np.where(sm, -1, 1)), np.where(sj, at(True, n_ - m_, -1), at(True, m_ - n_, -1))
+    )
     return np.stack([i1.ravel(), i2.ravel()])
 
 

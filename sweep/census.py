@@ -73,8 +73,15 @@ class Census:
         self.branches: dict[tuple[int, int], list[Branch]] = {pt: [] for pt in grid.points()}
         self.pid = {pt: point_id(grid.params(*pt)) for pt in grid.points()}
 
-    def task(self, pt: tuple[int, int], start: str, k: int, x0: np.ndarray | None = None,
-             source: tuple = (-1, -1, ""), params=None) -> dict:
+    def task(
+        self,
+        pt: tuple[int, int],
+        start: str,
+        k: int,
+        x0: np.ndarray | None = None,
+        source: tuple = (-1, -1, ""),
+        params=None,
+    ) -> dict:
         """One task dict (see ``sweep.tasks``).
 
         Parameters
@@ -99,10 +106,19 @@ class Census:
         """
         i, j = pt
         p = params or self.grid.params(i, j)
-        return {"key": task_key(self.pid[pt], start, source[2]),
-                "params": p.to_dict(), "i": i, "j": j, "point_id": self.pid[pt],
-                "x_value": float(self.grid.x_values[i]), "y_value": float(self.grid.y_values[j]),
-                "start": start, "x0": None if x0 is None else x0.tolist(), "source": source, "pass": k}
+        return {
+            "key": task_key(self.pid[pt], start, source[2]),
+            "params": p.to_dict(),
+            "i": i,
+            "j": j,
+            "point_id": self.pid[pt],
+            "x_value": float(self.grid.x_values[i]),
+            "y_value": float(self.grid.y_values[j]),
+            "start": start,
+            "x0": None if x0 is None else x0.tolist(),
+            "source": source,
+            "pass": k,
+        }
 
     def size(self) -> int:
         """How many branches, over all points."""
@@ -124,13 +140,25 @@ class Census:
                 r.pop("message", None)
                 E = r["E"]
                 v = b.verify or {}
-                rows.append({**r, "branch": rank, "branch_uid": b.uid, "is_ground_state": rank == 0,
-                             "stability": "minimum", "pass": b.found_pass,
-                             "verify_nmode": v.get("nmode", 0), "verify_status": v.get("status", ""),
-                             "verify_N": v.get("N", -1), "verify_E": v.get("E", math.nan),
-                             "verify_min_eig": v.get("min_eig", math.nan),
-                             **{f"f_{n}": (r[f"E_{n}"] / E if E else math.nan)
-                                for n in ("bend", "well", "interface", "metric")}})
+                rows.append(
+                    {
+                        **r,
+                        "branch": rank,
+                        "branch_uid": b.uid,
+                        "is_ground_state": rank == 0,
+                        "stability": "minimum",
+                        "pass": b.found_pass,
+                        "verify_nmode": v.get("nmode", 0),
+                        "verify_status": v.get("status", ""),
+                        "verify_N": v.get("N", -1),
+                        "verify_E": v.get("E", math.nan),
+                        "verify_min_eig": v.get("min_eig", math.nan),
+                        **{
+                            f"f_{n}": (r[f"E_{n}"] / E if E else math.nan)
+                            for n in ("bend", "well", "interface", "metric")
+                        },
+                    }
+                )
         return rows
 
     def ground_map(self) -> str:
@@ -144,8 +172,7 @@ class Census:
                 br = self.branches[(i, j)]
                 cells.append(str(min(br, key=lambda b: b.row["E"]).row["N"]) if br else ".")
             lines.append(f"{g.y_axis}={g.y_values[j]:<8.4g} " + " ".join(f"{c:>2}" for c in cells))
-        lines.append(" " * (len(g.y_axis) + 10) + " ".join(f"{_short(v):>2}" for v in g.x_values)
-                     + f"   ({g.x_axis})")
+        lines.append(" " * (len(g.y_axis) + 10) + " ".join(f"{_short(v):>2}" for v in g.x_values) + f"   ({g.x_axis})")
         return "\n".join(lines)
 
 

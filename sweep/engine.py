@@ -75,15 +75,25 @@ class Sweep:
         The phases, in order (default ``default_strategies(grid.settings)``).
     """
 
-    def __init__(self, grid: Grid, store: Store, executor: Executor | None = None,
-                 progress: ProgressFactory | None = None, strategies: list[Strategy] | None = None):
+    def __init__(
+        self,
+        grid: Grid,
+        store: Store,
+        executor: Executor | None = None,
+        progress: ProgressFactory | None = None,
+        strategies: list[Strategy] | None = None,
+    ):
         self.grid = grid
         self.store = store
         self.executor = executor if executor is not None else SerialExecutor()
         self.progress = progress
         self.s = grid.settings
-        self.settings = {"solver": self.s.solver, "tol": self.s.tol, "perturbation": self.s.perturbation,
-                         "max_escapes": self.s.max_escapes}
+        self.settings = {
+            "solver": self.s.solver,
+            "tol": self.s.tol,
+            "perturbation": self.s.perturbation,
+            "max_escapes": self.s.max_escapes,
+        }
         self.strategies = strategies if strategies is not None else default_strategies(self.s)
         self.census = Census(grid)
 
@@ -137,15 +147,15 @@ class Sweep:
                 summ.failure_statuses[r["status"]] = summ.failure_statuses.get(r["status"], 0) + 1
             elif not r["stable"]:
                 summ.saddles += 1
-        summ.branches_by_N = dict(sorted(Counter(b.row["N"] for v in self.census.branches.values()
-                                                 for b in v).items()))
+        summ.branches_by_N = dict(sorted(Counter(b.row["N"] for v in self.census.branches.values() for b in v).items()))
         summ.wall_s = time.perf_counter() - t0
         summ.ground_map = self.census.ground_map()
         self._write(cfg, h, started, summ, complete=summ.complete)
         return summ
 
-    def _pass(self, ex: Executor, strat: Strategy, tasks: list[dict], k: int, journal: dict,
-              all_rows: dict, summ: Summary) -> None:
+    def _pass(
+        self, ex: Executor, strat: Strategy, tasks: list[dict], k: int, journal: dict, all_rows: dict, summ: Summary
+    ) -> None:
         """Run one pass: journaled tasks reused, the rest solved and journaled batch by
         batch, then the strategy merges every row in task order."""
         done = {t["key"]: journal[t["key"]] for t in tasks if t["key"] in journal}
@@ -173,8 +183,19 @@ class Sweep:
             bar.close(**({"branches": nb + new, "new": new, "failures": fails} if counts else {}))
 
     def _write(self, cfg, h, started, summ: Summary, complete: bool) -> None:
-        meta = {"config": cfg, "config_hash": h, "versions": versions(), "started": started, "finished": _now(),
-                "passes": summ.passes, "complete": complete, "x_axis": self.grid.x_axis, "y_axis": self.grid.y_axis,
-                "x_values": cfg["x_values"], "y_values": cfg["y_values"], "grid_name": self.grid.name,
-                "solves_per_pass": summ.solves_per_pass}
+        meta = {
+            "config": cfg,
+            "config_hash": h,
+            "versions": versions(),
+            "started": started,
+            "finished": _now(),
+            "passes": summ.passes,
+            "complete": complete,
+            "x_axis": self.grid.x_axis,
+            "y_axis": self.grid.y_axis,
+            "x_values": cfg["x_values"],
+            "y_values": cfg["y_values"],
+            "grid_name": self.grid.name,
+            "solves_per_pass": summ.solves_per_pass,
+        }
         self.store.write_results(self.census.branch_rows(), meta)

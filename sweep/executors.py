@@ -31,7 +31,7 @@ class Executor(Protocol):
 
     jobs: int
 
-    def __enter__(self) -> "Executor": ...
+    def __enter__(self) -> Executor: ...
 
     def __exit__(self, *exc) -> bool: ...
 
@@ -65,7 +65,7 @@ class SerialExecutor:
     def __init__(self, jobs: int = 1):
         self.jobs = 1
 
-    def __enter__(self) -> "SerialExecutor":
+    def __enter__(self) -> SerialExecutor:
         return self
 
     def __exit__(self, *exc) -> bool:
@@ -90,13 +90,14 @@ class LokyExecutor:
         self.jobs = max(1, int(jobs))
         self._par = None
 
-    def __enter__(self) -> "LokyExecutor":
+    def __enter__(self) -> LokyExecutor:
         # joblib is imported here, not at the top: a serial run (and every command but
         # `grid -j N`) never pays for it (≈0.1 s)
         from joblib import Parallel
 
-        self._par = Parallel(n_jobs=self.jobs, backend="loky", return_as="generator_unordered",
-                             batch_size=1, pre_dispatch="2*n_jobs")
+        self._par = Parallel(
+            n_jobs=self.jobs, backend="loky", return_as="generator_unordered", batch_size=1, pre_dispatch="2*n_jobs"
+        )
         self._par.__enter__()
         return self
 

@@ -32,7 +32,6 @@ import numpy as np
 
 from .. import __version__
 from ..core.params import Params
-
 from ..core.seeds import SEED_NAMES
 from ..core.solve import SOLVERS
 from ..errors import GridError
@@ -212,12 +211,16 @@ class Grid:
         for a in (self.x_axis, self.y_axis):
             base.pop(a)
         return {
-            "x_axis": self.x_axis, "y_axis": self.y_axis,
-            "x_values": [float(v) for v in self.x_values], "y_values": [float(v) for v in self.y_values],
-            "fixed": base, "sweep": {**asdict(self.settings), "seeds": list(self.settings.seeds)},
+            "x_axis": self.x_axis,
+            "y_axis": self.y_axis,
+            "x_values": [float(v) for v in self.x_values],
+            "y_values": [float(v) for v in self.y_values],
+            "fixed": base,
+            "sweep": {**asdict(self.settings), "seeds": list(self.settings.seeds)},
             # the code version is part of the configuration: a store is never resumed by a
             # different loopsweep, whose solves could differ from the journalled ones
-            "algorithm": 1, "loopsweep": __version__,
+            "algorithm": 1,
+            "loopsweep": __version__,
         }
 
     def config_hash(self) -> str:
@@ -226,8 +229,17 @@ class Grid:
 
 
 PARAM_KEYS = ("alpha", "beta", "eps", "kappa0", "m", "C", "nmode", "nx", "convention", "closure")
-SWEEP_KEYS = ("seeds", "perturbation", "max_passes", "solver", "tol", "max_escapes", "e_tol", "verify_eig",
-              "verify_factor")
+SWEEP_KEYS = (
+    "seeds",
+    "perturbation",
+    "max_passes",
+    "solver",
+    "tol",
+    "max_escapes",
+    "e_tol",
+    "verify_eig",
+    "verify_factor",
+)
 
 
 def builtin_grids() -> dict[str, Path]:
@@ -291,8 +303,9 @@ def read_grid_file(path: str | Path) -> dict:
     return out
 
 
-def make_grid(x: str, y: str, axes: dict | None = None, params: dict | None = None, sweep: dict | None = None,
-              name: str = "") -> Grid:
+def make_grid(
+    x: str, y: str, axes: dict | None = None, params: dict | None = None, sweep: dict | None = None, name: str = ""
+) -> Grid:
     for a in (x, y):
         if a not in AXES:
             raise GridError(f"unknown axis {a!r}; choose from {', '.join(AXES)}")

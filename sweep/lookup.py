@@ -69,8 +69,9 @@ def match_value(axis: str, text: str, values) -> int:
     if not cand:
         raise GridValueError(f"{axis}={text} is not a grid value (the {axis} grid: {grid})")
     if len(cand) > 1:
-        raise GridValueError(f"{axis}={text} is ambiguous (matches {', '.join(f'{vals[k]:.6g}' for k in cand)}); "
-                             "give more digits")
+        raise GridValueError(
+            f"{axis}={text} is ambiguous (matches {', '.join(f'{vals[k]:.6g}' for k in cand)}); give more digits"
+        )
     return cand[0]
 
 
@@ -138,8 +139,10 @@ def cut_indices(pl: Plane, cuts: tuple[str, ...]) -> list[int] | None:
     for spec in cuts:
         for name, val in parse_pairs(spec, "--cut"):
             if name != across:
-                raise GridValueError(f"--cut {name}=...: the cuts of this store are at fixed {across} "
-                                     f"(E against {along}); use --cut {across}=VALUE")
+                raise GridValueError(
+                    f"--cut {name}=...: the cuts of this store are at fixed {across} "
+                    f"(E against {along}); use --cut {across}=VALUE"
+                )
             k = match_value(across, val, vals)
             if k not in idx:
                 idx.append(k)
@@ -185,8 +188,9 @@ def grid_point(pl: Plane, spec: str, source: str) -> tuple[int, int]:
             if not ok:
                 raise GridValueError(f"--at {name}={val}: {name} is fixed at {pl.fixed[name]:g} in {source}")
         else:
-            raise GridValueError(f"--at {name}=...: {name} is not an axis of {source} "
-                                 f"(its axes: {pl.x_axis}, {pl.y_axis})")
+            raise GridValueError(
+                f"--at {name}=...: {name} is not an axis of {source} (its axes: {pl.x_axis}, {pl.y_axis})"
+            )
     for a in (pl.x_axis, pl.y_axis):
         if a not in got:
             raise GridValueError(f"--at must give both axes of {source}: {pl.x_axis}=V,{pl.y_axis}=V (missing {a})")

@@ -216,8 +216,10 @@ def check_rows(df, x_axis: str, y_axis: str, xv, yv) -> None:
             if bad.size:
                 k = int(bad[0])
                 got = "no" if size[k] < 0 else str(size[k])
-                raise FigureError(f"corrupt row at {where(k)}: {col} has {got} coefficients, expected "
-                                  f"{want[k]:.0f} (2·nmode+1 for nmode={df['nmode'].iloc[k]})")
+                raise FigureError(
+                    f"corrupt row at {where(k)}: {col} has {got} coefficients, expected "
+                    f"{want[k]:.0f} (2·nmode+1 for nmode={df['nmode'].iloc[k]})"
+                )
         fin = np.array([size[k] >= 0 and bool(np.all(np.isfinite(np.asarray(vals[k], float)))) for k in range(n)])
         if not fin.all():
             raise FigureError(f"corrupt row at {where(int(np.flatnonzero(~fin)[0]))}: non-finite {col} coefficients")
@@ -253,12 +255,26 @@ def boundaries(pl: Plane) -> list[Segment]:
                 continue
             if i + 1 < nx and G[i + 1, j] >= 0 and G[i + 1, j] != a:
                 b = G[i + 1, j]
-                out.append(Segment((min(a, b), max(a, b)), (i, j), (i + 1, j),
-                                   (float(xe[i + 1]), float(ye[j])), (float(xe[i + 1]), float(ye[j + 1]))))
+                out.append(
+                    Segment(
+                        (min(a, b), max(a, b)),
+                        (i, j),
+                        (i + 1, j),
+                        (float(xe[i + 1]), float(ye[j])),
+                        (float(xe[i + 1]), float(ye[j + 1])),
+                    )
+                )
             if j + 1 < ny and G[i, j + 1] >= 0 and G[i, j + 1] != a:
                 b = G[i, j + 1]
-                out.append(Segment((min(a, b), max(a, b)), (i, j), (i, j + 1),
-                                   (float(xe[i]), float(ye[j + 1])), (float(xe[i + 1]), float(ye[j + 1]))))
+                out.append(
+                    Segment(
+                        (min(a, b), max(a, b)),
+                        (i, j),
+                        (i, j + 1),
+                        (float(xe[i]), float(ye[j + 1])),
+                        (float(xe[i + 1]), float(ye[j + 1])),
+                    )
+                )
     return out
 
 
@@ -335,15 +351,25 @@ def default_cuts(pl: Plane) -> list[int]:
 
 def state_x(row) -> np.ndarray:
     """The state vector [coef_h, coef_k, coef_c] of a branch row."""
-    return np.concatenate([np.asarray(row["coef_h"], float), np.asarray(row["coef_k"], float),
-                           np.asarray(row["coef_c"], float)])
+    return np.concatenate(
+        [np.asarray(row["coef_h"], float), np.asarray(row["coef_k"], float), np.asarray(row["coef_c"], float)]
+    )
 
 
 def row_params(row) -> Params:
     """The :class:`Params` of a branch row."""
-    return Params(alpha=float(row["alpha"]), beta=float(row["beta"]), eps=float(row["eps"]),
-                  kappa0=float(row["kappa0"]), m=int(row["m"]), C=float(row["C"]), nmode=int(row["nmode"]),
-                  nx=int(row["nx"]), convention=str(row["convention"]), closure=bool(row["closure"]))
+    return Params(
+        alpha=float(row["alpha"]),
+        beta=float(row["beta"]),
+        eps=float(row["eps"]),
+        kappa0=float(row["kappa0"]),
+        m=int(row["m"]),
+        C=float(row["C"]),
+        nmode=int(row["nmode"]),
+        nx=int(row["nx"]),
+        convention=str(row["convention"]),
+        closure=bool(row["closure"]),
+    )
 
 
 @dataclass
@@ -384,6 +410,9 @@ def states_at(pl: Plane, i: int, j: int, branch_N: int | None = None) -> list[Sh
             notes.append("ground state")
         if bool(r["self_intersect"]):
             notes.append("self-intersecting")
-        out.append(ShowState(row_params(r), state_x(r), int(r["N"]),
-                             {k: float(r[k]) for k in ENERGY_COLUMNS}, ", ".join(notes)))
+        out.append(
+            ShowState(
+                row_params(r), state_x(r), int(r["N"]), {k: float(r[k]) for k in ENERGY_COLUMNS}, ", ".join(notes)
+            )
+        )
     return out

@@ -40,9 +40,18 @@ def run_task(task: dict, settings: dict) -> dict:
     p = Params(**task["params"])
     si, sj, suid = task["source"]
     base = {
-        "task_key": task["key"], "point_id": task["point_id"], "i": task["i"], "j": task["j"],
-        "x_value": task["x_value"], "y_value": task["y_value"], **task["params"],
-        "found_by": task["start"], "source_i": si, "source_j": sj, "source_uid": suid, "pass": task["pass"],
+        "task_key": task["key"],
+        "point_id": task["point_id"],
+        "i": task["i"],
+        "j": task["j"],
+        "x_value": task["x_value"],
+        "y_value": task["y_value"],
+        **task["params"],
+        "found_by": task["start"],
+        "source_i": si,
+        "source_j": sj,
+        "source_uid": suid,
+        "pass": task["pass"],
         "solver": settings["solver"],
     }
     try:
@@ -73,17 +82,29 @@ def run_task(task: dict, settings: dict) -> dict:
     nc = p.n_coef
     return {
         **base,
-        "N": int(sol.info.get("N", -1)), "morphology": str(sol.info.get("morphology", "")),
-        "E": _f(e.get("E")), "E_bend": _f(e.get("E_bend")), "E_well": _f(e.get("E_well")),
-        "E_interface": _f(e.get("E_interface")), "E_metric": _f(e.get("E_metric")),
-        "kkt": _f(r.kkt), "kkt_shift": _f(r.kkt_shift), "max_residual": _f(r.max_residual),
+        "N": int(sol.info.get("N", -1)),
+        "morphology": str(sol.info.get("morphology", "")),
+        "E": _f(e.get("E")),
+        "E_bend": _f(e.get("E_bend")),
+        "E_well": _f(e.get("E_well")),
+        "E_interface": _f(e.get("E_interface")),
+        "E_metric": _f(e.get("E_metric")),
+        "kkt": _f(r.kkt),
+        "kkt_shift": _f(r.kkt_shift),
+        "max_residual": _f(r.max_residual),
         "min_eig": _f(sol.min_eig),
-        "stable": bool(sol.stable and ok), "self_intersect": bool(sol.info.get("self_intersect", False)),
-        "under_resolved": bool(sol.info.get("under_resolved", False)), "tail_ratio": _f(sol.info.get("tail_ratio")),
-        "coef_h": x[:nc].tolist() if ok else [], "coef_k": x[nc : 2 * nc].tolist() if ok else [],
+        "stable": bool(sol.stable and ok),
+        "self_intersect": bool(sol.info.get("self_intersect", False)),
+        "under_resolved": bool(sol.info.get("under_resolved", False)),
+        "tail_ratio": _f(sol.info.get("tail_ratio")),
+        "coef_h": x[:nc].tolist() if ok else [],
+        "coef_k": x[nc : 2 * nc].tolist() if ok else [],
         "coef_c": x[2 * nc :].tolist() if ok else [],
-        "iterations": int(r.nit), "escapes": int(sol.escapes), "wall_s": float(sol.wall_s),
-        "status": r.status, "message": r.message[:300],
+        "iterations": int(r.nit),
+        "escapes": int(sol.escapes),
+        "wall_s": float(sol.wall_s),
+        "status": r.status,
+        "message": r.message[:300],
     }
 
 
@@ -101,7 +122,26 @@ def _f(v) -> float:
 
 def _empty() -> dict:
     nan = math.nan
-    return {"N": -1, "morphology": "", "E": nan, "E_bend": nan, "E_well": nan, "E_interface": nan, "E_metric": nan,
-            "kkt": nan, "kkt_shift": nan, "max_residual": nan, "min_eig": nan, "stable": False, "self_intersect": False,
-            "under_resolved": False, "tail_ratio": nan, "coef_h": [], "coef_k": [], "coef_c": [],
-            "iterations": 0, "escapes": 0, "wall_s": 0.0}
+    return {
+        "N": -1,
+        "morphology": "",
+        "E": nan,
+        "E_bend": nan,
+        "E_well": nan,
+        "E_interface": nan,
+        "E_metric": nan,
+        "kkt": nan,
+        "kkt_shift": nan,
+        "max_residual": nan,
+        "min_eig": nan,
+        "stable": False,
+        "self_intersect": False,
+        "under_resolved": False,
+        "tail_ratio": nan,
+        "coef_h": [],
+        "coef_k": [],
+        "coef_c": [],
+        "iterations": 0,
+        "escapes": 0,
+        "wall_s": 0.0,
+    }

@@ -7,15 +7,46 @@ import sys
 import pytest
 from clirun import run
 
-JSON_KEYS = ["seed", "N", "morphology", "E", "E_bend", "E_well", "E_interface", "E_metric", "stable",
-             "min_eig", "kkt", "max_residual", "iterations", "wall_s", "status"]
-
-
+JSON_KEYS = [
+    "seed",
+    "N",
+    "morphology",
+    "E",
+    "E_bend",
+    "E_well",
+    "E_interface",
+    "E_metric",
+    "stable",
+    "min_eig",
+    "kkt",
+    "max_residual",
+    "iterations",
+    "wall_s",
+    "status",
+]
 
 
 def test_json_has_exactly_the_documented_keys(tmp_path):
-    code, out, err = run(["solve", "--alpha", "64", "--C", "0.5", "--nmode", "12", "--nx", "48", "--json",
-                          "--seed", "circle", "--seed", "peanut", "--save", str(tmp_path / "s.json")])
+    code, out, err = run(
+        [
+            "solve",
+            "--alpha",
+            "64",
+            "--C",
+            "0.5",
+            "--nmode",
+            "12",
+            "--nx",
+            "48",
+            "--json",
+            "--seed",
+            "circle",
+            "--seed",
+            "peanut",
+            "--save",
+            str(tmp_path / "s.json"),
+        ]
+    )
     assert code == 0, err
     rows = json.loads(out)
     assert [r["seed"] for r in rows] == ["circle", "peanut"]
@@ -42,15 +73,18 @@ def test_table_output():
     assert [l.split()[0] for l in lines[2:]] == ["circle", "acorn", "peanut", "polygon"]
 
 
-@pytest.mark.parametrize("args,needle", [
-    (["--eps", "-1"], "eps must be > 0"),
-    (["--C", "1.5"], "C must lie in (0, 1)"),
-    (["--nmode", "2"], "nmode must be an integer >= 3"),
-    (["--nmode", "32", "--nx", "40"], "nx must be an integer >= 2*nmode+2"),
-    (["--seed", "blob"], "unknown seed 'blob'"),
-    (["--solver", "magic"], "'magic' is not one of"),
-    (["--tol", "0"], "--tol must be a positive number"),
-])
+@pytest.mark.parametrize(
+    "args,needle",
+    [
+        (["--eps", "-1"], "eps must be > 0"),
+        (["--C", "1.5"], "C must lie in (0, 1)"),
+        (["--nmode", "2"], "nmode must be an integer >= 3"),
+        (["--nmode", "32", "--nx", "40"], "nx must be an integer >= 2*nmode+2"),
+        (["--seed", "blob"], "unknown seed 'blob'"),
+        (["--solver", "magic"], "'magic' is not one of"),
+        (["--tol", "0"], "--tol must be a positive number"),
+    ],
+)
 def test_bad_input_one_line_exit_2(args, needle, tmp_path):
     base = ["solve", "--alpha", "64", "--C", "0.5"]
     if "--C" in args:
@@ -65,8 +99,9 @@ def test_bad_input_one_line_exit_2(args, needle, tmp_path):
 
 def test_console_script_exit_status():
     """The installed console script (not just the function) returns 2 on bad input."""
-    r = subprocess.run([sys.executable, "-m", "loopsweep", "solve", "--alpha", "1", "--C", "2"],
-                       capture_output=True, text=True)
+    r = subprocess.run(
+        [sys.executable, "-m", "loopsweep", "solve", "--alpha", "1", "--C", "2"], capture_output=True, text=True
+    )
     assert r.returncode == 2
     assert r.stderr.strip() == "loopsweep: error: C must lie in (0, 1), got 2"
 
@@ -117,8 +152,19 @@ def test_option_defaults_are_the_dataclass_defaults():
         for name in ("beta", "eps", "kappa0", "m", "nmode", "nx", "convention"):
             assert opts[name] == P[name], (cmd, name)
     opts = {p.name: p.default for p in cli.commands["flow"].params}
-    for opt, field in (("mobility", "M"), ("t_end", "t_end"), ("dt", "dt"), ("dt0", "dt0"), ("tol", "tol"),
-                       ("filter_P", "filter_P"), ("filter_vn", "filter_vn"), ("filter_order", "filter_order"),
-                       ("dealias", "dealias"), ("stat_tol", "stat_dE"), ("vel_tol", "stat_vel"),
-                       ("max_steps", "max_steps"), ("snapshots", "snapshots")):
+    for opt, field in (
+        ("mobility", "M"),
+        ("t_end", "t_end"),
+        ("dt", "dt"),
+        ("dt0", "dt0"),
+        ("tol", "tol"),
+        ("filter_P", "filter_P"),
+        ("filter_vn", "filter_vn"),
+        ("filter_order", "filter_order"),
+        ("dealias", "dealias"),
+        ("stat_tol", "stat_dE"),
+        ("vel_tol", "stat_vel"),
+        ("max_steps", "max_steps"),
+        ("snapshots", "snapshots"),
+    ):
         assert opts[opt] == F[field], opt

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+
 from loopsweep.core import constraints as cons
 from loopsweep.core import energy
 from loopsweep.core.params import Params
@@ -81,10 +82,13 @@ def test_energy_parts_independent_quadrature():
     M = 512
     s = np.arange(M) * 2 * np.pi / M
     n = np.arange(1, 7)
+
     def field(b):
         return b[0] + np.cos(np.outer(s, n)) @ b[1:7] + np.sin(np.outer(s, n)) @ b[7:]
+
     def dfield(b):
         return -np.sin(np.outer(s, n)) @ (n * b[1:7]) + np.cos(np.outer(s, n)) @ (n * b[7:])
+
     h, k, c = (field(b) for b in x.reshape(3, 13))
     cp = dfield(x.reshape(3, 13)[2])
     w = 2 * np.pi / M

@@ -11,6 +11,7 @@ import json
 
 import numpy as np
 import pytest
+
 from loopsweep.core import Params, energy_parts, solve
 from loopsweep.core import constraints as cons
 from loopsweep.core.energy import d2W, energy_grad
@@ -256,8 +257,28 @@ def test_cahn_hilliard_linear_growth_rates():
 # -- the command line, the flow file, the figure ----------------------------------------------------
 def test_cli_flow_file_and_figure(tmp_path):
     out = tmp_path / "f.parquet"
-    code, stdout, err = run_cli(["flow", "--alpha", "64", "--C", "0.43", "--nmode", "12", "--nx", "48",
-                                 "--seed", "acorn", "--perturb", "0.01", "--t-end", "0.05", "-o", str(out), "-q"])
+    code, stdout, err = run_cli(
+        [
+            "flow",
+            "--alpha",
+            "64",
+            "--C",
+            "0.43",
+            "--nmode",
+            "12",
+            "--nx",
+            "48",
+            "--seed",
+            "acorn",
+            "--perturb",
+            "0.01",
+            "--t-end",
+            "0.05",
+            "-o",
+            str(out),
+            "-q",
+        ]
+    )
     assert code == 0, err
     assert "t: 0 -> 0.05 (t_end)" in stdout
     from loopsweep.sweep.io.flowfile import read_flow
@@ -265,8 +286,21 @@ def test_cli_flow_file_and_figure(tmp_path):
     df, meta = read_flow(str(out))
     assert meta["format"] == "loopsweep-flow" and meta["version"] == 1
     assert meta["params"]["alpha"] == 64 and meta["flow"]["M"] == 1.0 and "events" in meta
-    assert {"t", "E", "E_bend", "E_well", "E_interface", "E_metric", "dEdt", "N", "res_turning", "res_mass",
-            "res_closure", "h_min", "dt"} <= set(df.columns)
+    assert {
+        "t",
+        "E",
+        "E_bend",
+        "E_well",
+        "E_interface",
+        "E_metric",
+        "dEdt",
+        "N",
+        "res_turning",
+        "res_mass",
+        "res_closure",
+        "h_min",
+        "dt",
+    } <= set(df.columns)
     p = Params.from_dict(meta["params"])
     snaps = df[df["snapshot"]]
     assert len(snaps) >= 3 and snaps["t"].iloc[0] == 0 and snaps["t"].iloc[-1] == pytest.approx(0.05)
@@ -283,8 +317,24 @@ def test_cli_flow_file_and_figure(tmp_path):
 
 def test_cli_flow_from_a_saved_state_and_a_results_file(tmp_path):
     st = tmp_path / "s.json"
-    code, _, err = run_cli(["solve", "--alpha", "64", "--C", "0.43", "--nmode", "12", "--nx", "48", "--seed", "peanut",
-                            "--save", str(st), "--json"])
+    code, _, err = run_cli(
+        [
+            "solve",
+            "--alpha",
+            "64",
+            "--C",
+            "0.43",
+            "--nmode",
+            "12",
+            "--nx",
+            "48",
+            "--seed",
+            "peanut",
+            "--save",
+            str(st),
+            "--json",
+        ]
+    )
     assert code == 0, err
     code, stdout, err = run_cli(["flow", "--state", str(st), "--t-end", "1", "-o", str(tmp_path / "a.parquet"), "-q"])
     assert code == 0, err
@@ -292,6 +342,7 @@ def test_cli_flow_from_a_saved_state_and_a_results_file(tmp_path):
     # a one-branch results file with the store's schema, written by the store itself
     import pyarrow as pa
     import pyarrow.parquet as pq
+
     from loopsweep.sweep.io.statefile import read_states
     from loopsweep.sweep.io.store import BRANCH_SCHEMA, FORMAT, META_KEY, VERSION
 
@@ -299,35 +350,62 @@ def test_cli_flow_from_a_saved_state_and_a_results_file(tmp_path):
     p, x = s["params"], s["x"]
     nc = p.n_coef
     row = {f.name: None for f in BRANCH_SCHEMA}
-    row.update(p.to_dict(), branch=0, N=4, E=s["summary"]["E"], coef_h=list(x[:nc]), coef_k=list(x[nc : 2 * nc]),
-               coef_c=list(x[2 * nc :]))
+    row.update(
+        p.to_dict(),
+        branch=0,
+        N=4,
+        E=s["summary"]["E"],
+        coef_h=list(x[:nc]),
+        coef_k=list(x[nc : 2 * nc]),
+        coef_c=list(x[2 * nc :]),
+    )
     table = pa.Table.from_pylist([row], schema=BRANCH_SCHEMA)
     table = table.replace_schema_metadata({META_KEY: json.dumps({"format": FORMAT, "version": VERSION}).encode()})
     res = tmp_path / "r.parquet"
     pq.write_table(table, res)
-    code, stdout, err = run_cli(["flow", "--from", str(res), "--at", "alpha=64,C=0.43", "--branch", "4", "--t-end", "1",
-                                 "-o", str(tmp_path / "b.parquet"), "-q"])
+    code, stdout, err = run_cli(
+        [
+            "flow",
+            "--from",
+            str(res),
+            "--at",
+            "alpha=64,C=0.43",
+            "--branch",
+            "4",
+            "--t-end",
+            "1",
+            "-o",
+            str(tmp_path / "b.parquet"),
+            "-q",
+        ]
+    )
     assert code == 0, err
     assert "branch 0 (N=4)" in stdout and "N: 4 -> 4" in stdout
-    code, _, err = run_cli(["flow", "--from", str(res), "--at", "alpha=65", "--branch-index", "0", "-o",
-                            str(tmp_path / "c.parquet")])
+    code, _, err = run_cli(
+        ["flow", "--from", str(res), "--at", "alpha=65", "--branch-index", "0", "-o", str(tmp_path / "c.parquet")]
+    )
     assert code == 2 and "alpha=65 is not a grid value" in err
     # the same --at rule as `show`: to the digits written and within 1 % (0.43 is 7 % off 0.4)
-    code, _, err = run_cli(["flow", "--from", str(res), "--at", "alpha=64,C=0.4", "--branch", "4", "-o",
-                            str(tmp_path / "c.parquet")])
+    code, _, err = run_cli(
+        ["flow", "--from", str(res), "--at", "alpha=64,C=0.4", "--branch", "4", "-o", str(tmp_path / "c.parquet")]
+    )
     assert code == 2 and err.count("\n") == 1 and "C=0.4 is not a grid value" in err
     assert not (tmp_path / "c.parquet").exists()
 
 
-@pytest.mark.parametrize("args, message", [
-    (["--dt", "0"], "--dt must be a positive number"),
-    (["--dt", "-1e-3"], "--dt must be a positive number"),
-    (["--t-end", "0"], "--t-end must be a positive number"),
-    (["--t-end", "-2"], "--t-end must be a positive number"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--dt", "0"], "--dt must be a positive number"),
+        (["--dt", "-1e-3"], "--dt must be a positive number"),
+        (["--t-end", "0"], "--t-end must be a positive number"),
+        (["--t-end", "-2"], "--t-end must be a positive number"),
+    ],
+)
 def test_bad_numbers_exit_2(tmp_path, args, message):
-    code, out, err = run_cli(["flow", "--alpha", "64", "--C", "0.43", "--seed", "acorn", "-o",
-                              str(tmp_path / "x.parquet")] + args)
+    code, out, err = run_cli(
+        ["flow", "--alpha", "64", "--C", "0.43", "--seed", "acorn", "-o", str(tmp_path / "x.parquet")] + args
+    )
     assert code == 2 and out == ""
     assert err.count("\n") == 1 and message in err
     assert not (tmp_path / "x.parquet").exists()
@@ -340,8 +418,26 @@ def test_a_state_file_of_another_kind_exits_2(tmp_path):
     assert code == 2 and err.count("\n") == 1 and "not a loopsweep state file" in err
     # a flow file is not a state file, nor a results file
     flow_file = tmp_path / "f.parquet"
-    code, _, err = run_cli(["flow", "--alpha", "64", "--C", "0.43", "--nmode", "8", "--nx", "32", "--seed", "circle",
-                            "--t-end", "1e-3", "-o", str(flow_file), "-q"])
+    code, _, err = run_cli(
+        [
+            "flow",
+            "--alpha",
+            "64",
+            "--C",
+            "0.43",
+            "--nmode",
+            "8",
+            "--nx",
+            "32",
+            "--seed",
+            "circle",
+            "--t-end",
+            "1e-3",
+            "-o",
+            str(flow_file),
+            "-q",
+        ]
+    )
     assert code == 0, err
     code, _, err = run_cli(["flow", "--state", str(flow_file)])
     assert code == 2 and err.count("\n") == 1 and "not a loopsweep state file" in err
@@ -352,8 +448,22 @@ def test_a_state_file_of_another_kind_exits_2(tmp_path):
 
 
 # -- the output file: never replaced silently, never a results store or a foreign file --------------
-QUICK = ["flow", "--alpha", "64", "--C", "0.43", "--nmode", "8", "--nx", "32", "--seed", "circle", "--t-end", "1e-3",
-         "-q"]
+QUICK = [
+    "flow",
+    "--alpha",
+    "64",
+    "--C",
+    "0.43",
+    "--nmode",
+    "8",
+    "--nx",
+    "32",
+    "--seed",
+    "circle",
+    "--t-end",
+    "1e-3",
+    "-q",
+]
 
 
 def _results_store(path):
@@ -363,8 +473,9 @@ def _results_store(path):
     from loopsweep.sweep.io.store import BRANCH_SCHEMA, FORMAT, META_KEY, VERSION
 
     t = pa.Table.from_pylist([], schema=BRANCH_SCHEMA)
-    pq.write_table(t.replace_schema_metadata({META_KEY: json.dumps({"format": FORMAT, "version": VERSION}).encode()}),
-                   path)
+    pq.write_table(
+        t.replace_schema_metadata({META_KEY: json.dumps({"format": FORMAT, "version": VERSION}).encode()}), path
+    )
 
 
 def _no_integration(monkeypatch):
@@ -393,8 +504,11 @@ def test_an_existing_output_is_replaced_only_with_force_and_only_if_a_flow_file(
         code, stdout, err = run_cli(QUICK + ["-o", str(out)])
         assert code == 2 and stdout == "" and err.count("\n") == 1
         assert "exists (a loopsweep flow file); give --force" in err
-        for path, what in ((store, "a loopsweep results store"), (text, "not a loopsweep flow file"),
-                           (foreign, "a Parquet file that is not a loopsweep flow file")):
+        for path, what in (
+            (store, "a loopsweep results store"),
+            (text, "not a loopsweep flow file"),
+            (foreign, "a Parquet file that is not a loopsweep flow file"),
+        ):
             for extra in ([], ["--force"]):
                 code, stdout, err = run_cli(QUICK + ["-o", str(path)] + extra)
                 assert code == 2 and stdout == "" and err.count("\n") == 1, err

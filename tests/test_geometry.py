@@ -1,6 +1,7 @@
 """Geometry and classification against constructed shapes."""
 
 import numpy as np
+
 from loopsweep.core import Params
 from loopsweep.core.geometry import count_interfaces, embedding, self_intersects
 from loopsweep.core.spectral import ops

@@ -15,8 +15,9 @@ import importlib.util
 import pkgutil
 from pathlib import Path
 
-import loopsweep
 import pytest
+
+import loopsweep
 
 # imports allowed inside a function body, with the reason
 LAZY_ALLOWED = {
@@ -97,7 +98,7 @@ def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
         path.append(n)
         for m in sorted(graph.get(n, ())):
             if state.get(m) == 1:
-                return path[path.index(m):] + [m]
+                return path[path.index(m) :] + [m]
             if m not in state:
                 c = visit(m)
                 if c:
@@ -132,8 +133,14 @@ SOURCES = package_sources(loopsweep)
 
 
 def test_the_walk_sees_the_whole_package():
-    for name in ("loopsweep.errors", "loopsweep.cli.main", "loopsweep.cli.plots.style", "loopsweep.core.params",
-                 "loopsweep.sweep.plane", "loopsweep.sweep.lookup"):
+    for name in (
+        "loopsweep.errors",
+        "loopsweep.cli.main",
+        "loopsweep.cli.plots.style",
+        "loopsweep.core.params",
+        "loopsweep.sweep.plane",
+        "loopsweep.sweep.lookup",
+    ):
         assert name in SOURCES
 
 
@@ -170,6 +177,9 @@ def test_no_import_inside_a_function_body(module, request):
     if module in PENDING:
         request.applymarker(pytest.mark.xfail(strict=True, reason="being cleaned on the core/ and sweep/ branches"))
     path, is_pkg = SOURCES[module]
-    bad = [(line, name) for line, name in function_body_imports(path, module, is_pkg)
-           if name.split(".")[0] not in LAZY_ALLOWED]
+    bad = [
+        (line, name)
+        for line, name in function_body_imports(path, module, is_pkg)
+        if name.split(".")[0] not in LAZY_ALLOWED
+    ]
     assert not bad, f"{path}: imports inside a function body: " + ", ".join(f"line {n}: {m}" for n, m in bad)

@@ -14,6 +14,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 from clirun import run
+
 from loopsweep.cli import plots as F
 from loopsweep.cli.plots import style
 from loopsweep.core.geometry import fine_fields
@@ -25,16 +26,18 @@ ALPHAS = [64.0, 256.0, 1024.0]
 CS = [0.2, 0.3, 0.45]
 
 
-
-
 @pytest.fixture(scope="module")
 def store(tmp_path_factory):
     from loopsweep.sweep.engine import Sweep
     from loopsweep.sweep.grid import make_grid
 
     path = tmp_path_factory.mktemp("plots") / "tiny.parquet"
-    g = make_grid("alpha", "C", {"alpha": ALPHAS, "C": CS},
-                  {"eps": 0.15, "beta": 20, "kappa0": 3, "m": 1, "nmode": 12, "nx": 48, "convention": "table"})
+    g = make_grid(
+        "alpha",
+        "C",
+        {"alpha": ALPHAS, "C": CS},
+        {"eps": 0.15, "beta": 20, "kappa0": 3, "m": 1, "nmode": 12, "nx": 48, "convention": "table"},
+    )
     with Store(path).open(g.config()) as st:
         summ = Sweep(g, st.store).run(journal=st.attempts)
     assert summ.complete
@@ -185,8 +188,11 @@ def test_census_marks_branches_the_resolution_check_rejected(loaded):
     ground_N = {(int(r.i), int(r.j)): int(r.N) for r in df[df["is_ground_state"]].itertuples()}
     per_point = df.groupby(["i", "j", "N"]).size()
     # a metastable branch alone of its N at its point, at a point whose ground state has another N
-    cand = [k for k, r in df[~df["is_ground_state"]].iterrows()
-            if per_point[(r["i"], r["j"], r["N"])] == 1 and ground_N[(int(r["i"]), int(r["j"]))] != int(r["N"])]
+    cand = [
+        k
+        for k, r in df[~df["is_ground_state"]].iterrows()
+        if per_point[(r["i"], r["j"], r["N"])] == 1 and ground_N[(int(r["i"]), int(r["j"]))] != int(r["N"])
+    ]
     assert cand, "the tiny store has metastable branches (fixture changed?)"
     k = cand[0]
     i, j, N = int(df.loc[k, "i"]), int(df.loc[k, "j"]), int(df.loc[k, "N"])
@@ -249,13 +255,18 @@ def test_plot_and_show_cli(store, tmp_path):
     code, out, err = run(["plot", str(store), "-o", str(tmp_path / "figs")])
     assert code == 0, err
     paths = out.split()
-    assert [p.rsplit("-", 1)[1] for p in paths] == ["phase_map.png", "energy_fractions.png", "branch_census.png",
-                                                      "energy_cuts.png"]
+    assert [p.rsplit("-", 1)[1] for p in paths] == [
+        "phase_map.png",
+        "energy_fractions.png",
+        "branch_census.png",
+        "energy_cuts.png",
+    ]
     for p in paths:
         with open(p, "rb") as f:
             assert f.read(8) == b"\x89PNG\r\n\x1a\n"
-    code, out, err = run(["plot", str(store), "-o", str(tmp_path / "svg"), "--format", "svg", "--only", "cuts",
-                          "--cut", "alpha=64"])
+    code, out, err = run(
+        ["plot", str(store), "-o", str(tmp_path / "svg"), "--format", "svg", "--only", "cuts", "--cut", "alpha=64"]
+    )
     assert code == 0, err
     assert out.split()[0].endswith("tiny-energy_cuts.svg")
     code, out, err = run(["show", str(store), "--at", "alpha=256,C=0.3", "-o", str(tmp_path / "s.png")])
@@ -263,11 +274,13 @@ def test_plot_and_show_cli(store, tmp_path):
     df, _ = read_results(store)
     n_here = int(((df["i"] == 1) & (df["j"] == 1)).sum())
     assert len([l for l in out.splitlines() if l.startswith("N=")]) == n_here
-    code, out, err = run(["show", str(store), "--at", "C=0.3,alpha=256", "--branch", "2",
-                          "-o", str(tmp_path / "b.pdf")])
+    code, out, err = run(
+        ["show", str(store), "--at", "C=0.3,alpha=256", "--branch", "2", "-o", str(tmp_path / "b.pdf")]
+    )
     assert code == 0, err
     assert [l.split()[0] for l in out.splitlines() if l.startswith("N=")] == ["N=2"] * int(
-        ((df["i"] == 1) & (df["j"] == 1) & (df["N"] == 2)).sum())
+        ((df["i"] == 1) & (df["j"] == 1) & (df["N"] == 2)).sum()
+    )
 
 
 def test_show_a_state_file(tmp_path):
@@ -302,27 +315,32 @@ def test_bad_stores(store, tmp_path):
     pq.write_table(t.drop(["E_metric"]).replace_schema_metadata(t.schema.metadata), tmp_path / "cut.parquet")
     _one_line_error(*run(["plot", str(tmp_path / "cut.parquet"), "-o", str(tmp_path)]), "missing column(s) E_metric")
     pd.DataFrame({"a": [1, 2]}).to_parquet(tmp_path / "foreign.parquet")
-    _one_line_error(*run(["plot", str(tmp_path / "foreign.parquet"), "-o", str(tmp_path)]),
-                    "not a loopsweep results file")
+    _one_line_error(
+        *run(["plot", str(tmp_path / "foreign.parquet"), "-o", str(tmp_path)]), "not a loopsweep results file"
+    )
     (tmp_path / "notes.txt").write_text("hello\n")
     _one_line_error(*run(["plot", str(tmp_path / "notes.txt"), "-o", str(tmp_path)]), "not a Parquet file")
     _one_line_error(*run(["plot", str(tmp_path / "nothere.parquet")]), "no such file")
-    _one_line_error(*run(["show", str(tmp_path / "foreign.parquet"), "--at", "alpha=64,C=0.2"]),
-                    "not a loopsweep results file")
+    _one_line_error(
+        *run(["show", str(tmp_path / "foreign.parquet"), "--at", "alpha=64,C=0.2"]), "not a loopsweep results file"
+    )
     _one_line_error(*run(["show", str(tmp_path / "notes.txt")]), "not a loopsweep state file")
     assert not list(tmp_path.glob("*.png"))
 
 
-@pytest.mark.parametrize("args,needle", [
-    (["--at", "alpha=100,C=0.3"], "alpha=100 is not a grid value"),
-    (["--at", "alpha=256,C=0.33"], "C=0.33 is not a grid value"),
-    (["--at", "alpha=256"], "missing C"),
-    (["--at", "kappa0=3,alpha=256,C=0.3"], ""),  # a fixed parameter at its value is accepted
-    (["--at", "kappa0=2,alpha=256,C=0.3"], "kappa0 is fixed at 3"),
-    (["--at", "beta2=1,alpha=256,C=0.3"], "beta2 is not an axis"),
-    (["--at", "alpha=abc,C=0.3"], "is not a number"),
-    (["--at", "alpha=256,C=0.3", "--branch", "6"], "no N=6 branch"),
-])
+@pytest.mark.parametrize(
+    "args,needle",
+    [
+        (["--at", "alpha=100,C=0.3"], "alpha=100 is not a grid value"),
+        (["--at", "alpha=256,C=0.33"], "C=0.33 is not a grid value"),
+        (["--at", "alpha=256"], "missing C"),
+        (["--at", "kappa0=3,alpha=256,C=0.3"], ""),  # a fixed parameter at its value is accepted
+        (["--at", "kappa0=2,alpha=256,C=0.3"], "kappa0 is fixed at 3"),
+        (["--at", "beta2=1,alpha=256,C=0.3"], "beta2 is not an axis"),
+        (["--at", "alpha=abc,C=0.3"], "is not a number"),
+        (["--at", "alpha=256,C=0.3", "--branch", "6"], "no N=6 branch"),
+    ],
+)
 def test_show_bad_points(store, tmp_path, args, needle):
     code, out, err = run(["show", str(store), "-o", str(tmp_path / "x.png")] + args)
     if needle == "":
@@ -333,8 +351,9 @@ def test_show_bad_points(store, tmp_path, args, needle):
 
 
 def test_plot_bad_cut(store, tmp_path):
-    _one_line_error(*run(["plot", str(store), "-o", str(tmp_path), "--cut", "alpha=100"]),
-                    "alpha=100 is not a grid value")
+    _one_line_error(
+        *run(["plot", str(store), "-o", str(tmp_path), "--cut", "alpha=100"]), "alpha=100 is not a grid value"
+    )
     _one_line_error(*run(["plot", str(store), "-o", str(tmp_path), "--cut", "C=0.3"]), "use --cut alpha=VALUE")
     _one_line_error(*run(["plot", str(store), "-o", str(tmp_path), "--only", "maps"]), "unknown figure 'maps'")
 
@@ -391,9 +410,11 @@ def test_flow_file_dispatch(tmp_path, monkeypatch):
 
 
 def test_grid_command_does_not_import_matplotlib():
-    code = ("import sys; from loopsweep.cli.main import cli; "
-            "import loopsweep.sweep.engine, loopsweep.sweep.io.store; "
-            "print(sorted(m for m in sys.modules if m.split('.')[0] == 'matplotlib'))")
+    code = (
+        "import sys; from loopsweep.cli.main import cli; "
+        "import loopsweep.sweep.engine, loopsweep.sweep.io.store; "
+        "print(sorted(m for m in sys.modules if m.split('.')[0] == 'matplotlib'))"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
 
@@ -428,8 +449,13 @@ def _corrupt(df, what):
     return d, k
 
 
-CORRUPTIONS = [("short", "coef_k has 22 coefficients, expected 25"), ("long", "coef_c has 27 coefficients"),
-               ("nan_coef", "non-finite coef_h"), ("nan_E", "E = nan"), ("inf_part", "E_well = inf")]
+CORRUPTIONS = [
+    ("short", "coef_k has 22 coefficients, expected 25"),
+    ("long", "coef_c has 27 coefficients"),
+    ("nan_coef", "non-finite coef_h"),
+    ("nan_E", "E = nan"),
+    ("inf_part", "E_well = inf"),
+]
 
 
 @pytest.mark.parametrize("what,needle", CORRUPTIONS)
@@ -468,14 +494,33 @@ def test_fmt_of_a_non_finite_number_is_text():
 
 def test_show_refuses_non_finite_states(tmp_path, monkeypatch):
     st = tmp_path / "s.json"
-    code, _, err = run(["solve", "--alpha", "64", "--C", "0.5", "--nmode", "8", "--nx", "32", "--seed", "peanut",
-                        "--seed", "acorn", "--save", str(st)])
+    code, _, err = run(
+        [
+            "solve",
+            "--alpha",
+            "64",
+            "--C",
+            "0.5",
+            "--nmode",
+            "8",
+            "--nx",
+            "32",
+            "--seed",
+            "peanut",
+            "--seed",
+            "acorn",
+            "--save",
+            str(st),
+        ]
+    )
     assert code == 0, err
     doc = json.loads(st.read_text())
     doc["states"][1]["summary"]["E"] = float("nan")
     (tmp_path / "nanE.json").write_text(json.dumps(doc))
-    _one_line_error(*run(["show", str(tmp_path / "nanE.json"), "-o", str(tmp_path / "a.png")]),
-                    "state 1 (seed acorn) at alpha=64, C=0.5 has non-finite E")
+    _one_line_error(
+        *run(["show", str(tmp_path / "nanE.json"), "-o", str(tmp_path / "a.png")]),
+        "state 1 (seed acorn) at alpha=64, C=0.5 has non-finite E",
+    )
     del doc["states"][1]["summary"]["E"]  # E recomputed from the coefficients ...
     doc["states"][1]["x"][4] = float("nan")  # ... which are NaN
     (tmp_path / "nanx.json").write_text(json.dumps(doc))
@@ -492,33 +537,48 @@ def test_show_refuses_non_finite_states(tmp_path, monkeypatch):
         return out
 
     monkeypatch.setattr(statefile, "read_states", lax)
-    _one_line_error(*run(["show", str(st), "-o", str(tmp_path / "c.png")]),
-                    "state 0 (seed peanut) at alpha=64, C=0.5 has non-finite coefficients")
+    _one_line_error(
+        *run(["show", str(st), "-o", str(tmp_path / "c.png")]),
+        "state 0 (seed peanut) at alpha=64, C=0.5 has non-finite coefficients",
+    )
     assert not list(tmp_path.glob("*.png"))
 
 
 def test_unwritable_figure_paths(store, tmp_path):
     (tmp_path / "afile").write_text("not a folder\n")
-    _one_line_error(*run(["plot", str(store), "-o", str(tmp_path / "afile" / "figs")]),
-                    f"-o {tmp_path / 'afile' / 'figs'}: cannot create the folder")
-    _one_line_error(*run(["show", str(store), "--at", "alpha=64,C=0.2", "-o", str(tmp_path / "nothere" / "x.png")]),
-                    f"the folder {tmp_path / 'nothere'} does not exist")
+    _one_line_error(
+        *run(["plot", str(store), "-o", str(tmp_path / "afile" / "figs")]),
+        f"-o {tmp_path / 'afile' / 'figs'}: cannot create the folder",
+    )
+    _one_line_error(
+        *run(["show", str(store), "--at", "alpha=64,C=0.2", "-o", str(tmp_path / "nothere" / "x.png")]),
+        f"the folder {tmp_path / 'nothere'} does not exist",
+    )
     # a figure path taken by a folder: savefig's OSError becomes one line naming the path
     (tmp_path / "out" / "tiny-phase_map.png").mkdir(parents=True)
-    _one_line_error(*run(["plot", str(store), "-o", str(tmp_path / "out"), "--only", "phase"]),
-                    f"cannot write {tmp_path / 'out' / 'tiny-phase_map.png'}")
+    _one_line_error(
+        *run(["plot", str(store), "-o", str(tmp_path / "out"), "--only", "phase"]),
+        f"cannot write {tmp_path / 'out' / 'tiny-phase_map.png'}",
+    )
     assert (tmp_path / "afile").read_text() == "not a folder\n"
 
 
 def test_flow_files_of_another_version_or_with_bad_snapshots(tmp_path):
     _flow_file(tmp_path / "old.parquet")  # format only: no version
-    _one_line_error(*run(["plot", str(tmp_path / "old.parquet"), "-o", str(tmp_path / "o")]),
-                    "flow file version None is not supported")
-    meta = {"format": "loopsweep-flow", "version": 1, "flow": {"M": 1.0},
-            "params": {"alpha": 64.0, "C": 0.43, "nmode": 4, "nx": 16}}
-    t = pa.table({"t": [0.0], "snapshot": [True], "coef_h": [[1.0] * 9], "coef_k": [[1.0] * 9],
-                  "coef_c": [[0.4] * 7]})
+    _one_line_error(
+        *run(["plot", str(tmp_path / "old.parquet"), "-o", str(tmp_path / "o")]),
+        "flow file version None is not supported",
+    )
+    meta = {
+        "format": "loopsweep-flow",
+        "version": 1,
+        "flow": {"M": 1.0},
+        "params": {"alpha": 64.0, "C": 0.43, "nmode": 4, "nx": 16},
+    }
+    t = pa.table({"t": [0.0], "snapshot": [True], "coef_h": [[1.0] * 9], "coef_k": [[1.0] * 9], "coef_c": [[0.4] * 7]})
     pq.write_table(t.replace_schema_metadata({b"loopsweep": json.dumps(meta).encode()}), tmp_path / "b.parquet")
-    _one_line_error(*run(["plot", str(tmp_path / "b.parquet"), "-o", str(tmp_path / "o")]),
-                    "snapshot at t=0 has 7 coef_c coefficients, expected 9")
+    _one_line_error(
+        *run(["plot", str(tmp_path / "b.parquet"), "-o", str(tmp_path / "o")]),
+        "snapshot at t=0 has 7 coef_c coefficients, expected 9",
+    )
     assert not list(tmp_path.rglob("*.png"))

@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+
 from loopsweep.core import SEED_NAMES, SEED_REGISTRY, SOLVER_REGISTRY, SOLVERS, Params, solve
 from loopsweep.core.energy import W
 from loopsweep.core.geometry import count_interfaces, fine_fields
@@ -45,7 +46,7 @@ def independent_min_eig(sol) -> float:
     if np.linalg.norm(t) > 1e-8:
         A = np.vstack([J, t])
     _, sv, Vt = np.linalg.svd(A)
-    Z = Vt[A.shape[0]:].T
+    Z = Vt[A.shape[0] :].T
     return float(np.linalg.eigvalsh(Z.T @ H @ Z)[0])
 
 
@@ -58,6 +59,7 @@ def assert_certificate_agrees(sol):
         assert lam >= -1e-3
     else:
         assert lam < 0
+
 
 # Paper Table 1 (rounded to two digits by the paper).
 TABLE1 = {

@@ -11,14 +11,25 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-
 from clirun import run
 
 # A 3 × 4 plane at N_mode = 16 with wide interfaces (ε = 0.15, well resolved at 16 modes)
-SMALL = ["grid", "alpha", "C", "--alpha", "16,64,256", "--C", "0.3,0.4,0.5,0.6", "--eps", "0.15",
-         "--nmode", "16", "--nx", "64", "-q"]
-
-
+SMALL = [
+    "grid",
+    "alpha",
+    "C",
+    "--alpha",
+    "16,64,256",
+    "--C",
+    "0.3,0.4,0.5,0.6",
+    "--eps",
+    "0.15",
+    "--nmode",
+    "16",
+    "--nx",
+    "64",
+    "-q",
+]
 
 
 def census(path):
@@ -66,7 +77,7 @@ def test_branches_distinct_and_ground_state_lowest(small_run):
         assert gs.E.iloc[0] == g.E.min()
         assert list(g.sort_values("branch").E) == sorted(g.E)
         # no two branches with the same N within the dedup tolerance
-        for n, gn in g.groupby("N"):
+        for _n, gn in g.groupby("N"):
             E = np.sort(gn.E.to_numpy())
             assert np.all(np.diff(E) > 1e-5 * np.maximum(1, np.abs(E[1:])))
 
@@ -77,8 +88,18 @@ def test_stored_coefficients_reproduce_energies(small_run):
     out, _ = small_run
     d = pd.read_parquet(out)
     for r in d.head(10).itertuples():
-        p = Params(alpha=r.alpha, beta=r.beta, eps=r.eps, kappa0=r.kappa0, m=r.m, C=r.C, nmode=r.nmode, nx=r.nx,
-                   convention=r.convention, closure=r.closure)
+        p = Params(
+            alpha=r.alpha,
+            beta=r.beta,
+            eps=r.eps,
+            kappa0=r.kappa0,
+            m=r.m,
+            C=r.C,
+            nmode=r.nmode,
+            nx=r.nx,
+            convention=r.convention,
+            closure=r.closure,
+        )
         x = np.concatenate([r.coef_h, r.coef_k, r.coef_c])
         assert energy_parts(x, p)["E"] == pytest.approx(r.E, rel=1e-12)
 
@@ -183,19 +204,22 @@ def test_bad_input(args, needle, tmp_path):
     assert not out.exists() and not Path(str(out) + ".journal").exists()
 
 
-@pytest.mark.parametrize("text,needle", [
-    ("[grid\nx = 'alpha'", "malformed TOML"),
-    ("[grid]\nx = 'alpha'\ny = 'C'\n[params]\nepsilon = 0.1\n", "unknown key(s) in [params]: epsilon"),
-    ("[grid]\nx = 'alpha'\ny = 'C'\n[colour]\n", "unknown section(s) colour"),
-    ("[grid]\nx = 'alpha'\n", "[grid] needs both x and y"),
-    ("[grid]\nx = 'alpha'\ny = 'C'\n[axes]\nalpha = 'a:b:c'\n", "range must be START:STOP:COUNT"),
-    # [sweep] settings are validated too
-    ("[grid]\nx = 'alpha'\ny = 'C'\n[sweep]\nseeds = 3\n", "seeds must be a list of seed names"),
-    ("[grid]\nx = 'alpha'\ny = 'C'\n[sweep]\nsolver = 'foo'\n", "unknown solver 'foo'"),
-    ("[grid]\nx = 'alpha'\ny = 'C'\n[sweep]\nmax_escapes = 'x'\n", "max_escapes must be an integer"),
-    ("[grid]\nx = 'alpha'\ny = 'C'\n[sweep]\ne_tol = -1\n", "e_tol must be a number >= 0"),
-    ("[grid]\nx = 'alpha'\ny = 'C'\n[sweep]\ntol = 'abc'\n", "tol must be a number > 0"),
-])
+@pytest.mark.parametrize(
+    "text,needle",
+    [
+        ("[grid\nx = 'alpha'", "malformed TOML"),
+        ("[grid]\nx = 'alpha'\ny = 'C'\n[params]\nepsilon = 0.1\n", "unknown key(s) in [params]: epsilon"),
+        ("[grid]\nx = 'alpha'\ny = 'C'\n[colour]\n", "unknown section(s) colour"),
+        ("[grid]\nx = 'alpha'\n", "[grid] needs both x and y"),
+        ("[grid]\nx = 'alpha'\ny = 'C'\n[axes]\nalpha = 'a:b:c'\n", "range must be START:STOP:COUNT"),
+        # [sweep] settings are validated too
+        ("[grid]\nx = 'alpha'\ny = 'C'\n[sweep]\nseeds = 3\n", "seeds must be a list of seed names"),
+        ("[grid]\nx = 'alpha'\ny = 'C'\n[sweep]\nsolver = 'foo'\n", "unknown solver 'foo'"),
+        ("[grid]\nx = 'alpha'\ny = 'C'\n[sweep]\nmax_escapes = 'x'\n", "max_escapes must be an integer"),
+        ("[grid]\nx = 'alpha'\ny = 'C'\n[sweep]\ne_tol = -1\n", "e_tol must be a number >= 0"),
+        ("[grid]\nx = 'alpha'\ny = 'C'\n[sweep]\ntol = 'abc'\n", "tol must be a number > 0"),
+    ],
+)
 def test_bad_grid_file(text, needle, tmp_path):
     f = tmp_path / "g.toml"
     f.write_text(text)
@@ -258,8 +282,19 @@ def test_verify_task_exposes_the_table_point_polygon_artifact():
     s = solve(p, "polygon")
     assert s.info["N"] == 6 and s.stable and s.min_eig < 0.05
     pf = p.with_(nmode=64, nx=256)
-    task = {"key": "0" * 20, "params": pf.to_dict(), "i": 0, "j": 0, "point_id": "x", "x_value": 0.0,
-            "y_value": 0.0, "start": "verify", "x0": s.x.tolist(), "source": (0, 0, "u"), "pass": 9}
+    task = {
+        "key": "0" * 20,
+        "params": pf.to_dict(),
+        "i": 0,
+        "j": 0,
+        "point_id": "x",
+        "x_value": 0.0,
+        "y_value": 0.0,
+        "start": "verify",
+        "x0": s.x.tolist(),
+        "source": (0, 0, "u"),
+        "pass": 9,
+    }
     r = run_task(task, {"solver": "newton", "tol": 1e-8, "perturbation": 0.01, "max_escapes": 2})
     assert r["status"] == "converged" and r["stable"] and r["N"] == 4
     assert r["E"] == pytest.approx(24.66, abs=0.01)
@@ -470,8 +505,26 @@ def test_sniff_tells_every_kind_apart(tiny_store, tmp_path):
 
     path, _ = tiny_store
     flow = tmp_path / "f.parquet"
-    code, _, se = run(["flow", "--alpha", "64", "--C", "0.43", "--nmode", "8", "--nx", "32", "--seed", "circle",
-                       "--t-end", "1e-3", "-q", "-o", str(flow)])
+    code, _, se = run(
+        [
+            "flow",
+            "--alpha",
+            "64",
+            "--C",
+            "0.43",
+            "--nmode",
+            "8",
+            "--nx",
+            "32",
+            "--seed",
+            "circle",
+            "--t-end",
+            "1e-3",
+            "-q",
+            "-o",
+            str(flow),
+        ]
+    )
     assert code == 0, se
     p = Params(alpha=64, C=0.43, nmode=8, nx=32)
     st = tmp_path / "s.json"

@@ -25,5 +25,20 @@ from .phase import SHAPE_POINTS, PhaseMap, align, curve, phase_map
 from .show import Show, show_states
 from .style import params_text, save
 
-__all__ = ["Census", "Cuts", "Fractions", "PhaseMap", "SHAPE_POINTS", "Show", "align", "branch_census", "curve",
-           "energy_cuts", "energy_fractions", "params_text", "phase_map", "save", "show_states"]
+__all__ = [
+    "Census",
+    "Cuts",
+    "Fractions",
+    "PhaseMap",
+    "SHAPE_POINTS",
+    "Show",
+    "align",
+    "branch_census",
+    "curve",
+    "energy_cuts",
+    "energy_fractions",
+    "params_text",
+    "phase_map",
+    "save",
+    "show_states",
+]

@@ -20,7 +20,6 @@ class Census:
     segments: list[Segment]
 
 
-
 def branch_census(df, meta) -> Census:
     mpl, Figure = _mpl()
     from matplotlib.colors import ListedColormap
@@ -44,17 +43,20 @@ def branch_census(df, meta) -> Census:
         draw_boundaries(ax, segs, dashed=True, by_kind=False, lw=1.4)
         format_axes(ax, pl, max_x=int(w / 0.33), max_y=int(h / 0.2), secondary=(k == n - 1), ylabel=(k == 0))
         nu = int((A == 3).sum())
-        ax.set_title(f"$N={N}$ ({morph_name(N)})\n{int((A == 1).sum())} metastable, {int((A == 2).sum())} ground"
-                     + (f", {nu} unconfirmed" if nu else ""))
+        ax.set_title(
+            f"$N={N}$ ({morph_name(N)})\n{int((A == 1).sum())} metastable, {int((A == 2).sum())} ground"
+            + (f", {nu} unconfirmed" if nu else "")
+        )
         axes[N] = ax
-    handles = [Patch(facecolor=tint(OI["black"], 0.3), edgecolor="0.5", label="local minimum above the ground state"),
-               Patch(facecolor=OI["black"], label="ground state (dark)"),
-               Patch(facecolor="white", edgecolor="0.5", label="not a minimum / not found")]
+    handles = [
+        Patch(facecolor=tint(OI["black"], 0.3), edgecolor="0.5", label="local minimum above the ground state"),
+        Patch(facecolor=OI["black"], label="ground state (dark)"),
+        Patch(facecolor="white", edgecolor="0.5", label="not a minimum / not found"),
+    ]
     if any((A == 3).any() for A in arrays.values()):
         handles.append(Patch(facecolor="0.88", edgecolor="0.5", label="not confirmed at 2× N_mode (grid artifact)"))
     fig.legend(handles=handles, loc="outside lower center", ncols=len(handles), frameon=False)
-    fig.suptitle("Branch census (light: metastable, dark: ground state; dashed: phase boundaries)\n"
-                 + fixed_text(pl), fontsize=9)
+    fig.suptitle(
+        "Branch census (light: metastable, dark: ground state; dashed: phase boundaries)\n" + fixed_text(pl), fontsize=9
+    )
     return Census(fig, axes, arrays, segs)
-
-

@@ -22,7 +22,6 @@ class Cuts:
     curves: dict  # panel value -> {N: (along values, E, is_ground)} (NaN where no such minimum)
 
 
-
 def energy_cuts(df, meta, cut_indices: list[int] | None = None) -> Cuts:
     mpl, Figure = _mpl()
     from matplotlib.lines import Line2D
@@ -59,8 +58,17 @@ def energy_cuts(df, meta, cut_indices: list[int] | None = None) -> Cuts:
                 col = n_color(N)
                 ax.plot(avals, E, "-", color=col, lw=1.3, zorder=2, gid=f"cut N={N}")
                 fin = np.isfinite(E)
-                ax.plot(np.asarray(avals)[fin & ~gs], E[fin & ~gs], "o", ms=4, mfc="white", mec=col, mew=1.2,
-                        ls="none", zorder=3)
+                ax.plot(
+                    np.asarray(avals)[fin & ~gs],
+                    E[fin & ~gs],
+                    "o",
+                    ms=4,
+                    mfc="white",
+                    mec=col,
+                    mew=1.2,
+                    ls="none",
+                    zorder=3,
+                )
                 ax.plot(np.asarray(avals)[fin & gs], E[fin & gs], "o", ms=4, color=col, ls="none", zorder=3)
         curves[float(cvals[k])] = per_n
         if along == "C":
@@ -76,13 +84,15 @@ def energy_cuts(df, meta, cut_indices: list[int] | None = None) -> Cuts:
         ax.grid(alpha=0.25, lw=0.5)
     axs[0].set_ylabel("$E$")
     handles = [Line2D([], [], color=n_color(N), marker="o", lw=1.3, ms=4, label=f"$N={N}$") for N in Ns]
-    handles += [Line2D([], [], color="0.3", marker="o", mfc="white", ls="none", ms=4, label="local minimum"),
-                Line2D([], [], color="0.3", marker="o", ls="none", ms=4, label="ground state")]
+    handles += [
+        Line2D([], [], color="0.3", marker="o", mfc="white", ls="none", ms=4, label="local minimum"),
+        Line2D([], [], color="0.3", marker="o", ls="none", ms=4, label="ground state"),
+    ]
     if along == "C":
         handles.append(Line2D([], [], color="k", ls=":", label="$C^*=m/\\kappa_0$"))
     fig.legend(handles=handles, loc="outside lower center", ncols=min(len(handles), 7), frameon=False)
-    fig.suptitle(f"Energy of each branch against ${AXIS_TEX.get(along, along)}$ (markers: local minima)\n"
-                 + fixed_text(pl), fontsize=9)
+    fig.suptitle(
+        f"Energy of each branch against ${AXIS_TEX.get(along, along)}$ (markers: local minima)\n" + fixed_text(pl),
+        fontsize=9,
+    )
     return Cuts(fig, list(axs), along, across, [float(cvals[k]) for k in idx], curves)
-
-

@@ -57,8 +57,10 @@ def plot_flow(path: str, outdir: str, fmt: str = "png", inset_times=None, curves
         parts = [np.asarray(r[c] if r[c] is not None else [], float) for c in ("coef_h", "coef_k", "coef_c")]
         for c, a in zip(("coef_h", "coef_k", "coef_c"), parts, strict=True):
             if a.size != p.n_coef:
-                raise FlowFileError(f"{path}: snapshot at t={ts[n]:.6g} has {a.size} {c} coefficients, expected "
-                                    f"{p.n_coef} (2·nmode+1 for nmode={p.nmode})")
+                raise FlowFileError(
+                    f"{path}: snapshot at t={ts[n]:.6g} has {a.size} {c} coefficients, expected "
+                    f"{p.n_coef} (2·nmode+1 for nmode={p.nmode})"
+                )
             if not np.all(np.isfinite(a)):
                 raise FlowFileError(f"{path}: snapshot at t={ts[n]:.6g} has non-finite {c} coefficients")
         X.append(np.concatenate(parts))
@@ -124,8 +126,11 @@ def plot_flow(path: str, outdir: str, fmt: str = "png", inset_times=None, curves
     ax.set_yticks([])
     ax.set_ylabel("")  # curves are stacked upwards in time; their t is on the right
     ax.legend(loc="upper left", fontsize=9, ncol=3)
-    ax.set_title(f"gradient flow: α={p.alpha:g}, β={p.beta:g}, ε={p.eps:g}, κ0={p.kappa0:g}, C={p.C:g}, "
-                 f"M={meta['flow']['M']:g} ({p.convention} convention)", fontsize=10)
+    ax.set_title(
+        f"gradient flow: α={p.alpha:g}, β={p.beta:g}, ε={p.eps:g}, κ0={p.kappa0:g}, C={p.C:g}, "
+        f"M={meta['flow']['M']:g} ({p.convention} convention)",
+        fontsize=10,
+    )
     # -- energies against log t
     ax = fig.add_subplot(gs[2, :])
     t = df["t"].to_numpy(float)

@@ -47,8 +47,11 @@ def energy_fractions(df, meta) -> Fractions:
         cb = fig.colorbar(qm, ax=ax, shrink=0.9, pad=0.02)
         cb.set_label(rf"${PART_TEX[part]}/E$")
         ax.set_title(rf"${PART_TEX[part]}/E$ of the ground state")
-    fig.suptitle("Energy fractions; dashed: phase boundaries" + ("; dotted: $C^*=m/\\kappa_0$"
-                 if "C" in (pl.x_axis, pl.y_axis) else "") + "\n" + fixed_text(pl), fontsize=9)
+    fig.suptitle(
+        "Energy fractions; dashed: phase boundaries"
+        + ("; dotted: $C^*=m/\\kappa_0$" if "C" in (pl.x_axis, pl.y_axis) else "")
+        + "\n"
+        + fixed_text(pl),
+        fontsize=9,
+    )
     return Fractions(fig, list(axes), arrays, segs)
-
-

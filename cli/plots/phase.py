@@ -25,7 +25,6 @@ from .style import (
 SHAPE_POINTS = 192  # points per drawn curve in the phase map
 
 
-
 @dataclass
 class PhaseMap:
     fig: object
@@ -86,13 +85,24 @@ def phase_map(df, meta, cell_in: float | None = None) -> PhaseMap:
     n0 = [(i, j) for i in range(nx) for j in range(ny) if pl.ground[i, j] == 0]
     if n0:
         A = np.where(pl.ground == 0, 1.0, np.nan)
-        pcolor(ax, pl, A, cmap=ListedColormap([N0_SHADE]), vmin=0, vmax=1, alpha=0.45, zorder=0,
-                edgecolors="none", gid="N0 shading")
+        pcolor(
+            ax,
+            pl,
+            A,
+            cmap=ListedColormap([N0_SHADE]),
+            vmin=0,
+            vmax=1,
+            alpha=0.45,
+            zorder=0,
+            edgecolors="none",
+            gid="N0 shading",
+        )
     empty = [(i, j) for i in range(nx) for j in range(ny) if pl.ground[i, j] < 0]
     if empty:
         A = np.where(pl.ground < 0, 1.0, np.nan)
-        pcolor(ax, pl, A, cmap=ListedColormap(["#DDDDDD"]), vmin=0, vmax=1, zorder=0, edgecolors="none",
-                gid="empty cells")
+        pcolor(
+            ax, pl, A, cmap=ListedColormap(["#DDDDDD"]), vmin=0, vmax=1, zorder=0, edgecolors="none", gid="empty cells"
+        )
 
     shapes, crossing = {}, []
     lw = 1.1 if cell < 0.45 else 1.4
@@ -107,8 +117,16 @@ def phase_map(df, meta, cell_in: float | None = None) -> PhaseMap:
         Xd = xc + (X - 0.5 * (X.max() + X.min())) * s / kx
         Yd = yc + (Y - 0.5 * (Y.max() + Y.min())) * s / ky
         cm = 0.5 * (c + np.roll(c, -1))
-        lc = LineCollection(closed_segments(Xd, Yd), array=cm, cmap=cmap, norm=norm, linewidths=lw,
-                            capstyle="round", zorder=3, gid=f"shape {i} {j}")
+        lc = LineCollection(
+            closed_segments(Xd, Yd),
+            array=cm,
+            cmap=cmap,
+            norm=norm,
+            linewidths=lw,
+            capstyle="round",
+            zorder=3,
+            gid=f"shape {i} {j}",
+        )
         ax.add_collection(lc)
         shapes[(i, j)] = lc
         if bool(row["self_intersect"]):
@@ -121,8 +139,11 @@ def phase_map(df, meta, cell_in: float | None = None) -> PhaseMap:
     arts = draw_boundaries(ax, segs, dashed=False, lw=2.4 if cell >= 0.35 else 1.8)
     format_axes(ax, pl, max_x=int(mw / 0.3), max_y=int(mh / 0.22))
     names = {pl.x_axis, pl.y_axis}
-    ax.set_title(f"Ground states on the $({AXIS_TEX.get(pl.x_axis)}, {AXIS_TEX.get(pl.y_axis)})$ plane\n"
-                 + fixed_text(pl), fontsize=9, loc="left")
+    ax.set_title(
+        f"Ground states on the $({AXIS_TEX.get(pl.x_axis)}, {AXIS_TEX.get(pl.y_axis)})$ plane\n" + fixed_text(pl),
+        fontsize=9,
+        loc="left",
+    )
     del names
     # colour bar and legend in the right margin
     cb_ax = fig.add_axes(((L + mw + 0.75) / W, (B + 0.52 * mh) / H, 0.14 / W, 0.45 * mh / H))
@@ -138,8 +159,13 @@ def phase_map(df, meta, cell_in: float | None = None) -> PhaseMap:
     if empty:
         handles.append(Patch(facecolor="#DDDDDD", label="no minimum"))
     if handles:
-        fig.legend(handles=handles, loc="upper left", bbox_to_anchor=((L + mw + 0.58) / W, (B + 0.48 * mh) / H),
-                   frameon=False, title="boundaries" if arts else None, handlelength=1.4, borderaxespad=0)
+        fig.legend(
+            handles=handles,
+            loc="upper left",
+            bbox_to_anchor=((L + mw + 0.58) / W, (B + 0.48 * mh) / H),
+            frameon=False,
+            title="boundaries" if arts else None,
+            handlelength=1.4,
+            borderaxespad=0,
+        )
     return PhaseMap(fig, ax, segs, shapes, len(shapes), empty, crossing, n0, arts)
-
-

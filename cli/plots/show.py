@@ -21,7 +21,6 @@ class Show:
     data: list  # per column: dict sigma, c, kappa, g, X, Y
 
 
-
 def show_states(states: list[ShowState], title: str = "") -> Show:
     mpl, Figure = _mpl()
     from matplotlib.cm import ScalarMappable
@@ -53,8 +52,18 @@ def show_states(states: list[ShowState], title: str = "") -> Show:
         t = np.linspace(0, 2 * np.pi, 200)
         top.plot(np.cos(t), np.sin(t), ls="--", color="0.6", lw=1.0, zorder=1)
         cm = 0.5 * (d["c"] + np.roll(d["c"], -1))
-        top.add_collection(LineCollection(closed_segments(X, Y), array=cm, cmap=cmap, norm=norm, linewidths=2.4,
-                                          capstyle="round", zorder=2, gid="state curve"))
+        top.add_collection(
+            LineCollection(
+                closed_segments(X, Y),
+                array=cm,
+                cmap=cmap,
+                norm=norm,
+                linewidths=2.4,
+                capstyle="round",
+                zorder=2,
+                gid="state curve",
+            )
+        )
         top.plot([X[0]], [Y[0]], "o", color="k", ms=4.5, zorder=3)
         top.set_aspect("equal")
         top.set_xlim(-R, R)
@@ -62,11 +71,15 @@ def show_states(states: list[ShowState], title: str = "") -> Show:
         top.tick_params(labelsize=7)
         p = st.parts
         extra = f" — {st.note}" if st.note else ""
-        top.set_title(f"$N={st.N}$ ({morph_name(st.N)}){extra}\n$E={math_num(p['E'])}$\n"
-                      + rf"${PART_TEX['E_bend']}={math_num(p['E_bend'])}$, "
-                      + rf"${PART_TEX['E_well']}={math_num(p['E_well'])}$"
-                      + "\n" + rf"${PART_TEX['E_interface']}={math_num(p['E_interface'])}$, "
-                      + rf"${PART_TEX['E_metric']}={math_num(p['E_metric'])}$", fontsize=8)
+        top.set_title(
+            f"$N={st.N}$ ({morph_name(st.N)}){extra}\n$E={math_num(p['E'])}$\n"
+            + rf"${PART_TEX['E_bend']}={math_num(p['E_bend'])}$, "
+            + rf"${PART_TEX['E_well']}={math_num(p['E_well'])}$"
+            + "\n"
+            + rf"${PART_TEX['E_interface']}={math_num(p['E_interface'])}$, "
+            + rf"${PART_TEX['E_metric']}={math_num(p['E_metric'])}$",
+            fontsize=8,
+        )
         s = d["sigma"]
         bot.plot(s, d["c"], color=OI["vermillion"], lw=1.6, label="$c$")
         bot.plot(s, d["kappa"], color=OI["orange"], lw=1.4, ls="--", label=r"$\kappa$")
@@ -76,14 +89,18 @@ def show_states(states: list[ShowState], title: str = "") -> Show:
         bot.set_xticks(np.arange(5) * np.pi / 2, ["0", r"$\pi/2$", r"$\pi$", r"$3\pi/2$", r"$2\pi$"])
         bot.set_xlabel(r"$\sigma$")
         columns.append((top, bot))
-    columns[0][1].legend(handles=[Line2D([], [], color=OI["vermillion"], lw=1.6, label="$c$"),
-                                  Line2D([], [], color=OI["orange"], lw=1.4, ls="--", label=r"$\kappa$"),
-                                  Line2D([], [], color=OI["green"], lw=1.4, ls="-.", label="$g=h^2$")],
-                         loc="best", frameon=False, fontsize=8)
+    columns[0][1].legend(
+        handles=[
+            Line2D([], [], color=OI["vermillion"], lw=1.6, label="$c$"),
+            Line2D([], [], color=OI["orange"], lw=1.4, ls="--", label=r"$\kappa$"),
+            Line2D([], [], color=OI["green"], lw=1.4, ls="-.", label="$g=h^2$"),
+        ],
+        loc="best",
+        frameon=False,
+        fontsize=8,
+    )
     cb = fig.colorbar(ScalarMappable(norm=norm, cmap=cmap), ax=[c[0] for c in columns], shrink=0.8, pad=0.02)
     cb.set_label("$c$")
     if title:
         fig.suptitle(title, fontsize=9)
     return Show(fig, columns, list(states), data)
-
-

@@ -16,24 +16,46 @@ import numpy as np
 from ...core.geometry import morphology
 from ...sweep.plane import LOG2_AXES, Plane, Segment
 
-AXIS_TEX = {"alpha": r"\alpha", "C": "C", "kappa0": r"\kappa_0", "eps": r"\varepsilon", "beta": r"\beta",
-            "m": "m"}
+AXIS_TEX = {"alpha": r"\alpha", "C": "C", "kappa0": r"\kappa_0", "eps": r"\varepsilon", "beta": r"\beta", "m": "m"}
 # Okabe & Ito's colour-blind-safe palette
-OI = {"orange": "#E69F00", "sky": "#56B4E9", "green": "#009E73", "yellow": "#F0E442", "blue": "#0072B2",
-      "vermillion": "#D55E00", "purple": "#CC79A7", "black": "#000000"}
+OI = {
+    "orange": "#E69F00",
+    "sky": "#56B4E9",
+    "green": "#009E73",
+    "yellow": "#F0E442",
+    "blue": "#0072B2",
+    "vermillion": "#D55E00",
+    "purple": "#CC79A7",
+    "black": "#000000",
+}
 N_COLORS = {0: OI["orange"], 2: OI["green"], 4: OI["vermillion"], 6: OI["blue"], 8: OI["purple"], 10: OI["sky"]}
 # phase-boundary kinds (N_low, N_high): green/red for the N=2 and N=4 phases as in the paper
-PAIR_COLORS = {(0, 2): OI["green"], (0, 4): OI["vermillion"], (2, 4): OI["blue"], (4, 6): OI["purple"],
-               (2, 6): OI["orange"], (0, 6): OI["sky"]}
+PAIR_COLORS = {
+    (0, 2): OI["green"],
+    (0, 4): OI["vermillion"],
+    (2, 4): OI["blue"],
+    (4, 6): OI["purple"],
+    (2, 6): OI["orange"],
+    (0, 6): OI["sky"],
+}
 EXTRA = [OI["black"], OI["sky"], OI["purple"], OI["orange"]]
 N0_SHADE = OI["yellow"]
-PART_TEX = {"E_bend": r"E_\mathrm{bend}", "E_well": r"E_\mathrm{well}", "E_interface": r"E_\mathrm{int}",
-            "E_metric": r"E_\mathrm{metric}"}
+PART_TEX = {
+    "E_bend": r"E_\mathrm{bend}",
+    "E_well": r"E_\mathrm{well}",
+    "E_interface": r"E_\mathrm{int}",
+    "E_metric": r"E_\mathrm{metric}",
+}
 
 # the flow figure (paper Fig. PDE_solution) keeps matplotlib's default colours
 FLOW_COLORS = {"c": "#d62728", "k": "#ff7f0e", "g": "#2ca02c"}
-ENERGY_STYLE = [("E", "E", "k", "-"), ("E_bend", "E_bend", "#ff7f0e", "-"), ("E_well", "E_well", "#1f77b4", "-"),
-                ("E_interface", "E_interface", "#9467bd", "-"), ("E_metric", "E_metric", "#2ca02c", "-")]
+ENERGY_STYLE = [
+    ("E", "E", "k", "-"),
+    ("E_bend", "E_bend", "#ff7f0e", "-"),
+    ("E_well", "E_well", "#1f77b4", "-"),
+    ("E_interface", "E_interface", "#9467bd", "-"),
+    ("E_metric", "E_metric", "#2ca02c", "-"),
+]
 
 
 def _mpl():
@@ -42,9 +64,17 @@ def _mpl():
     matplotlib.use("Agg", force=False)
     from matplotlib.figure import Figure
 
-    matplotlib.rcParams.update({"font.size": 9, "axes.titlesize": 9, "axes.labelsize": 10,
-                                "xtick.labelsize": 8, "ytick.labelsize": 8, "legend.fontsize": 8,
-                                "mathtext.fontset": "dejavusans"})
+    matplotlib.rcParams.update(
+        {
+            "font.size": 9,
+            "axes.titlesize": 9,
+            "axes.labelsize": 10,
+            "xtick.labelsize": 8,
+            "ytick.labelsize": 8,
+            "legend.fontsize": 8,
+            "mathtext.fontset": "dejavusans",
+        }
+    )
     return matplotlib, Figure
 
 
@@ -54,7 +84,6 @@ def n_color(N: int) -> str:
 
 def pair_color(kind: tuple[int, int]) -> str:
     return PAIR_COLORS.get(tuple(kind), EXTRA[hash(tuple(kind)) % len(EXTRA)])
-
 
 
 def morph_name(N: int) -> str:
@@ -70,10 +99,15 @@ def draw_boundaries(ax, segs: list[Segment], dashed: bool, by_kind: bool = True,
     for k, ss in groups:
         if not ss:
             continue
-        lc = LineCollection([[s.p0, s.p1] for s in ss],
-                            colors=pair_color(k) if (by_kind and not dashed) else "k",
-                            linewidths=lw, linestyles=(0, (3.0, 1.6)) if dashed else "solid",
-                            capstyle="projecting", zorder=5, gid=f"boundary {k}")
+        lc = LineCollection(
+            [[s.p0, s.p1] for s in ss],
+            colors=pair_color(k) if (by_kind and not dashed) else "k",
+            linewidths=lw,
+            linestyles=(0, (3.0, 1.6)) if dashed else "solid",
+            capstyle="projecting",
+            zorder=5,
+            gid=f"boundary {k}",
+        )
         ax.add_collection(lc)
         artists[k] = lc
     return artists
@@ -128,8 +162,9 @@ def ctotal_helps(yv: np.ndarray) -> bool:
     return bool(np.max(np.abs(ct - np.round(ct, 2))) < 1e-6 and np.max(np.abs(yv - np.round(yv, 2))) > 1e-6)
 
 
-def format_axes(ax, pl: Plane, max_x: int = 12, max_y: int = 20, secondary: bool = True,
-                 xlabel: bool = True, ylabel: bool = True):
+def format_axes(
+    ax, pl: Plane, max_x: int = 12, max_y: int = 20, secondary: bool = True, xlabel: bool = True, ylabel: bool = True
+):
     from matplotlib.ticker import FixedLocator, NullFormatter
 
     ax.set_xlim(pl.xe[0], pl.xe[-1])
@@ -143,11 +178,13 @@ def format_axes(ax, pl: Plane, max_x: int = 12, max_y: int = 20, secondary: bool
         a.set_minor_locator(FixedLocator(list(t)))
         a.set_minor_formatter(NullFormatter())
     if xlabel:
-        ax.set_xlabel(f"${AXIS_TEX.get(pl.x_axis, pl.x_axis)}$"
-                      + (r"  (log$_2$ axis)" if pl.x_axis in LOG2_AXES else ""))
+        ax.set_xlabel(
+            f"${AXIS_TEX.get(pl.x_axis, pl.x_axis)}$" + (r"  (log$_2$ axis)" if pl.x_axis in LOG2_AXES else "")
+        )
     if ylabel:
-        ax.set_ylabel(f"${AXIS_TEX.get(pl.y_axis, pl.y_axis)}$"
-                      + (r"  (log$_2$ axis)" if pl.y_axis in LOG2_AXES else ""))
+        ax.set_ylabel(
+            f"${AXIS_TEX.get(pl.y_axis, pl.y_axis)}$" + (r"  (log$_2$ axis)" if pl.y_axis in LOG2_AXES else "")
+        )
     sec = None
     if secondary:
         two_pi = 2 * np.pi
@@ -182,8 +219,9 @@ def c_star_line(ax, pl: Plane, **kw):
     style = dict(color="k", lw=1.0, ls=":", zorder=4)
     style.update(kw)
     if other == "kappa0":
-        k = np.linspace(pl.xe[0] if pl.x_axis == "kappa0" else pl.ye[0],
-                        pl.xe[-1] if pl.x_axis == "kappa0" else pl.ye[-1], 400)
+        k = np.linspace(
+            pl.xe[0] if pl.x_axis == "kappa0" else pl.ye[0], pl.xe[-1] if pl.x_axis == "kappa0" else pl.ye[-1], 400
+        )
         with np.errstate(divide="ignore", invalid="ignore"):
             cs = np.where(np.abs(k) > 1e-9, m / k, np.nan)
         cs[(cs <= 0) | (cs >= 1)] = np.nan
@@ -197,7 +235,6 @@ def c_star_line(ax, pl: Plane, **kw):
     if not (0 < cs < 1):
         return None
     return ax.axhline(cs, **style) if pl.y_axis == "C" else ax.axvline(cs, **style)
-
 
 
 def closed_segments(X, Y):

@@ -41,7 +41,6 @@ def stress(f: Fields, p: Params, d: DynOps) -> np.ndarray:
     return f.c * mu_f - fdens + p.eps**2 * cs * cs
 
 
-
 def energy_forces(x: np.ndarray, p: Params, fs: FlowSettings | None = None) -> dict:
     """Forces of the discrete energy alone (no multipliers) on the velocity grid.
 
@@ -126,4 +125,3 @@ def paper_velocities(x: np.ndarray, p: Params, M: float = 1.0, m: int | None = N
     vn = -2 * fb * (ds(us) + 0.5 * k * u * u) + k * T
     mu = p.alpha * mu_f - 2 * fb * p.kappa0 * u
     return {"sigma": sig, "v_t": vt, "v_n": vn, "mu": mu, "J": -M * ds(mu), "P": P}
-

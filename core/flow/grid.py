@@ -121,4 +121,3 @@ class Fields:
         self.h, self.k, self.c = X @ d.B.T
         self.kp = d.D @ X[1]
         self.cp = d.D @ X[2]
-

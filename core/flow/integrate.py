@@ -65,8 +65,26 @@ class FlowResult:
         return float(self.series["t"][-1])
 
 
-SERIES = ("step", "t", "dt", "order", "E", *PARTS, "dEdt", "dEdt_fd", "dissipation", "N", "res_turning",
-          "res_mass", "res_closure", "h_min", "vel", "rate", "newton", "err")
+SERIES = (
+    "step",
+    "t",
+    "dt",
+    "order",
+    "E",
+    *PARTS,
+    "dEdt",
+    "dEdt_fd",
+    "dissipation",
+    "N",
+    "res_turning",
+    "res_mass",
+    "res_closure",
+    "h_min",
+    "vel",
+    "rate",
+    "newton",
+    "err",
+)
 
 
 def run_flow(p: Params, x0: np.ndarray, fs: FlowSettings, callback: Callable[[dict], None] | None = None) -> FlowResult:
@@ -117,11 +135,26 @@ def run_flow(p: Params, x0: np.ndarray, fs: FlowSettings, callback: Callable[[di
     def record(step, t, dt, order, x, dEdt, dEdt_fd, diss, vel, rate, newton, err, snap):
         e = energy_parts(x, p)
         g = _cons.constraints(x, p)
-        row = {"step": step, "t": t, "dt": dt, "order": order, "E": e["E"], **{k: e[k] for k in PARTS},
-               "dEdt": dEdt, "dEdt_fd": dEdt_fd, "dissipation": diss, "N": N_of(x),
-               "res_turning": abs(g[0]), "res_mass": abs(g[1]),
-               "res_closure": float(np.hypot(g[2], g[3])) if p.closure else 0.0,
-               "h_min": float(np.min(Bf @ x[:nc])), "vel": vel, "rate": rate, "newton": newton, "err": err}
+        row = {
+            "step": step,
+            "t": t,
+            "dt": dt,
+            "order": order,
+            "E": e["E"],
+            **{k: e[k] for k in PARTS},
+            "dEdt": dEdt,
+            "dEdt_fd": dEdt_fd,
+            "dissipation": diss,
+            "N": N_of(x),
+            "res_turning": abs(g[0]),
+            "res_mass": abs(g[1]),
+            "res_closure": float(np.hypot(g[2], g[3])) if p.closure else 0.0,
+            "h_min": float(np.min(Bf @ x[:nc])),
+            "vel": vel,
+            "rate": rate,
+            "newton": newton,
+            "err": err,
+        }
         for kk in SERIES:
             series[kk].append(row[kk])
         if snap:
@@ -205,7 +238,7 @@ def run_flow(p: Params, x0: np.ndarray, fs: FlowSettings, callback: Callable[[di
         err = 0.0
         if fs.adaptive:
             fac, q = _lte_factor(ts, kk, order)
-            pred = xs[-1] + kk * xdot0 if q == 0 else _extrapolate(xs[-(q + 1):], ts[-(q + 1):], t + kk)
+            pred = xs[-1] + kk * xdot0 if q == 0 else _extrapolate(xs[-(q + 1) :], ts[-(q + 1) :], t + kk)
             scale = 1.0 + _field_norm(y, o.B)
             err = float(np.max(fac * _field_norm(y - pred, o.B) / (fs.tol * scale)))
             if err > 1.0:
@@ -230,12 +263,33 @@ def run_flow(p: Params, x0: np.ndarray, fs: FlowSettings, callback: Callable[[di
         vel, rate = vel_rate((ry.vt, ry.vn, ry.flux), ry.h, ry.xdot)
         N_y = N_of(y)
         is_event = N_y != N_prev
-        crossed = (not fs.adaptive and snap_i < len(snap_times) and t >= snap_times[snap_i] * (1 - 1e-12))
-        row = record(nstep, t, kk, order, y, ry.dEdt, (E_y - E_prev) / kk, ry.dissipation, vel, rate, nit, err,
-                     snap_hit or is_event or crossed)
+        crossed = not fs.adaptive and snap_i < len(snap_times) and t >= snap_times[snap_i] * (1 - 1e-12)
+        row = record(
+            nstep,
+            t,
+            kk,
+            order,
+            y,
+            ry.dEdt,
+            (E_y - E_prev) / kk,
+            ry.dissipation,
+            vel,
+            rate,
+            nit,
+            err,
+            snap_hit or is_event or crossed,
+        )
         if is_event:
-            events.append({"t": t, "t_prev": t - kk, "step": nstep, "N_from": int(N_prev), "N_to": int(N_y),
-                           "kind": "merger" if N_y < N_prev else "creation"})
+            events.append(
+                {
+                    "t": t,
+                    "t_prev": t - kk,
+                    "step": nstep,
+                    "N_from": int(N_prev),
+                    "N_to": int(N_y),
+                    "kind": "merger" if N_y < N_prev else "creation",
+                }
+            )
         N_prev, E_prev, lam = N_y, E_y, lam_y
         if callback is not None:
             callback(row)
@@ -251,11 +305,20 @@ def run_flow(p: Params, x0: np.ndarray, fs: FlowSettings, callback: Callable[[di
     if not snapshots or snapshots[-1][0] != len(series["t"]) - 1:
         snapshots.append((len(series["t"]) - 1, series["t"][-1], np.array(xs[-1])))
     ser = {kk: np.asarray(v) for kk, v in series.items()}
-    stats = {"steps": nstep, "rejected_error": rej_err, "rejected_energy": rej_energy, "rejected_newton": rej_newton,
-             "mobility_builds": st.nmob, "newton_iterations": st.nnewton, "factorisations": st.nlu,
-             "velocity_grid": dyn(p, fs).mg, "projection_of_start": float(np.max(np.abs(x0p - np.asarray(x0, float)))),
-             "wall_s": time.perf_counter() - t_wall,
-             "max_res_turning": float(np.max(ser["res_turning"])), "max_res_mass": float(np.max(ser["res_mass"])),
-             "max_res_closure": float(np.max(ser["res_closure"])),
-             "max_energy_rise": float(np.max(np.diff(ser["E"]))) if ser["E"].size > 1 else 0.0}
+    stats = {
+        "steps": nstep,
+        "rejected_error": rej_err,
+        "rejected_energy": rej_energy,
+        "rejected_newton": rej_newton,
+        "mobility_builds": st.nmob,
+        "newton_iterations": st.nnewton,
+        "factorisations": st.nlu,
+        "velocity_grid": dyn(p, fs).mg,
+        "projection_of_start": float(np.max(np.abs(x0p - np.asarray(x0, float)))),
+        "wall_s": time.perf_counter() - t_wall,
+        "max_res_turning": float(np.max(ser["res_turning"])),
+        "max_res_mass": float(np.max(ser["res_mass"])),
+        "max_res_closure": float(np.max(ser["res_closure"])),
+        "max_energy_rise": float(np.max(np.diff(ser["E"]))) if ser["E"].size > 1 else 0.0,
+    }
     return FlowResult(p, fs, ser, snapshots, events, np.array(xs[-1]), stop, stats)

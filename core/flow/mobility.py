@@ -200,4 +200,3 @@ def rhs(x: np.ndarray, p: Params, fs: FlowSettings, mob: Mobility | None = None)
     dF = mob.stress_filter_dF() if mob.fP is not None else None
     vt, vn, flux = mob.velocities(r, dF)
     return RHS(xdot, lam, float(grad @ xdot), float(r @ (Mob @ r)), vt, vn, flux, E, mob.f.h)
-

@@ -49,8 +49,12 @@ class FlowSettings:
     def __post_init__(self) -> None:
         def num(name, lo=None, strict=True, allow_inf=False):
             v = getattr(self, name)
-            if (not isinstance(v, (int, float)) or isinstance(v, bool) or math.isnan(v)
-                    or (math.isinf(v) and not allow_inf)):
+            if (
+                not isinstance(v, (int, float))
+                or isinstance(v, bool)
+                or math.isnan(v)
+                or (math.isinf(v) and not allow_inf)
+            ):
                 raise ValueError(f"{name} must be a finite number, got {v!r}")
             if lo is not None and (v <= lo if strict else v < lo):
                 raise ValueError(f"{name} must be {'>' if strict else '>='} {lo:g}, got {v:g}")
@@ -111,4 +115,3 @@ class FlowSettings:
         if d.get("dt_max") is None:
             d["dt_max"] = math.inf
         return cls(**d)
-

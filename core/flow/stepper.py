@@ -49,8 +49,9 @@ class _Stepper:
         self.nnewton = 0
         self.nlu = 0
 
-    def step(self, xs: list, ts: list, k: float, order: int,
-             lam0: np.ndarray) -> tuple[np.ndarray, np.ndarray, int] | None:
+    def step(
+        self, xs: list, ts: list, k: float, order: int, lam0: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, int] | None:
         """One BDF step of size k from the history (xs, ts) (latest last).
 
         Parameters
@@ -156,4 +157,3 @@ def _lte_factor(ts: list, k: float, order: int) -> tuple[float, int]:
         # predictor this over-estimates (LTE is O(k³)): conservative for the first steps.
         return k / (k + k1), 1
     return 0.5, 0  # first step: compare with the explicit Euler predictor (see run)
-

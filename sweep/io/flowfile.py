@@ -83,9 +83,14 @@ def write_flow(path: str, res, start_info: dict) -> dict:
     table = pa.table(cols)
     e = energy_parts(res.x, res.params)
     meta = {
-        "format": FORMAT, "version": VERSION,
-        "params": res.params.to_dict(), "flow": res.settings.to_dict(), "start": _plain(start_info),
-        "events": _plain(res.events), "stop": res.stop, "stats": _plain(res.stats),
+        "format": FORMAT,
+        "version": VERSION,
+        "params": res.params.to_dict(),
+        "flow": res.settings.to_dict(),
+        "start": _plain(start_info),
+        "events": _plain(res.events),
+        "stop": res.stop,
+        "stats": _plain(res.stats),
         "final": {"t": float(s["t"][-1]), "N": int(s["N"][-1]), "E": e["E"], **{k: e[k] for k in PARTS}},
         "versions": versions(),
     }

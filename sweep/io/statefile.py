@@ -37,9 +37,20 @@ def write_states(path: str, states: list[dict]) -> None:
         ``{"params": dict, "seed": str, "x": array of 3·(2·N_mode+1) coefficients,
         "summary": dict}`` each.
     """
-    doc = {"format": FORMAT, "version": VERSION, "loopsweep": __version__, "states": [
-        {"params": s["params"], "seed": s.get("seed", ""), "x": [float(v) for v in np.asarray(s["x"])],
-         "summary": _plain(s.get("summary", {}))} for s in states]}
+    doc = {
+        "format": FORMAT,
+        "version": VERSION,
+        "loopsweep": __version__,
+        "states": [
+            {
+                "params": s["params"],
+                "seed": s.get("seed", ""),
+                "x": [float(v) for v in np.asarray(s["x"])],
+                "summary": _plain(s.get("summary", {})),
+            }
+            for s in states
+        ],
+    }
     write_text(path, json.dumps(doc, indent=1))
 
 
@@ -67,7 +78,8 @@ def read_states(path: str) -> list[dict]:
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
         raise StateFileError(f"{path}: not a loopsweep state file ({type(e).__name__})") from None
     if not isinstance(doc, dict) or doc.get("format") != FORMAT:
-        raise StateFileError(f"{path}: not a loopsweep state file (format is {doc.get('format') if isinstance(doc, dict) else type(doc).__name__!r})")
+        got = doc.get("format") if isinstance(doc, dict) else type(doc).__name__
+        raise StateFileError(f"{path}: not a loopsweep state file (format is {got!r})")
     if doc.get("version") != VERSION:
         raise StateFileError(f"{path}: state file version {doc.get('version')!r} is not supported (expected {VERSION})")
     out = []
@@ -80,7 +92,9 @@ def read_states(path: str) -> list[dict]:
         if not np.all(np.isfinite(x)):
             raise StateFileError(f"{path}: state {i} has non-finite coefficients")
         if x.size != 3 * p.n_coef:
-            raise StateFileError(f"{path}: state {i} has {x.size} coefficients, expected {3 * p.n_coef} for nmode={p.nmode}")
+            raise StateFileError(
+                f"{path}: state {i} has {x.size} coefficients, expected {3 * p.n_coef} for nmode={p.nmode}"
+            )
         out.append({"params": p, "seed": s.get("seed", ""), "x": x, "summary": s.get("summary", {})})
     if not out:
         raise StateFileError(f"{path}: holds no states")

@@ -49,30 +49,73 @@ META_KEY = b"loopsweep"
 _F, _I, _S, _B = pa.float64(), pa.int32(), pa.string(), pa.bool_()
 _L = pa.list_(pa.float64())
 
-POINT_FIELDS = [("point_id", _S), ("i", _I), ("j", _I), ("x_value", _F), ("y_value", _F),
-                ("alpha", _F), ("beta", _F), ("eps", _F), ("kappa0", _F), ("m", _I), ("C", _F),
-                ("nmode", _I), ("nx", _I), ("convention", _S), ("closure", _B)]
-STATE_FIELDS = [("N", _I), ("morphology", _S),
-                ("E", _F), ("E_bend", _F), ("E_well", _F), ("E_interface", _F), ("E_metric", _F),
-                ("kkt", _F), ("kkt_shift", _F), ("max_residual", _F), ("min_eig", _F), ("stable", _B),
-                ("self_intersect", _B), ("under_resolved", _B), ("tail_ratio", _F),
-                ("coef_h", _L), ("coef_k", _L), ("coef_c", _L),
-                ("solver", _S), ("iterations", _I), ("escapes", _I), ("wall_s", _F), ("status", _S)]
+POINT_FIELDS = [
+    ("point_id", _S),
+    ("i", _I),
+    ("j", _I),
+    ("x_value", _F),
+    ("y_value", _F),
+    ("alpha", _F),
+    ("beta", _F),
+    ("eps", _F),
+    ("kappa0", _F),
+    ("m", _I),
+    ("C", _F),
+    ("nmode", _I),
+    ("nx", _I),
+    ("convention", _S),
+    ("closure", _B),
+]
+STATE_FIELDS = [
+    ("N", _I),
+    ("morphology", _S),
+    ("E", _F),
+    ("E_bend", _F),
+    ("E_well", _F),
+    ("E_interface", _F),
+    ("E_metric", _F),
+    ("kkt", _F),
+    ("kkt_shift", _F),
+    ("max_residual", _F),
+    ("min_eig", _F),
+    ("stable", _B),
+    ("self_intersect", _B),
+    ("under_resolved", _B),
+    ("tail_ratio", _F),
+    ("coef_h", _L),
+    ("coef_k", _L),
+    ("coef_c", _L),
+    ("solver", _S),
+    ("iterations", _I),
+    ("escapes", _I),
+    ("wall_s", _F),
+    ("status", _S),
+]
 ORIGIN_FIELDS = [("found_by", _S), ("source_i", _I), ("source_j", _I), ("source_uid", _S), ("pass", _I)]
 
-BRANCH_SCHEMA = pa.schema(POINT_FIELDS + [("branch", _I), ("branch_uid", _S), ("is_ground_state", _B),
-                                          ("stability", _S), ("f_bend", _F), ("f_well", _F),
-                                          ("f_interface", _F), ("f_metric", _F)]
-                          + STATE_FIELDS + ORIGIN_FIELDS
-                          + [("verify_nmode", _I), ("verify_status", _S), ("verify_N", _I), ("verify_E", _F),
-                             ("verify_min_eig", _F)])
+BRANCH_SCHEMA = pa.schema(
+    POINT_FIELDS
+    + [
+        ("branch", _I),
+        ("branch_uid", _S),
+        ("is_ground_state", _B),
+        ("stability", _S),
+        ("f_bend", _F),
+        ("f_well", _F),
+        ("f_interface", _F),
+        ("f_metric", _F),
+    ]
+    + STATE_FIELDS
+    + ORIGIN_FIELDS
+    + [("verify_nmode", _I), ("verify_status", _S), ("verify_N", _I), ("verify_E", _F), ("verify_min_eig", _F)]
+)
 ATTEMPT_SCHEMA = pa.schema([("task_key", _S)] + POINT_FIELDS + STATE_FIELDS + ORIGIN_FIELDS + [("message", _S)])
 
 REQUIRED_COLUMNS = [f.name for f in BRANCH_SCHEMA]
 
 
 def _now() -> str:
-    return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+    return _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
 
 
 def versions() -> dict:
@@ -83,8 +126,7 @@ def versions() -> dict:
     dict
         ``{"loopsweep", "numpy", "scipy", "pyarrow"}`` → version strings.
     """
-    return {"loopsweep": __version__, "numpy": np.__version__, "scipy": scipy.__version__,
-            "pyarrow": pa.__version__}
+    return {"loopsweep": __version__, "numpy": np.__version__, "scipy": scipy.__version__, "pyarrow": pa.__version__}
 
 
 def hash_config(config: dict) -> str:
@@ -141,7 +183,9 @@ def read_meta(path: str | Path) -> dict:
     if meta.get("format") != FORMAT:
         raise StoreError(f"{path}: not a loopsweep results file (format {meta.get('format')!r})")
     if meta.get("version") != VERSION:
-        raise StoreError(f"{path}: results format version {meta.get('version')!r} is not supported (expected {VERSION})")
+        raise StoreError(
+            f"{path}: results format version {meta.get('version')!r} is not supported (expected {VERSION})"
+        )
     return meta
 
 
@@ -243,7 +287,7 @@ class Opened:
         A results file or journal parts were there already.
     """
 
-    store: "Store"
+    store: Store
     meta: dict | None
     attempts: dict[str, dict]
     finished: bool
@@ -352,18 +396,24 @@ class Store:
                 if not isinstance(stored_cfg, dict) or not isinstance(stored_cfg.get("config"), dict):
                     raise ValueError
             except (OSError, UnicodeDecodeError, ValueError):
-                raise StoreError(f"{self.journal}/_config.json is corrupt; delete {self.journal} to start over") from None
+                raise StoreError(
+                    f"{self.journal}/_config.json is corrupt; delete {self.journal} to start over"
+                ) from None
         elif self.journal.exists() and any(self.journal.iterdir()):
             raise StoreError(f"{self.journal} exists but is not a loopsweep journal; refusing to use it")
         if meta is not None and stored_cfg is None and not meta.get("complete"):
-            raise StoreError(f"{self.path} is an unfinished run whose journal {self.journal} is missing; "
-                             "delete the file to start over, or choose another -o")
+            raise StoreError(
+                f"{self.path} is an unfinished run whose journal {self.journal} is missing; "
+                "delete the file to start over, or choose another -o"
+            )
         for cfg in (stored_cfg["config"] if stored_cfg else None, meta.get("config") if meta else None):
             if cfg is not None and cfg != config:
                 diff = config_diff(cfg, config)
-                raise StoreError(f"{self.path} holds a different configuration ({'; '.join(diff[:3])}"
-                                 f"{'; ...' if len(diff) > 3 else ''}); use -o NEW.parquet, or delete "
-                                 f"{self.path.name} and {self.journal.name} to start over")
+                raise StoreError(
+                    f"{self.path} holds a different configuration ({'; '.join(diff[:3])}"
+                    f"{'; ...' if len(diff) > 3 else ''}); use -o NEW.parquet, or delete "
+                    f"{self.path.name} and {self.journal.name} to start over"
+                )
         return meta
 
     def lock(self) -> None:
@@ -391,8 +441,10 @@ class Store:
             f.seek(0)
             who = f.read().strip()
             f.close()
-            raise StoreError(f"{self.path} is in use by another loopsweep run ({who or 'unknown pid'}); "
-                             "wait for it to finish or choose another -o") from None
+            raise StoreError(
+                f"{self.path} is in use by another loopsweep run ({who or 'unknown pid'}); "
+                "wait for it to finish or choose another -o"
+            ) from None
         self._lock = f
 
     def _stamp(self) -> None:
@@ -431,8 +483,10 @@ class Store:
         clean_temporaries(self.journal)  # parts a kill interrupted mid-write (never renamed)
         cfg = self.journal / "_config.json"
         if not cfg.exists():
-            write_text(cfg, json.dumps({"config": config, "config_hash": config_hash, "created": _now()},
-                                       indent=1, sort_keys=True))
+            write_text(
+                cfg,
+                json.dumps({"config": config, "config_hash": config_hash, "created": _now()}, indent=1, sort_keys=True),
+            )
         self._seq = len(list(self.journal.glob("part-*.parquet")))
 
     # -- the journal ----------------------------------------------------------------------
@@ -457,8 +511,9 @@ class Store:
                     raise ValueError
                 rows = table.to_pylist()
             except (pa.ArrowInvalid, OSError, ValueError):
-                raise StoreError(f"{part}: corrupt or foreign journal part; delete it and rerun to "
-                                 "recompute its solves") from None
+                raise StoreError(
+                    f"{part}: corrupt or foreign journal part; delete it and rerun to recompute its solves"
+                ) from None
             for r in rows:
                 out[r["task_key"]] = r
         return out
