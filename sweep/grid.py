@@ -42,6 +42,19 @@ LOG_AXES = ("alpha",)
 
 
 def paper_default(axis: str) -> list[float]:
+    """The paper's values of one axis (SPEC §8).
+
+    Parameters
+    ----------
+    axis : str
+        One of ``AXES``.
+
+    Returns
+    -------
+    list of float
+        α = 2⁰…2¹⁰; C = C_total/2π with C_total = 0.3, 0.6, …, 6.0; κ0 = −6…6; ε and β their
+        paper values.
+    """
     if axis == "alpha":
         return [2.0**k for k in range(11)]
     if axis == "C":
@@ -56,7 +69,20 @@ def paper_default(axis: str) -> list[float]:
 
 
 def parse_axis(axis: str, spec) -> list[float]:
-    """Values of one axis from a range string, a comma list, or a list of numbers."""
+    """Values of one axis from a range string, a comma list, or a list of numbers.
+
+    Parameters
+    ----------
+    axis : str
+        One of ``AXES`` (the values' model domain is checked later, by ``Params``).
+    spec : str or sequence of float
+        ``START:STOP:COUNT[:log]``, ``v1,v2,…`` or a list of numbers.
+
+    Returns
+    -------
+    list of float
+        The values, snapped to 12 significant digits, finite, distinct and sorted.
+    """
     if axis not in AXES:
         raise GridError(f"unknown axis {axis!r}; choose from {', '.join(AXES)}")
     if isinstance(spec, (list, tuple)):
@@ -108,6 +134,8 @@ def parse_axis(axis: str, spec) -> list[float]:
 
 @dataclass(frozen=True)
 class SweepSettings:
+    """How a sweep searches (seeds, perturbation, passes, solver, tolerances, resolution check); frozen, hashed."""
+
     seeds: tuple[str, ...] = SEED_NAMES
     perturbation: float = 0.01
     max_passes: int = 30
@@ -160,6 +188,8 @@ class SweepSettings:
 
 @dataclass(frozen=True)
 class Grid:
+    """A 2-D parameter grid: two axes, their values, the fixed parameters (``base``) and the sweep settings."""
+
     x_axis: str
     y_axis: str
     x_values: tuple[float, ...]
@@ -243,13 +273,31 @@ SWEEP_KEYS = (
 
 
 def builtin_grids() -> dict[str, Path]:
+    """The grid files shipped in ``loopsweep/grids``.
+
+    Returns
+    -------
+    dict
+        {name (file stem): path}, sorted by name.
+    """
     d = Path(__file__).resolve().parent.parent / "grids"
     return {p.stem: p for p in sorted(d.glob("*.toml"))}
 
 
 def resolve_grid_path(name_or_path: str) -> Path:
     """A path (ends in .toml or names a folder) is a file; a bare name is a built-in grid
-    first, then a file of that name — so a folder called 'demo' does not hide the demo."""
+    first, then a file of that name — so a folder called 'demo' does not hide the demo.
+
+    Parameters
+    ----------
+    name_or_path : str
+        A built-in grid name or a path to a TOML grid file.
+
+    Returns
+    -------
+    Path
+        The grid file (GridError if there is none).
+    """
     p = Path(name_or_path)
     grids = builtin_grids()
     is_path = p.suffix == ".toml" or "/" in name_or_path or "\\" in name_or_path
@@ -263,7 +311,18 @@ def resolve_grid_path(name_or_path: str) -> Path:
 
 
 def read_grid_file(path: str | Path) -> dict:
-    """Parse and check a grid file; returns {x, y, axes: {axis: values}, params: {}, sweep: {}}."""
+    """Parse and check a grid file (format in this module's docstring).
+
+    Parameters
+    ----------
+    path : str or Path
+        A TOML grid file.
+
+    Returns
+    -------
+    dict
+        {x, y, axes: {axis: values}, params: {}, sweep: {}, name}; GridError names any problem.
+    """
     path = Path(path)
     try:
         doc = tomllib.loads(path.read_text())
@@ -306,6 +365,26 @@ def read_grid_file(path: str | Path) -> dict:
 def make_grid(
     x: str, y: str, axes: dict | None = None, params: dict | None = None, sweep: dict | None = None, name: str = ""
 ) -> Grid:
+    """Build a :class:`Grid`, with the paper's default values for an axis not given.
+
+    Parameters
+    ----------
+    x, y : str
+        The two axes (distinct, from ``AXES``).
+    axes : dict, optional
+        {axis: values or range spec}.
+    params : dict, optional
+        The fixed model parameters and resolution (``Params`` fields).
+    sweep : dict, optional
+        ``SweepSettings`` fields.
+    name : str
+        The grid's name (a grid file's stem), kept in the configuration.
+
+    Returns
+    -------
+    Grid
+        GridError (or ParamError) names any bad value.
+    """
     for a in (x, y):
         if a not in AXES:
             raise GridError(f"unknown axis {a!r}; choose from {', '.join(AXES)}")

@@ -329,14 +329,32 @@ def census_arrays(pl: Plane) -> dict:
 
 def cut_axes(pl: Plane) -> tuple[str, str]:
     """(along, across) of the energy cuts: E is drawn against ``along`` (C when C is swept)
-    at fixed values of ``across``."""
+    at fixed values of ``across``.
+
+    Parameters
+    ----------
+    pl : Plane
+
+    Returns
+    -------
+    tuple of str
+    """
     along = "C" if "C" in (pl.x_axis, pl.y_axis) else pl.y_axis
     across = pl.x_axis if along == pl.y_axis else pl.y_axis
     return along, across
 
 
 def default_cuts(pl: Plane) -> list[int]:
-    """Indices on the across axis: α = 128, 256, 512, 1024 where present, else ≤ 4 spread values."""
+    """Indices on the across axis: α = 128, 256, 512, 1024 where present, else ≤ 4 spread values.
+
+    Parameters
+    ----------
+    pl : Plane
+
+    Returns
+    -------
+    list of int
+    """
     _, across = cut_axes(pl)
     vals = pl.xv if across == pl.x_axis else pl.yv
     if across == "alpha":
@@ -350,14 +368,34 @@ def default_cuts(pl: Plane) -> list[int]:
 
 
 def state_x(row) -> np.ndarray:
-    """The state vector [coef_h, coef_k, coef_c] of a branch row."""
+    """The state vector [coef_h, coef_k, coef_c] of a branch row.
+
+    Parameters
+    ----------
+    row : mapping
+        A branch row of the store.
+
+    Returns
+    -------
+    ndarray
+    """
     return np.concatenate(
         [np.asarray(row["coef_h"], float), np.asarray(row["coef_k"], float), np.asarray(row["coef_c"], float)]
     )
 
 
 def row_params(row) -> Params:
-    """The :class:`Params` of a branch row."""
+    """The :class:`Params` of a branch row.
+
+    Parameters
+    ----------
+    row : mapping
+        A branch row of the store.
+
+    Returns
+    -------
+    Params
+    """
     return Params(
         alpha=float(row["alpha"]),
         beta=float(row["beta"]),

@@ -29,14 +29,55 @@ from ..core.state import resample
 
 
 def point_id(p: Params) -> str:
+    """The content-addressed id of a parameter point: hash of its sorted-JSON ``Params``.
+
+    Parameters
+    ----------
+    p : Params
+
+    Returns
+    -------
+    str
+        12 hex digits of the SHA-256.
+    """
     return hashlib.sha256(json.dumps(p.to_dict(), sort_keys=True).encode()).hexdigest()[:12]
 
 
 def task_key(pid: str, start: str, source_uid: str) -> str:
+    """The journal key of one solve: its point, its start and the branch it starts from.
+
+    Parameters
+    ----------
+    pid : str
+        ``point_id`` of the point (resolution included).
+    start : str
+        ``seed:NAME``, ``neighbour`` or ``verify``.
+    source_uid : str
+        The uid of the branch it warm-starts from ('' for a seed).
+
+    Returns
+    -------
+    str
+        20 hex digits of the SHA-256; it also seeds the task's random perturbation.
+    """
     return hashlib.sha256(f"{pid}|{start}|{source_uid}".encode()).hexdigest()[:20]
 
 
 def run_task(task: dict, settings: dict) -> dict:
+    """Solve one task (never raises for a numerical failure: that is a row with a status).
+
+    Parameters
+    ----------
+    task : dict
+        From ``Census.task``: key, point, parameters, start, source and warm-start state.
+    settings : dict
+        solver, tol, perturbation, max_escapes.
+
+    Returns
+    -------
+    dict
+        One attempt row of the journal (schema in ``sweep.io.store``).
+    """
     p = Params(**task["params"])
     si, sj, suid = task["source"]
     base = {
@@ -109,6 +150,18 @@ def run_task(task: dict, settings: dict) -> dict:
 
 
 def run_chunk(tasks: list[dict], settings: dict) -> list[dict]:
+    """``run_task`` over a batch (the unit an executor ships to a worker).
+
+    Parameters
+    ----------
+    tasks : list of dict
+    settings : dict
+
+    Returns
+    -------
+    list of dict
+        The attempt rows, in task order.
+    """
     return [run_task(t, settings) for t in tasks]
 
 
