@@ -23,7 +23,7 @@ PARAM_HELP = {
     "m": "turning number",
     "C": "total coverage C = (1/2π)∫c h dσ, in (0, 1)",
     "nmode": "Fourier modes per field (N_mode)",
-    "nx": "quadrature points (≥ 2·nmode + 2)",
+    "nx": "quadrature points (≥ 2·nmode + 2; default 4·nmode)",
 }
 POINT = ("alpha", "C")  # the parameter point is always named: no CLI default
 
@@ -36,7 +36,7 @@ def model_options(required=POINT, skip=()):
         for name in ("alpha", "beta", "eps", "kappa0", "m", "C", "nmode", "nx"):
             if name in skip:
                 continue
-            typ = type(PARAM_DEFAULTS[name])
+            typ = int if name == "nx" else type(PARAM_DEFAULTS[name])  # nx's default None: 4·nmode
             if name in required:
                 opts.append(click.option(f"--{name}", name, type=typ, required=True, help=PARAM_HELP[name]))
             else:

@@ -33,6 +33,15 @@ JSON_KEYS = (
     "iterations",
     "wall_s",
     "status",
+    "E_error",
+    "nmode",
+    "nx",
+    "under_resolved",
+    "tail_ratio",
+    "escapes",
+    "kkt_shift",
+    "aliased",
+    "marginal",
 )
 
 
@@ -164,6 +173,7 @@ def _table(p, rows, solver) -> str:
         flags = (" self-intersecting" if r["self_intersect"] else "") + (
             " under-resolved" if r["under_resolved"] else ""
         )
+        flags += (" aliased" if r.get("aliased") else "") + (" marginal" if r.get("marginal") else "")
         body.append([f.format(vals[c]) for c, f in cols[:-1]] + [vals["status"] + flags])
     table = [[c for c, _ in cols]] + body
     widths = [max(len(row[i]) for row in table) for i in range(len(cols))]

@@ -28,6 +28,7 @@ Newton steps (t = 1, δ → δ_min) and convergence is quadratic.
 from __future__ import annotations
 
 import time
+from functools import partial
 
 import numpy as np
 from scipy.linalg.lapack import dpotrf, dpotrs
@@ -48,6 +49,38 @@ H_KEEP = 0.5  # a step may at most halve h at any grid point (fraction to the bo
 # h within a factor ~3 of 1
 H_COLLAPSE = 1e-3
 CTOL = 1e-11  # constraint residual target: the g_j are O(1) sums of Nx terms, so 1e-11 is ~1e4 ulp
+# -- relative KKT tolerance (issue 9) ------------------------------------------------------
+# ∇E is a sum of terms of size ~‖∇²E‖·‖x‖ that cancel at a solution (e.g. 2 f_m (h − 1) with
+# f_m = β/2), so its computed value carries an absolute round-off ~ulp·‖∇²L‖·‖x‖∞ — at
+# β = 1e8 (‖∇²L‖ ≈ 6.3e8) the KKT residual stalls at 5e-8–8e-8 against an absolute 1e-8.  The
+# stopping tolerance is therefore max(tol, KKT_ULPS·ulp·‖∇²L‖·max(1, ‖x‖∞)), ‖∇²L‖ the largest
+# |diagonal| entry.  64 ulp puts the floor well above the measured stall (1.6e-5 at β = 1e8)
+# and far below 1e-8 on the paper's plane (‖∇²L‖ ≈ 9.5e3 at the Table point: floor 2.4e-10),
+# so paper-grid solves stop exactly where they did.  A residual r moves E by at most ~r²/min_eig:
+# at β = 1e8 (min_eig 0.64, E = 1.77) the floor costs ≤ 2e-10 relative in E.
+KKT_ULPS = 64.0
+
+
+def kkt_tol(tol: float, hscale: float | None, x: np.ndarray) -> float:
+    """The KKT stopping tolerance relative to the problem's scale (comment on KKT_ULPS).
+
+    Parameters
+    ----------
+    tol : float
+        The requested (absolute) tolerance.
+    hscale : float or None
+        max|diag ∇²L| at (or near) x; None gives tol.
+    x : ndarray
+        The state.
+
+    Returns
+    -------
+    float
+        max(tol, KKT_ULPS · ulp · hscale · max(1, ‖x‖∞)).
+    """
+    if hscale is None or not np.isfinite(hscale):
+        return tol
+    return max(tol, KKT_ULPS * np.finfo(float).eps * hscale * max(1.0, float(np.max(np.abs(x)))))
 
 
 def project(prob: Problem, x: np.ndarray, J: np.ndarray | None = None, max_iter: int = 30) -> tuple[np.ndarray, bool]:
@@ -119,7 +152,7 @@ def _project(
     return x, g, bool(norm <= CTOL)
 
 
-def newton_sqp(prob: Problem, x0: np.ndarray, tol: float = 1e-8, max_iter: int = 200) -> Result:
+def newton_sqp(prob: Problem, x0: np.ndarray, tol: float = 1e-8, max_iter: int = 200, pin_shift: bool = True) -> Result:
     """Minimise E on g = 0 from x0 by the feasible-path Newton SQP of the module docstring.
 
     Parameters
@@ -129,9 +162,15 @@ def newton_sqp(prob: Problem, x0: np.ndarray, tol: float = 1e-8, max_iter: int =
     x0 : ndarray
         Start; projected onto g = 0 first.
     tol : float
-        Stop when ‖P(∇E − Jᵀλ)‖∞ ≤ tol and ‖g‖∞ ≤ CTOL.
+        Stop when the KKT residual ≤ ``kkt_tol(tol, …)`` (tol, with a round-off floor relative
+        to the Hessian scale) and ‖g‖∞ ≤ CTOL.
     max_iter : int
         Iteration limit.
+    pin_shift : bool
+        True: the phase condition tᵀp = 0 pins the σ-shift and the KKT test leaves the shift
+        component out.  False: no pin, and the full residual is tested, shift included — for a
+        discrete problem whose σ-shift symmetry is broken (``core.symmetry``) the shift is a
+        real direction to converge along.
 
     Returns
     -------
@@ -153,6 +192,7 @@ def newton_sqp(prob: Problem, x0: np.ndarray, tol: float = 1e-8, max_iter: int =
     E, grad = prob.energy_grad(x)
     status, message = Status.MAX_ITER, f"no convergence in {max_iter} iterations"
     evals = None
+    hscale = None  # max|diag ∇²L| of the last Hessian (the KKT tolerance's scale)
     g = None  # g(x), carried over from the line search's projection
     for nit in range(1, max_iter + 1):
         J = prob.jacobian(x)
@@ -162,21 +202,24 @@ def newton_sqp(prob: Problem, x0: np.ndarray, tol: float = 1e-8, max_iter: int =
         if not (np.isfinite(E) and np.isfinite(kkt)):
             status, message = Status.NAN, "energy or gradient is not finite"
             break
-        if kkt <= tol and np.max(np.abs(g)) <= CTOL:
-            status, message = Status.CONVERGED, f"KKT residual {kkt:.2e} <= {tol:g}"
+        kkt_test = kkt if pin_shift else max(kkt, kkt_shift)  # the shift kept when unpinned
+        tol_eff = kkt_tol(tol, hscale, x)  # relative to the Hessian scale (kkt_tol)
+        if kkt_test <= tol_eff and np.max(np.abs(g)) <= CTOL:
+            status, message = Status.CONVERGED, f"KKT residual {kkt_test:.2e} <= {tol_eff:.3g}"
             nit -= 1
             # E, ∇E, g, J and λ at this x are final: Result.finish need not recompute them
             evals = (E, grad, g, lam, kkt, kkt_shift)
             break
         HL = prob.lagrangian_hess(x, lam)
         scale = max(1.0, float(np.max(np.abs(np.diag(HL)))))
+        hscale = scale
         # the σ-shift orbit is an exact zero mode of the reduced Hessian: pin the step's phase
         # with the extra linear condition tᵀp = 0 (t the shift generator), or round-off
         # drives the step along the orbit once δ is small
         Ja, ga = J, g
         t_shift = shift_generator(x, prob)
         tn = float(np.linalg.norm(t_shift))
-        if tn > 1e-8 * max(1.0, float(np.linalg.norm(x))):
+        if pin_shift and tn > 1e-8 * max(1.0, float(np.linalg.norm(x))):
             rn = float(np.max(np.linalg.norm(J, axis=1)))
             Ja = np.vstack([J, t_shift * (rn / tn)])
             ga = np.concatenate([g, [0.0]])
@@ -254,10 +297,10 @@ def newton_sqp(prob: Problem, x0: np.ndarray, tol: float = 1e-8, max_iter: int =
             # never "converged" above tol: a stall is a recorded failure (it did not occur in
             # the 3738 solves of the paper's (α, C) census)
             status = Status.LINE_SEARCH_FAILED
-            message = f"no decrease along the Newton direction (KKT {kkt:.2e} > {tol:g})"
+            message = f"no decrease along the Newton direction (KKT {kkt_test:.2e} > {tol_eff:.3g})"
             break
         x, E, grad, g = xt, Et, gt, gc
     return Result.finish(x, status, message, nit, prob, t0, evals)
 
 
-register(SolverDef("newton", "fast Newton SQP (default)", newton_sqp))
+register(SolverDef("newton", "fast Newton SQP (default)", newton_sqp, unpinned=partial(newton_sqp, pin_shift=False)))

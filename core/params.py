@@ -23,6 +23,23 @@ from ..errors import ParamError
 CONVENTIONS = ("equations", "table")
 
 
+def default_nx(nmode: int) -> int:
+    """Quadrature points when none are given: 4·N_mode (the paper's 128 at N_mode = 32, 256 at 64).
+
+    Parameters
+    ----------
+    nmode : int
+        Fourier modes per field.
+
+    Returns
+    -------
+    int
+        4·nmode, above the 3/2 de-aliasing rule (3·N_mode) with a margin for the quartic and
+        non-polynomial integrands (W(c)h, (∂σc)²/h, cos θ).
+    """
+    return 4 * int(nmode)
+
+
 @dataclass(frozen=True)
 class Params:
     """Nondimensional model parameters plus discretisation.
@@ -34,7 +51,8 @@ class Params:
     m       turning number (non-zero integer)
     C       total coverage, (1/2π)∫ c h dσ, in (0, 1)
     nmode   Fourier modes per field, N_mode ≥ 3
-    nx      quadrature points, ≥ 2·N_mode + 2 (so every retained mode is resolved)
+    nx      quadrature points, ≥ 2·N_mode + 2 (so every retained mode is resolved); None (the
+            default) means 4·N_mode (``default_nx``), so N_mode = 32 gives the paper's 128
     convention  'equations' (default) or 'table'
     closure     impose the closure pair (True) or only turning + mass (False)
     """
@@ -46,7 +64,8 @@ class Params:
     m: int = 1
     C: float = 0.43
     nmode: int = 32
-    nx: int = 128
+    # None -> default_nx(nmode) on construction, so an instance always holds an int
+    nx: int = None  # type: ignore[assignment]
     convention: str = "equations"
     closure: bool = True
 
@@ -82,6 +101,8 @@ class Params:
         ):
             bad(f"nmode must be an integer >= 3, got {self.nmode!r}")
         object.__setattr__(self, "nmode", int(self.nmode))
+        if self.nx is None:
+            object.__setattr__(self, "nx", default_nx(self.nmode))
         if (
             isinstance(self.nx, bool)
             or not isinstance(self.nx, (int, float))
@@ -108,6 +129,13 @@ class Params:
         return 0.5 * self.beta if self.convention == "equations" else self.beta
 
     @property
+    def dealiased(self) -> bool:
+        """nx ≥ 3·N_mode (the 3/2 rule on the 2·N_mode-wide spectrum): products of two fields are
+        integrated without aliasing.  Below it the discrete problem can break the σ-shift
+        symmetry visibly (solutions are then flagged ``aliased``)."""
+        return self.nx >= 3 * self.nmode
+
+    @property
     def n_constraints(self) -> int:
         """Number of equality constraints: 4 with closure, 2 without."""
         return 4 if self.closure else 2
@@ -118,7 +146,7 @@ class Params:
         return 2 * self.nmode + 1
 
     def with_(self, **changes) -> Params:
-        """A copy with some fields changed (validated again).
+        """A copy with some fields changed (validated again); pass nx=None for 4·nmode.
 
         Parameters
         ----------

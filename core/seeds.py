@@ -7,8 +7,9 @@ circle   the best uniform state (SPEC §6 / issue): h, κ, c constant with κ = 
          outside the spinodal; the naive c ≡ C, h ≡ 1 is spinodal there.
 acorn / peanut / polygon
          c = C + a cos kσ, k = 1, 2, 3 (targets N = 2, 4, 6), h ≡ 1 and, for k ≥ 2, the
-         sharp-interface optimal curvature κ = m + κ0 (c − C) (paper eq. optimal_kappa);
-         every seed satisfies all four constraints exactly.
+         sharp-interface optimal curvature κ = m + κ0 (c − C) (paper eq. optimal_kappa)
+         unless k divides m (then κ ≡ m, see seed()); every seed satisfies all four
+         constraints exactly, for every turning number m.
 uniform  (a flow start only) h ≡ 1, κ ≡ m, c ≡ C: the paper's near-uniform start.
 
 Every seed is one ``SeedDef`` registered once in ``REGISTRY``; ``solve``, the sweep grid, the
@@ -211,10 +212,12 @@ def cosine_seed(p: Params, k: int, amplitude: float | None = None) -> np.ndarray
     x[2 * nc] = p.C
     x[2 * nc + k] = a  # cos kσ
     x[nc] = p.m
-    if k >= 2:
-        # κ = m + κ0 a cos kσ closes by symmetry for k ≥ 2 (θ = σ + (κ0 a/k) sin kσ, and
-        # Jacobi–Anger leaves no e^{0iσ} term); for k = 1 it would not, so the acorn seed
-        # starts from the round curve and lets the solver bend it.
+    if k >= 2 and p.m % k != 0:
+        # κ = m + κ0 a cos kσ gives θ = mσ + b sin kσ (b = κ0 a/k) and, by Jacobi–Anger,
+        # ∫ e^{iθ} dσ = 2π Σ_n J_n(b) [m + nk = 0]: closed exactly when k does not divide m
+        # (every k ≥ 2 for m = ±1).  When k divides m (k = 1 always; the peanut at m = ±2, the
+        # polygon at m = ±3) the seed starts from the round, m-times covered curve (κ ≡ m,
+        # θ = mσ, closed) and lets the solver bend it.
         x[nc + k] = p.kappa0 * a
     return x
 

@@ -17,13 +17,14 @@ import numpy as np
 
 from . import geometry
 from . import reference as _reference  # noqa: F401  (registers the SciPy reference solvers)
-from .newton import project
+from .errorest import error_estimate
+from .newton import kkt_tol, project
 from .params import Params
 from .problem import Problem
 from .result import Result, Status
 from .seeds import comply, seed
 from .solvers import SOLVER_REGISTRY, get_solver
-from .stability import certificate
+from .stability import EIG_FLOOR, certificate
 
 # A small push: large enough to leave the saddles neighbourhood, small enough that the
 # re-minimisation lands in the nearest minimum rather than jumping branches.
@@ -84,11 +85,26 @@ class Solution:
             "iterations": int(r.nit),
             "wall_s": float(self.wall_s),
             "status": str(r.status),
+            # resolution and certificate diagnostics
+            "E_error": float(self.info.get("E_error", np.nan)),
+            "nmode": int(self.params.nmode),
+            "nx": int(self.params.nx),
+            "under_resolved": bool(self.info.get("under_resolved", False)),
+            "tail_ratio": float(self.info.get("tail_ratio", np.nan)),
+            "escapes": int(self.escapes),
+            "kkt_shift": float(r.kkt_shift),
+            "aliased": bool(self.info.get("aliased", False)),
+            "marginal": bool(self.info.get("marginal", False)),
         }
 
 
 def minimise(
-    p: Params, x0: np.ndarray, solver: str = "newton", tol: float = 1e-8, prob: Problem | None = None
+    p: Params,
+    x0: np.ndarray,
+    solver: str = "newton",
+    tol: float = 1e-8,
+    prob: Problem | None = None,
+    pin_shift: bool = True,
 ) -> Result:
     """One run of a registered solver (no certificate, no saddle escape).
 
@@ -104,13 +120,16 @@ def minimise(
         KKT tolerance.
     prob : Problem, optional
         Reuse this problem (and its evaluation counters).
+    pin_shift : bool
+        False: no phase condition on the σ-shift and the full KKT residual tested (where the
+        discrete problem breaks the shift symmetry).
 
     Returns
     -------
     Result
     """
     prob = prob or Problem(p)
-    return get_solver(solver).run(prob, x0, tol)
+    return get_solver(solver).runner(pin_shift)(prob, x0, tol)
 
 
 def start_vector(p: Params, start: str | np.ndarray) -> np.ndarray:
@@ -139,6 +158,7 @@ def solve(
     tol: float = 1e-8,
     max_escapes: int = 4,
     certify: bool = True,
+    estimate_error: bool = True,
 ) -> Solution:
     """Minimise, certify, escape saddles and classify at one parameter point.
 
@@ -156,6 +176,9 @@ def solve(
         At most this many pushes off a certified saddle.
     certify : bool
         Compute the stability certificate (and escape saddles); False leaves ``stable`` False.
+    estimate_error : bool
+        Put ``E_error`` (``core.errorest``: the relative discretisation error of E) in
+        ``info`` for a converged result (NaN otherwise); it costs ~0.1–0.2 of a solve.
 
     Returns
     -------
@@ -168,17 +191,44 @@ def solve(
     res = minimise(p, x0, solver, tol, prob)
     escapes = 0
     stable, min_eig = False, float("nan")
+    # -- issue 9: the σ-shift kept where the discrete problem breaks the symmetry ------------
+    pin = True  # Newton pins the step's phase while the problem is shift symmetric
+    cert = None
     while res.success and certify:
         cert = certificate(prob, res.x, res.lam)
+        if cert.shift_kept and pin and cert.shift is not None:
+            # the shift is a real direction of this discrete problem: every later minimisation
+            # converges along it too, and a point not stationary along it is not converged
+            pin = False
+            if cert.shift.kkt_shift > kkt_tol(tol, cert.scale, res.x):
+                if get_solver(solver).unpinned is not None:
+                    res = minimise(p, res.x, solver, tol, prob, pin_shift=False)
+                else:  # a solver that cannot converge along the shift: honestly not converged
+                    res.status = Status.NOT_CONVERGED
+                    res.message += f" (KKT along the σ-shift {cert.shift.kkt_shift:.1e}: symmetry broken)"
+                continue
         stable, min_eig = cert.stable, cert.min_eig
-        if stable or escapes >= max_escapes:
+        # a negative eigenvalue within the tolerance still gets an escape attempt (only
+        # round-off zeros, above −EIG_FLOOR·‖∇²L‖, do not)
+        if (stable and min_eig >= -EIG_FLOOR * cert.scale) or escapes >= max_escapes:
             break
         escapes += 1
-        pushed = _escape(prob, res, cert.direction, solver, tol)
+        pushed = _escape(prob, res, cert.direction, solver, tol, pin)
         if pushed is None:  # neither side leads lower: the saddle is what this start gives
             break
         res = pushed
     info = geometry.classify(res.x, p) if np.all(np.isfinite(res.x)) else {"N": -1, "morphology": "failed"}
+    sm = cert.shift if cert is not None else None
+    info["shift_asymmetry"] = float(sm.value) if sm is not None else float("nan")
+    # aliased: below the 3/2 rule, or the shift symmetry measurably broken at the state
+    info["aliased"] = bool(not p.dealiased or (sm is not None and sm.broken))
+    info["marginal"] = bool(cert is not None and stable and min_eig < -EIG_FLOOR * cert.scale)
+    info["eig_tol"] = float(cert.tol) if cert is not None else float("nan")
+    info["shift_kept"] = bool(cert is not None and cert.shift_kept)  # the certificate kept the shift direction
+    info["E_error"] = float("nan")
+    if estimate_error and res.success:
+        est = error_estimate(res.x, p, res.energies["E"])
+        info["E_error"], info["E_error_nmode"] = est.E_error, est.nmode_fine
     if not res.success:
         stable = False
     # a result total count covers all escapes: take them from the shared problem counters
@@ -186,7 +236,7 @@ def solve(
     return Solution(p, res, stable, min_eig, escapes, info, time.perf_counter() - t0, solver)
 
 
-def _escape(prob: Problem, res: Result, d: np.ndarray, solver: str, tol: float) -> Result | None:
+def _escape(prob: Problem, res: Result, d: np.ndarray, solver: str, tol: float, pin: bool = True) -> Result | None:
     """Re-minimise from res.x pushed along ±d (scaled to a c-change of ESCAPE_DC on the grid)."""
     o = prob.o
     dc = np.max(np.abs(o.B @ d[2 * o.nc :]))
@@ -196,7 +246,7 @@ def _escape(prob: Problem, res: Result, d: np.ndarray, solver: str, tol: float) 
         xt, ok = project(prob, res.x + sign * s * d)
         if not ok or prob.min_h(xt) <= 0:
             continue
-        r = minimise(prob.p, xt, solver, tol, prob)
+        r = minimise(prob.p, xt, solver, tol, prob, pin_shift=pin)
         # of the two sides keep the nearest minimum (smallest energy drop): the saddle's own
         # neighbourhood, not the deepest basin somewhere else (the sweep finds those anyway)
         if (

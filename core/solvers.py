@@ -37,12 +37,33 @@ class SolverDef:
         KKT residual is ≤ tol.
     reference : bool
         True for the reference solvers kept to check and benchmark the default.
+    unpinned : callable, optional
+        The same solver without a phase condition on the σ-shift, testing the full KKT
+        residual (shift component included): used where the discrete problem breaks the shift
+        symmetry (``core.symmetry``).  None: ``run`` already treats the shift as any other
+        direction.
     """
 
     name: str
     description: str
     run: SolverRun
     reference: bool = False
+    unpinned: SolverRun | None = None
+
+    def runner(self, pin_shift: bool = True) -> SolverRun:
+        """The run function for a pinned (default) or unpinned σ-shift.
+
+        Parameters
+        ----------
+        pin_shift : bool
+            False where the discrete problem is not shift symmetric.
+
+        Returns
+        -------
+        callable
+            ``run(prob, x0, tol) -> Result``.
+        """
+        return self.run if pin_shift or self.unpinned is None else self.unpinned
 
 
 SOLVER_REGISTRY: dict[str, SolverDef] = {}

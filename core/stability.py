@@ -3,8 +3,11 @@
 At a KKT point x with multipliers λ, x is a strict local minimum on the constraint
 manifold iff Zᵀ ∇²L Z is positive definite, Z an orthonormal basis of null(J).  The rigid
 σ-shift σ → σ + a leaves E and g unchanged, so its generator t = (∂σ ĥ, ∂σ κ̂, ∂σ ĉ)
-is an exact zero mode; it is removed by taking Z ⊥ t as well.  (For a uniform state
-t = 0 and nothing is removed.)
+is an exact zero mode of the continuous problem; it is removed by taking Z ⊥ t as well, but
+only while the discrete problem is shift symmetric at x to round-off (core.symmetry): when
+quadrature aliasing or truncation breaks the symmetry the shift direction can carry negative
+curvature (−0.11 at nx = 66 at the Table point) and is kept.  (For a uniform state t = 0 and
+nothing is removed.)
 """
 
 from __future__ import annotations
@@ -15,15 +18,41 @@ import numpy as np
 import scipy.linalg as sla
 
 from .problem import Problem
+from .symmetry import ShiftMeasure, shift_measure
 
-# A state is a minimum when the smallest reduced eigenvalue is ≥ −EIG_TOL.  Converged
-# states (KKT ≤ 1e-8) have eigenvalues accurate to ~1e-9, and the shallowest genuine saddle
-# measured (the cosine-seeded N = 6 polygon at the Table point) sits at −1.6e-3: 1e-6 is
-# three decades from each.  On the other side, "minimum" with 0 ≤ min_eig ≲ 1e-2 means
-# weakly stable — such states are often grid-pinned (aliasing) rather than physical, and the
-# sweep re-solves them at twice N_mode (SweepSettings.verify_eig).  α > 0 and β > 0 are
-# required (Params) because α = 0 or β = 0 makes whole families of states degenerate.
-EIG_TOL = 1e-6
+# A state is a minimum when the smallest reduced eigenvalue is ≥ −tol with tol = EIG_REL·‖∇²L‖
+# (‖∇²L‖ taken as its largest |diagonal| entry, the scale every eigenvalue is computed
+# against).  The eigenvalues of a converged state are perturbed by round-off (~1e-13‖∇²L‖)
+# and by the KKT residual left (≤ 1e-8: eigenvalues accurate to ~1e-9 at ‖∇²L‖ ~ 1e3); the
+# shallowest genuine saddle measured (the cosine-seeded N = 6 polygon at the Table point,
+# ‖∇²L‖ ≈ 9e3) sits at −1.6e-3 = −1.7e-7‖∇²L‖.  1e-9 is the old absolute 1e-6 at the paper's
+# scale (‖∇²L‖ ~ 1e3) and shrinks with the problem: at α = 0.03 (‖∇²L‖ ≈ 63) tol is 6e-8, so
+# min_eig = −8.9e-7 is a saddle (an absolute 1e-6 called it a minimum).  A negative eigenvalue
+# within the tolerance still gets an escape attempt (core.solve).  On the other side,
+# "minimum" with 0 ≤ min_eig ≲ 1e-2 means weakly stable — such states are often grid-pinned
+# (aliasing) rather than physical, and the sweep re-solves them at twice N_mode
+# (SweepSettings.verify_eig).  α > 0 and β > 0 are required (Params) because α = 0 or β = 0
+# makes whole families of states degenerate.
+EIG_REL = 1e-9
+EIG_TOL = 1e-6  # the old absolute tolerance, kept for callers that print it
+# eigenvalues above −EIG_FLOOR·‖∇²L‖ are round-off zeros (~500 ulp): no escape is tried from them
+EIG_FLOOR = 1e-13
+
+
+def eig_tol(HL: np.ndarray) -> float:
+    """Eigenvalue tolerance of the stability test for the Lagrangian Hessian HL.
+
+    Parameters
+    ----------
+    HL : ndarray
+        ∇²L at the state.
+
+    Returns
+    -------
+    float
+        EIG_REL · max|diag ∇²L| (see the comment on EIG_REL).
+    """
+    return EIG_REL * float(np.max(np.abs(np.diag(HL))))
 
 
 class Certificate(NamedTuple):
@@ -33,6 +62,10 @@ class Certificate(NamedTuple):
     eigs: np.ndarray  # a few smallest eigenvalues, ascending
     stable: bool
     direction: np.ndarray  # unit vector in x-space along the lowest mode
+    tol: float = EIG_TOL  # the eigenvalue tolerance used (eig_tol)
+    shift: ShiftMeasure | None = None  # symmetry measure at the state (core.symmetry)
+    shift_kept: bool = False  # the shift direction was kept in the spectrum (symmetry broken)
+    scale: float = float("nan")  # max|diag ∇²L|, the Hessian scale the tolerances are relative to
 
 
 def shift_generator(x: np.ndarray, prob: Problem) -> np.ndarray:
@@ -71,16 +104,23 @@ def certificate(prob: Problem, x: np.ndarray, lam: np.ndarray | None = None, k: 
     Returns
     -------
     Certificate
-        min_eig, eigs, stable (min_eig ≥ −EIG_TOL) and the unit direction of the lowest mode.
+        min_eig, eigs, stable (min_eig ≥ −eig_tol) and the unit direction of the lowest mode.
+        The shift direction t is removed from the null space of J only while the discrete
+        problem is shift symmetric at x to round-off (``shift_measure(...).broken`` false);
+        otherwise it is a real direction of the discrete problem and stays (``shift_kept``),
+        so a negative curvature along it makes the state a saddle.
     """
     _, grad = prob.energy_grad(x)
     J = prob.jacobian(x)
     if lam is None:
         lam = prob.multipliers(grad, J)
     HL = prob.lagrangian_hess(x, lam)
+    sm = shift_measure(x, prob.o, grad, J, lam, HL)
+    tol = eig_tol(HL)
     t = shift_generator(x, prob)
     A = J.T
-    if np.linalg.norm(t) > 1e-10 * max(1.0, float(np.linalg.norm(x))):
+    keep = sm.broken
+    if not keep and np.linalg.norm(t) > 1e-10 * max(1.0, float(np.linalg.norm(x))):
         A = np.hstack([A, t[:, None]])
     # Zᵀ ∇²L Z by Householder reflections (LAPACK ormqr on both sides, O(k n²)) instead of
     # forming Z: 10x cheaper than two dense GEMMs at N_mode = 32
@@ -96,4 +136,13 @@ def certificate(prob: Problem, x: np.ndarray, lam: np.ndarray | None = None, k: 
     v = np.zeros((n, 1))
     v[k0:, 0] = vecs[:, 0]
     d = sla.lapack.dormqr("L", "N", qr, tau, v, 1)[0][:, 0]
-    return Certificate(float(vals[0]), vals, bool(vals[0] >= -EIG_TOL), d / np.linalg.norm(d))
+    return Certificate(
+        float(vals[0]),
+        vals,
+        bool(vals[0] >= -tol),
+        d / np.linalg.norm(d),
+        tol,
+        sm,
+        keep,
+        float(np.max(np.abs(np.diag(HL)))),
+    )

@@ -23,6 +23,15 @@ JSON_KEYS = [
     "iterations",
     "wall_s",
     "status",
+    "E_error",
+    "nmode",
+    "nx",
+    "under_resolved",
+    "tail_ratio",
+    "escapes",
+    "kkt_shift",
+    "aliased",
+    "marginal",
 ]
 
 

@@ -23,7 +23,9 @@ def independent_min_eig(sol) -> float:
     """Smallest eigenvalue of the reduced Lagrangian Hessian built independently of the
     certificate: the Hessian by central differences of ∇E − Jᵀλ, the null space of
     [J; shift generator] by SVD (the certificate uses the analytic Hessian and Householder
-    reflections).  Agreement checks both; a wrong sign would flag a saddle called minimum."""
+    reflections).  Agreement checks both; a wrong sign would flag a saddle called minimum.
+    Where the discrete problem breaks the shift symmetry the certificate keeps the shift
+    direction (info["shift_kept"]), and so does this check (null space of J alone)."""
     from loopsweep.core.stability import shift_generator
 
     prob = Problem(sol.params)
@@ -43,7 +45,7 @@ def independent_min_eig(sol) -> float:
     H = 0.5 * (H + H.T)
     A = J
     t = shift_generator(x, prob)
-    if np.linalg.norm(t) > 1e-8:
+    if np.linalg.norm(t) > 1e-8 and not sol.info.get("shift_kept", False):
         A = np.vstack([J, t])
     _, sv, Vt = np.linalg.svd(A)
     Z = Vt[A.shape[0] :].T

@@ -1,0 +1,87 @@
+"""Resolution chosen per scene: ``solve_auto`` climbs an N_mode ladder until the error estimate
+(core.errorest) meets a relative tolerance, each rung warm-started from the previous one.
+
+Ladder 16, 24, 32, 48, 64, 96, 128, 192, 256 (ratios ≤ 1.5, so a prolonged solution is a
+good start and each rung costs at most ~3.4× the previous one's factorisations).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from ..errors import ParamError
+from .errorest import error_estimate, prolong
+from .params import Params
+from .solve import Solution, solve
+
+LADDER = (16, 24, 32, 48, 64, 96, 128, 192, 256)
+
+
+class AutoResult(NamedTuple):
+    """The outcome of ``solve_auto``: the solution at the rung used, its E_error, and the climb."""
+
+    solution: Solution  # at the rung used
+    E_error: float
+    nmode: int
+    status: str  # "converged" (E_error ≤ rtol), "rtol_not_met" (top of the ladder), or the solve's failure
+    history: list  # (nmode, E, E_error, status) per rung tried
+
+
+def solve_auto(
+    p: Params,
+    start="circle",
+    rtol: float = 1e-6,
+    ladder: tuple[int, ...] = LADDER,
+    solve_kw: dict | None = None,
+    nx_ratio: int = 4,
+) -> AutoResult:
+    """Solve at the smallest rung of the N_mode ladder whose E_error ≤ rtol.
+
+    Parameters
+    ----------
+    p : Params
+        Model parameters; its nmode/nx are replaced by the ladder's (nx = nx_ratio·nmode).
+    start : str or ndarray
+        Seed name or coefficient vector for the first rung.
+    rtol : float
+        Target relative energy error.
+    ladder : tuple of int
+        Increasing N_mode values.
+    solve_kw : dict, optional
+        Passed to ``core.solve.solve`` (solver, tol, max_escapes, certify).
+    nx_ratio : int
+        Quadrature points per mode on every rung.
+
+    Returns
+    -------
+    AutoResult
+        The solution at the rung used with its E_error.  Each rung after the first starts
+        from the previous rung's solution prolonged (zero-padded) to it, not from the seed.
+        status "rtol_not_met" when the top rung's E_error still exceeds rtol; a failed solve
+        (status other than converged) stops the climb with that status.
+    """
+    kw = dict(solve_kw or {})
+    hist = []
+    x = start
+    sol = None
+    err = float("nan")
+    for n in ladder:
+        q = p.with_(nmode=int(n), nx=nx_ratio * int(n))
+        if not isinstance(x, str):
+            x, _ = prolong(x, sol.params if sol is not None else p, q.nmode, q.nx)
+        sol = solve(q, x, **kw)
+        if sol.status != "converged":
+            hist.append((n, sol.E, float("nan"), sol.status))
+            return AutoResult(sol, float("nan"), n, sol.status, hist)
+        err = sol.info.get("E_error", float("nan"))
+        if not np.isfinite(err):
+            err = error_estimate(sol.x, q, sol.E).E_error
+        hist.append((n, sol.E, err, sol.status))
+        if err <= rtol:
+            return AutoResult(sol, err, n, "converged", hist)
+        x = sol.x
+    if sol is None:  # an empty ladder
+        raise ParamError("the N_mode ladder is empty")
+    return AutoResult(sol, err, sol.params.nmode, "rtol_not_met", hist)
