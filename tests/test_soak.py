@@ -1,0 +1,112 @@
+"""A short soak (benchmarks/soak.py): two random-instant kill -9 trials on a tiny grid, and every
+bad input of the soak's table as its own test case.  Black box, like the soak: the installed
+`loopsweep` command runs as a subprocess.
+
+The xfail marks name the item of issue #10 that each failing case waits for; remove a mark when
+its fix lands (strict=False, so a fixed case shows as XPASS until then).
+"""
+
+import importlib.util
+import os
+import random
+import sys
+from pathlib import Path
+
+import pytest
+
+_path = Path(__file__).resolve().parents[1] / "benchmarks" / "soak.py"
+_spec = importlib.util.spec_from_file_location("loopsweep_soak", _path)
+soak = importlib.util.module_from_spec(_spec)
+sys.modules["loopsweep_soak"] = soak  # dataclasses look the module up by name
+_spec.loader.exec_module(soak)
+
+# Bad inputs that fail today, with the issue #10 item whose fix they wait for.
+FAILING = {
+    'solve kappa0=1e300': '8',
+    'solve nmode 1e5': '7',
+    'solve tol unattainable': '11',
+    'grid axis 1:inf:3': '8',
+    'grid 10^7 points': '7',
+    'gridfile coefficient 1e308': '8',
+    'grid -o meta [1,2]': '6',
+    'grid -o meta null': '6',
+    'grid -o meta garbage': '6',
+    'grid -o config diff in long list': '9',
+    'grid -o truncated store, journal intact': '10',
+    'plot meta [1,2]': '6',
+    'plot meta null': '6',
+    'plot meta garbage': '6',
+    'plot -o over foreign figure': '11',
+    'show states null': '5',
+    'show states 5': '5',
+    'show summary [1,2]': '5',
+    'show N abc': '5',
+    "show seed ['a']": '5',
+    'show coefficient 1e308': '8',
+    'show --at meta [1,2]': '6',
+    'show --at meta null': '6',
+    'show -o over foreign file': '11',
+    'flow states null': '5',
+    'flow states 5': '5',
+    'flow summary [1,2]': '5',
+    'flow N abc': '5',
+    "flow seed ['a']": '5',
+    'flow coefficient 1e308': '8',
+    'flow --from meta [1,2]': '6',
+    'flow --from meta null': '6',
+}
+
+CASE_TIMEOUT = 10.0  # s: a bad input is refused at once (~1 s); one still running after this is "hung" (and fails)
+
+
+@pytest.fixture(scope="module")
+def bench(tmp_path_factory):
+    """The tiny grid's reference run (also the bad inputs' store), the fixtures, and every bad input's outcome."""
+    root = tmp_path_factory.mktemp("soak")
+    (root / "tiny.toml").write_text(soak.TINY_GRID)
+    s = soak.Soak(str(root / "tiny.toml"), 2, root / "crash", grace=2.0)  # a group kill leaves nothing to wait for
+    s.reference()
+    fx = root / "fixtures"
+    soak.make_fixtures(fx, store=s.ref_path)
+    results = soak.bad_inputs(fx, root / "bad", log=lambda _: None, workers=os.cpu_count() or 2, timeout=CASE_TIMEOUT)
+    return s, {r["name"]: r for r in results}
+
+
+@pytest.fixture(scope="module")
+def kills(bench):
+    """Two kill -9 trials of the whole process group at random instants, each resumed."""
+    rng = random.Random(1)
+    return [bench[0].random_kill(rng) for _ in range(2)]
+
+
+def test_random_kills_resume_to_the_reference_census(bench, kills):
+    assert len(bench[0].ref) > 0
+    for r in kills:
+        assert r["resume_exit"] == 0, r["why"]
+        assert r["identical"] and r["lost"] == 0 and r["dup"] == 0, r["why"]
+        assert r["temps"] == [] and r["orphans"] == [], r["why"]
+
+
+@pytest.mark.xfail(strict=False, reason="issue #10 item 4 (joblib memmapping folders left in /dev/shm)")
+def test_random_kills_leave_nothing_in_shared_memory(kills):
+    assert [r["shm"] for r in kills] == [[], []]
+
+
+def _param(case):
+    item = FAILING.get(case.name)
+    marks = [pytest.mark.xfail(strict=False, reason=f"issue #10 item {item}")] if item else []
+    return pytest.param(case.name, id=case.name, marks=marks)
+
+
+def test_the_table_has_60_distinct_bad_inputs_over_five_commands():
+    names = [c.name for c in soak.CASES]
+    assert len(set(names)) == len(names) >= 60
+    assert {c.argv[0] for c in soak.CASES} == {"solve", "grid", "plot", "show", "flow"}
+    assert set(FAILING) <= set(names)
+
+
+@pytest.mark.parametrize("name", [_param(c) for c in soak.CASES])
+def test_bad_input_gets_one_line_and_exit_2_and_alters_nothing(bench, name):
+    r = bench[1][name]
+    assert r["class"] in ("clean", "recovered"), f"{r['class']} (exit {r['exit']}): {r['line']}"
+    assert r["altered"] == []
