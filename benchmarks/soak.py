@@ -143,8 +143,15 @@ class Run:
         self.out, self.err = self.cwd / f".soak-{tag}.out", self.cwd / f".soak-{tag}.err"
         self.t0 = time.monotonic()
         with open(self.out, "wb") as o, open(self.err, "wb") as e:
-            self.p = subprocess.Popen(LS + argv, cwd=cwd, stdout=o, stderr=e, stdin=subprocess.DEVNULL,
-                                      start_new_session=True, preexec_fn=_default_signals)
+            self.p = subprocess.Popen(
+                LS + argv,
+                cwd=cwd,
+                stdout=o,
+                stderr=e,
+                stdin=subprocess.DEVNULL,
+                start_new_session=True,
+                preexec_fn=_default_signals,
+            )
         self.pid = self.p.pid  # = its session id and process group id
 
     def wait(self, timeout: float) -> int | None:
@@ -185,13 +192,17 @@ def compare(ref: pd.DataFrame, got: pd.DataFrame | None) -> dict:
     """identical (bool), lost and duplicated rows of ``got`` against ``ref``."""
     if got is None:
         return {"identical": False, "lost": len(ref), "dup": 0}
-    key = lambda df: collections.Counter(zip(df.point_id, df.N, (f"{e:.8e}" for e in df.E)))  # noqa: E731
+    key = lambda df: collections.Counter(zip(df.point_id, df.N, (f"{e:.8e}" for e in df.E), strict=True))  # noqa: E731
     a, b = key(ref), key(got)
     lost = sum((a - b).values())
     dup = sum((b - a).values())
-    same = (len(ref) == len(got) and (ref.point_id.values == got.point_id.values).all()
-            and (ref.branch.values == got.branch.values).all() and (ref.N.values == got.N.values).all()
-            and ((ref.E - got.E).abs() <= E_RTOL * ref.E.abs().clip(lower=1.0)).all())
+    same = (
+        len(ref) == len(got)
+        and (ref.point_id.values == got.point_id.values).all()
+        and (ref.branch.values == got.branch.values).all()
+        and (ref.N.values == got.N.values).all()
+        and ((ref.E - got.E).abs() <= E_RTOL * ref.E.abs().clip(lower=1.0)).all()
+    )
     return {"identical": bool(same), "lost": lost, "dup": dup}
 
 
@@ -297,11 +308,12 @@ class Soak:
 
     def config_write_kill(self, attempts: int = 3) -> dict:
         """(i) kill -9 while the journal's first _config.json is written (a .tmp-*.json in the journal)."""
-        for k in range(attempts):
+        for _ in range(attempts):
             d, r, res = self._start("config-write")
             j = d / (STORE + ".journal")
-            caught = self._poll_kill(r, lambda: any(j.glob(".tmp-*.json")) or (j / "_config.json").exists(),
-                                     self.timeout())
+            caught = self._poll_kill(
+                r, lambda j=j: any(j.glob(".tmp-*.json")) or (j / "_config.json").exists(), self.timeout()
+            )
             if caught and not (j / "_config.json").exists():
                 res["caught"] = "during the _config.json write"
                 break
@@ -321,9 +333,9 @@ class Soak:
 
     def rewrite_kill(self, attempts: int = 2) -> dict:
         """(ii) kill -9 while the results file is being rewritten (a .tmp-*.parquet beside the store)."""
-        for k in range(attempts):
+        for _ in range(attempts):
             d, r, res = self._start("results-rewrite")
-            caught = self._poll_kill(r, lambda: any(d.glob(".tmp-*.parquet")), self.timeout())
+            caught = self._poll_kill(r, lambda d=d: any(d.glob(".tmp-*.parquet")), self.timeout())
             r.p.wait()
             res["killed_at"] = round(r.elapsed(), 2)
             if caught:
@@ -367,8 +379,10 @@ class Soak:
                 res["why"].append("exit 0 after the signal")
             said = lines[0] if lines else ""
             if len(lines) != 1 or "Traceback" in err or not re.search(r"resum|rerun|re-run", said, re.I):
-                res["why"].append(f"stderr is not one line saying how to resume ({len(lines)} lines: "
-                                  f"{' | '.join(lines[-2:])[:160]!r})")
+                res["why"].append(
+                    f"stderr is not one line saying how to resume ({len(lines)} lines: "
+                    f"{' | '.join(lines[-2:])[:160]!r})"
+                )
             time.sleep(10)
             res["orphans"] += [p["cmd"][:80] for p in session_procs(r.pid)]
         kill_session(r.pid)
@@ -436,26 +450,39 @@ def crash_safety(soak: Soak, trials: int, seed: int, targeted: bool = True, log=
         log(f"  trial {k + 1:>3}: {trial_line(rand[-1])}")
     tgt = []
     if targeted:
-        for fn in (soak.config_write_kill, soak.rewrite_kill, lambda: soak.signal_main(signal.SIGTERM),
-                   lambda: soak.signal_main(signal.SIGINT), soak.kill_main, soak.kill_worker):
+        for fn in (
+            soak.config_write_kill,
+            soak.rewrite_kill,
+            lambda: soak.signal_main(signal.SIGTERM),
+            lambda: soak.signal_main(signal.SIGINT),
+            soak.kill_main,
+            soak.kill_worker,
+        ):
             tgt.append(fn())
             log(f"  targeted: {trial_line(tgt[-1])}")
     return {"random": rand, "targeted": tgt}
 
 
 def crash_totals(results: list[dict]) -> dict:
-    return {"trials": len(results), "identical": sum(r["identical"] for r in results),
-            "lost": sum(r["lost"] for r in results), "dup": sum(r["dup"] for r in results),
-            "temps": sum(len(r["temps"]) + len(r["shm"]) for r in results),
-            "tmp_files": sum(len(r["temps"]) for r in results), "shm": sum(len(r["shm"]) for r in results),
-            "orphans": sum(len(r["orphans"]) for r in results)}
+    return {
+        "trials": len(results),
+        "identical": sum(r["identical"] for r in results),
+        "lost": sum(r["lost"] for r in results),
+        "dup": sum(r["dup"] for r in results),
+        "temps": sum(len(r["temps"]) + len(r["shm"]) for r in results),
+        "tmp_files": sum(len(r["temps"]) for r in results),
+        "shm": sum(len(r["shm"]) for r in results),
+        "orphans": sum(len(r["orphans"]) for r in results),
+    }
 
 
 def crash_line(t: dict) -> str:
-    return (f"trials {t['trials']} / identical {t['identical']} / rows lost {t['lost']} / rows duplicated {t['dup']}"
-            f" / leftover temp files {t['temps']} / orphan processes {t['orphans']}"
-            f"   (temp files: {t['tmp_files']} .tmp-* in the output folders,"
-            f" {t['shm']} joblib memmapping folders in /dev/shm)")
+    return (
+        f"trials {t['trials']} / identical {t['identical']} / rows lost {t['lost']} / rows duplicated {t['dup']}"
+        f" / leftover temp files {t['temps']} / orphan processes {t['orphans']}"
+        f"   (temp files: {t['tmp_files']} .tmp-* in the output folders,"
+        f" {t['shm']} joblib memmapping folders in /dev/shm)"
+    )
 
 
 # -- part B: bad inputs -----------------------------------------------------------------------------
@@ -483,10 +510,12 @@ def _copy_store(fx: Path, d: Path, name: str = STORE) -> Path:
 
 def mk_state(edit):
     """A state file built from the fixture's, edited by ``edit(doc)``."""
+
     def make(fx: Path, d: Path, name: str) -> None:
         doc = _state_doc(fx)
         edit(doc)
         (d / name).write_text(json.dumps(doc))
+
     return make
 
 
@@ -510,6 +539,7 @@ def mk_store_meta(value: bytes | None):
     def make(fx: Path, d: Path, name: str) -> None:
         _copy_store(fx, d, name)
         _with_meta(fx / STORE, d / name, value)
+
     return make
 
 
@@ -521,6 +551,7 @@ def mk_store_truncated(fx: Path, d: Path, name: str) -> None:
 
 def mk_store_edit(edit):
     """A store whose journal _config.json (as JSON) is edited by ``edit(cfg)`` (None: made corrupt)."""
+
     def make(fx: Path, d: Path, name: str) -> None:
         p = _copy_store(fx, d, name)
         cfg = p.parent / (name + ".journal") / "_config.json"
@@ -530,6 +561,7 @@ def mk_store_edit(edit):
             doc = json.loads(cfg.read_text())
             edit(doc)
             cfg.write_text(json.dumps(doc))
+
     return make
 
 
@@ -538,6 +570,7 @@ def mk_store_drop_column(col: str):
         _copy_store(fx, d, name)
         t = pq.read_table(fx / STORE)
         pq.write_table(t.drop([col]), d / name)
+
     return make
 
 
@@ -592,8 +625,7 @@ def G(*extra) -> tuple:  # the fixture store's own grid command (resumes S.parqu
 
 
 SOLVE = ("solve", "--alpha", "4", "--C", "0.4", "--nmode", "16", "--nx", "64", "--seed", "acorn")
-FLOW = ("flow", "--alpha", "4", "--C", "0.4", "--nmode", "16", "--nx", "64", "--seed", "acorn", "--t-end", "0.01",
-        "-q")
+FLOW = ("flow", "--alpha", "4", "--C", "0.4", "--nmode", "16", "--nx", "64", "--seed", "acorn", "--t-end", "0.01", "-q")
 TOML_HEAD = '[grid]\nx = "alpha"\ny = "C"\n'
 TG = ("T.toml", mk_grid_copy)
 ST = ("st.json", mk_copy("st.json"))
@@ -617,10 +649,18 @@ CASES: list[Case] = [
     Case("solve kappa0=1e300", "#10.8", ("solve", "--alpha", "4", "--C", "0.4", "--kappa0", "1e300")),
     Case("solve tol unattainable", "#10.11", (*SOLVE, "--tol", "1e-300"), codes=(1, 2)),
     Case("solve nmode 1e5", "#10.7", ("solve", "--alpha", "4", "--C", "0.4", "--nmode", "100000", "--nx", "200002")),
-    Case("solve --save foreign file", "#10.11", (*SOLVE, "--save", "mine.json"),
-         files=(("mine.json", mk_text('{"my": "data"}\n')),)),
-    Case("solve --save foreign --force", "#10.11", (*SOLVE, "--save", "mine.json", "--force"),
-         files=(("mine.json", mk_text('{"my": "data"}\n')),)),
+    Case(
+        "solve --save foreign file",
+        "#10.11",
+        (*SOLVE, "--save", "mine.json"),
+        files=(("mine.json", mk_text('{"my": "data"}\n')),),
+    ),
+    Case(
+        "solve --save foreign --force",
+        "#10.11",
+        (*SOLVE, "--save", "mine.json", "--force"),
+        files=(("mine.json", mk_text('{"my": "data"}\n')),),
+    ),
     Case("solve --save no such dir", "README", (*SOLVE, "--save", "nodir/st.json")),
     # grid: axes and options
     Case("grid unknown axis", "README", ("grid", "alpha", "gamma", "-o", "o.parquet")),
@@ -630,48 +670,120 @@ CASES: list[Case] = [
     Case("grid axis not numbers", "README", ("grid", "alpha", "C", "--alpha", "a,b", "-o", "o.parquet")),
     Case("grid log axis from 0", "README", ("grid", "alpha", "C", "--alpha", "0:10:3:log", "-o", "o.parquet")),
     Case("grid C axis beyond 1", "README", ("grid", "alpha", "C", "--C", "0.5:1.5:3", "-o", "o.parquet")),
-    Case("grid eps axis with 0", "README",
-         ("grid", "alpha", "eps", "--eps", "0,0.05", "--C", "0.4", "-o", "o.parquet")),
-    Case("grid 10^7 points", "#10.7", ("grid", "alpha", "C", "--alpha", "1:1024:10000:log", "--C", "0.05:0.95:1000",
-                                       "-o", "o.parquet", "-q")),
+    Case(
+        "grid eps axis with 0", "README", ("grid", "alpha", "eps", "--eps", "0,0.05", "--C", "0.4", "-o", "o.parquet")
+    ),
+    Case(
+        "grid 10^7 points",
+        "#10.7",
+        ("grid", "alpha", "C", "--alpha", "1:1024:10000:log", "--C", "0.05:0.95:1000", "-o", "o.parquet", "-q"),
+    ),
     Case("grid unknown grid name", "README", ("grid", "--grid", "nosuchgrid", "-o", "o.parquet")),
     Case("grid --nmode 2", "README", ("grid", "--grid", "T.toml", "--nmode", "2", "-o", "o.parquet"), files=(TG,)),
     Case("grid --jobs 0", "README", ("grid", "--grid", "T.toml", "--jobs", "0", "-o", "o.parquet"), files=(TG,)),
-    Case("grid --seeds unknown", "README", ("grid", "--grid", "T.toml", "--seeds", "blob", "-o", "o.parquet"),
-         files=(TG,)),
-    Case("grid --perturbation<0", "README", ("grid", "--grid", "T.toml", "--perturbation", "-1", "-o", "o.parquet"),
-         files=(TG,)),
+    Case(
+        "grid --seeds unknown",
+        "README",
+        ("grid", "--grid", "T.toml", "--seeds", "blob", "-o", "o.parquet"),
+        files=(TG,),
+    ),
+    Case(
+        "grid --perturbation<0",
+        "README",
+        ("grid", "--grid", "T.toml", "--perturbation", "-1", "-o", "o.parquet"),
+        files=(TG,),
+    ),
     # grid: malformed grid files
-    Case("gridfile TOML syntax", "README", ("grid", "--grid", "g.toml", "-o", "o.parquet"),
-         files=(("g.toml", mk_text("[grid\nx = alpha\n")),)),
+    Case(
+        "gridfile TOML syntax",
+        "README",
+        ("grid", "--grid", "g.toml", "-o", "o.parquet"),
+        files=(("g.toml", mk_text("[grid\nx = alpha\n")),),
+    ),
     Case("gridfile empty", "README", ("grid", "--grid", "g.toml", "-o", "o.parquet"), files=(("g.toml", mk_text("")),)),
-    Case("gridfile binary", "README", ("grid", "--grid", "g.toml", "-o", "o.parquet"),
-         files=(("g.toml", mk_bytes(b"\x89PNG\r\n\x1a\n\xff\xfe\x00garbage")),)),
-    Case("gridfile no [grid]", "README", ("grid", "--grid", "g.toml", "-o", "o.parquet"),
-         files=(("g.toml", mk_text("[params]\neps = 0.05\n")),)),
-    Case("gridfile unknown key", "README", ("grid", "--grid", "g.toml", "-o", "o.parquet"),
-         files=(("g.toml", mk_text(TOML_HEAD + "colour = 'red'\n")),)),
-    Case("gridfile x = 5", "README", ("grid", "--grid", "g.toml", "-o", "o.parquet"),
-         files=(("g.toml", mk_text('[grid]\nx = 5\ny = "C"\n')),)),
-    Case("gridfile axis is text", "README", ("grid", "--grid", "g.toml", "-o", "o.parquet"),
-         files=(("g.toml", mk_text(TOML_HEAD + '[axes]\nalpha = "abc"\n')),)),
-    Case("gridfile axis nested list", "README", ("grid", "--grid", "g.toml", "-o", "o.parquet"),
-         files=(("g.toml", mk_text(TOML_HEAD + "[axes]\nalpha = [[1, 2], [3]]\n")),)),
-    Case("gridfile eps = -1", "README", ("grid", "--grid", "g.toml", "-o", "o.parquet"),
-         files=(("g.toml", mk_text(TOML_HEAD + "[params]\neps = -1\n")),)),
-    Case("gridfile nmode = 'big'", "README", ("grid", "--grid", "g.toml", "-o", "o.parquet"),
-         files=(("g.toml", mk_text(TOML_HEAD + "[params]\nnmode = 'big'\n")),)),
-    Case("gridfile unknown param", "README", ("grid", "--grid", "g.toml", "-o", "o.parquet"),
-         files=(("g.toml", mk_text(TOML_HEAD + "[params]\ngamma = 1\n")),)),
-    Case("gridfile unknown seed", "README", ("grid", "--grid", "g.toml", "-o", "o.parquet"),
-         files=(("g.toml", mk_text(TOML_HEAD + "[sweep]\nseeds = ['nope']\n")),)),
-    Case("gridfile max_passes -1", "README", ("grid", "--grid", "g.toml", "-o", "o.parquet"),
-         files=(("g.toml", mk_text(TOML_HEAD + "[sweep]\nmax_passes = -1\n")),)),
-    Case("gridfile is a folder", "README", ("grid", "--grid", "g.toml", "-o", "o.parquet"),
-         files=(("g.toml", mk_dir),)),
-    Case("gridfile coefficient 1e308", "#10.8", ("grid", "--grid", "g.toml", "-o", "o.parquet"),
-         files=(("g.toml", mk_text(TOML_HEAD + "[axes]\nalpha = [1, 4]\nC = [0.3, 0.4]\n"
-                                   "[params]\nkappa0 = 1e308\nnmode = 16\nnx = 64\n")),)),
+    Case(
+        "gridfile binary",
+        "README",
+        ("grid", "--grid", "g.toml", "-o", "o.parquet"),
+        files=(("g.toml", mk_bytes(b"\x89PNG\r\n\x1a\n\xff\xfe\x00garbage")),),
+    ),
+    Case(
+        "gridfile no [grid]",
+        "README",
+        ("grid", "--grid", "g.toml", "-o", "o.parquet"),
+        files=(("g.toml", mk_text("[params]\neps = 0.05\n")),),
+    ),
+    Case(
+        "gridfile unknown key",
+        "README",
+        ("grid", "--grid", "g.toml", "-o", "o.parquet"),
+        files=(("g.toml", mk_text(TOML_HEAD + "colour = 'red'\n")),),
+    ),
+    Case(
+        "gridfile x = 5",
+        "README",
+        ("grid", "--grid", "g.toml", "-o", "o.parquet"),
+        files=(("g.toml", mk_text('[grid]\nx = 5\ny = "C"\n')),),
+    ),
+    Case(
+        "gridfile axis is text",
+        "README",
+        ("grid", "--grid", "g.toml", "-o", "o.parquet"),
+        files=(("g.toml", mk_text(TOML_HEAD + '[axes]\nalpha = "abc"\n')),),
+    ),
+    Case(
+        "gridfile axis nested list",
+        "README",
+        ("grid", "--grid", "g.toml", "-o", "o.parquet"),
+        files=(("g.toml", mk_text(TOML_HEAD + "[axes]\nalpha = [[1, 2], [3]]\n")),),
+    ),
+    Case(
+        "gridfile eps = -1",
+        "README",
+        ("grid", "--grid", "g.toml", "-o", "o.parquet"),
+        files=(("g.toml", mk_text(TOML_HEAD + "[params]\neps = -1\n")),),
+    ),
+    Case(
+        "gridfile nmode = 'big'",
+        "README",
+        ("grid", "--grid", "g.toml", "-o", "o.parquet"),
+        files=(("g.toml", mk_text(TOML_HEAD + "[params]\nnmode = 'big'\n")),),
+    ),
+    Case(
+        "gridfile unknown param",
+        "README",
+        ("grid", "--grid", "g.toml", "-o", "o.parquet"),
+        files=(("g.toml", mk_text(TOML_HEAD + "[params]\ngamma = 1\n")),),
+    ),
+    Case(
+        "gridfile unknown seed",
+        "README",
+        ("grid", "--grid", "g.toml", "-o", "o.parquet"),
+        files=(("g.toml", mk_text(TOML_HEAD + "[sweep]\nseeds = ['nope']\n")),),
+    ),
+    Case(
+        "gridfile max_passes -1",
+        "README",
+        ("grid", "--grid", "g.toml", "-o", "o.parquet"),
+        files=(("g.toml", mk_text(TOML_HEAD + "[sweep]\nmax_passes = -1\n")),),
+    ),
+    Case(
+        "gridfile is a folder", "README", ("grid", "--grid", "g.toml", "-o", "o.parquet"), files=(("g.toml", mk_dir),)
+    ),
+    Case(
+        "gridfile coefficient 1e308",
+        "#10.8",
+        ("grid", "--grid", "g.toml", "-o", "o.parquet"),
+        files=(
+            (
+                "g.toml",
+                mk_text(
+                    TOML_HEAD + "[axes]\nalpha = [1, 4]\nC = [0.3, 0.4]\n"
+                    "[params]\nkappa0 = 1e308\nnmode = 16\nnx = 64\n"
+                ),
+            ),
+        ),
+    ),
     # grid: the output store
     Case("grid -o foreign text file", "README", G(), files=(TG, (STORE, mk_text("my notes\n")))),
     Case("grid -o foreign Parquet", "README", G(), files=(TG, (STORE, mk_foreign_parquet))),
@@ -682,105 +794,262 @@ CASES: list[Case] = [
     Case("grid -o meta garbage", "#10.6", G(), files=(TG, (STORE, mk_store_meta(b"\xff{garbage")))),
     Case("grid -o store in use", "README", G(), files=(TG, (STORE, mk_store)), lock=STORE + ".lock"),
     Case("grid -o other config", "README", G("--beta", "10"), files=(TG, (STORE, mk_store))),
-    Case("grid -o config diff in long list", "#10.9",
-         ("grid", "alpha", "C", "--alpha", "1,4", "--C", ",".join(map(str, LONG_C[:-1] + [0.9])), "--nmode", "16",
-          "--nx", "64", "-o", STORE, "-q", "--jobs", "1"),
-         files=((STORE + ".journal", mk_journal_long_c),), mention=r"0\.9\b|0\.339"),
+    Case(
+        "grid -o config diff in long list",
+        "#10.9",
+        (
+            "grid",
+            "alpha",
+            "C",
+            "--alpha",
+            "1,4",
+            "--C",
+            ",".join(map(str, LONG_C[:-1] + [0.9])),
+            "--nmode",
+            "16",
+            "--nx",
+            "64",
+            "-o",
+            STORE,
+            "-q",
+            "--jobs",
+            "1",
+        ),
+        files=((STORE + ".journal", mk_journal_long_c),),
+        mention=r"0\.9\b|0\.339",
+    ),
     Case("grid -o corrupt journal config", "#10.3", G(), files=(TG, (STORE, mk_store_edit(None)))),
-    Case("grid -o journal is a file", "README", G(),
-         files=(TG, (STORE, mk_foreign_parquet), (STORE + ".journal", mk_journal_file))),
+    Case(
+        "grid -o journal is a file",
+        "README",
+        G(),
+        files=(TG, (STORE, mk_foreign_parquet), (STORE + ".journal", mk_journal_file)),
+    ),
     Case("grid -o journal foreign folder", "#10.1", G(), files=(TG, (STORE + ".journal", mk_dir))),
     Case("grid -o is a folder", "README", G(), files=(TG, (STORE, mk_dir))),
     Case("grid -o no such folder", "README", ("grid", "--grid", "T.toml", "-o", "nodir/o.parquet"), files=(TG,)),
-    Case("grid -o truncated store, journal intact", "#10.10", G(), files=(TG, (STORE, mk_store_truncated)),
-         recover=True, mention=r"journal|rebuil"),
+    Case(
+        "grid -o truncated store, journal intact",
+        "#10.10",
+        G(),
+        files=(TG, (STORE, mk_store_truncated)),
+        recover=True,
+        mention=r"journal|rebuil",
+    ),
     # plot
     Case("plot no such file", "README", ("plot", "none.parquet", "-o", "figs")),
     Case("plot text file", "README", ("plot", "x.parquet", "-o", "figs"), files=(("x.parquet", mk_text("hello\n")),)),
     Case("plot truncated store", "README", ("plot", STORE, "-o", "figs"), files=((STORE, mk_store_truncated),)),
-    Case("plot foreign Parquet", "README", ("plot", "x.parquet", "-o", "figs"),
-         files=(("x.parquet", mk_foreign_parquet),)),
+    Case(
+        "plot foreign Parquet",
+        "README",
+        ("plot", "x.parquet", "-o", "figs"),
+        files=(("x.parquet", mk_foreign_parquet),),
+    ),
     Case("plot meta [1,2]", "#10.6", ("plot", STORE, "-o", "figs"), files=((STORE, mk_store_meta(b"[1,2]")),)),
     Case("plot meta null", "#10.6", ("plot", STORE, "-o", "figs"), files=((STORE, mk_store_meta(b"null")),)),
     Case("plot meta garbage", "#10.6", ("plot", STORE, "-o", "figs"), files=((STORE, mk_store_meta(b"\xffgarbage")),)),
     Case("plot missing column E", "README", ("plot", STORE, "-o", "figs"), files=((STORE, mk_store_drop_column("E")),)),
-    Case("plot --cut off grid", "README", ("plot", STORE, "-o", "figs", "--cut", "alpha=999"),
-         files=((STORE, mk_store),)),
+    Case(
+        "plot --cut off grid", "README", ("plot", STORE, "-o", "figs", "--cut", "alpha=999"), files=((STORE, mk_store),)
+    ),
     Case("plot --cut syntax", "README", ("plot", STORE, "-o", "figs", "--cut", "bogus"), files=((STORE, mk_store),)),
     Case("plot --only unknown", "README", ("plot", STORE, "-o", "figs", "--only", "pie"), files=((STORE, mk_store),)),
     Case("plot --dpi 0", "README", ("plot", STORE, "-o", "figs", "--dpi", "0"), files=((STORE, mk_store),)),
     Case("plot a state file", "README", ("plot", "st.json", "-o", "figs"), files=(ST,)),
-    Case("plot -o over foreign figure", "#10.11", ("plot", STORE, "-o", "figs", "--only", "phase"),
-         files=((STORE, mk_store), ("figs", mk_plot_dir_with_foreign))),
-    Case("plot -o is a file", "README", ("plot", STORE, "-o", "figs"),
-         files=((STORE, mk_store), ("figs", mk_text("not a folder\n")))),
+    Case(
+        "plot -o over foreign figure",
+        "#10.11",
+        ("plot", STORE, "-o", "figs", "--only", "phase"),
+        files=((STORE, mk_store), ("figs", mk_plot_dir_with_foreign)),
+    ),
+    Case(
+        "plot -o is a file",
+        "README",
+        ("plot", STORE, "-o", "figs"),
+        files=((STORE, mk_store), ("figs", mk_text("not a folder\n"))),
+    ),
     # show: state files
-    Case("show states null", "#10.5", ("show", "s.json", "-o", "f.png"),
-         files=(("s.json", mk_state(lambda d: d.update(states=None))),)),
-    Case("show states 5", "#10.5", ("show", "s.json", "-o", "f.png"),
-         files=(("s.json", mk_state(lambda d: d.update(states=5))),)),
-    Case("show states []", "README", ("show", "s.json", "-o", "f.png"),
-         files=(("s.json", mk_state(lambda d: d.update(states=[]))),)),
-    Case("show summary [1,2]", "#10.5", ("show", "s.json", "-o", "f.png"),
-         files=(("s.json", mk_state(lambda d: d["states"][0].update(summary=[1, 2]))),)),
-    Case("show N abc", "#10.5", ("show", "s.json", "-o", "f.png"),
-         files=(("s.json", mk_state(lambda d: d["states"][0]["summary"].update(N="abc"))),)),
-    Case("show seed ['a']", "#10.5", ("show", "s.json", "-o", "f.png"),
-         files=(("s.json", mk_state(lambda d: d["states"][0].update(seed=["a"]))),)),
-    Case("show coefficient 1e308", "#10.8", ("show", "s.json", "-o", "f.png"),
-         files=(("s.json", mk_state(lambda d: d["states"][0]["x"].__setitem__(1, 1e308))),)),
-    Case("show state x too short", "README", ("show", "s.json", "-o", "f.png"),
-         files=(("s.json", mk_state(lambda d: d["states"][0].update(x=[0.0, 1.0]))),)),
-    Case("show state params bad", "README", ("show", "s.json", "-o", "f.png"),
-         files=(("s.json", mk_state(lambda d: d["states"][0]["params"].update(eps=-1))),)),
-    Case("show state wrong format", "README", ("show", "s.json", "-o", "f.png"),
-         files=(("s.json", mk_state(lambda d: d.update(format="other"))),)),
+    Case(
+        "show states null",
+        "#10.5",
+        ("show", "s.json", "-o", "f.png"),
+        files=(("s.json", mk_state(lambda d: d.update(states=None))),),
+    ),
+    Case(
+        "show states 5",
+        "#10.5",
+        ("show", "s.json", "-o", "f.png"),
+        files=(("s.json", mk_state(lambda d: d.update(states=5))),),
+    ),
+    Case(
+        "show states []",
+        "README",
+        ("show", "s.json", "-o", "f.png"),
+        files=(("s.json", mk_state(lambda d: d.update(states=[]))),),
+    ),
+    Case(
+        "show summary [1,2]",
+        "#10.5",
+        ("show", "s.json", "-o", "f.png"),
+        files=(("s.json", mk_state(lambda d: d["states"][0].update(summary=[1, 2]))),),
+    ),
+    Case(
+        "show N abc",
+        "#10.5",
+        ("show", "s.json", "-o", "f.png"),
+        files=(("s.json", mk_state(lambda d: d["states"][0]["summary"].update(N="abc"))),),
+    ),
+    Case(
+        "show seed ['a']",
+        "#10.5",
+        ("show", "s.json", "-o", "f.png"),
+        files=(("s.json", mk_state(lambda d: d["states"][0].update(seed=["a"]))),),
+    ),
+    Case(
+        "show coefficient 1e308",
+        "#10.8",
+        ("show", "s.json", "-o", "f.png"),
+        files=(("s.json", mk_state(lambda d: d["states"][0]["x"].__setitem__(1, 1e308))),),
+    ),
+    Case(
+        "show state x too short",
+        "README",
+        ("show", "s.json", "-o", "f.png"),
+        files=(("s.json", mk_state(lambda d: d["states"][0].update(x=[0.0, 1.0]))),),
+    ),
+    Case(
+        "show state params bad",
+        "README",
+        ("show", "s.json", "-o", "f.png"),
+        files=(("s.json", mk_state(lambda d: d["states"][0]["params"].update(eps=-1))),),
+    ),
+    Case(
+        "show state wrong format",
+        "README",
+        ("show", "s.json", "-o", "f.png"),
+        files=(("s.json", mk_state(lambda d: d.update(format="other"))),),
+    ),
     Case("show state not JSON", "README", ("show", "s.json", "-o", "f.png"), files=(("s.json", mk_text("{oops")),)),
     # show: stores
     Case("show store without --at", "README", ("show", STORE, "-o", "f.png"), files=((STORE, mk_store),)),
-    Case("show --at off grid", "README", ("show", STORE, "--at", "alpha=3,C=0.4", "-o", "f.png"),
-         files=((STORE, mk_store),)),
+    Case(
+        "show --at off grid",
+        "README",
+        ("show", STORE, "--at", "alpha=3,C=0.4", "-o", "f.png"),
+        files=((STORE, mk_store),),
+    ),
     Case("show --at syntax", "README", ("show", STORE, "--at", "alpha:4", "-o", "f.png"), files=((STORE, mk_store),)),
     Case("show --at one axis", "README", ("show", STORE, "--at", "alpha=4", "-o", "f.png"), files=((STORE, mk_store),)),
-    Case("show --at unknown axis", "README", ("show", STORE, "--at", "gamma=4,C=0.4", "-o", "f.png"),
-         files=((STORE, mk_store),)),
-    Case("show --branch absent", "README", ("show", STORE, "--at", TINY_AT, "--branch", "9", "-o", "f.png"),
-         files=((STORE, mk_store),)),
-    Case("show --at meta [1,2]", "#10.6", ("show", STORE, "--at", TINY_AT, "-o", "f.png"),
-         files=((STORE, mk_store_meta(b"[1,2]")),)),
-    Case("show --at meta null", "#10.6", ("show", STORE, "--at", TINY_AT, "-o", "f.png"),
-         files=((STORE, mk_store_meta(b"null")),)),
-    Case("show truncated store", "#10.10", ("show", STORE, "--at", TINY_AT, "-o", "f.png"),
-         files=((STORE, mk_store_truncated),)),
-    Case("show a flow file", "README", ("show", "fl.parquet", "-o", "f.png"),
-         files=(("fl.parquet", mk_copy("fl.parquet")),)),
-    Case("show -o over foreign file", "#10.11", ("show", STORE, "--at", TINY_AT, "-o", "mine.png"),
-         files=((STORE, mk_store), ("mine.png", mk_bytes(b"my holiday photo\n")))),
+    Case(
+        "show --at unknown axis",
+        "README",
+        ("show", STORE, "--at", "gamma=4,C=0.4", "-o", "f.png"),
+        files=((STORE, mk_store),),
+    ),
+    Case(
+        "show --branch absent",
+        "README",
+        ("show", STORE, "--at", TINY_AT, "--branch", "9", "-o", "f.png"),
+        files=((STORE, mk_store),),
+    ),
+    Case(
+        "show --at meta [1,2]",
+        "#10.6",
+        ("show", STORE, "--at", TINY_AT, "-o", "f.png"),
+        files=((STORE, mk_store_meta(b"[1,2]")),),
+    ),
+    Case(
+        "show --at meta null",
+        "#10.6",
+        ("show", STORE, "--at", TINY_AT, "-o", "f.png"),
+        files=((STORE, mk_store_meta(b"null")),),
+    ),
+    Case(
+        "show truncated store",
+        "#10.10",
+        ("show", STORE, "--at", TINY_AT, "-o", "f.png"),
+        files=((STORE, mk_store_truncated),),
+    ),
+    Case(
+        "show a flow file",
+        "README",
+        ("show", "fl.parquet", "-o", "f.png"),
+        files=(("fl.parquet", mk_copy("fl.parquet")),),
+    ),
+    Case(
+        "show -o over foreign file",
+        "#10.11",
+        ("show", STORE, "--at", TINY_AT, "-o", "mine.png"),
+        files=((STORE, mk_store), ("mine.png", mk_bytes(b"my holiday photo\n"))),
+    ),
     # flow
-    Case("flow states null", "#10.5", ("flow", "--state", "s.json", "-q", "-o", "o.parquet"),
-         files=(("s.json", mk_state(lambda d: d.update(states=None))),)),
-    Case("flow states 5", "#10.5", ("flow", "--state", "s.json", "-q", "-o", "o.parquet"),
-         files=(("s.json", mk_state(lambda d: d.update(states=5))),)),
-    Case("flow summary [1,2]", "#10.5", ("flow", "--state", "s.json", "-q", "-o", "o.parquet", "--t-end", "0.01"),
-         files=(("s.json", mk_state(lambda d: d["states"][0].update(summary=[1, 2]))),)),
-    Case("flow N abc", "#10.5", ("flow", "--state", "s.json", "-q", "-o", "o.parquet", "--t-end", "0.01"),
-         files=(("s.json", mk_state(lambda d: d["states"][0]["summary"].update(N="abc"))),)),
-    Case("flow seed ['a']", "#10.5", ("flow", "--state", "s.json", "-q", "-o", "o.parquet", "--t-end", "0.01"),
-         files=(("s.json", mk_state(lambda d: d["states"][0].update(seed=["a"]))),)),
-    Case("flow coefficient 1e308", "#10.8", ("flow", "--state", "s.json", "-q", "-o", "o.parquet", "--t-end", "0.01"),
-         files=(("s.json", mk_state(lambda d: d["states"][0]["x"].__setitem__(1, 1e308))),)),
-    Case("flow --index 99", "README", ("flow", "--state", "st.json", "--index", "99", "-q", "-o", "o.parquet"),
-         files=(ST,)),
-    Case("flow --from meta [1,2]", "#10.6",
-         ("flow", "--from", STORE, "--at", TINY_AT, "--branch", "4", "-q", "-o", "o.parquet"),
-         files=((STORE, mk_store_meta(b"[1,2]")),)),
-    Case("flow --from meta null", "#10.6",
-         ("flow", "--from", STORE, "--at", TINY_AT, "--branch", "4", "-q", "-o", "o.parquet"),
-         files=((STORE, mk_store_meta(b"null")),)),
-    Case("flow --from no branch", "README", ("flow", "--from", STORE, "--at", TINY_AT, "-q", "-o", "o.parquet"),
-         files=((STORE, mk_store),)),
-    Case("flow --from a flow file", "README", ("flow", "--from", "fl.parquet", "--at", TINY_AT, "--branch", "4", "-q",
-                                               "-o", "o.parquet"), files=(("fl.parquet", mk_copy("fl.parquet")),)),
+    Case(
+        "flow states null",
+        "#10.5",
+        ("flow", "--state", "s.json", "-q", "-o", "o.parquet"),
+        files=(("s.json", mk_state(lambda d: d.update(states=None))),),
+    ),
+    Case(
+        "flow states 5",
+        "#10.5",
+        ("flow", "--state", "s.json", "-q", "-o", "o.parquet"),
+        files=(("s.json", mk_state(lambda d: d.update(states=5))),),
+    ),
+    Case(
+        "flow summary [1,2]",
+        "#10.5",
+        ("flow", "--state", "s.json", "-q", "-o", "o.parquet", "--t-end", "0.01"),
+        files=(("s.json", mk_state(lambda d: d["states"][0].update(summary=[1, 2]))),),
+    ),
+    Case(
+        "flow N abc",
+        "#10.5",
+        ("flow", "--state", "s.json", "-q", "-o", "o.parquet", "--t-end", "0.01"),
+        files=(("s.json", mk_state(lambda d: d["states"][0]["summary"].update(N="abc"))),),
+    ),
+    Case(
+        "flow seed ['a']",
+        "#10.5",
+        ("flow", "--state", "s.json", "-q", "-o", "o.parquet", "--t-end", "0.01"),
+        files=(("s.json", mk_state(lambda d: d["states"][0].update(seed=["a"]))),),
+    ),
+    Case(
+        "flow coefficient 1e308",
+        "#10.8",
+        ("flow", "--state", "s.json", "-q", "-o", "o.parquet", "--t-end", "0.01"),
+        files=(("s.json", mk_state(lambda d: d["states"][0]["x"].__setitem__(1, 1e308))),),
+    ),
+    Case(
+        "flow --index 99",
+        "README",
+        ("flow", "--state", "st.json", "--index", "99", "-q", "-o", "o.parquet"),
+        files=(ST,),
+    ),
+    Case(
+        "flow --from meta [1,2]",
+        "#10.6",
+        ("flow", "--from", STORE, "--at", TINY_AT, "--branch", "4", "-q", "-o", "o.parquet"),
+        files=((STORE, mk_store_meta(b"[1,2]")),),
+    ),
+    Case(
+        "flow --from meta null",
+        "#10.6",
+        ("flow", "--from", STORE, "--at", TINY_AT, "--branch", "4", "-q", "-o", "o.parquet"),
+        files=((STORE, mk_store_meta(b"null")),),
+    ),
+    Case(
+        "flow --from no branch",
+        "README",
+        ("flow", "--from", STORE, "--at", TINY_AT, "-q", "-o", "o.parquet"),
+        files=((STORE, mk_store),),
+    ),
+    Case(
+        "flow --from a flow file",
+        "README",
+        ("flow", "--from", "fl.parquet", "--at", TINY_AT, "--branch", "4", "-q", "-o", "o.parquet"),
+        files=(("fl.parquet", mk_copy("fl.parquet")),),
+    ),
     Case("flow --dt 0", "README", (*FLOW, "--dt", "0", "-o", "o.parquet")),
     Case("flow --t-end -1", "README", (*FLOW[:-3], "--t-end", "-1", "-q", "-o", "o.parquet")),
     Case("flow --tol 0", "README", (*FLOW, "--tol", "0", "-o", "o.parquet")),
@@ -788,14 +1057,22 @@ CASES: list[Case] = [
     Case("flow --no-closure", "README", (*FLOW, "--no-closure", "-o", "o.parquet")),
     Case("flow no start", "README", ("flow", "--alpha", "4", "--C", "0.4", "-q", "-o", "o.parquet")),
     Case("flow two starts", "README", (*FLOW, "--state", "st.json", "-o", "o.parquet"), files=(ST,)),
-    Case("flow unknown seed", "README",
-         ("flow", "--alpha", "4", "--C", "0.4", "--seed", "blob", "-q", "-o", "o.parquet")),
+    Case(
+        "flow unknown seed", "README", ("flow", "--alpha", "4", "--C", "0.4", "--seed", "blob", "-q", "-o", "o.parquet")
+    ),
     Case("flow -o foreign file", "README", (*FLOW, "-o", "mine.parquet"), files=(("mine.parquet", mk_text("mine\n")),)),
     Case("flow -o store --force", "README", (*FLOW, "-o", STORE, "--force"), files=((STORE, mk_store),)),
-    Case("flow -o foreign Parquet --force", "README", (*FLOW, "-o", "mine.parquet", "--force"),
-         files=(("mine.parquet", mk_foreign_parquet),)),
-    Case("flow eps=0", "README",
-         ("flow", "--alpha", "4", "--C", "0.4", "--eps", "0", "--seed", "acorn", "-q", "-o", "o.parquet")),
+    Case(
+        "flow -o foreign Parquet --force",
+        "README",
+        (*FLOW, "-o", "mine.parquet", "--force"),
+        files=(("mine.parquet", mk_foreign_parquet),),
+    ),
+    Case(
+        "flow eps=0",
+        "README",
+        ("flow", "--alpha", "4", "--C", "0.4", "--eps", "0", "--seed", "acorn", "-q", "-o", "o.parquet"),
+    ),
 ]
 
 
@@ -809,7 +1086,7 @@ def make_fixtures(fx: Path, store: Path | None = None, log=print) -> None:
     runs = [] if store is not None else [("grid", "--grid", "T.toml", "-o", STORE, "-q", "--jobs", "2")]
     runs += [(*SOLVE, "--save", "st.json"), (*FLOW, "-o", "fl.parquet")]
     procs = [Run(list(a), fx, f"fixture{k}") for k, a in enumerate(runs)]
-    for p, a in zip(procs, runs):
+    for p, a in zip(procs, runs, strict=True):
         if p.wait(600) != 0:
             sys.exit(f"soak: fixture `loopsweep {' '.join(a)}` failed: {p.stderr().strip()[-400:]}")
 
@@ -842,9 +1119,16 @@ def run_case(case: Case, fx: Path, root: Path, timeout: float | None = None) -> 
     t0 = time.monotonic()
     try:
         argv = ["/bin/sh", "-c", f'ulimit -v {MEM_LIMIT_KB} && exec "$@"', "sh", *LS, *case.argv]
-        p = subprocess.run(argv, cwd=d, capture_output=True, text=True, errors="replace",
-                           timeout=min(case.timeout, timeout or case.timeout), stdin=subprocess.DEVNULL,
-                           start_new_session=True)
+        p = subprocess.run(
+            argv,
+            cwd=d,
+            capture_output=True,
+            text=True,
+            errors="replace",
+            timeout=min(case.timeout, timeout or case.timeout),
+            stdin=subprocess.DEVNULL,
+            start_new_session=True,
+        )
         rc, err = p.returncode, p.stderr
     except subprocess.TimeoutExpired as e:
         rc, err = None, (e.stderr.decode(errors="replace") if isinstance(e.stderr, bytes) else (e.stderr or ""))
@@ -876,35 +1160,55 @@ def run_case(case: Case, fx: Path, root: Path, timeout: float | None = None) -> 
         cls = "clean"
     altered = [] if cls == "recovered" else changed
     ok = cls in ("clean", "recovered") and not altered
-    return {"name": case.name, "item": case.item, "cmd": case.argv[0], "exit": rc, "class": cls, "altered": altered,
-            "new": new, "ok": ok, "wall": wall, "line": lines[0] if len(lines) == 1 else (lines[-1] if lines else "")}
+    return {
+        "name": case.name,
+        "item": case.item,
+        "cmd": case.argv[0],
+        "exit": rc,
+        "class": cls,
+        "altered": altered,
+        "new": new,
+        "ok": ok,
+        "wall": wall,
+        "line": lines[0] if len(lines) == 1 else (lines[-1] if lines else ""),
+    }
 
 
-def bad_inputs(fx: Path, root: Path, cases=CASES, log=print, workers: int = 1,
-               timeout: float | None = None) -> list[dict]:
+def bad_inputs(
+    fx: Path, root: Path, cases=CASES, log=print, workers: int = 1, timeout: float | None = None
+) -> list[dict]:
     """Every case, ``workers`` at a time (each is a subprocess); results in table order."""
     with concurrent.futures.ThreadPoolExecutor(max(1, workers)) as ex:
         out = list(ex.map(lambda c: run_case(c, fx, root, timeout), cases))
     for r in out:
-        log(f"  {r['name']:<38} {r['cmd']:<5} {str(r['exit']):>4}  {r['class']:<10}"
-            f"{' ALTERED ' + ','.join(r['altered']) if r['altered'] else ''}  {r['line'][:110]}")
+        log(
+            f"  {r['name']:<38} {r['cmd']:<5} {str(r['exit']):>4}  {r['class']:<10}"
+            f"{' ALTERED ' + ','.join(r['altered']) if r['altered'] else ''}  {r['line'][:110]}"
+        )
     return out
 
 
 def bad_totals(res: list[dict]) -> dict:
-    return {"tried": len(res), "clean": sum(r["class"] in ("clean", "recovered") for r in res),
-            "tracebacks": sum(r["class"] == "traceback" for r in res), "altered": sum(bool(r["altered"]) for r in res)}
+    return {
+        "tried": len(res),
+        "clean": sum(r["class"] in ("clean", "recovered") for r in res),
+        "tracebacks": sum(r["class"] == "traceback" for r in res),
+        "altered": sum(bool(r["altered"]) for r in res),
+    }
 
 
 def bad_line(t: dict) -> str:
-    return (f"bad inputs {t['tried']} / clean one-liners {t['clean']} / tracebacks {t['tracebacks']}"
-            f" / files altered {t['altered']}")
+    return (
+        f"bad inputs {t['tried']} / clean one-liners {t['clean']} / tracebacks {t['tracebacks']}"
+        f" / files altered {t['altered']}"
+    )
 
 
 # -- main -------------------------------------------------------------------------------------------------
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(
+        description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     ap.add_argument("--trials", type=int, default=20, help="random-instant kill -9 trials (default 20)")
     ap.add_argument("--seed", type=int, default=0, help="seed of the kill instants (default 0)")
     ap.add_argument("--jobs", type=int, default=2, help="--jobs of the grid runs (default 2)")
@@ -931,13 +1235,14 @@ def main(argv: list[str] | None = None) -> int:
         lines = []
         if not a.no_crash:
             soak = Soak(grid, a.jobs, root / "crash")
-            cr = crash_safety(soak, a.trials, a.seed, targeted=not a.no_targeted,
-                              log=lambda s: print(s, flush=True))
+            cr = crash_safety(soak, a.trials, a.seed, targeted=not a.no_targeted, log=lambda s: print(s, flush=True))
             lines.append(crash_line(crash_totals(cr["random"])))
             if cr["targeted"]:
                 lines.append("targeted: " + crash_line(crash_totals(cr["targeted"])))
-                lines.append(f"targeted trials {len(cr['targeted'])} / passed {sum(r['ok'] for r in cr['targeted'])}: "
-                             + ", ".join(f"{r['kind']} {'ok' if r['ok'] else 'FAIL'}" for r in cr["targeted"]))
+                lines.append(
+                    f"targeted trials {len(cr['targeted'])} / passed {sum(r['ok'] for r in cr['targeted'])}: "
+                    + ", ".join(f"{r['kind']} {'ok' if r['ok'] else 'FAIL'}" for r in cr["targeted"])
+                )
             ok &= all(r["ok"] for r in cr["random"] + cr["targeted"])
         if not a.no_bad:
             fx = root / "fixtures"
