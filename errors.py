@@ -47,3 +47,12 @@ class FigureError(LoopsweepError):
 
 class OutputError(LoopsweepError):
     """An output path that cannot be written without overwriting or losing something."""
+
+
+class RunError(LoopsweepError):
+    """A run stopped by its environment, not its input: a worker killed, the disk full.
+
+    What was journalled is kept and the same command resumes; exit status 1, not 2.
+    """
+
+    exit_code = 1

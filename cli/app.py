@@ -9,6 +9,11 @@ import click
 
 from .. import __version__
 
+
+class Terminated(KeyboardInterrupt):
+    """Raised in the main thread on SIGTERM (``cli.main``), so every command unwinds as on Ctrl-C."""
+
+
 CONTEXT = {"help_option_names": ["-h", "--help"], "show_default": True, "max_content_width": 100}
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import click
+import numpy as np
 from tqdm import tqdm
 
 from ..errors import GridError
@@ -10,9 +11,10 @@ from ..sweep.engine import Sweep
 from ..sweep.executors import make_executor
 from ..sweep.grid import AXES, make_grid, parse_axis, read_grid_file, resolve_grid_path
 from ..sweep.io.store import Store
-from .app import cli
+from .app import Terminated, cli
 from .options import PARAM_DEFAULTS as P
 from .options import SWEEP_DEFAULTS as S
+from .options import allow_large_option, check_grid_size
 
 AXIS_OPTS = ("alpha", "C", "kappa0", "eps", "beta")
 FIXED_DEFAULTS = {k: P[k] for k in ("eps", "beta", "kappa0")}
@@ -77,8 +79,9 @@ def _axis_option(name, help_):
 )
 @click.option("-j", "--jobs", type=int, default=2, show_default=True, help="worker processes")
 @click.option("-q", "--quiet", is_flag=True, help="no progress bars")
+@allow_large_option
 @click.pass_context
-def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, **opts):
+def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, allow_large, **opts):
     """Map every metastable branch over a plane of two parameters X, Y.
 
     X and Y are two of alpha, C, kappa0, eps, beta.  Every point starts from the default
@@ -93,14 +96,18 @@ def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, **opts):
       loopsweep grid --grid demo -o demo.parquet          # built-in demo, under a minute
       loopsweep grid --grid alphaC_eps005 -o aC.parquet   # the paper's (α, C) plane, as it ran it
       loopsweep grid alpha C --eps 0.05 -o aCeq.parquet    # same axes, default equations convention
-      loopsweep grid kappa0 C --alpha 64 --convention table
+      loopsweep grid --grid k0C_alpha64 -o k0C.parquet       # the paper's (κ0, C) plane at α = 64
       loopsweep grid alpha C --alpha 1:1024:6:log --C 0.1:0.7:7 --nmode 24
+
+    Exit status: 0 complete without failed solves; 1 complete with failed solves recorded,
+    or stopped at --max-passes without a fixed point; 2 bad input; 130/143 interrupted.
     """
     if jobs < 1:
         raise GridError(f"--jobs must be >= 1, got {jobs}")
     file_spec = {"axes": {}, "params": {}, "sweep": {}, "name": ""}
     if grid_file is not None:
-        file_spec = read_grid_file(resolve_grid_path(grid_file))
+        with _quiet_numpy():
+            file_spec = read_grid_file(resolve_grid_path(grid_file))
         for given, name in ((x_axis, file_spec["x"]), (y_axis, file_spec["y"])):
             if given is not None and given != name:
                 raise GridError(
@@ -122,7 +129,8 @@ def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, **opts):
         if val is None:
             continue
         if name in (x_axis, y_axis):
-            axes[name] = parse_axis(name, val)
+            with _quiet_numpy():
+                axes[name] = parse_axis(name, val)
         else:
             try:
                 params[name] = float(val)
@@ -146,6 +154,7 @@ def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, **opts):
     if opts.get("max_passes") is not None:
         sweep["max_passes"] = opts["max_passes"]
     g = make_grid(x_axis, y_axis, axes, params, sweep, name=file_spec.get("name", ""))
+    check_grid_size(g.shape[0] * g.shape[1], g.base.nmode, jobs, allow_large)
 
     with Store(output).open(g.config(), g.config_hash()) as st:
         if st.finished:
@@ -167,15 +176,21 @@ def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, **opts):
             summ = Sweep(g, st.store, executor=make_executor("auto", jobs), progress=None if quiet else _Bar).run(
                 started=(st.meta or {}).get("started"), journal=st.attempts
             )
-        except KeyboardInterrupt:
+        except KeyboardInterrupt as e:  # SIGINT, or SIGTERM (cli.main raises Terminated)
             click.echo(
-                f"loopsweep grid: interrupted; finished solves are kept in {st.store.journal} — "
-                "rerun the same command to resume",
+                f"loopsweep grid: {'terminated' if isinstance(e, Terminated) else 'interrupted'}; finished "
+                f"solves are kept in {st.store.journal} — rerun the same command to resume",
                 err=True,
             )
-            return 130
+            return 143 if isinstance(e, Terminated) else 130
     click.echo(_summary(summ, output))
-    return 0 if summ.complete else 1
+    return 0 if summ.complete and not summ.failures else 1
+
+
+def _quiet_numpy():
+    """numpy's floating-point warnings off while axes are read: a range such as 1:inf:3 makes
+    linspace warn before ``parse_axis`` refuses its non-finite values with one line."""
+    return np.errstate(over="ignore", invalid="ignore", divide="ignore")
 
 
 class _Bar:
@@ -198,10 +213,12 @@ class _Bar:
 def _summary(s, output) -> str:
     by_n = ", ".join(f"N={n}: {c}" for n, c in s.branches_by_N.items()) or "none"
     fails = ", ".join(f"{k} {v}" for k, v in sorted(s.failure_statuses.items()))
+    census, check = s.solves_per_pass[: s.passes], s.solves_per_pass[s.passes :]
     lines = [
         f"{'complete' if s.complete else 'NOT complete (max passes reached)'}: {s.passes} pass(es), "
         f"{s.solves} solves in this run ({s.reused} reused from the journal), {s.wall_s:.1f} s",
-        f"solves per pass: {', '.join(map(str, s.solves_per_pass))}",
+        f"solves per pass: {', '.join(map(str, census))}"
+        + (f"; resolution check: {sum(check)} solves" if check else ""),
         f"branches by N: {by_n}",
         f"saddles left: {s.saddles}   saddles escaped inside solves: {s.escapes}   "
         f"failures: {s.failures}{' (' + fails + ')' if fails else ''}",

@@ -20,7 +20,7 @@ from ..errors import FigureError, GridValueError, OutputError, StateFileError
 from ..sweep.io import statefile, store  # module-qualified: tests replace the readers
 from ..sweep.io.sniff import Kind, sniff
 from ..sweep.lookup import cut_indices, grid_point
-from ..sweep.plane import ShowState, plane, states_at
+from ..sweep.plane import ShowState, admissible_ground, plane, states_at
 from . import plots
 from .app import cli
 from .plots import flow as flow_figure
@@ -74,6 +74,17 @@ NEEDED_COLUMNS = [
 ]
 
 
+def _refuse_existing(paths, force: bool) -> None:
+    """Before drawing anything: an existing output file is replaced only with --force."""
+    if force:
+        return
+    # a folder in the way is not replaced by anything: saving there fails with its own line
+    there = [str(p) for p in paths if os.path.lexists(p) and not os.path.isdir(p)]
+    if there:
+        more = f" (and {len(there) - 1} more)" if len(there) > 1 else ""
+        raise OutputError(f"{there[0]} exists{more}; use --force to replace it, or choose another -o")
+
+
 def _read_store(path: str):
     return store.read_results(path, columns=NEEDED_COLUMNS)
 
@@ -111,8 +122,14 @@ def _in(source: str, fn, *args):
     show_default=True,
     help="which figures, comma-separated, out of " + ", ".join(FIGURES),
 )
-@click.option("--dpi", type=int, default=200, help="resolution of png output")
-def plot(results, outdir, fmt, cuts, only, dpi):
+@click.option("--dpi", type=int, default=None, help="resolution of png output  [default: 200; 130 for a flow file]")
+@click.option("--force", is_flag=True, help="replace figure files that already exist")
+@click.option(
+    "--admissible",
+    is_flag=True,
+    help="take as ground state the lowest branch that does not self-intersect (column is_admissible_ground_state)",
+)
+def plot(results, outdir, fmt, cuts, only, dpi, force, admissible):
     """Draw the paper's figures from a results store (no re-solving).
 
     \b
@@ -128,7 +145,7 @@ def plot(results, outdir, fmt, cuts, only, dpi):
     Example:
       loopsweep plot aC.parquet -o figs/ --cut alpha=256,1024
     """
-    if dpi < 20 or dpi > 1200:
+    if dpi is not None and (dpi < 20 or dpi > 1200):
         raise OutputError(f"--dpi must be between 20 and 1200, got {dpi}")
     want = [w.strip() for w in only.split(",") if w.strip()]
     for w in want:
@@ -143,9 +160,12 @@ def plot(results, outdir, fmt, cuts, only, dpi):
     if sniff(results) is Kind.FLOW:
         if cuts or only != ",".join(FIGURES):
             raise FigureError(f"{results} is a flow file: --cut and --only apply to results stores only")
+        if admissible:
+            raise FigureError(f"{results} is a flow file: --admissible applies to results stores only")
+        _refuse_existing([out / name for name in flow_figure.figure_names(results, fmt)], force)
         _make_dir(out)
         try:
-            paths = flow_figure.plot_flow(results, str(out), fmt)
+            paths = flow_figure.plot_flow(results, str(out), fmt, dpi=dpi or flow_figure.DPI)
         except OSError as e:
             raise OutputError(f"{results}: cannot write its figure in {out} ({e.strerror or e})") from None
         for p in paths:
@@ -163,11 +183,14 @@ def plot(results, outdir, fmt, cuts, only, dpi):
             f"loopsweep: warning: {results} is not complete (a run in progress or interrupted); drawing what it holds",
             err=True,
         )
-    _make_dir(out)
     stem = Path(results).name
     for suf in (".parquet", ".pq"):
         if stem.endswith(suf):
             stem = stem[: -len(suf)]
+    _refuse_existing([out / f"{stem}-{FILE_NAMES[w]}.{fmt}" for w in want], force)
+    if admissible:
+        df = admissible_ground(df)
+    _make_dir(out)
     makers = {
         "phase": lambda: plots.phase_map(df, meta),
         "fractions": lambda: plots.energy_fractions(df, meta),
@@ -178,7 +201,7 @@ def plot(results, outdir, fmt, cuts, only, dpi):
     for w in want:
         res = _in(results, makers[w])
         path = out / f"{stem}-{FILE_NAMES[w]}.{fmt}"
-        _save(res.fig, str(path), dpi)
+        _save(res.fig, str(path), dpi or 200)
         written.append(str(path))
         click.echo(str(path))
     nx, ny = pl.shape
@@ -210,7 +233,8 @@ def plot(results, outdir, fmt, cuts, only, dpi):
 )
 @click.option("--format", "fmt", type=click.Choice(FORMATS), default="png", help="image format (without -o)")
 @click.option("--dpi", type=int, default=200, help="resolution of png output")
-def show(source, at, branch_n, output, fmt, dpi):
+@click.option("--force", is_flag=True, help="replace the figure file if it exists")
+def show(source, at, branch_n, output, fmt, dpi, force):
     """The branches at one point, as in the paper's Fig. metastables.
 
     One column per branch, ordered by N: top, the real-space curve coloured by c, the rest
@@ -248,6 +272,7 @@ def show(source, at, branch_n, output, fmt, dpi):
     path = output or f"{stem}-show{tag}.{fmt}"
     if os.path.isdir(path):
         raise OutputError(f"{path} is a directory; name a file with -o")
+    _refuse_existing([path], force)
     _save(res.fig, path, dpi)
     for st in states:
         p = st.parts
@@ -273,6 +298,14 @@ def _keep_branch(states, branch_n, missing: str):
 def _states_from_store(source: str, at: str, branch_n):
     df, meta = _read_store(source)
     pl = _in(source, plane, df, meta)
+    if len(df) == 0:
+        raise FigureError(f"{source}: holds no branches yet (is the run still starting?)")
+    if not meta.get("complete", False):
+        click.echo(
+            f"loopsweep: warning: {source} is not complete (a run in progress or interrupted); "
+            "the point may gain branches",
+            err=True,
+        )
     i, j = grid_point(pl, at, source)
     states = states_at(pl, i, j)
     where = f"{pl.x_axis}={pl.xv[i]:.6g}, {pl.y_axis}={pl.yv[j]:.6g}"

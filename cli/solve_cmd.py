@@ -15,7 +15,11 @@ from ..core.solvers import solver_help
 from ..errors import OutputError, ParamError, StateFileError
 from ..sweep.io.statefile import read_states, write_states
 from .app import cli
-from .options import make_params, model_options
+from .options import SWEEP_DEFAULTS, allow_large_option, check_nmode, make_params, model_options
+
+# a minimum whose smallest reduced-Hessian eigenvalue is below this gets a note: the threshold
+# below which `grid`'s resolution check re-solves a branch at twice N_mode (README)
+WEAK_EIG = SWEEP_DEFAULTS["verify_eig"]
 
 JSON_KEYS = (
     "seed",
@@ -51,7 +55,8 @@ JSON_KEYS = (
     help="write the solved states (parameters + coefficients, JSON) to this file",
 )
 @click.option("--force", is_flag=True, help="with --save: replace an existing loopsweep state file")
-def solve(seeds, solver, tol, as_json, save, force, **kw):
+@allow_large_option
+def solve(seeds, solver, tol, as_json, save, force, allow_large, **kw):
     """Minimise the energy at one parameter point from each seed.
 
     Every result is certified: 'minimum' means the reduced Hessian (constraint null space,
@@ -62,6 +67,7 @@ def solve(seeds, solver, tol, as_json, save, force, **kw):
       loopsweep solve --alpha 1024 --C 0.43 --convention table --nmode 64 --nx 256
     """
     p = make_params(**kw)
+    check_nmode(p.nmode, allow_large)
     if not (tol > 0 and math.isfinite(tol)):
         raise ParamError(f"--tol must be a positive number, got {tol:g}")
     if save:
@@ -97,9 +103,20 @@ def solve(seeds, solver, tol, as_json, save, force, **kw):
                 "(coefficients do not decay); rerun with a larger --nmode",
                 err=True,
             )
+    for r in rows:
+        if r["stable"] and r["min_eig"] < WEAK_EIG:
+            click.echo(
+                f"loopsweep: note: seed {r['seed']}: the N={r['N']} minimum is only weakly stable "
+                f"(min_eig {r['min_eig']:.2g} < {WEAK_EIG:g}) and may be grid pinning; "
+                f"check it at --nmode {2 * p.nmode} --nx {2 * p.nx}",
+                err=True,
+            )
     if save:
         write_states(save, states)
         click.echo(f"saved {len(states)} state(s) to {save}", err=True)
+    if not any(r["status"] == "converged" for r in rows):
+        click.echo(f"loopsweep solve: every seed failed ({', '.join(sorted({r['status'] for r in rows}))})", err=True)
+        return 1
     return 0
 
 

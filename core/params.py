@@ -21,6 +21,11 @@ import numpy as np
 from ..errors import ParamError
 
 CONVENTIONS = ("equations", "table")
+# Largest magnitude accepted for α, β and κ0.  The energy's terms scale as α, β and κ0²; beyond
+# 1e6 (κ0² = 1e12) they differ from the O(1) geometric terms by more than twelve orders of
+# magnitude, so double precision no longer resolves a minimum (and κ0 ~ 1e154 overflows E to
+# inf).  The paper's planes use α ≤ 1024, β = 20, |κ0| ≤ 6; the flow checks use β = 1e5.
+MAX_MAGNITUDE = 1e6
 
 
 @dataclass(frozen=True)
@@ -61,6 +66,13 @@ class Params:
             if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v):
                 bad(f"{name} must be a finite number, got {v!r}")
             object.__setattr__(self, name, float(v))
+        for name in ("alpha", "beta", "kappa0"):
+            v = getattr(self, name)
+            if abs(v) > MAX_MAGNITUDE:
+                bad(
+                    f"{name}={v:g} is beyond the supported range |{name}| <= {MAX_MAGNITUDE:g} "
+                    "(the energy's terms would differ by more than double precision resolves)"
+                )
         if self.eps <= 0:
             bad(f"eps must be > 0, got {self.eps:g}")
         if not 0.0 < self.C < 1.0:

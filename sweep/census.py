@@ -166,13 +166,16 @@ class Census:
         g = self.grid
         nx, ny = g.shape
         lines = [f"ground-state N ({g.y_axis} down the side, {g.x_axis} across; '.' = no minimum found)"]
+        w = max(2, *(len(_short(v)) for v in g.x_values))  # one column width: labels like 1024 stay aligned
         for j in reversed(range(ny)):
             cells = []
             for i in range(nx):
                 br = self.branches[(i, j)]
                 cells.append(str(min(br, key=lambda b: b.row["E"]).row["N"]) if br else ".")
-            lines.append(f"{g.y_axis}={g.y_values[j]:<8.4g} " + " ".join(f"{c:>2}" for c in cells))
-        lines.append(" " * (len(g.y_axis) + 10) + " ".join(f"{_short(v):>2}" for v in g.x_values) + f"   ({g.x_axis})")
+            lines.append(f"{g.y_axis}={g.y_values[j]:<8.4g} " + " ".join(f"{c:>{w}}" for c in cells))
+        lines.append(
+            " " * (len(g.y_axis) + 10) + " ".join(f"{_short(v):>{w}}" for v in g.x_values) + f"   ({g.x_axis})"
+        )
         return "\n".join(lines)
 
 

@@ -14,10 +14,19 @@ and ``map`` here, and one entry in ``EXECUTORS``.
 
 from __future__ import annotations
 
+import os
+import tempfile
+import threading
+import time
 from collections.abc import Iterator
 from typing import Protocol
 
+from ..errors import RunError
 from .tasks import run_chunk
+
+# how often a loky worker checks that the process that started it is still alive
+PARENT_POLL_S = 0.5
+_watchdog: threading.Thread | None = None  # per worker process: started on its first chunk
 
 
 class Executor(Protocol):
@@ -95,8 +104,17 @@ class LokyExecutor:
         # `grid -j N`) never pays for it (≈0.1 s)
         from joblib import Parallel
 
+        # max_nbytes=None: no array is ever memory-mapped (batches are a few kB), and an explicit
+        # temp_folder keeps joblib from creating its memmapping folder in /dev/shm up front,
+        # which a kill -9 of the whole run would leave behind
         self._par = Parallel(
-            n_jobs=self.jobs, backend="loky", return_as="generator_unordered", batch_size=1, pre_dispatch="2*n_jobs"
+            n_jobs=self.jobs,
+            backend="loky",
+            return_as="generator_unordered",
+            batch_size=1,
+            pre_dispatch="2*n_jobs",
+            max_nbytes=None,
+            temp_folder=tempfile.gettempdir(),
         )
         self._par.__enter__()
         return self
@@ -112,8 +130,36 @@ class LokyExecutor:
         if not chunks:
             return
         from joblib import delayed  # lazy, as above
+        from joblib.externals.loky.process_executor import TerminatedWorkerError  # lazy, as above
 
-        yield from self._par(delayed(run_chunk)(c, settings) for c in chunks)
+        parent = os.getpid()
+        try:
+            yield from self._par(delayed(_worker_chunk)(c, settings, parent) for c in chunks)
+        except TerminatedWorkerError:
+            raise RunError(
+                "a worker process died (killed by a signal, e.g. the out-of-memory killer); every batch "
+                "finished before it is journalled: rerun the same command to resume"
+            ) from None
+
+
+def _worker_chunk(chunk: list[dict], settings: dict, parent: int) -> list[dict]:
+    """``run_chunk`` in a loky worker, which first makes sure it dies with ``parent``.
+
+    A ``kill -9`` of the main process alone would otherwise leave the workers (and, through
+    them, loky's resource trackers) alive, waiting for work that never comes.  A daemon
+    thread polls the parent pid and ends the worker once the parent is gone.
+    """
+    global _watchdog
+    if _watchdog is None and parent != os.getpid():
+        _watchdog = threading.Thread(target=_exit_with_parent, args=(parent,), daemon=True)
+        _watchdog.start()
+    return run_chunk(chunk, settings)
+
+
+def _exit_with_parent(parent: int) -> None:
+    while os.getppid() == parent:
+        time.sleep(PARENT_POLL_S)
+    os._exit(1)  # the parent died: nothing here is worth keeping (results go through it)
 
 
 EXECUTORS: dict[str, type] = {"serial": SerialExecutor, "loky": LokyExecutor}

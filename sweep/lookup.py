@@ -54,6 +54,8 @@ def match_value(axis: str, text: str, values) -> int:
     if not math.isfinite(v):
         raise GridValueError(f"{axis}={text!r} is not a finite number")
     vals = [float(u) for u in values]
+    if not vals:
+        raise GridValueError(f"{axis}={text}: the store has no {axis} values yet (no branch has been stored)")
     exact = [k for k, u in enumerate(vals) if abs(u - v) <= 1e-9 * max(1.0, abs(u))]
     if len(exact) == 1:
         return exact[0]

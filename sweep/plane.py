@@ -410,9 +410,36 @@ def states_at(pl: Plane, i: int, j: int, branch_N: int | None = None) -> list[Sh
             notes.append("ground state")
         if bool(r["self_intersect"]):
             notes.append("self-intersecting")
+        if str(r.get("verify_status", "")) in UNCONFIRMED:
+            notes.append(f"not confirmed at 2× N_mode: {r['verify_status']}")
         out.append(
             ShowState(
                 row_params(r), state_x(r), int(r["N"]), {k: float(r[k]) for k in ENERGY_COLUMNS}, ", ".join(notes)
             )
         )
+    return out
+
+
+def admissible_ground(df):
+    """The branch table with the ground state taken among branches that do not self-intersect.
+
+    A self-intersecting curve is a minimum of the model's energy but not a physical filament
+    (the model has no self-avoidance).  This moves ``is_ground_state`` at every point to its
+    lowest-E branch whose curve does not cross itself; a point whose every branch crosses
+    itself is left without a ground state (drawn as "no minimum").
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        A branch table (columns i, j, E, self_intersect, is_ground_state).
+
+    Returns
+    -------
+    pandas.DataFrame
+        A copy, ``is_ground_state`` replaced (the ``branch`` ranks are left as stored).
+    """
+    out = df.copy()
+    ok = out[~out["self_intersect"].astype(bool)]
+    first = ok.sort_values(["i", "j", "E"], kind="stable").groupby(["i", "j"]).head(1).index
+    out["is_ground_state"] = out.index.isin(first)
     return out

@@ -310,7 +310,7 @@ def test_cli_flow_file_and_figure(tmp_path):
     from loopsweep.cli.plots.flow import plot_flow
 
     paths = plot_flow(str(out), str(tmp_path / "figs"))
-    assert len(paths) == 1 and paths[0].endswith(".png")
+    assert len(paths) == 1 and paths[0].endswith("-pde_solution.png")  # '-' as in a store's figure names
     with open(paths[0], "rb") as f:
         assert f.read(8) == b"\x89PNG\r\n\x1a\n"
 

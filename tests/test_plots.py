@@ -401,12 +401,15 @@ def test_flow_file_dispatch(tmp_path, monkeypatch):
 
     _flow_file(tmp_path / "f.parquet")
     calls = []
-    fake = lambda path, outdir, fmt: calls.append((path, outdir, fmt)) or [f"{outdir}/flow.{fmt}"]  # noqa: E731
+    fake = lambda path, outdir, fmt, dpi: calls.append((path, outdir, fmt, dpi)) or [f"{outdir}/flow.{fmt}"]  # noqa: E731
     monkeypatch.setattr(flow_figure, "plot_flow", fake)
     code, out, err = run(["plot", str(tmp_path / "f.parquet"), "-o", str(tmp_path / "o"), "--format", "pdf"])
     assert code == 0, err
-    assert calls == [(str(tmp_path / "f.parquet"), str(tmp_path / "o"), "pdf")]
+    assert calls == [(str(tmp_path / "f.parquet"), str(tmp_path / "o"), "pdf", 130)]  # the flow default
     assert out.strip() == f"{tmp_path / 'o'}/flow.pdf"
+    code, out, err = run(["plot", str(tmp_path / "f.parquet"), "-o", str(tmp_path / "o2"), "--dpi", "72"])
+    assert code == 0, err
+    assert calls[-1] == (str(tmp_path / "f.parquet"), str(tmp_path / "o2"), "png", 72)  # --dpi is honoured
 
 
 def test_grid_command_does_not_import_matplotlib():

@@ -22,12 +22,6 @@ _spec.loader.exec_module(soak)
 
 # Bad inputs that fail today, with the issue #10 item whose fix they wait for.
 FAILING = {
-    "solve kappa0=1e300": "8",
-    "solve nmode 1e5": "7",
-    "solve tol unattainable": "11",
-    "grid axis 1:inf:3": "8",
-    "grid 10^7 points": "7",
-    "gridfile coefficient 1e308": "8",
     "grid -o meta [1,2]": "6",
     "grid -o meta null": "6",
     "grid -o meta garbage": "6",
@@ -36,22 +30,8 @@ FAILING = {
     "plot meta [1,2]": "6",
     "plot meta null": "6",
     "plot meta garbage": "6",
-    "plot -o over foreign figure": "11",
-    "show states null": "5",
-    "show states 5": "5",
-    "show summary [1,2]": "5",
-    "show N abc": "5",
-    "show seed ['a']": "5",
-    "show coefficient 1e308": "8",
     "show --at meta [1,2]": "6",
     "show --at meta null": "6",
-    "show -o over foreign file": "11",
-    "flow states null": "5",
-    "flow states 5": "5",
-    "flow summary [1,2]": "5",
-    "flow N abc": "5",
-    "flow seed ['a']": "5",
-    "flow coefficient 1e308": "8",
     "flow --from meta [1,2]": "6",
     "flow --from meta null": "6",
 }
@@ -87,7 +67,6 @@ def test_random_kills_resume_to_the_reference_census(bench, kills):
         assert r["temps"] == [] and r["orphans"] == [], r["why"]
 
 
-@pytest.mark.xfail(strict=False, reason="issue #10 item 4 (joblib memmapping folders left in /dev/shm)")
 def test_random_kills_leave_nothing_in_shared_memory(kills):
     assert [r["shm"] for r in kills] == [[], []]
 

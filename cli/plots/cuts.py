@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...errors import FigureError
-from ...sweep.plane import LOG2_AXES, cut_axes, default_cuts, plane
+from ...sweep.plane import LOG2_AXES, UNCONFIRMED, cut_axes, default_cuts, plane
 from .style import AXIS_TEX, _mpl, fixed_text, n_color, num
 
 
@@ -20,6 +20,7 @@ class Cuts:
     across: str  # the axis held fixed in each panel
     values: list  # the fixed values, one panel each
     curves: dict  # panel value -> {N: (along values, E, is_ground)} (NaN where no such minimum)
+    unconfirmed: dict  # panel value -> {N: bool array}: the resolution check did not confirm it
 
 
 def energy_cuts(df, meta, cut_indices: list[int] | None = None) -> Cuts:
@@ -38,26 +39,47 @@ def energy_cuts(df, meta, cut_indices: list[int] | None = None) -> Cuts:
     n = len(idx)
     fig = Figure(figsize=(n * 2.55 + 0.6, 3.4), layout="constrained")
     axs = np.atleast_1d(fig.subplots(1, n, sharey=False))
-    curves = {}
+    curves, unconfirmed = {}, {}
+    has_verify = "verify_status" in df.columns
     m = float(pl.fixed.get("m", 1))
     for ax, k in zip(axs, idx, strict=True):
         sel = df[(df["i"] == k)] if along_is_y else df[(df["j"] == k)]
         pos = "j" if along_is_y else "i"
-        per_n = {}
+        per_n, per_n_unc = {}, {}
         for N in Ns:
             E = np.full(len(avals), np.nan)
             gs = np.zeros(len(avals), bool)
+            unc = np.zeros(len(avals), bool)
             s = sel[sel["N"] == N]
-            for p, e, g in zip(s[pos].to_numpy(), s["E"].to_numpy(), s["is_ground_state"].to_numpy(), strict=True):
+            vs = s["verify_status"].isin(UNCONFIRMED).to_numpy() if has_verify else np.zeros(len(s), bool)
+            for p, e, g, u in zip(
+                s[pos].to_numpy(), s["E"].to_numpy(), s["is_ground_state"].to_numpy(), vs, strict=True
+            ):
                 p = int(p)
                 if not (e >= E[p]):  # lowest E of that N at the point (NaN compares False)
                     E[p] = e
                     gs[p] = bool(g)
+                    unc[p] = bool(u)
             if np.any(np.isfinite(E)):
                 per_n[N] = (np.asarray(avals, float), E, gs)
+                per_n_unc[N] = unc
                 col = n_color(N)
                 ax.plot(avals, E, "-", color=col, lw=1.3, zorder=2, gid=f"cut N={N}")
                 fin = np.isfinite(E)
+                # a branch the resolution check did not confirm (a grid artifact): hollow grey
+                ax.plot(
+                    np.asarray(avals)[fin & unc],
+                    E[fin & unc],
+                    "o",
+                    ms=4,
+                    mfc="white",
+                    mec="0.6",
+                    mew=1.2,
+                    ls="none",
+                    zorder=3,
+                    gid=f"unconfirmed N={N}",
+                )
+                fin = fin & ~unc
                 ax.plot(
                     np.asarray(avals)[fin & ~gs],
                     E[fin & ~gs],
@@ -71,6 +93,7 @@ def energy_cuts(df, meta, cut_indices: list[int] | None = None) -> Cuts:
                 )
                 ax.plot(np.asarray(avals)[fin & gs], E[fin & gs], "o", ms=4, color=col, ls="none", zorder=3)
         curves[float(cvals[k])] = per_n
+        unconfirmed[float(cvals[k])] = per_n_unc
         if along == "C":
             k0 = float(cvals[k]) if across == "kappa0" else pl.fixed.get("kappa0")
             if k0:
@@ -88,6 +111,12 @@ def energy_cuts(df, meta, cut_indices: list[int] | None = None) -> Cuts:
         Line2D([], [], color="0.3", marker="o", mfc="white", ls="none", ms=4, label="local minimum"),
         Line2D([], [], color="0.3", marker="o", ls="none", ms=4, label="ground state"),
     ]
+    if any(u.any() for d in unconfirmed.values() for u in d.values()):
+        handles.append(
+            Line2D(
+                [], [], color="0.6", marker="o", mfc="white", ls="none", ms=4, label="not confirmed at 2× $N_{mode}$"
+            )
+        )
     if along == "C":
         handles.append(Line2D([], [], color="k", ls=":", label="$C^*=m/\\kappa_0$"))
     fig.legend(handles=handles, loc="outside lower center", ncols=min(len(handles), 7), frameon=False)
@@ -95,4 +124,4 @@ def energy_cuts(df, meta, cut_indices: list[int] | None = None) -> Cuts:
         f"Energy of each branch against ${AXIS_TEX.get(along, along)}$ (markers: local minima)\n" + fixed_text(pl),
         fontsize=9,
     )
-    return Cuts(fig, list(axs), along, across, [float(cvals[k]) for k in idx], curves)
+    return Cuts(fig, list(axs), along, across, [float(cvals[k]) for k in idx], curves, unconfirmed)

@@ -31,11 +31,23 @@ def _choose(ts: np.ndarray, n: int, must=()) -> list[int]:
     return sorted(idx)[: max(n, len(must))]
 
 
-def plot_flow(path: str, outdir: str, fmt: str = "png", inset_times=None, curves: int = 12) -> list[str]:
+DPI = 130  # default resolution of the flow figure (a store's figures default to 200)
+
+
+def figure_names(path: str, fmt: str = "png") -> list[str]:
+    """The file names ``plot_flow`` writes for the flow file ``path``: ``<stem>-pde_solution.<fmt>``."""
+    stem = os.path.splitext(os.path.basename(path))[0]
+    return [f"{stem}-pde_solution.{fmt}"]
+
+
+def plot_flow(
+    path: str, outdir: str, fmt: str = "png", inset_times=None, curves: int = 12, dpi: int = DPI
+) -> list[str]:
     """Draw Fig. PDE_solution for the flow file ``path`` into ``outdir``; returns the paths.
 
     inset_times: times for the inset shapes (nearest snapshots); default t = 0, the events,
-    the end, filled log-evenly to five.  curves: number of waterfall curves.
+    the end, filled log-evenly to five.  curves: number of waterfall curves; dpi: resolution
+    of png output.
     """
     import matplotlib
 
@@ -154,8 +166,7 @@ def plot_flow(path: str, outdir: str, fmt: str = "png", inset_times=None, curves
     h2, l2 = ax2.get_legend_handles_labels()
     ax.legend(h1 + h2, l1 + l2, fontsize=8, ncol=3, loc="lower left")
     os.makedirs(outdir, exist_ok=True)
-    stem = os.path.splitext(os.path.basename(path))[0]
-    out = os.path.join(outdir, f"{stem}_pde_solution.{fmt}")
-    fig.savefig(out, dpi=130)
+    out = os.path.join(outdir, figure_names(path, fmt)[0])
+    fig.savefig(out, dpi=dpi)
     plt.close(fig)
     return [out]

@@ -24,6 +24,11 @@ from .atomic import write_text
 
 FORMAT = "loopsweep-state"
 VERSION = 1
+# The largest |Fourier coefficient| a state file may hold.  Solved states have coefficients of
+# order 1-100 (h ≈ 1, κ ≈ m plus O(κ0·N) modes, c in [0, 1]); 1e6 leaves four orders of margin
+# and keeps every energy integral (squares and products of the fields) far from overflow.
+MAX_COEF = 1e6
+SUMMARY_NUMBERS = ("E", "E_bend", "E_well", "E_interface", "E_metric", "min_eig", "kkt", "max_residual", "wall_s")
 
 
 def write_states(path: str, states: list[dict]) -> None:
@@ -82,23 +87,69 @@ def read_states(path: str) -> list[dict]:
         raise StateFileError(f"{path}: not a loopsweep state file (format is {got!r})")
     if doc.get("version") != VERSION:
         raise StateFileError(f"{path}: state file version {doc.get('version')!r} is not supported (expected {VERSION})")
+    states = doc.get("states", [])
+    if not isinstance(states, list):
+        raise StateFileError(f"{path}: 'states' must be a list of states, got {_kind(states)}")
     out = []
-    for i, s in enumerate(doc.get("states", [])):
+    for i, s in enumerate(states):
+        if not isinstance(s, dict):
+            raise StateFileError(f"{path}: state {i} must be an object, got {_kind(s)}")
         try:
             p = Params.from_dict(s["params"])
             x = np.asarray(s["x"], float)
         except (KeyError, TypeError, ValueError) as e:
             raise StateFileError(f"{path}: state {i} is malformed ({e})") from None
+        if x.ndim != 1:
+            raise StateFileError(f"{path}: state {i}: 'x' must be a flat list of numbers")
         if not np.all(np.isfinite(x)):
             raise StateFileError(f"{path}: state {i} has non-finite coefficients")
+        big = float(np.max(np.abs(x), initial=0.0))
+        if big > MAX_COEF:
+            raise StateFileError(
+                f"{path}: state {i} has a coefficient of magnitude {big:.3g}, above {MAX_COEF:g}; "
+                "not a state loopsweep could have solved"
+            )
         if x.size != 3 * p.n_coef:
             raise StateFileError(
                 f"{path}: state {i} has {x.size} coefficients, expected {3 * p.n_coef} for nmode={p.nmode}"
             )
-        out.append({"params": p, "seed": s.get("seed", ""), "x": x, "summary": s.get("summary", {})})
+        seed = s.get("seed", "")
+        if not isinstance(seed, str):
+            raise StateFileError(f"{path}: state {i}: 'seed' must be a string, got {_kind(seed)}")
+        summary = s.get("summary", {})
+        if summary is None:
+            summary = {}
+        _check_summary(path, i, summary)
+        out.append({"params": p, "seed": seed, "x": x, "summary": summary})
     if not out:
         raise StateFileError(f"{path}: holds no states")
     return out
+
+
+def _kind(v) -> str:
+    return "null" if v is None else f"{type(v).__name__} {json.dumps(v)[:40]}"
+
+
+def _check_summary(path: str, i: int, summary) -> None:
+    """A state's summary: an object whose N is an integer and whose energies are numbers."""
+    if not isinstance(summary, dict):
+        raise StateFileError(f"{path}: state {i}: 'summary' must be an object, got {_kind(summary)}")
+    if "N" in summary:
+        n = summary["N"]
+        if isinstance(n, bool) or not isinstance(n, (int, float)) or not float(n).is_integer():
+            raise StateFileError(f"{path}: state {i}: summary N must be an integer, got {_kind(n)}")
+    for k in SUMMARY_NUMBERS:
+        v = summary.get(k)
+        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))):
+            raise StateFileError(f"{path}: state {i}: summary {k} must be a number, got {_kind(v)}")
+    for k in ("stable", "self_intersect", "under_resolved"):
+        v = summary.get(k)
+        if v is not None and not isinstance(v, bool):
+            raise StateFileError(f"{path}: state {i}: summary {k} must be true or false, got {_kind(v)}")
+    for k in ("status", "morphology"):
+        v = summary.get(k)
+        if v is not None and not isinstance(v, str):
+            raise StateFileError(f"{path}: state {i}: summary {k} must be a string, got {_kind(v)}")
 
 
 def _plain(d: dict) -> dict:

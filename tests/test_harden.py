@@ -1,0 +1,384 @@
+"""Issue #10 (items 4, 5, 7, 8, 11, 13, 14, 15): one line for every bad input, no leaked
+process or folder, honest exit codes, and figures that mark what is not a confirmed,
+physical minimum."""
+
+import json
+import os
+import resource
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+from clirun import run
+
+from loopsweep.cli import grid_cmd, options
+from loopsweep.cli.plots import energy_cuts
+from loopsweep.core.params import Params
+from loopsweep.errors import GridError, ParamError, RunError
+from loopsweep.sweep import plane as SP
+from loopsweep.sweep.census import Census
+from loopsweep.sweep.engine import Summary
+from loopsweep.sweep.grid import make_grid
+from loopsweep.sweep.io.store import read_results
+
+ROOT = Path(__file__).resolve().parents[1]
+LOOPSWEEP = [sys.executable, "-m", "loopsweep"]
+TINY = """[grid]
+x = "alpha"
+y = "C"
+name = "tiny"
+[axes]
+alpha = [1, 4]
+C = [0.3, 0.4, 0.5]
+[params]
+nmode = 16
+nx = 64
+"""
+SOLVE = ["solve", "--alpha", "4", "--C", "0.4", "--nmode", "8", "--nx", "32", "--seed", "circle"]
+
+
+def one_line(code, err, needle, status=2):
+    assert code == status, err
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1, err
+    assert "Traceback" not in err and "Warning" not in err
+    assert needle in lines[0], lines[0]
+
+
+# ---- item 5: malformed state files ----------------------------------------------------------
+@pytest.fixture(scope="module")
+def state_doc(tmp_path_factory):
+    path = tmp_path_factory.mktemp("state") / "s.json"
+    code, _, err = run([*SOLVE, "--save", str(path)])
+    assert code == 0, err
+    return json.loads(path.read_text())
+
+
+BAD_STATES = {
+    "states null": (lambda d: d.update(states=None), "'states' must be a list"),
+    "states 5": (lambda d: d.update(states=5), "'states' must be a list"),
+    "state not an object": (lambda d: d.update(states=[7]), "state 0 must be an object"),
+    "summary [1,2]": (lambda d: d["states"][0].update(summary=[1, 2]), "'summary' must be an object"),
+    "N abc": (lambda d: d["states"][0]["summary"].update(N="abc"), "summary N must be an integer"),
+    "E text": (lambda d: d["states"][0]["summary"].update(E="low"), "summary E must be a number"),
+    "seed list": (lambda d: d["states"][0].update(seed=["a"]), "'seed' must be a string"),
+    "coefficient 1e308": (lambda d: d["states"][0]["x"].__setitem__(1, 1e308), "above 1e+06"),
+    "x nested": (lambda d: d["states"][0].update(x=[[1.0]]), "flat list"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_STATES))
+@pytest.mark.parametrize("command", ["show", "flow"])
+def test_malformed_state_files_get_one_line(state_doc, tmp_path, case, command):
+    edit, needle = BAD_STATES[case]
+    doc = json.loads(json.dumps(state_doc))
+    edit(doc)
+    path = tmp_path / "bad.json"
+    path.write_text(json.dumps(doc))
+    args = ["show", str(path)] if command == "show" else ["flow", "--state", str(path), "-o", str(tmp_path / "f.pq")]
+    code, _, err = run(args)
+    one_line(code, err, needle)
+    assert sorted(os.listdir(tmp_path)) == ["bad.json"]  # nothing written
+
+
+# ---- items 7 and 8: sizes and magnitudes refused before anything runs -----------------------
+def test_huge_nmode_is_refused_with_its_memory_unless_allowed():
+    code, _, err = run(["solve", "--alpha", "4", "--C", "0.4", "--nmode", "100000", "--nx", "200002"])
+    one_line(code, err, "9·(2·100000+1)² doubles = 2.88 TB")  # 8 B · 9 · 200001² = 2.88e12 B
+    options.check_nmode(options.MAX_NMODE, False)  # the limit itself is accepted
+    options.check_nmode(10 * options.MAX_NMODE, True)  # and --allow-large lifts it
+
+
+def test_huge_grid_is_refused_with_memory_and_time_unless_allowed(tmp_path):
+    out = tmp_path / "o.parquet"
+    args = ["grid", "alpha", "C", "--alpha", "1:1024:10000:log", "--C", "0.05:0.95:1000", "-o", str(out), "-q"]
+    code, _, err = run(args)
+    one_line(code, err, "10,000,000 points, above 100,000")
+    assert "GB of memory" in err and " h on 2 job(s)" in err
+    assert not out.exists() and not Path(str(out) + ".journal").exists()
+    options.check_grid_size(options.MAX_GRID_POINTS, 32, 2, False)
+    with pytest.raises(GridError):
+        options.check_grid_size(options.MAX_GRID_POINTS + 1, 32, 2, False)
+    options.check_grid_size(10**7, 32, 2, True)
+
+
+def test_absurd_magnitudes_are_refused():
+    for name in ("alpha", "beta", "kappa0"):
+        with pytest.raises(ParamError, match="supported range"):
+            Params(**{name: 1e7})
+    Params(kappa0=-1e6, beta=1e6)  # the bound itself is accepted
+    code, _, err = run(["solve", "--alpha", "4", "--C", "0.4", "--kappa0", "1e300"])
+    one_line(code, err, "kappa0=1e+300 is beyond the supported range")
+
+
+def test_non_finite_axis_gives_one_line_and_no_runtime_warning(tmp_path):
+    # in a subprocess: a RuntimeWarning would be printed on stderr there (here pytest raises it)
+    p = subprocess.run(
+        [*LOOPSWEEP, "grid", "alpha", "C", "--alpha", "1:inf:3", "-o", str(tmp_path / "o.parquet")],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+    )
+    one_line(p.returncode, p.stderr, "values must be finite")
+    g = tmp_path / "g.toml"
+    g.write_text(TINY.replace("alpha = [1, 4]", 'alpha = "1:inf:3"'))
+    p = subprocess.run(
+        [*LOOPSWEEP, "grid", "--grid", str(g), "-o", str(tmp_path / "o.parquet")], capture_output=True, text=True
+    )
+    one_line(p.returncode, p.stderr, "values must be finite")
+
+
+# ---- item 11: no silent overwrite, honest exit codes -----------------------------------------
+@pytest.fixture(scope="module")
+def tiny_store(tmp_path_factory):
+    d = tmp_path_factory.mktemp("tiny")
+    (d / "t.toml").write_text(TINY)
+    code, _, err = run(["grid", "--grid", str(d / "t.toml"), "-o", str(d / "t.parquet"), "-q", "-j", "1"])
+    assert code == 0, err
+    return d / "t.parquet"
+
+
+def test_show_and_plot_refuse_existing_files_unless_forced(tiny_store, tmp_path):
+    mine = tmp_path / "mine.png"
+    mine.write_bytes(b"my picture")
+    code, _, err = run(["show", str(tiny_store), "--at", "alpha=4,C=0.4", "-o", str(mine)])
+    one_line(code, err, "exists; use --force")
+    assert mine.read_bytes() == b"my picture"
+    code, _, err = run(["show", str(tiny_store), "--at", "alpha=4,C=0.4", "-o", str(mine), "--force"])
+    assert code == 0, err and mine.read_bytes().startswith(b"\x89PNG")
+    fig = tmp_path / "t-phase_map.png"
+    fig.write_bytes(b"mine too")
+    code, _, err = run(["plot", str(tiny_store), "-o", str(tmp_path), "--only", "phase,cuts"])
+    one_line(code, err, "t-phase_map.png exists")
+    assert fig.read_bytes() == b"mine too" and not (tmp_path / "t-energy_cuts.png").exists()  # nothing drawn
+    code, _, err = run(["plot", str(tiny_store), "-o", str(tmp_path), "--only", "phase", "--force"])
+    assert code == 0, err
+    assert fig.read_bytes().startswith(b"\x89PNG")
+
+
+def test_show_warns_on_an_incomplete_store(tiny_store, tmp_path):
+    t = pq.read_table(tiny_store)
+    meta = json.loads(t.schema.metadata[b"loopsweep"])
+    meta["complete"] = False
+    inc = tmp_path / "inc.parquet"
+    pq.write_table(t.replace_schema_metadata({**t.schema.metadata, b"loopsweep": json.dumps(meta).encode()}), inc)
+    code, _, err = run(["show", str(inc), "--at", "alpha=4,C=0.4", "-o", str(tmp_path / "s.png")])
+    assert code == 0
+    assert err.count("warning") == 1 and "not complete" in err
+
+
+def test_solve_exits_1_when_every_seed_fails():
+    code, _, err = run([*SOLVE, "--tol", "1e-300"])  # a KKT residual no solve reaches: max_iter
+    assert code == 1
+    assert "every seed failed" in err
+
+
+def test_grid_exit_status_says_whether_it_fully_succeeded(tiny_store, monkeypatch):
+    def fake_run(failures, complete):
+        s = Summary()
+        s.complete, s.failures, s.passes, s.solves_per_pass = complete, failures, 2, [10, 3, 2]
+        s.failure_statuses = {"max_iter": failures} if failures else {}
+        return lambda self, **kw: s
+
+    base = ["grid", "--grid", str(tiny_store.parent / "t.toml"), "-o", str(tiny_store.parent / "x.parquet"), "-q"]
+    for failures, complete, want in ((0, True, 0), (1, True, 1), (0, False, 1)):
+        monkeypatch.setattr(grid_cmd.Sweep, "run", fake_run(failures, complete))
+        code, out, err = run([*base, "-j", "1"])
+        assert code == want, (failures, complete, err)
+        # the resolution check's solves are not a pass
+        assert "solves per pass: 10, 3; resolution check: 2 solves" in out
+
+
+# ---- item 4: signals, killed workers and main, full disk -------------------------------------
+def _session(sid: int) -> list[int]:
+    """Live pids of session ``sid`` (a run started with start_new_session: loky workers keep it)."""
+    out = []
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                stat = Path(f"/proc/{d}/stat").read_text()
+            except OSError:
+                continue
+            fields = stat.rsplit(")", 1)[1].split()
+            if int(fields[3]) == sid and fields[0] != "Z":
+                out.append(int(d))
+    return out
+
+
+def _children(pid: int) -> list[int]:
+    return [
+        p
+        for p in _session(pid)
+        if p != pid and Path(f"/proc/{p}/stat").read_text().rsplit(")", 1)[1].split()[1] == str(pid)
+    ]
+
+
+def _start_grid(tmp_path, jobs=2):
+    (tmp_path / "t.toml").write_text(TINY)
+    p = subprocess.Popen(
+        [*LOOPSWEEP, "grid", "--grid", "t.toml", "-o", "S.parquet", "-q", "-j", str(jobs)],
+        cwd=tmp_path,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
+    return p
+
+
+def _wait_for(pred, limit=120.0):
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < limit:
+        if pred():
+            return True
+        time.sleep(0.1)
+    return False
+
+
+def _shm(tmp_before):
+    return (
+        sorted(set(Path("/dev/shm").glob("joblib_memmapping_folder_*")) - tmp_before)
+        if Path("/dev/shm").exists()
+        else []
+    )
+
+
+@pytest.mark.parametrize("sig, status", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
+def test_sigterm_and_sigint_stop_cleanly_with_a_resume_hint(tmp_path, sig, status):
+    shm0 = set(Path("/dev/shm").glob("joblib_memmapping_folder_*"))
+    p = _start_grid(tmp_path)
+    assert _wait_for(lambda: len(_children(p.pid)) >= 2), "no workers started"
+    p.send_signal(sig)
+    _, err = p.communicate(timeout=120)
+    one_line(
+        p.returncode,
+        err.split("\n", 1)[1] if err.startswith("loopsweep grid: starting") else err,
+        "rerun the same command to resume",
+        status,
+    )
+    assert _wait_for(lambda: _session(p.pid) == [], 60), "processes of the run still alive"
+    assert _shm(shm0) == []
+    assert (
+        subprocess.run([*LOOPSWEEP, "grid", "--grid", "t.toml", "-o", "S.parquet", "-q"], cwd=tmp_path).returncode == 0
+    )
+
+
+def test_kill_9_of_the_main_process_only_takes_the_workers_with_it(tmp_path):
+    p = _start_grid(tmp_path)
+    assert _wait_for(lambda: len(_children(p.pid)) >= 2), "no workers started"
+    os.kill(p.pid, signal.SIGKILL)
+    p.communicate(timeout=60)
+    # the workers notice within PARENT_POLL_S, and loky's resource trackers end when they do;
+    # 60 s is a generous bound on a loaded machine, not a timing claim
+    assert _wait_for(lambda: _session(p.pid) == [], 60), [
+        Path(f"/proc/{q}/cmdline").read_text() for q in _session(p.pid)
+    ]
+
+
+def test_a_killed_worker_gives_one_line_and_the_run_resumes(tmp_path):
+    p = _start_grid(tmp_path)
+    assert _wait_for(lambda: len(_children(p.pid)) >= 2 and any((tmp_path / "S.parquet.journal").glob("*.parquet")))
+    workers = [q for q in _children(p.pid) if "popen_loky" in Path(f"/proc/{q}/cmdline").read_text()]
+    assert workers
+    os.kill(workers[0], signal.SIGKILL)
+    _, err = p.communicate(timeout=120)
+    if p.returncode == 0:  # the worker was idle at the end of the run: nothing was lost either
+        return
+    err = err.split("\n", 1)[1]
+    one_line(p.returncode, err, "a worker process died", 1)
+    assert (
+        subprocess.run([*LOOPSWEEP, "grid", "--grid", "t.toml", "-o", "S.parquet", "-q"], cwd=tmp_path).returncode == 0
+    )
+
+
+def test_full_disk_gives_one_line(tmp_path):
+    def limit():
+        resource.setrlimit(resource.RLIMIT_FSIZE, (30 * 1024, 30 * 1024))  # `ulimit -f 30`
+
+    (tmp_path / "t.toml").write_text(TINY)
+    p = subprocess.run(
+        [*LOOPSWEEP, "grid", "--grid", "t.toml", "-o", "S.parquet", "-q", "-j", "1"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        preexec_fn=limit,
+    )
+    err = p.stderr.split("\n", 1)[1] if p.stderr.startswith("loopsweep grid: starting") else p.stderr
+    one_line(p.returncode, err, "rerun the same command", 1)
+    assert (
+        subprocess.run(
+            [*LOOPSWEEP, "grid", "--grid", "t.toml", "-o", "S.parquet", "-q", "-j", "1"], cwd=tmp_path
+        ).returncode
+        == 0
+    )
+
+
+def test_run_error_is_exit_1_not_bad_input():
+    assert RunError("x").exit_code == 1
+
+
+# ---- items 13 and 14: unconfirmed and self-intersecting branches are marked --------------------
+def test_unconfirmed_branches_are_marked_in_cuts_and_show(tiny_store):
+    df, meta = read_results(tiny_store)
+    df = df.copy()
+    df["verify_status"] = "confirmed"
+    k = int(np.flatnonzero(df["N"] == df["N"].max())[0])
+    df.loc[k, "verify_status"] = "moved"
+    res = energy_cuts(df, meta, [int(df.loc[k, "i"])])
+    (panel,) = res.unconfirmed.values()
+    assert panel[int(df.loc[k, "N"])][int(df.loc[k, "j"])]
+    assert sum(u.sum() for u in panel.values()) == 1  # only that one
+    pl = SP.plane(df, meta)
+    notes = [s.note for s in SP.states_at(pl, int(df.loc[k, "i"]), int(df.loc[k, "j"]))]
+    assert sum("not confirmed at 2× N_mode: moved" in n for n in notes) == 1
+
+
+def test_solve_notes_a_weakly_stable_minimum():
+    # the N = 6 polygon at the Table 1 point, N_mode = 32: min_eig ≈ 2.6e-3 < 0.05 (README)
+    code, out, err = run(["solve", "--alpha", "1024", "--C", "0.43", "--convention", "table", "--seed", "polygon"])
+    assert code == 0
+    assert "N=6 minimum is only weakly stable" in err and "--nmode 64 --nx 256" in err
+
+
+def test_admissible_ground_state_skips_self_intersecting_branches(tiny_store, tmp_path):
+    df, meta = read_results(tiny_store)
+    df = df.copy()
+    two = df.groupby(["i", "j"]).filter(lambda g: len(g) >= 2)
+    i, j = int(two.iloc[0]["i"]), int(two.iloc[0]["j"])
+    at = (df["i"] == i) & (df["j"] == j)
+    g0 = df.index[at & df["is_ground_state"]][0]
+    df.loc[g0, "self_intersect"] = True
+    adm = SP.admissible_ground(df)
+    new = adm[at & adm["is_ground_state"]]
+    assert len(new) == 1 and new.index[0] != g0
+    assert new.iloc[0]["E"] == df[at & ~df["self_intersect"]]["E"].min()
+    clean = ~at & ~df.groupby(["i", "j"])["self_intersect"].transform("any")  # points left as they were
+    assert (adm.loc[clean, "is_ground_state"] == df.loc[clean, "is_ground_state"]).all()
+    code, out, err = run(["plot", str(tiny_store), "-o", str(tmp_path), "--only", "phase", "--admissible"])
+    assert code == 0, err
+
+
+# ---- item 15: README, grids, .gitignore, the summary and the ground-state table ---------------
+def test_readme_grid_examples_write_distinct_files_and_match_the_grid_files():
+    text = (ROOT / "README.md").read_text()
+    block = text.split("## `loopsweep grid`", 1)[1].split("```", 2)[1]
+    outs = [line.split(" -o ")[1].split()[0] for line in block.splitlines() if line.startswith("loopsweep grid")]
+    assert len(outs) == 4 and len(set(outs)) == 4
+    assert "--grid k0C_alpha64" in block
+    head = (ROOT / "grids" / "alphaC_eps015.toml").read_text().split("[grid]")[0]
+    assert "0.05" not in head and "ε = 0.15" in head
+    assert "*.parquet.journal/" in (ROOT / ".gitignore").read_text().split()
+
+
+def test_ground_state_table_columns_line_up():
+    g = make_grid("alpha", "C", {"alpha": [1, 16, 1024], "C": [0.3, 0.4]}, {"nmode": 8, "nx": 32})
+    lines = Census(g).ground_map().splitlines()[1:]
+    widths = {len(line.rstrip()) for line in lines[:-1]}
+    assert len(widths) == 1  # every row of cells equally long
+    labels = lines[-1].split("   (")[0]
+    assert len(labels.rstrip()) == widths.pop()  # the α labels end where the cells end
