@@ -97,7 +97,7 @@ def solve(seeds, solver, tol, as_json, save, force, allow_large, **kw):
     else:
         click.echo(_table(p, rows, solver))
     for r in rows:
-        if r["under_resolved"]:
+        if r["under_resolved"] and r["status"] == "converged":  # a failed solve's state means nothing
             click.echo(
                 f"loopsweep: warning: seed {r['seed']}: under-resolved at nmode={p.nmode} "
                 "(coefficients do not decay); rerun with a larger --nmode",

@@ -17,7 +17,7 @@ import pytest
 from clirun import run
 
 from loopsweep.cli import grid_cmd, options
-from loopsweep.cli.plots import energy_cuts
+from loopsweep.cli.plots import branch_census, energy_cuts
 from loopsweep.core.params import Params
 from loopsweep.errors import GridError, ParamError, RunError
 from loopsweep.sweep import plane as SP
@@ -382,3 +382,18 @@ def test_ground_state_table_columns_line_up():
     assert len(widths) == 1  # every row of cells equally long
     labels = lines[-1].split("   (")[0]
     assert len(labels.rstrip()) == widths.pop()  # the α labels end where the cells end
+
+
+def test_census_figure_marks_self_intersecting_branches(tiny_store):
+    df, meta = read_results(tiny_store)
+    df = df.copy()
+    df["self_intersect"] = False
+    r = df.iloc[0]
+    at = (df["i"] == r["i"]) & (df["j"] == r["j"]) & (df["N"] == r["N"])
+    df.loc[at, "self_intersect"] = True
+    res = branch_census(df, meta)
+    N = int(r["N"])
+    assert res.crossed[N][int(r["i"]), int(r["j"])] and res.crossed[N].sum() == 1
+    assert sum(X.sum() for X in res.crossed.values()) == 1
+    drawn = [ln for ax in res.axes.values() for ln in ax.lines if (ln.get_gid() or "").startswith("crossed")]
+    assert len(drawn) == 1
