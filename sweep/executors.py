@@ -26,7 +26,7 @@ from .tasks import run_chunk
 
 # how often a loky worker checks that the process that started it is still alive
 PARENT_POLL_S = 0.5
-_watchdog: threading.Thread | None = None  # per worker process: started on its first chunk
+_watchdog: threading.Thread | None = None  # per worker process: started by its initializer
 
 
 class Executor(Protocol):
@@ -103,13 +103,16 @@ class LokyExecutor:
         # joblib is imported here, not at the top: a serial run (and every command but
         # `grid -j N`) never pays for it (≈0.1 s)
         from joblib import Parallel
+        from joblib.parallel import LokyBackend
 
         # max_nbytes=None: no array is ever memory-mapped (batches are a few kB), and an explicit
         # temp_folder keeps joblib from creating its memmapping folder in /dev/shm up front,
-        # which a kill -9 of the whole run would leave behind
+        # which a kill -9 of the whole run would leave behind.  Every worker, from its start,
+        # ends itself once this process is gone (_watch_parent)
+        backend = LokyBackend(initializer=_watch_parent, initargs=(os.getpid(),))
         self._par = Parallel(
             n_jobs=self.jobs,
-            backend="loky",
+            backend=backend,
             return_as="generator_unordered",
             batch_size=1,
             pre_dispatch="2*n_jobs",
@@ -132,9 +135,8 @@ class LokyExecutor:
         from joblib import delayed  # lazy, as above
         from joblib.externals.loky.process_executor import TerminatedWorkerError  # lazy, as above
 
-        parent = os.getpid()
         try:
-            yield from self._par(delayed(_worker_chunk)(c, settings, parent) for c in chunks)
+            yield from self._par(delayed(run_chunk)(c, settings) for c in chunks)
         except TerminatedWorkerError:
             raise RunError(
                 "a worker process died (killed by a signal, e.g. the out-of-memory killer); every batch "
@@ -142,18 +144,22 @@ class LokyExecutor:
             ) from None
 
 
-def _worker_chunk(chunk: list[dict], settings: dict, parent: int) -> list[dict]:
-    """``run_chunk`` in a loky worker, which first makes sure it dies with ``parent``.
+def _watch_parent(parent: int) -> None:
+    """Loky worker initializer: a daemon thread that ends the worker once ``parent`` is gone.
 
     A ``kill -9`` of the main process alone would otherwise leave the workers (and, through
-    them, loky's resource trackers) alive, waiting for work that never comes.  A daemon
-    thread polls the parent pid and ends the worker once the parent is gone.
+    them, loky's resource trackers, which end when their last client does) alive, waiting
+    for work that never comes.
+
+    Parameters
+    ----------
+    parent : int
+        The pid of the process that owns the pool.
     """
     global _watchdog
     if _watchdog is None and parent != os.getpid():
         _watchdog = threading.Thread(target=_exit_with_parent, args=(parent,), daemon=True)
         _watchdog.start()
-    return run_chunk(chunk, settings)
 
 
 def _exit_with_parent(parent: int) -> None:

@@ -2,6 +2,7 @@
 process or folder, honest exit codes, and figures that mark what is not a confirmed,
 physical minimum."""
 
+import contextlib
 import json
 import os
 import resource
@@ -218,7 +219,22 @@ def _children(pid: int) -> list[int]:
     ]
 
 
-def _start_grid(tmp_path, jobs=2):
+@pytest.fixture
+def started():
+    """Runs started by a test; whatever a failing test leaves running is killed and reaped."""
+    procs = []
+    yield procs
+    for p in procs:
+        if p.poll() is None:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(p.pid, signal.SIGKILL)
+        p.communicate()
+        for q in _session(p.pid):
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(q, signal.SIGKILL)
+
+
+def _start_grid(tmp_path, started, jobs=2):
     (tmp_path / "t.toml").write_text(TINY)
     p = subprocess.Popen(
         [*LOOPSWEEP, "grid", "--grid", "t.toml", "-o", "S.parquet", "-q", "-j", str(jobs)],
@@ -228,6 +244,7 @@ def _start_grid(tmp_path, jobs=2):
         text=True,
         start_new_session=True,
     )
+    started.append(p)
     return p
 
 
@@ -249,9 +266,9 @@ def _shm(tmp_before):
 
 
 @pytest.mark.parametrize("sig, status", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
-def test_sigterm_and_sigint_stop_cleanly_with_a_resume_hint(tmp_path, sig, status):
+def test_sigterm_and_sigint_stop_cleanly_with_a_resume_hint(tmp_path, started, sig, status):
     shm0 = set(Path("/dev/shm").glob("joblib_memmapping_folder_*"))
-    p = _start_grid(tmp_path)
+    p = _start_grid(tmp_path, started)
     assert _wait_for(lambda: len(_children(p.pid)) >= 2), "no workers started"
     p.send_signal(sig)
     _, err = p.communicate(timeout=120)
@@ -268,8 +285,8 @@ def test_sigterm_and_sigint_stop_cleanly_with_a_resume_hint(tmp_path, sig, statu
     )
 
 
-def test_kill_9_of_the_main_process_only_takes_the_workers_with_it(tmp_path):
-    p = _start_grid(tmp_path)
+def test_kill_9_of_the_main_process_only_takes_the_workers_with_it(tmp_path, started):
+    p = _start_grid(tmp_path, started)
     assert _wait_for(lambda: len(_children(p.pid)) >= 2), "no workers started"
     os.kill(p.pid, signal.SIGKILL)
     p.communicate(timeout=60)
@@ -280,8 +297,8 @@ def test_kill_9_of_the_main_process_only_takes_the_workers_with_it(tmp_path):
     ]
 
 
-def test_a_killed_worker_gives_one_line_and_the_run_resumes(tmp_path):
-    p = _start_grid(tmp_path)
+def test_a_killed_worker_gives_one_line_and_the_run_resumes(tmp_path, started):
+    p = _start_grid(tmp_path, started)
     assert _wait_for(lambda: len(_children(p.pid)) >= 2 and any((tmp_path / "S.parquet.journal").glob("*.parquet")))
     workers = [q for q in _children(p.pid) if "popen_loky" in Path(f"/proc/{q}/cmdline").read_text()]
     assert workers
