@@ -14,10 +14,19 @@ and ``map`` here, and one entry in ``EXECUTORS``.
 
 from __future__ import annotations
 
+import os
+import tempfile
+import threading
+import time
 from collections.abc import Iterator
 from typing import Protocol
 
+from ..errors import RunError
 from .tasks import run_chunk
+
+# how often a loky worker checks that the process that started it is still alive
+PARENT_POLL_S = 0.5
+_watchdog: threading.Thread | None = None  # per worker process: started by its initializer
 
 
 class Executor(Protocol):
@@ -94,9 +103,21 @@ class LokyExecutor:
         # joblib is imported here, not at the top: a serial run (and every command but
         # `grid -j N`) never pays for it (≈0.1 s)
         from joblib import Parallel
+        from joblib.parallel import LokyBackend
 
+        # max_nbytes=None: no array is ever memory-mapped (batches are a few kB), and an explicit
+        # temp_folder keeps joblib from creating its memmapping folder in /dev/shm up front,
+        # which a kill -9 of the whole run would leave behind.  Every worker, from its start,
+        # ends itself once this process is gone (_watch_parent)
+        backend = LokyBackend(initializer=_watch_parent, initargs=(os.getpid(),))
         self._par = Parallel(
-            n_jobs=self.jobs, backend="loky", return_as="generator_unordered", batch_size=1, pre_dispatch="2*n_jobs"
+            n_jobs=self.jobs,
+            backend=backend,
+            return_as="generator_unordered",
+            batch_size=1,
+            pre_dispatch="2*n_jobs",
+            max_nbytes=None,
+            temp_folder=tempfile.gettempdir(),
         )
         self._par.__enter__()
         return self
@@ -112,8 +133,39 @@ class LokyExecutor:
         if not chunks:
             return
         from joblib import delayed  # lazy, as above
+        from joblib.externals.loky.process_executor import TerminatedWorkerError  # lazy, as above
 
-        yield from self._par(delayed(run_chunk)(c, settings) for c in chunks)
+        try:
+            yield from self._par(delayed(run_chunk)(c, settings) for c in chunks)
+        except TerminatedWorkerError:
+            raise RunError(
+                "a worker process died (killed by a signal, e.g. the out-of-memory killer); every batch "
+                "finished before it is journalled: rerun the same command to resume"
+            ) from None
+
+
+def _watch_parent(parent: int) -> None:
+    """Loky worker initializer: a daemon thread that ends the worker once ``parent`` is gone.
+
+    A ``kill -9`` of the main process alone would otherwise leave the workers (and, through
+    them, loky's resource trackers, which end when their last client does) alive, waiting
+    for work that never comes.
+
+    Parameters
+    ----------
+    parent : int
+        The pid of the process that owns the pool.
+    """
+    global _watchdog
+    if _watchdog is None and parent != os.getpid():
+        _watchdog = threading.Thread(target=_exit_with_parent, args=(parent,), daemon=True)
+        _watchdog.start()
+
+
+def _exit_with_parent(parent: int) -> None:
+    while os.getppid() == parent:
+        time.sleep(PARENT_POLL_S)
+    os._exit(1)  # the parent died: nothing here is worth keeping (results go through it)
 
 
 EXECUTORS: dict[str, type] = {"serial": SerialExecutor, "loky": LokyExecutor}
