@@ -47,3 +47,8 @@ class FigureError(LoopsweepError):
 
 class OutputError(LoopsweepError):
     """An output path that cannot be written without overwriting or losing something."""
+
+
+class ExecutorError(LoopsweepError):
+    """An executor back end that cannot start: dask.distributed not installed, a scheduler
+    that cannot be reached."""

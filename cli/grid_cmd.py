@@ -76,9 +76,23 @@ def _axis_option(name, help_):
     help="the results store (a rerun of the same command resumes it)",
 )
 @click.option("-j", "--jobs", type=int, default=2, show_default=True, help="worker processes")
+@click.option(
+    "--backend",
+    type=click.Choice(["loky", "dask"]),
+    default="loky",
+    show_default=True,
+    help="where solves run: loky processes on this machine, or a dask cluster (see README)",
+)
+@click.option(
+    "--scheduler",
+    default=None,
+    metavar="ADDRESS",
+    help="dask scheduler to use, e.g. tcp://10.0.0.5:8786  "
+    "[default: $DASK_SCHEDULER_ADDRESS, else a local cluster of --jobs workers]",
+)
 @click.option("-q", "--quiet", is_flag=True, help="no progress bars")
 @click.pass_context
-def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, **opts):
+def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, backend, scheduler, **opts):
     """Map every metastable branch over a plane of two parameters X, Y.
 
     X and Y are two of alpha, C, kappa0, eps, beta.  Every point starts from the default
@@ -98,6 +112,8 @@ def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, **opts):
     """
     if jobs < 1:
         raise GridError(f"--jobs must be >= 1, got {jobs}")
+    if scheduler is not None and backend != "dask":
+        raise GridError("--scheduler needs --backend dask")
     file_spec = {"axes": {}, "params": {}, "sweep": {}, "name": ""}
     if grid_file is not None:
         file_spec = read_grid_file(resolve_grid_path(grid_file))
@@ -146,6 +162,13 @@ def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, **opts):
     if opts.get("max_passes") is not None:
         sweep["max_passes"] = opts["max_passes"]
     g = make_grid(x_axis, y_axis, axes, params, sweep, name=file_spec.get("name", ""))
+    if backend == "dask":
+        executor = make_executor("dask", jobs, scheduler=scheduler)
+        Store(output).check(g.config())  # a refused -o is refused before any cluster starts
+        executor.check()  # dask missing, or no scheduler there: refused before the store is touched
+        where = executor.describe()
+    else:
+        executor, where = make_executor("auto", jobs), f"{jobs} job(s)"
 
     with Store(output).open(g.config(), g.config_hash()) as st:
         if st.finished:
@@ -159,12 +182,12 @@ def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, **opts):
         nx, ny = g.shape
         click.echo(
             f"loopsweep grid: {'resuming' if st.resuming else 'starting'} {g.x_axis} × {g.y_axis} = "
-            f"{nx} × {ny} points, nmode={g.base.nmode}, convention={g.base.convention}, {jobs} job(s) "
+            f"{nx} × {ny} points, nmode={g.base.nmode}, convention={g.base.convention}, {where} "
             f"-> {output}",
             err=True,
         )
         try:
-            summ = Sweep(g, st.store, executor=make_executor("auto", jobs), progress=None if quiet else _Bar).run(
+            summ = Sweep(g, st.store, executor=executor, progress=None if quiet else _Bar).run(
                 started=(st.meta or {}).get("started"), journal=st.attempts
             )
         except KeyboardInterrupt:

@@ -2,22 +2,32 @@
 
     SerialExecutor   in this process, one batch after another
     LokyExecutor     joblib's loky process pool
+    DaskExecutor     a dask.distributed cluster: a scheduler given by address, or a
+                     LocalCluster of ``jobs`` single-threaded worker processes
 
-Workers inherit the parent's environment, where the CLI has pinned BLAS to one thread
+Loky workers inherit the parent's environment, where the CLI has pinned BLAS to one thread
 (OPENBLAS_NUM_THREADS=1 etc.) before numpy loaded; loky additionally caps inner thread
-pools at cpu_count // n_jobs.  Batches come back as they finish (unordered); the engine
-merges them in a fixed order, so scheduling never changes a result.
+pools at cpu_count // n_jobs.  Dask workers may run anywhere, so each pins its own BLAS
+(``pin_blas``) before its first batch.  Batches come back as they finish (unordered); the
+engine merges them in a fixed order, so scheduling never changes a result.  Only the driver
+(the engine) writes the journal and the store: workers need no shared filesystem.
 
-A new executor (say dask.distributed) is a class with ``jobs``, ``__enter__``/``__exit__``
-and ``map`` here, and one entry in ``EXECUTORS``.
+A new executor is a class with ``jobs``, ``__enter__``/``__exit__`` and ``map`` here, and
+one entry in ``EXECUTORS``.
 """
 
 from __future__ import annotations
 
+import asyncio
+import logging
+import os
 from collections.abc import Iterator
 from typing import Protocol
 
+from ..errors import ExecutorError
 from .tasks import run_chunk
+
+BLAS_THREAD_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
 
 class Executor(Protocol):
@@ -116,10 +126,196 @@ class LokyExecutor:
         yield from self._par(delayed(run_chunk)(c, settings) for c in chunks)
 
 
-EXECUTORS: dict[str, type] = {"serial": SerialExecutor, "loky": LokyExecutor}
+_PINNED = False  # this process has pinned its BLAS (a dask worker, after its first batch)
 
 
-def make_executor(name: str = "auto", jobs: int = 1) -> Executor:
+def pin_blas() -> bool:
+    """Pin the BLAS of this process to one thread (a dask worker's, before it solves).
+
+    Problems of this size (≈200 unknowns) run several times slower with threaded BLAS.  The
+    environment variables reach libraries loaded later and child processes; threadpoolctl
+    (in the ``cluster`` extra) limits the libraries already loaded — numpy's and scipy's
+    are, since this module imports the solver.
+
+    Returns
+    -------
+    bool
+        True if threadpoolctl applied the limit, False if only the environment was set.
+    """
+    global _PINNED
+    for var in BLAS_THREAD_VARS:
+        os.environ[var] = "1"
+    try:
+        # lazy: only dask workers pin at run time (the CLI pins through the environment)
+        from threadpoolctl import threadpool_limits
+    except ImportError:
+        _PINNED = True
+        return False
+    threadpool_limits(limits=1)
+    _PINNED = True
+    return True
+
+
+def run_chunk_pinned(chunk: list[dict], settings: dict) -> list[dict]:
+    """``sweep.tasks.run_chunk`` after pinning this process's BLAS once (the dask task).
+
+    Parameters
+    ----------
+    chunk : list of dict
+        Task dicts.
+    settings : dict
+        Solver settings.
+
+    Returns
+    -------
+    list of dict
+        One attempt row per task.
+    """
+    if not _PINNED:
+        pin_blas()
+    return run_chunk(chunk, settings)
+
+
+def _distributed():
+    """``(Client, LocalCluster)`` of dask.distributed, or a one-line error if it is missing."""
+    try:
+        # lazy: dask.distributed is optional (the `cluster` extra) and takes ~1 s to import
+        from distributed import Client, LocalCluster
+    except ImportError:
+        raise ExecutorError(
+            "--backend dask needs dask.distributed, which is not installed: pip install 'loopsweep[cluster]'"
+        ) from None
+    return Client, LocalCluster
+
+
+async def _handshake(address: str, timeout: float) -> None:
+    """Open and close one dask comm to ``address`` (its handshake proves a dask peer)."""
+    from distributed.comm import connect  # lazy, as above
+
+    comm = await connect(address, timeout=timeout)
+    await comm.close()
+
+
+class DaskExecutor:
+    """Batches on a dask.distributed cluster, each submitted as one task, results as they finish.
+
+    With a scheduler address (``scheduler``, else the environment's
+    ``DASK_SCHEDULER_ADDRESS``) it connects to that cluster and ``jobs`` becomes the number
+    of worker threads there (``jobs`` as given if it has no worker yet); with neither it
+    starts a ``distributed.LocalCluster`` of ``jobs`` worker processes, one thread each, and
+    stops it on leaving.  Workers must have the same loopsweep installed; they need no shared
+    filesystem, since every result comes back to this process, which alone writes.
+    ``check()`` fails early (before any file is touched) on what entering would fail on.
+
+    Parameters
+    ----------
+    jobs : int
+        Local worker processes (at least 1); sizes the batches.
+    scheduler : str, optional
+        A scheduler address such as ``tcp://10.0.0.5:8786``.
+    timeout : float
+        Seconds to wait for the scheduler before giving up.
+
+    Raises
+    ------
+    ExecutorError
+        On entering: dask.distributed is not installed, or the scheduler cannot be reached.
+    """
+
+    def __init__(self, jobs: int = 2, scheduler: str | None = None, timeout: float = 5.0):
+        self.jobs = max(1, int(jobs))
+        self.scheduler = scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS") or None
+        self.timeout = timeout
+        self.client = None
+        self._cluster = None
+
+    def describe(self) -> str:
+        """Where the batches run, for a progress line."""
+        if self.scheduler:
+            return f"dask scheduler {self.scheduler}"
+        return f"dask local cluster of {self.jobs} worker(s)"
+
+    def check(self) -> None:
+        """Fail before any work: dask.distributed is importable and the scheduler, if one is
+        named, answers within ``timeout`` (the connection is closed again).
+
+        Raises
+        ------
+        ExecutorError
+            As on entering.
+        """
+        _distributed()
+        if self.scheduler:
+            self._client_at(self.scheduler).close()
+
+    def _client_at(self, address: str):
+        """A client of the scheduler at ``address``, after a bare handshake with it: a
+        ``Client`` that fails to connect blocks for 2 × timeout more when it is collected."""
+        Client, _ = _distributed()
+        try:
+            asyncio.run(_handshake(address, self.timeout))
+        except Exception as e:  # refused, timed out, a malformed address, or no dask peer there
+            known = isinstance(e, (OSError, TimeoutError, ValueError)) and str(e)
+            msg = str(e).splitlines()[0][:120] if known else "no dask scheduler answers there"
+            raise ExecutorError(f"cannot reach the dask scheduler at {address} ({msg})") from None
+        return Client(address, timeout=self.timeout, set_as_default=False)
+
+    def __enter__(self) -> DaskExecutor:
+        Client, LocalCluster = _distributed()
+        try:
+            if self.scheduler:
+                self.client = self._client_at(self.scheduler)
+                threads = sum(self.client.nthreads().values())
+                if threads:
+                    self.jobs = threads
+            else:
+                self._cluster = LocalCluster(
+                    n_workers=self.jobs,
+                    threads_per_worker=1,
+                    processes=True,
+                    dashboard_address=None,
+                    # its bare HTTP server on a free local port: the default 8787 may be taken
+                    # (a warning), and this cluster serves no one else
+                    scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
+                    silence_logs=logging.ERROR,  # no shutdown chatter ("still alive after 4 s, killing")
+                )
+                self.client = Client(self._cluster, set_as_default=False)
+        except BaseException:
+            self._close()
+            raise
+        return self
+
+    def __exit__(self, *exc) -> bool:
+        self._close()
+        return False
+
+    def _close(self) -> None:
+        client, cluster = self.client, self._cluster
+        self.client = self._cluster = None
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
+
+    def map(self, chunks: list[list[dict]], settings: dict) -> Iterator[list[dict]]:
+        """See ``Executor.map``: every chunk submitted at once, yielded as it completes, so a
+        slow batch holds back only the end of its own pass."""
+        if not chunks:
+            return
+        from distributed import as_completed  # lazy, as above
+
+        futures = [self.client.submit(run_chunk_pinned, c, settings, pure=False) for c in chunks]
+        try:
+            for fut in as_completed(futures, loop=self.client.loop):
+                yield fut.result()
+        finally:
+            self.client.cancel([f for f in futures if not f.done()])
+
+
+EXECUTORS: dict[str, type] = {"serial": SerialExecutor, "loky": LokyExecutor, "dask": DaskExecutor}
+
+
+def make_executor(name: str = "auto", jobs: int = 1, **options) -> Executor:
     """An executor by name.
 
     Parameters
@@ -128,6 +324,8 @@ def make_executor(name: str = "auto", jobs: int = 1) -> Executor:
         A key of ``EXECUTORS``, or "auto": serial for one job, loky for more.
     jobs : int
         Batches at once.
+    **options
+        Passed to the executor's class (``scheduler=`` for dask).
 
     Returns
     -------
@@ -138,4 +336,4 @@ def make_executor(name: str = "auto", jobs: int = 1) -> Executor:
         name = "serial" if jobs <= 1 else "loky"
     if name not in EXECUTORS:
         raise ValueError(f"unknown executor {name!r}; choose from auto, {', '.join(EXECUTORS)}")
-    return EXECUTORS[name](jobs)
+    return EXECUTORS[name](jobs, **options)

@@ -25,6 +25,7 @@ LAZY_ALLOWED = {
     "joblib": "optional/heavy executor backends, imported when the executor starts",
     "dask": "optional/heavy executor backends, imported when the executor starts",
     "distributed": "optional/heavy executor backends, imported when the executor starts",
+    "threadpoolctl": "dask workers pin their BLAS at run time; the driver pins through the environment",
 }
 # modules whose function-body imports are being removed on the core/ and sweep/ branches of
 # the same issue; strict, so that each entry fails (XPASS) as soon as its module is clean
