@@ -1,0 +1,70 @@
+"""``loopsweep info``: what a results store holds, in a few lines (or JSON)."""
+
+from __future__ import annotations
+
+import json
+
+import click
+
+from ..sweep.io.info import store_info
+from .app import cli
+
+
+@cli.command()
+@click.argument("store", metavar="STORE", type=click.Path(dir_okay=True))
+@click.option("--json", "as_json", is_flag=True, help="the same as one JSON object")
+def info(store, as_json):
+    """What the results store STORE holds: its configuration, how far the run got, the
+    branches by N, failures by status, the resolution check, versions and times.
+
+    \b
+    Examples:
+      loopsweep info demo.parquet
+      loopsweep info demo.parquet --json | jq .branches_by_N
+    """
+    d = store_info(store)
+    click.echo(json.dumps(d, indent=1, sort_keys=True) if as_json else "\n".join(format_info(d)))
+    return 0
+
+
+def _g(v) -> str:
+    return f"{v:g}" if isinstance(v, float) else str(v)
+
+
+def _by(d: dict, prefix: str = "", sep: str = ": ") -> str:
+    return ", ".join(f"{prefix}{k}{sep}{v}" for k, v in d.items()) or "none"
+
+
+def format_info(d: dict) -> list[str]:
+    """The text of ``loopsweep info`` from ``store_info``'s dict, one line per topic."""
+    (xa, ya), fixed, sw = d["axes"], dict(d["fixed"]), d["sweep"]
+    conv, nmode, nx = fixed.pop("convention", "?"), fixed.pop("nmode", "?"), fixed.pop("nx", "?")
+    spp = d["solves_per_pass"]
+    j = d["journal"]
+    lines = [
+        f"{d['path']}: loopsweep results"
+        + (f" of grid {d['grid_name']!r}" if d["grid_name"] else "")
+        + f", configuration {d['config_hash']}",
+        f"plane: {xa['name']} × {ya['name']} = {xa['count']} × {ya['count']} = {d['points']} points; "
+        f"{xa['name']} {_g(xa['min'])} … {_g(xa['max'])}, {ya['name']} {_g(ya['min'])} … {_g(ya['max'])}",
+        "fixed: "
+        + " ".join(f"{k}={_g(v)}" for k, v in sorted(fixed.items()))
+        + f"; convention {conv}, nmode {nmode}, nx {nx}",
+        "sweep: " + ", ".join(f"{k} {','.join(v) if isinstance(v, list) else _g(v)}" for k, v in sorted(sw.items())),
+        ("complete" if d["complete"] else "NOT complete")
+        + f": {d['passes']} pass(es), solves per pass {', '.join(map(str, spp)) or 'none'} ({sum(spp)} in all)"
+        + (f", {j['attempts']} attempts journaled" if j else ", journal not present"),
+        f"branches: {d['branches']} at {d['points_with_branches']} of {d['points']} points; "
+        f"by N: {_by(d['branches_by_N'], 'N=')}; ground states by N: {_by(d['ground_states_by_N'], 'N=')}",
+        (
+            f"attempts: {j['minima']} minima, {j['saddles']} saddles, failures: {j['failures']}"
+            + (f" ({_by(j['failures_by_status'], sep=' ')})" if j["failures_by_status"] else "")
+            if j
+            else "attempts: unknown (no journal beside the file)"
+        ),
+        "resolution check of weakly stable branches: " + (_by(d["verify"], sep=" ") if d["verify"] else "none needed"),
+        "versions: "
+        + ", ".join(f"{k} {v}" for k, v in sorted(d["versions"].items()))
+        + f"; started {d['started'] or '?'}, finished {d['finished'] or '?'}",
+    ]
+    return lines
