@@ -56,3 +56,8 @@ class RunError(LoopsweepError):
     """
 
     exit_code = 1
+
+
+class ExecutorError(LoopsweepError):
+    """An executor back end that cannot start: dask.distributed not installed, a scheduler
+    that cannot be reached."""
