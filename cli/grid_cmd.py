@@ -8,7 +8,7 @@ from tqdm import tqdm
 from ..errors import GridError
 from ..sweep.engine import Sweep
 from ..sweep.executors import make_executor
-from ..sweep.grid import AXES, make_grid, parse_axis, read_grid_file, resolve_grid_path
+from ..sweep.grid import AXES, compare_configs, make_grid, parse_axis, read_grid_file, resolve_grid_path
 from ..sweep.io.store import Store
 from .app import cli
 from .options import PARAM_DEFAULTS as P
@@ -147,7 +147,7 @@ def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, **opts):
         sweep["max_passes"] = opts["max_passes"]
     g = make_grid(x_axis, y_axis, axes, params, sweep, name=file_spec.get("name", ""))
 
-    with Store(output).open(g.config(), g.config_hash()) as st:
+    with Store(output).open(g.config(), g.config_hash(), compare=compare_configs) as st:
         if st.finished:
             # a finished census copied without its journal: nothing to redo, nothing to lose
             click.echo(
@@ -157,15 +157,18 @@ def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, **opts):
             )
             return 0
         nx, ny = g.shape
+        if st.rebuilt:
+            click.echo(f"loopsweep grid: {output} is damaged ({st.rebuilt}); rebuilding it from the journal", err=True)
         click.echo(
-            f"loopsweep grid: {'resuming' if st.resuming else 'starting'} {g.x_axis} × {g.y_axis} = "
+            f"loopsweep grid: {'growing' if st.grown else 'resuming' if st.resuming else 'starting'} "
+            f"{g.x_axis} × {g.y_axis} = "
             f"{nx} × {ny} points, nmode={g.base.nmode}, convention={g.base.convention}, {jobs} job(s) "
             f"-> {output}",
             err=True,
         )
         try:
             summ = Sweep(g, st.store, executor=make_executor("auto", jobs), progress=None if quiet else _Bar).run(
-                started=(st.meta or {}).get("started"), journal=st.attempts
+                started=st.started, journal=st.attempts
             )
         except KeyboardInterrupt:
             click.echo(

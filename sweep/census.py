@@ -6,7 +6,6 @@ to the store after every pass (``branch_rows``), plus the run's summary.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -148,13 +147,14 @@ class Census:
                         "is_ground_state": rank == 0,
                         "stability": "minimum",
                         "pass": b.found_pass,
-                        "verify_nmode": v.get("nmode", 0),
-                        "verify_status": v.get("status", ""),
-                        "verify_N": v.get("N", -1),
-                        "verify_E": v.get("E", math.nan),
-                        "verify_min_eig": v.get("min_eig", math.nan),
+                        # a branch the resolution check did not re-solve: nulls
+                        "verify_nmode": v.get("nmode"),
+                        "verify_status": v.get("status"),
+                        "verify_N": v.get("N"),
+                        "verify_E": v.get("E"),
+                        "verify_min_eig": v.get("min_eig"),
                         **{
-                            f"f_{n}": (r[f"E_{n}"] / E if E else math.nan)
+                            f"f_{n}": (r[f"E_{n}"] / E if E and r[f"E_{n}"] is not None else None)
                             for n in ("bend", "well", "interface", "metric")
                         },
                     }

@@ -57,6 +57,41 @@ def _chunks(tasks: list[dict], jobs: int) -> list[list[dict]]:
     return [tasks[k : k + size] for k in range(0, len(tasks), size)]
 
 
+def _placed(row: dict, task: dict) -> dict:
+    """A journaled attempt as the outcome of ``task``.
+
+    The outcome of a solve depends only on what its key hashes (the point's parameters, the
+    start, the source branch); where it sits — grid indices, axis values, the source's
+    indices, the pass — is the task's, and differs when a store has grown (a new α value
+    before the old ones shifts every i).
+
+    Parameters
+    ----------
+    row : dict
+        The journaled attempt row.
+    task : dict
+        The task of this run with the same key.
+
+    Returns
+    -------
+    dict
+        The row with the task's position fields.
+    """
+    si, sj, suid = task["source"]
+    row = dict(row)
+    row.update(
+        i=task["i"],
+        j=task["j"],
+        x_value=task["x_value"],
+        y_value=task["y_value"],
+        source_i=si if suid else None,
+        source_j=sj if suid else None,
+        source_uid=suid or None,
+        **{"pass": task["pass"]},
+    )
+    return row
+
+
 class Sweep:
     """The pass loop over one grid and one store.
 
@@ -119,7 +154,9 @@ class Sweep:
         if journal is None:
             journal = self.store.load_attempts()
         summ = Summary()
-        all_rows: dict[str, dict] = {}  # every attempt of a census pass, by task key
+        # (status, stable, escapes) of every attempt of a census pass, by task key: the
+        # summary's counts, without holding every row
+        all_rows: dict[str, tuple] = {}
         k = 0  # the pass number, counted over every strategy
         with self.executor as ex:
             summ.complete = True
@@ -131,6 +168,7 @@ class Sweep:
                         finished = True
                         break
                     self._pass(ex, strat, tasks, k, journal, all_rows, summ)
+                    self.store.compact(k)  # the pass's parts as one file
                     steps += 1
                     k += 1
                     if strat.census_pass:
@@ -140,12 +178,12 @@ class Sweep:
                     break
         for strat in self.strategies:
             strat.summarise(summ)
-        for r in all_rows.values():
-            summ.escapes += int(r.get("escapes") or 0)
-            if r["status"] != "converged":
+        for status, stable, escapes in all_rows.values():
+            summ.escapes += int(escapes or 0)
+            if status != "converged":
                 summ.failures += 1
-                summ.failure_statuses[r["status"]] = summ.failure_statuses.get(r["status"], 0) + 1
-            elif not r["stable"]:
+                summ.failure_statuses[status] = summ.failure_statuses.get(status, 0) + 1
+            elif not stable:
                 summ.saddles += 1
         summ.branches_by_N = dict(sorted(Counter(b.row["N"] for v in self.census.branches.values() for b in v).items()))
         summ.wall_s = time.perf_counter() - t0
@@ -158,8 +196,11 @@ class Sweep:
     ) -> None:
         """Run one pass: journaled tasks reused, the rest solved and journaled batch by
         batch, then the strategy merges every row in task order."""
-        done = {t["key"]: journal[t["key"]] for t in tasks if t["key"] in journal}
+        known = [t for t in tasks if t["key"] in journal]
         todo = [t for t in tasks if t["key"] not in journal]
+        keys = [t["key"] for t in known]
+        rows = journal.take(keys) if hasattr(journal, "take") else [journal[q] for q in keys]
+        done = {t["key"]: _placed(r, t) for t, r in zip(known, rows, strict=True)}
         summ.reused += len(done)
         bar = self.progress(len(tasks), len(done), strat.label(k)) if self.progress is not None else None
         counts = strat.census_pass  # census passes show the branch and failure counts
@@ -174,7 +215,7 @@ class Sweep:
             if bar is not None:
                 bar.update(len(rows), **({"branches": nb, "failures": fails} if counts else {}))
         if strat.census_pass:
-            all_rows.update(done)
+            all_rows.update((q, (r["status"], r["stable"], r["escapes"])) for q, r in done.items())
         new = strat.merge(self.census, [done[t["key"]] for t in tasks], k)
         summ.solves_per_pass.append(len(tasks))
         if strat.census_pass:

@@ -35,7 +35,7 @@ from ..core.params import Params
 from ..core.seeds import SEED_NAMES
 from ..core.solve import SOLVERS
 from ..errors import GridError
-from .io.store import hash_config
+from .io.store import config_diff, hash_config
 
 AXES = ("alpha", "C", "kappa0", "eps", "beta")
 LOG_AXES = ("alpha",)
@@ -226,6 +226,62 @@ class Grid:
     def config_hash(self) -> str:
         """The content hash of ``config()`` (``sweep.io.store.hash_config``)."""
         return hash_config(self.config())
+
+
+# ---- growing a store --------------------------------------------------------------------
+# A store may be rerun with another configuration when every task the old one ran is a task
+# the new one could run with the same outcome.  Journal keys are content hashes of the
+# point's parameters, the start and the source branch, and a solve depends on nothing else
+# but the sweep's solver settings, so:
+#   may change   sweep.max_passes (higher continues a run that stopped at the limit; lower
+#                replays the journal and stops earlier) and the axis values x_values /
+#                y_values as supersets of the stored ones (a finer or wider grid holding
+#                every old point);
+#   refused      everything else: the axes themselves, a fixed model parameter (alpha, beta,
+#                eps, kappa0, m, C, nmode, nx, closure), the convention, the seeds, the
+#                solver, tol, perturbation, max_escapes, e_tol, verify_eig, verify_factor,
+#                the algorithm and the loopsweep version — and dropping an axis value.
+# The census of a grown store is the one a fresh run of the new configuration gives: the
+# passes are replayed from the start over the new grid and every task whose key is
+# journalled is reused instead of solved.
+GROWABLE_SWEEP = ("max_passes",)
+GROWABLE_AXES = ("x_values", "y_values")
+
+
+def compare_configs(stored: dict, config: dict) -> list[str]:
+    """The differences between a store's configuration and this run's that forbid reusing it.
+
+    Parameters
+    ----------
+    stored : dict
+        The store's configuration (``Grid.config()`` of the run that wrote it).
+    config : dict
+        This run's.
+
+    Returns
+    -------
+    list of str
+        One short line per refused difference (see the rule above); empty if the store
+        can grow into ``config`` (or they are equal).
+    """
+    a = {k: v for k, v in stored.items() if k not in GROWABLE_AXES}
+    b = {k: v for k, v in config.items() if k not in GROWABLE_AXES}
+    for d in (a, b):
+        if isinstance(d.get("sweep"), dict):
+            d["sweep"] = {k: v for k, v in d["sweep"].items() if k not in GROWABLE_SWEEP}
+    out = config_diff(a, b)
+    for k in GROWABLE_AXES:
+        old, new = stored.get(k), config.get(k)
+        if not (isinstance(old, list) and isinstance(new, list)):
+            if old != new:
+                out += config_diff({k: old}, {k: new})
+            continue
+        dropped = [v for v in old if v not in set(new)]
+        if dropped:
+            out.append(
+                f"{k}: this run drops {len(dropped)} of the store's values (first {dropped[0]!r}); a store only grows"
+            )
+    return sorted(out)
 
 
 PARAM_KEYS = ("alpha", "beta", "eps", "kappa0", "m", "C", "nmode", "nx", "convention", "closure")

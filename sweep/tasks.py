@@ -39,6 +39,8 @@ def task_key(pid: str, start: str, source_uid: str) -> str:
 def run_task(task: dict, settings: dict) -> dict:
     p = Params(**task["params"])
     si, sj, suid = task["source"]
+    if not suid:  # a seed has no source branch: nulls, not (-1, -1, "")
+        si = sj = suid = None
     base = {
         "task_key": task["key"],
         "point_id": task["point_id"],
@@ -82,8 +84,8 @@ def run_task(task: dict, settings: dict) -> dict:
     nc = p.n_coef
     return {
         **base,
-        "N": int(sol.info.get("N", -1)),
-        "morphology": str(sol.info.get("morphology", "")),
+        "N": None if sol.info.get("N") is None else int(sol.info["N"]),
+        "morphology": None if sol.info.get("morphology") is None else str(sol.info["morphology"]),
         "E": _f(e.get("E")),
         "E_bend": _f(e.get("E_bend")),
         "E_well": _f(e.get("E_well")),
@@ -97,9 +99,9 @@ def run_task(task: dict, settings: dict) -> dict:
         "self_intersect": bool(sol.info.get("self_intersect", False)),
         "under_resolved": bool(sol.info.get("under_resolved", False)),
         "tail_ratio": _f(sol.info.get("tail_ratio")),
-        "coef_h": x[:nc].tolist() if ok else [],
-        "coef_k": x[nc : 2 * nc].tolist() if ok else [],
-        "coef_c": x[2 * nc :].tolist() if ok else [],
+        "coef_h": x[:nc].tolist() if ok else None,
+        "coef_k": x[nc : 2 * nc].tolist() if ok else None,
+        "coef_c": x[2 * nc :].tolist() if ok else None,
         "iterations": int(r.nit),
         "escapes": int(sol.escapes),
         "wall_s": float(sol.wall_s),
@@ -112,35 +114,36 @@ def run_chunk(tasks: list[dict], settings: dict) -> list[dict]:
     return [run_task(t, settings) for t in tasks]
 
 
-def _f(v) -> float:
+def _f(v) -> float | None:
+    """A float, or None (a null in the journal) for a value that was not computed."""
     try:
         v = float(v)
     except (TypeError, ValueError):
-        return math.nan
-    return v
+        return None
+    return None if math.isnan(v) else v
 
 
 def _empty() -> dict:
-    nan = math.nan
+    """The fields of an attempt that raised: nothing was computed, so nulls (not sentinels)."""
     return {
-        "N": -1,
-        "morphology": "",
-        "E": nan,
-        "E_bend": nan,
-        "E_well": nan,
-        "E_interface": nan,
-        "E_metric": nan,
-        "kkt": nan,
-        "kkt_shift": nan,
-        "max_residual": nan,
-        "min_eig": nan,
+        "N": None,
+        "morphology": None,
+        "E": None,
+        "E_bend": None,
+        "E_well": None,
+        "E_interface": None,
+        "E_metric": None,
+        "kkt": None,
+        "kkt_shift": None,
+        "max_residual": None,
+        "min_eig": None,
         "stable": False,
         "self_intersect": False,
         "under_resolved": False,
-        "tail_ratio": nan,
-        "coef_h": [],
-        "coef_k": [],
-        "coef_c": [],
+        "tail_ratio": None,
+        "coef_h": None,
+        "coef_k": None,
+        "coef_c": None,
         "iterations": 0,
         "escapes": 0,
         "wall_s": 0.0,

@@ -144,7 +144,7 @@ def test_kill_9_then_resume_gives_the_same_census(small_run, tmp_path):
     assert proc.poll() is None, "the run finished before it could be killed; the test grid is too small"
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
-    killed_parts = len(list(jdir.glob("part-*")))
+    killed_rows = len(journal(out3))
     code, so, se = run(SMALL + ["-o", str(out3), "--jobs", "1"])
     assert code == 0, se
     import re
@@ -152,7 +152,10 @@ def test_kill_9_then_resume_gives_the_same_census(small_run, tmp_path):
     reused = int(re.search(r"\((\d+) reused from the journal\)", so).group(1))
     assert reused > 0  # the journal survived and was used
     assert census(out3) == ref
-    assert len(list(jdir.glob("part-*"))) > killed_parts
+    # the resume journaled what the kill had left unsolved (rows, not files: every pass's
+    # parts are merged into one file when the pass ends)
+    assert len(journal(out3)) > killed_rows
+    assert journal(out3)["task_key"].is_unique
 
 
 def test_configuration_mismatch_refused(small_run):
@@ -263,7 +266,8 @@ def test_resolution_check_fields(small_run):
     d = pd.read_parquet(out)
     weak = d[d.min_eig < 0.05]
     strong = d[d.min_eig >= 0.05]
-    assert (strong.verify_status == "").all() and (strong.verify_nmode == 0).all()
+    # not re-solved: nulls (no ''/0 sentinels)
+    assert strong.verify_status.isna().all() and strong.verify_nmode.isna().all() and strong.verify_E.isna().all()
     assert weak.verify_status.isin(["confirmed", "moved", "saddle", "failed"]).all()
     assert (weak.verify_nmode == 2 * weak.nmode).all()
     conf = weak[weak.verify_status == "confirmed"]
@@ -317,6 +321,7 @@ def _copy_store(src, dst):
 
     shutil.copy(src, dst)
     shutil.copytree(str(src) + ".journal", str(dst) + ".journal")
+    shutil.copy(str(src) + ".journal.json", str(dst) + ".journal.json")  # the journal's configuration
 
 
 def test_corrupt_or_foreign_journal_is_a_one_line_error(small_run, tmp_path):

@@ -26,7 +26,7 @@ class Kind(enum.Enum):
 
     MISSING = "missing"  # nothing there (or a dangling link)
     FOLDER = "folder"  # a folder that is not a journal
-    JOURNAL = "journal"  # a results journal folder (it holds _config.json)
+    JOURNAL = "journal"  # a results journal folder (X.journal beside X.journal.json, or holding _config.json)
     RESULTS = "results"  # a loopsweep results store (Parquet, metadata format loopsweep-results)
     FLOW = "flow"  # a loopsweep flow file (Parquet, metadata format loopsweep-flow)
     STATE = "state"  # a loopsweep state file (JSON, format loopsweep-state)
@@ -53,7 +53,8 @@ def sniff(path: str | Path) -> Kind:
     if not path.exists():
         return Kind.MISSING
     if path.is_dir():
-        return Kind.JOURNAL if (path / "_config.json").is_file() else Kind.FOLDER
+        is_journal = Path(str(path) + ".json").is_file() or (path / "_config.json").is_file()
+        return Kind.JOURNAL if is_journal else Kind.FOLDER
     try:
         with open(path, "rb") as f:
             magic = f.read(len(PARQUET_MAGIC))

@@ -28,12 +28,14 @@ import fcntl
 import hashlib
 import json
 import os
-from collections.abc import Iterator
+import re
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
+import pyarrow.compute as pc
 import pyarrow.parquet as pq
 import scipy
 
@@ -42,7 +44,10 @@ from ...errors import StoreError
 from .atomic import clean_temporaries, write_table, write_text
 
 FORMAT = "loopsweep-results"
-VERSION = 1
+# 2: values not computed are nulls (verify_* of unchecked branches, source_* of seeds,
+# energies of failed solves), not ''/-1/NaN sentinels; version-1 files read as version 2
+VERSION = 2
+READABLE_VERSIONS = (1, 2)
 META_KEY = b"loopsweep"
 
 
@@ -145,6 +150,17 @@ def hash_config(config: dict) -> str:
     return hashlib.sha256(json.dumps(config, sort_keys=True).encode()).hexdigest()[:16]
 
 
+class DamagedStore(StoreError):
+    """A results file that is not readable as one (truncated, or its provenance torn) — as
+    opposed to a readable file of another kind.  A run whose journal is intact rebuilds it."""
+
+
+def _reason(e: BaseException) -> str:
+    """The first sentence of a reader's error, never cut mid-word."""
+    line = (str(e).splitlines() or [""])[0].strip()
+    return line.split(". ")[0].rstrip(".") or type(e).__name__
+
+
 def read_meta(path: str | Path) -> dict:
     """Provenance of a results file.
 
@@ -156,36 +172,52 @@ def read_meta(path: str | Path) -> dict:
     Returns
     -------
     dict
-        The JSON provenance under the file metadata key ``loopsweep``.
+        The JSON provenance under the file metadata key ``loopsweep`` (an object with at
+        least ``format``, ``version`` and, for a run's store, ``config``).
 
     Raises
     ------
     StoreError
-        Naming what is wrong if ``path`` is not a results file of this format version.
+        Naming what is wrong if ``path`` is not a results file of a supported format
+        version; ``DamagedStore`` (a StoreError) if it is not readable Parquet or its
+        provenance is torn.  If the store's journal is beside it, the message says how to
+        rebuild the file from it.
     """
     path = Path(path)
     if not path.exists():
         raise StoreError(f"{path}: no such file")
     if path.is_dir():
         raise StoreError(f"{path}: is a directory, not a loopsweep results file")
+    journal = Path(str(path) + ".journal")
+    hint = (
+        f"; its journal {journal.name} is beside it: rerun the `loopsweep grid` command that wrote it "
+        "to rebuild the file from the journal (nothing is re-solved)"
+        if journal.is_dir()
+        else ""
+    )
     try:
         md = pq.read_schema(path).metadata or {}
     except (pa.ArrowInvalid, OSError) as e:
-        raise StoreError(f"{path}: not a Parquet file ({str(e).splitlines()[0][:80]})") from None
+        raise DamagedStore(f"{path}: not a Parquet file, or a damaged one ({_reason(e)}){hint}") from None
     if META_KEY not in md:
         raise StoreError(f"{path}: a Parquet file, but not a loopsweep results file (no loopsweep metadata)")
     try:
         meta = json.loads(md[META_KEY])
-    except json.JSONDecodeError:
-        raise StoreError(f"{path}: corrupt loopsweep metadata") from None
+    except (json.JSONDecodeError, UnicodeDecodeError):
+        raise DamagedStore(f"{path}: corrupt loopsweep metadata (not JSON){hint}") from None
+    if not isinstance(meta, dict):
+        raise DamagedStore(f"{path}: corrupt loopsweep metadata (a JSON {type(meta).__name__}, not an object){hint}")
     if meta.get("format") == "loopsweep-flow":
         raise StoreError(f"{path}: a loopsweep flow file, not a results file")
     if meta.get("format") != FORMAT:
         raise StoreError(f"{path}: not a loopsweep results file (format {meta.get('format')!r})")
-    if meta.get("version") != VERSION:
+    if meta.get("version") not in READABLE_VERSIONS:
         raise StoreError(
             f"{path}: results format version {meta.get('version')!r} is not supported (expected {VERSION})"
         )
+    for key, kind in (("config", dict), ("complete", bool), ("started", str)):
+        if key in meta and not isinstance(meta[key], kind):
+            raise DamagedStore(f"{path}: corrupt loopsweep metadata ({key} is not a {kind.__name__}){hint}")
     return meta
 
 
@@ -211,15 +243,52 @@ def read_results(path: str | Path, columns: list[str] | None = None):
     """
     meta = read_meta(path)
     try:
-        table = pq.read_table(path)
+        table = nullify(pq.read_table(path))
     except (pa.ArrowInvalid, OSError) as e:
-        raise StoreError(f"{path}: unreadable ({str(e).splitlines()[0][:80]})") from None
+        raise DamagedStore(f"{path}: unreadable, damaged ({_reason(e)})") from None
     missing = [c for c in (columns or REQUIRED_COLUMNS) if c not in table.column_names]
     if missing:
         raise StoreError(f"{path}: missing column(s) {', '.join(missing)}")
     df = table.to_pandas()
     _check_rows(df, path)
     return df, meta
+
+
+# the sentinels version 1 wrote for "not computed" (read back as nulls)
+_INT_SENTINEL = {"source_i": -1, "source_j": -1, "N": -1, "verify_N": -1, "verify_nmode": 0}
+_TEXT_SENTINEL = ("source_uid", "morphology", "verify_status")
+_COEFS = ("coef_h", "coef_k", "coef_c")
+
+
+def nullify(table: pa.Table) -> pa.Table:
+    """Values that were not computed as nulls: the version-1 sentinels (-1, 0, '', NaN, [])
+    of ``_INT_SENTINEL``, ``_TEXT_SENTINEL``, float and coefficient columns become null.
+
+    Parameters
+    ----------
+    table : pyarrow.Table
+        A branch table or journal part (of either version; version 2 has no sentinels).
+
+    Returns
+    -------
+    pyarrow.Table
+        The same table with nulls in their place (schema and metadata unchanged).
+    """
+    for k, name in enumerate(table.column_names):
+        col = table.column(name)
+        if name in _INT_SENTINEL:
+            mask = pc.equal(col, _INT_SENTINEL[name])
+        elif name in _TEXT_SENTINEL:
+            mask = pc.equal(col, "")
+        elif name in _COEFS:
+            mask = pc.equal(pc.list_value_length(col), 0)
+        elif pa.types.is_floating(col.type):
+            mask = pc.is_nan(col)
+        else:
+            continue
+        if pc.any(mask).as_py():
+            table = table.set_column(k, table.field(k), pc.if_else(mask, pa.scalar(None, col.type), col))
+    return table
 
 
 def _check_rows(df, path) -> None:
@@ -251,7 +320,8 @@ def config_diff(a: dict, b: dict, prefix: str = "") -> list[str]:
     Returns
     -------
     list of str
-        ``"key: store A vs this run B"`` per differing key, in key order.
+        ``"key: store A vs this run B"`` per differing key, in key order; for lists
+        ``"key: [k] store A vs this run B"``, the first differing element.
     """
     out = []
     for k in sorted(set(a) | set(b)):
@@ -259,13 +329,99 @@ def config_diff(a: dict, b: dict, prefix: str = "") -> list[str]:
         if isinstance(va, dict) and isinstance(vb, dict):
             out += config_diff(va, vb, prefix + k + ".")
         elif va != vb:
-            sa, sb = json.dumps(va), json.dumps(vb)
-            if len(sa) > 40:
-                sa = sa[:37] + "..."
-            if len(sb) > 40:
-                sb = sb[:37] + "..."
-            out.append(f"{prefix}{k}: store {sa} vs this run {sb}")
+            out.append(f"{prefix}{k}: " + _differ(va, vb))
     return out
+
+
+def _short_json(v, limit: int = 40) -> str:
+    s = json.dumps(v)
+    return s if len(s) <= limit else s[: limit - 3] + "..."
+
+
+def _differ(va, vb) -> str:
+    """How two differing values differ, in one short phrase: for lists, the first element
+    that differs (by index, with both values) and the lengths if they differ."""
+    if isinstance(va, list) and isinstance(vb, list):
+        n = min(len(va), len(vb))
+        k = next((q for q in range(n) if va[q] != vb[q]), n)
+        if k < n:
+            at = f"[{k}] store {_short_json(va[k])} vs this run {_short_json(vb[k])}"
+        else:
+            longer, who = (va, "store") if len(va) > len(vb) else (vb, "this run")
+            at = f"[{k}] only in {who}: {_short_json(longer[k])}"
+        if len(va) != len(vb):
+            at += f" ({len(va)} values in the store, {len(vb)} in this run)"
+        return at
+    return f"store {_short_json(va)} vs this run {_short_json(vb)}"
+
+
+def same_config(stored: dict, config: dict) -> list[str]:
+    """The default rule of ``Store.open``: a store is resumed only by its own configuration.
+
+    Parameters
+    ----------
+    stored, config : dict
+        The store's configuration and this run's.
+
+    Returns
+    -------
+    list of str
+        The refused differences (``config_diff``); empty if they are equal.
+    """
+    return config_diff(stored, config)
+
+
+class Journal(Mapping):
+    """The journaled attempts, by task key: one columnar table in memory, rows built on
+    demand (a dict per row only for the rows a pass asks for).
+
+    Parameters
+    ----------
+    table : pyarrow.Table, optional
+        Attempt rows (``ATTEMPT_SCHEMA``); a task key seen twice (a compaction a kill
+        interrupted leaves a pass's rows in two files) keeps its first row.
+    """
+
+    def __init__(self, table: pa.Table | None = None):
+        table = table if table is not None else ATTEMPT_SCHEMA.empty_table()
+        keys = table.column("task_key").to_pylist()
+        index: dict[str, int] = {}
+        for q, key in enumerate(keys):
+            index.setdefault(key, q)
+        if len(index) != len(keys):
+            table = table.take(pa.array(sorted(index.values()), pa.int64()))
+            index = {key: q for q, key in enumerate(table.column("task_key").to_pylist())}
+        self.table = table
+        self._index = index
+
+    def __getitem__(self, key: str) -> dict:
+        return self.table.slice(self._index[key], 1).to_pylist()[0]
+
+    def __contains__(self, key) -> bool:
+        return key in self._index
+
+    def __iter__(self):
+        return iter(self._index)
+
+    def __len__(self) -> int:
+        return len(self._index)
+
+    def take(self, keys: list[str]) -> list[dict]:
+        """The rows of ``keys`` (all journaled), in that order.
+
+        Parameters
+        ----------
+        keys : list of str
+            Task keys.
+
+        Returns
+        -------
+        list of dict
+            Their attempt rows.
+        """
+        if not keys:
+            return []
+        return self.table.take(pa.array([self._index[k] for k in keys], pa.int64())).to_pylist()
 
 
 @dataclass
@@ -277,21 +433,42 @@ class Opened:
     store : Store
         The store (locked unless ``finished``).
     meta : dict or None
-        Provenance of the existing results file, or None if there is none yet.
-    attempts : dict
+        Provenance of the existing results file, or None if there is none yet (or it is
+        damaged and being rebuilt).
+    attempts : Journal
         Every journaled attempt, by task key (empty if ``finished``).
     finished : bool
         The results file is a complete census of this configuration and its journal is
         not there: nothing to redo and nothing to lose, so nothing was locked or created.
     resuming : bool
         A results file or journal parts were there already.
+    grown : bool
+        The store held another, compatible configuration (more axis values, another
+        ``max_passes``): its journal is reused and the stored configuration is now this one.
+    rebuilt : str or None
+        The results file was damaged (this is why) and is rebuilt from the journal.
+    started : str or None
+        The start time of the store's first run (from the results file or the journal).
     """
 
     store: Store
     meta: dict | None
-    attempts: dict[str, dict]
+    attempts: Journal
     finished: bool
     resuming: bool
+    grown: bool = False
+    rebuilt: str | None = None
+    started: str | None = None
+
+
+_PART = re.compile(r"part-p(\d+)-(\d+|all)(?:-\d+)?\.parquet\Z")
+
+
+def _is_part(name: str) -> bool:
+    return name.startswith("part-") and name.endswith(".parquet")
+
+
+LEGACY_CONFIG = "_config.json"  # the journal's configuration inside the journal (until 0.x)
 
 
 class Store:
@@ -300,27 +477,37 @@ class Store:
     Parameters
     ----------
     path : str or Path
-        The results file; the journal is ``path.journal/``, the lock ``path.lock``.
+        The results file; the journal is ``path.journal/`` (Parquet parts only, a dataset
+        any Parquet reader takes as a folder), its configuration ``path.journal.json``, the
+        lock ``path.lock``.
     """
 
     def __init__(self, path: str | Path):
         self.path = Path(path)
         self.journal = Path(str(self.path) + ".journal")
+        self.config_file = Path(str(self.path) + ".journal.json")
         self.lockfile = Path(str(self.path) + ".lock")
         self._lock = None
         self._stamped = False
         self._seq = 0
 
     @contextlib.contextmanager
-    def open(self, config: dict, config_hash: str | None = None) -> Iterator[Opened]:
+    def open(
+        self,
+        config: dict,
+        config_hash: str | None = None,
+        compare: Callable[[dict, dict], list[str]] = same_config,
+    ) -> Iterator[Opened]:
         """Check, lock, create or replay the store of one run; unlock on leaving.
 
         In order: refuse a foreign file, a foreign or corrupt journal, an unfinished run
-        without its journal or a different configuration (``check``); a complete census
+        without its journal or an incompatible configuration (``check``); a complete census
         without its journal is handed back as ``finished`` untouched; otherwise take the
-        flock, create the journal (``init_journal``), load every journaled attempt (a
-        corrupt part is refused before any work) and only then write this run's pid into
-        the lock file, so a refusal leaves an existing lock file as it was.
+        flock, remove this store's temporary files a kill left (beside it and in the
+        journal), write the configuration (atomically, before the journal folder exists)
+        and create the journal, load every journaled attempt (a corrupt part is refused
+        before any work) and only then write this run's pid into the lock file, so a
+        refusal leaves an existing lock file as it was.
 
         Parameters
         ----------
@@ -328,6 +515,10 @@ class Store:
             The run's configuration (``Grid.config()``).
         config_hash : str, optional
             Its hash (default ``hash_config(config)``).
+        compare : callable, optional
+            ``compare(stored, config)`` → the refused differences (empty: compatible).
+            Default ``same_config`` (identical only); ``sweep.grid.compare_configs``
+            allows a store to grow.
 
         Returns
         -------
@@ -339,22 +530,32 @@ class Store:
         StoreError
             One line naming the refusal (see ``check``, ``lock``, ``load_attempts``).
         """
-        meta = self.check(config, config_hash)
-        if meta is not None and meta.get("complete") and not self.journal.exists():
-            yield Opened(self, meta, {}, finished=True, resuming=True)
+        meta, stored, damaged = self._check(config, compare)
+        grown = any(c is not None and c != config for c in ((stored or {}).get("config"), (meta or {}).get("config")))
+        has_journal = stored is not None or self.journal.exists()
+        if meta is not None and meta.get("complete") and not has_journal:
+            if grown:
+                raise StoreError(
+                    f"{self.path} is a complete census of another configuration and its journal "
+                    f"{self.journal.name} is not here: growing a store needs its journal; use -o NEW.parquet"
+                )
+            yield Opened(self, meta, Journal(), finished=True, resuming=True, started=meta.get("started"))
             return
         self._acquire()
         try:
-            self.init_journal(config, config_hash or hash_config(config))
+            clean_temporaries(self.path.parent, self.path.name)  # a results rewrite a kill interrupted
+            clean_temporaries(self.path.parent, self.config_file.name)
+            self.init_journal(config, config_hash or hash_config(config), stored)
             attempts = self.load_attempts()
             self._stamp()
-            resuming = meta is not None or any(self.journal.glob("part-*.parquet"))
-            yield Opened(self, meta, attempts, finished=False, resuming=resuming)
+            resuming = meta is not None or damaged is not None or len(attempts) > 0
+            started = (meta or {}).get("started") or (stored or {}).get("created")
+            yield Opened(self, meta, attempts, False, resuming, grown, damaged, started)
         finally:
             self.unlock()
 
     def check(self, config: dict, config_hash: str | None = None) -> dict | None:
-        """Refuse a foreign file or a different configuration.
+        """Refuse a foreign file or a different configuration (``same_config``).
 
         Parameters
         ----------
@@ -371,50 +572,80 @@ class Store:
         Raises
         ------
         StoreError
-            A folder or foreign file at the path, a missing folder, an odd lock path, a
-            foreign or corrupt journal, an unfinished run without its journal, or a
-            different configuration in the file or the journal.
+            See ``_check``.
+        """
+        return self._check(config, same_config)[0]
+
+    def _read_config(self) -> dict | None:
+        """The journal's configuration record ({config, config_hash, created}), from
+        ``path.journal.json`` or, in a store of an older loopsweep, ``path.journal/_config.json``."""
+        for f in (self.config_file, self.journal / LEGACY_CONFIG):
+            if not f.exists():
+                continue
+            if not f.is_file():
+                raise StoreError(f"{f} exists and is not a file; refusing to touch it")
+            try:
+                rec = json.loads(f.read_text())
+                if not isinstance(rec, dict) or not isinstance(rec.get("config"), dict):
+                    raise ValueError
+            except (OSError, UnicodeDecodeError, ValueError):
+                raise StoreError(f"{f} is corrupt; delete {self.journal} and {f.name} to start over") from None
+            return rec
+        return None
+
+    def _check(self, config: dict, compare) -> tuple[dict | None, dict | None, str | None]:
+        """Refuse a foreign file, a foreign or corrupt journal, an unfinished run without
+        its journal, or a configuration ``compare`` refuses.
+
+        Returns (the results file's provenance or None, the journal's configuration record
+        or None, why the results file is damaged — then rebuilt — or None).
         """
         if self.path.exists() and self.path.is_dir():
             raise StoreError(f"{self.path} is a directory; name a file for the results, e.g. -o results.parquet")
         if not self.path.parent.exists():
             raise StoreError(f"{self.path.parent} does not exist")
-        meta = None
-        if self.path.exists():
-            try:
-                meta = read_meta(self.path)
-            except StoreError as e:
-                raise StoreError(f"{e}; refusing to overwrite it (choose another -o)") from None
-        stored_cfg = None
         if self.lockfile.exists() and not self.lockfile.is_file():
             raise StoreError(f"{self.lockfile} exists and is not a lock file; remove it or choose another -o")
         if self.journal.exists() and not self.journal.is_dir():
             raise StoreError(f"{self.journal} exists and is not a journal folder; refusing to touch it")
-        if (self.journal / "_config.json").exists():
-            try:
-                stored_cfg = json.loads((self.journal / "_config.json").read_text())
-                if not isinstance(stored_cfg, dict) or not isinstance(stored_cfg.get("config"), dict):
-                    raise ValueError
-            except (OSError, UnicodeDecodeError, ValueError):
+        stored = self._read_config()
+        if self.journal.is_dir():
+            names = [q.name for q in self.journal.iterdir()]
+            foreign = [n for n in names if not (_is_part(n) or n.startswith(".tmp-") or n == LEGACY_CONFIG)]
+            if foreign:
                 raise StoreError(
-                    f"{self.journal}/_config.json is corrupt; delete {self.journal} to start over"
-                ) from None
-        elif self.journal.exists() and any(self.journal.iterdir()):
-            raise StoreError(f"{self.journal} exists but is not a loopsweep journal; refusing to use it")
-        if meta is not None and stored_cfg is None and not meta.get("complete"):
+                    f"{self.journal} exists but is not a loopsweep journal ({foreign[0]} in it); refusing to use it"
+                )
+            if stored is None and any(_is_part(n) for n in names):
+                raise StoreError(
+                    f"{self.journal} holds journal parts but its configuration {self.config_file.name} "
+                    "is missing; refusing to use it"
+                )
+        meta, damaged = None, None
+        if self.path.exists():
+            try:
+                meta = read_meta(self.path)
+            except DamagedStore as e:
+                if stored is None or compare(stored["config"], config):
+                    raise StoreError(f"{e}; refusing to overwrite it (choose another -o)") from None
+                damaged = str(e).split(": ", 1)[-1].split("; its journal")[0]
+            except StoreError as e:
+                raise StoreError(f"{e}; refusing to overwrite it (choose another -o)") from None
+        if meta is not None and stored is None and not meta.get("complete"):
             raise StoreError(
                 f"{self.path} is an unfinished run whose journal {self.journal} is missing; "
                 "delete the file to start over, or choose another -o"
             )
-        for cfg in (stored_cfg["config"] if stored_cfg else None, meta.get("config") if meta else None):
+        for cfg in (stored["config"] if stored else None, meta.get("config") if meta else None):
             if cfg is not None and cfg != config:
-                diff = config_diff(cfg, config)
-                raise StoreError(
-                    f"{self.path} holds a different configuration ({'; '.join(diff[:3])}"
-                    f"{'; ...' if len(diff) > 3 else ''}); use -o NEW.parquet, or delete "
-                    f"{self.path.name} and {self.journal.name} to start over"
-                )
-        return meta
+                diff = compare(cfg, config)
+                if diff:
+                    raise StoreError(
+                        f"{self.path} holds a different configuration ({'; '.join(diff[:3])}"
+                        f"{'; ...' if len(diff) > 3 else ''}); use -o NEW.parquet, or delete "
+                        f"{self.path.name}, {self.journal.name} and {self.config_file.name} to start over"
+                    )
+        return meta, stored, damaged
 
     def lock(self) -> None:
         """Take the exclusive flock on OUTPUT.lock and write this run's pid into it.
@@ -469,54 +700,76 @@ class Store:
                 self._lock = None
                 self._stamped = False
 
-    def init_journal(self, config: dict, config_hash: str) -> None:
-        """Create the journal (idempotent) and clear temporary files left by a kill.
+    def init_journal(self, config: dict, config_hash: str, stored: dict | None = None) -> None:
+        """Write the configuration record and create the journal (idempotent); clear the
+        temporary files a kill left in the journal.  Call it holding the lock.
+
+        The record goes to ``path.journal.json`` atomically *before* the journal folder is
+        made, so a kill at any instant leaves either no journal or one with its record.  A
+        record inside the journal (older stores) is moved out; a grown store's record is
+        replaced by this configuration (the earlier hashes kept under ``grown_from``).
 
         Parameters
         ----------
         config : dict
-            The configuration, written to ``_config.json`` if the journal is new.
+            The configuration.
         config_hash : str
-            Its hash, written beside it.
+            Its hash.
+        stored : dict, optional
+            The record found by ``check`` (None: a new journal).
         """
+        if self.journal.is_dir():
+            clean_temporaries(self.journal)  # parts a kill interrupted mid-write (never renamed)
+        legacy = self.journal / LEGACY_CONFIG
+        if stored is None or stored.get("config") != config or not self.config_file.exists():
+            rec = {"config": config, "config_hash": config_hash, "created": _now()}
+            if stored is not None:
+                rec["created"] = stored.get("created", rec["created"])
+                if stored.get("config") != config:
+                    rec["grown_from"] = list(stored.get("grown_from", [])) + [
+                        stored.get("config_hash") or hash_config(stored["config"])
+                    ]
+                elif "grown_from" in stored:
+                    rec["grown_from"] = stored["grown_from"]
+            write_text(self.config_file, json.dumps(rec, indent=1, sort_keys=True))
+        if legacy.exists():
+            legacy.unlink()  # moved out (the record above was written first)
         self.journal.mkdir(exist_ok=True)
-        clean_temporaries(self.journal)  # parts a kill interrupted mid-write (never renamed)
-        cfg = self.journal / "_config.json"
-        if not cfg.exists():
-            write_text(
-                cfg,
-                json.dumps({"config": config, "config_hash": config_hash, "created": _now()}, indent=1, sort_keys=True),
-            )
-        self._seq = len(list(self.journal.glob("part-*.parquet")))
+        names = [_PART.match(q.name) for q in self._parts()]
+        self._seq = max((int(m[2]) for m in names if m and m[2] != "all"), default=0)
+
+    def _parts(self) -> list[Path]:
+        """Every part file (``part-*.parquet``; one of another name is refused by ``check``)."""
+        return sorted(q for q in self.journal.glob("part-*.parquet")) if self.journal.is_dir() else []
 
     # -- the journal ----------------------------------------------------------------------
-    def load_attempts(self) -> dict[str, dict]:
-        """Every journaled attempt.
+    def _read_part(self, part: Path, columns: list[str] | None = None) -> pa.Table:
+        try:
+            table = pq.read_table(part, columns=columns)
+            if columns is None and table.schema.names != ATTEMPT_SCHEMA.names:
+                raise ValueError
+            return nullify(table.cast(ATTEMPT_SCHEMA) if columns is None else table)
+        except (pa.ArrowInvalid, OSError, ValueError):
+            raise StoreError(
+                f"{part}: corrupt or foreign journal part; delete it and rerun to recompute its solves"
+            ) from None
+
+    def load_attempts(self) -> Journal:
+        """Every journaled attempt, as one columnar table.
 
         Returns
         -------
-        dict
-            Task key → attempt row (``ATTEMPT_SCHEMA`` fields); a later part wins.
+        Journal
+            Task key → attempt row (``ATTEMPT_SCHEMA`` fields); a key in two files (an
+            interrupted compaction) counts once.
 
         Raises
         ------
         StoreError
             A corrupt or foreign part file, naming it.
         """
-        out = {}
-        for part in sorted(self.journal.glob("part-*.parquet")):
-            try:
-                table = pq.read_table(part)
-                if table.schema.names != ATTEMPT_SCHEMA.names:
-                    raise ValueError
-                rows = table.to_pylist()
-            except (pa.ArrowInvalid, OSError, ValueError):
-                raise StoreError(
-                    f"{part}: corrupt or foreign journal part; delete it and rerun to recompute its solves"
-                ) from None
-            for r in rows:
-                out[r["task_key"]] = r
-        return out
+        tables = [self._read_part(q) for q in self._parts()]
+        return Journal(pa.concat_tables(tables) if tables else None)
 
     def append(self, pass_no: int, rows: list[dict]) -> None:
         """Journal one finished batch of attempts as a new part file (atomically).
@@ -534,6 +787,35 @@ class Store:
         self._seq += 1
         name = f"part-p{pass_no:03d}-{self._seq:06d}-{os.getpid()}.parquet"
         write_table(self.journal / name, table)
+
+    def compact(self, pass_no: int) -> int:
+        """Merge the parts of one pass into one file, ``part-pNNN-all.parquet``.
+
+        Crash-safe in this order: the merged file is written atomically (replacing an
+        earlier merge of the pass, which it includes), then the parts it holds are deleted.
+        A kill in between leaves rows in two files, which the loader counts once; a kill
+        before leaves the parts as they were.
+
+        Parameters
+        ----------
+        pass_no : int
+            The pass.
+
+        Returns
+        -------
+        int
+            How many files were merged (0 if the pass has at most one file already).
+        """
+        files = [q for q in self._parts() if (m := _PART.match(q.name)) and int(m[1]) == pass_no]
+        target = self.journal / f"part-p{pass_no:03d}-all.parquet"
+        if len(files) < 2 and (not files or files[0] == target):
+            return 0
+        journal = Journal(pa.concat_tables([self._read_part(f) for f in files]))
+        write_table(target, journal.table)
+        for f in files:
+            if f != target:
+                f.unlink()
+        return len(files)
 
     # -- the branch table -----------------------------------------------------------------
     def write_results(self, rows: list[dict], meta: dict) -> None:
