@@ -9,7 +9,7 @@ from tqdm import tqdm
 from ..errors import GridError
 from ..sweep.engine import Sweep
 from ..sweep.executors import make_executor
-from ..sweep.grid import AXES, make_grid, parse_axis, read_grid_file, resolve_grid_path
+from ..sweep.grid import AXES, compare_configs, make_grid, parse_axis, read_grid_file, resolve_grid_path
 from ..sweep.io.store import Store
 from .app import Terminated, cli
 from .options import PARAM_DEFAULTS as P
@@ -173,13 +173,13 @@ def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, allow_large, backe
     check_grid_size(g.shape[0] * g.shape[1], g.base.nmode, jobs, allow_large)
     if backend == "dask":
         executor = make_executor("dask", jobs, scheduler=scheduler)
-        Store(output).check(g.config())  # a refused -o is refused before any cluster starts
+        Store(output).check(g.config(), compare=compare_configs)  # a refused -o is refused before any cluster starts
         executor.check()  # dask missing, or no scheduler there: refused before the store is touched
         where = executor.describe()
     else:
         executor, where = make_executor("auto", jobs), f"{jobs} job(s)"
 
-    with Store(output).open(g.config(), g.config_hash()) as st:
+    with Store(output).open(g.config(), g.config_hash(), compare=compare_configs) as st:
         if st.finished:
             # a finished census copied without its journal: nothing to redo, nothing to lose
             click.echo(
@@ -189,15 +189,18 @@ def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, allow_large, backe
             )
             return 0
         nx, ny = g.shape
+        if st.rebuilt:
+            click.echo(f"loopsweep grid: {output} is damaged ({st.rebuilt}); rebuilding it from the journal", err=True)
         click.echo(
-            f"loopsweep grid: {'resuming' if st.resuming else 'starting'} {g.x_axis} × {g.y_axis} = "
+            f"loopsweep grid: {'growing' if st.grown else 'resuming' if st.resuming else 'starting'} "
+            f"{g.x_axis} × {g.y_axis} = "
             f"{nx} × {ny} points, nmode={g.base.nmode}, convention={g.base.convention}, {where} "
             f"-> {output}",
             err=True,
         )
         try:
             summ = Sweep(g, st.store, executor=executor, progress=None if quiet else _Bar).run(
-                started=(st.meta or {}).get("started"), journal=st.attempts
+                started=st.started, journal=st.attempts
             )
         except KeyboardInterrupt as e:  # SIGINT, or SIGTERM (cli.main raises Terminated)
             click.echo(
