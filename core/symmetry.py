@@ -1,0 +1,180 @@
+"""The exact symmetries of the discrete problem, and the distance between states modulo them.
+
+Two maps leave the energy (paper eq. energy_full_nd) and every constraint (turning, mass,
+closure) of the discretised problem unchanged at fixed parameters:
+
+    shift      T_s: F(σ) → F(σ + s) on all three fields.  On each Fourier pair it is the
+               rotation (a_k, b_k) → (a_k cos ks + b_k sin ks, b_k cos ks − a_k sin ks), i.e.
+               F̂_k → F̂_k e^{iks} with F̂_k = a_k − i b_k.  Exact for the continuous problem;
+               on the quadrature grid exact for s a multiple of 2π/Nx and up to aliasing
+               (≈1e-7 relative) in between.
+    reversal   R: F(σ) → F(−σ) on all three fields (b_k → −b_k): the mirror image of the
+               curve traversed the other way, same m, same energy.  Exact on the grid
+               (σ_j → σ_{Nx−j} is a permutation of the trapezoid nodes).
+
+Together they form O(2).  m → −m with κ0 → −κ0 (κ → −κ) is exact too, but it changes the
+parameters, so it is not a symmetry of one point.  ``tests/test_symmetry.py`` checks all of
+this numerically.
+
+The distance modulo O(2) is d(x, r) = min over s and {1, R} of ‖x − T_s g r‖ (Euclidean
+norm of the coefficient vectors).  With c_k = Σ_fields x̂_k conj(r̂_k),
+
+    ‖x − T_s r‖² = ‖x‖² + ‖r‖² − 2 Σ_fields a0ˣ a0ʳ − 2 Σ_k Re(c_k e^{−iks}),
+
+the cross-correlation; it is evaluated for all s on a fine grid by one FFT, and its best
+grid value refined by a few Newton steps in s.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+# the s-grid of the cross-correlation: 8 points per wavelength of the highest mode, so the
+# grid maximum lies within 1/16 of a wavelength of the true one, inside Newton's basin
+GRID_PER_MODE = 8
+NEWTON_STEPS = 6
+
+
+class Match(NamedTuple):
+    """The nearest image of r to x: d = ‖x − T_s g r‖, g = R if ``reversed``."""
+
+    distance: float
+    shift: float
+    reversed: bool
+    image: np.ndarray  # T_s g r
+
+
+def _blocks(x: np.ndarray, nc: int) -> np.ndarray:
+    return np.asarray(x, float).reshape(3, nc)
+
+
+def shift(x: np.ndarray, s: float, nc: int) -> np.ndarray:
+    """T_s x: every field F(σ) → F(σ + s).
+
+    Parameters
+    ----------
+    x : ndarray
+        State [ĥ, κ̂, ĉ] with ``nc`` = 2·N_mode + 1 coefficients per field.
+    s : float
+        Shift in σ.
+    nc : int
+        Coefficients per field.
+
+    Returns
+    -------
+    ndarray
+        The shifted state.
+    """
+    X = _blocks(x, nc)
+    n = (nc - 1) // 2
+    k = np.arange(1, n + 1)
+    cs, sn = np.cos(k * s), np.sin(k * s)
+    a, b = X[:, 1 : n + 1], X[:, n + 1 :]
+    out = X.copy()
+    out[:, 1 : n + 1] = a * cs + b * sn
+    out[:, n + 1 :] = b * cs - a * sn
+    return out.ravel()
+
+
+def reverse(x: np.ndarray, nc: int) -> np.ndarray:
+    """R x: every field F(σ) → F(−σ), i.e. b_k → −b_k.
+
+    Parameters
+    ----------
+    x : ndarray
+        State.
+    nc : int
+        Coefficients per field.
+
+    Returns
+    -------
+    ndarray
+        The reversed state (the mirror image, same turning number).
+    """
+    X = _blocks(x, nc).copy()
+    n = (nc - 1) // 2
+    X[:, n + 1 :] *= -1.0
+    return X.ravel()
+
+
+def _best_shift(x: np.ndarray, r: np.ndarray, nc: int) -> tuple[float, float]:
+    """(s*, correlation f(s*)) maximising f(s) = Σ_fields [a0ˣa0ʳ + Σ_k Re(c_k e^{−iks})]."""
+    n = (nc - 1) // 2
+    X, Rr = _blocks(x, nc), _blocks(r, nc)
+    f0 = float(X[:, 0] @ Rr[:, 0])
+    if n == 0:
+        return 0.0, f0
+    xh = X[:, 1 : n + 1] - 1j * X[:, n + 1 :]
+    rh = Rr[:, 1 : n + 1] - 1j * Rr[:, n + 1 :]
+    c = np.concatenate([[0.0], (xh * np.conj(rh)).sum(axis=0)])  # c_0 = 0: the a0 part is f0
+    L = GRID_PER_MODE * max(n, 1)
+    f = np.fft.fft(c, L).real  # f[j] = Σ_k Re(c_k e^{−2πi jk/L})
+    j = int(np.argmax(f))
+    s = 2 * np.pi * j / L
+    k = np.arange(n + 1)
+    for _ in range(NEWTON_STEPS):
+        e = c * np.exp(-1j * k * s)
+        d1 = float(np.sum((-1j * k * e).real))
+        d2 = float(np.sum((-(k**2) * e).real))
+        if d2 >= 0:  # not a maximum's basin: keep the grid value
+            break
+        step = -d1 / d2
+        s += step
+        if abs(step) < 1e-14:
+            break
+    val = float(np.sum((c * np.exp(-1j * k * s)).real))
+    if val < f[j]:  # Newton wandered off: the grid point is better
+        s, val = 2 * np.pi * j / L, float(f[j])
+    return float(s % (2 * np.pi)), f0 + val
+
+
+def match(x: np.ndarray, r: np.ndarray, nc: int, reversal: bool = True) -> Match:
+    """The image of r under O(2) (shift, and reversal if ``reversal``) nearest to x.
+
+    Parameters
+    ----------
+    x, r : ndarray
+        States with the same ``nc``.
+    nc : int
+        Coefficients per field.
+    reversal : bool
+        Also try the reversed images R r.
+
+    Returns
+    -------
+    Match
+        distance, shift, reversed, image.
+    """
+    x = np.asarray(x, float)
+    nn = float(x @ x)
+    best: Match | None = None
+    for rev in (False, True) if reversal else (False,):
+        rr = reverse(r, nc) if rev else np.asarray(r, float)
+        s, f = _best_shift(x, rr, nc)
+        d2 = max(nn + float(rr @ rr) - 2.0 * f, 0.0)
+        if best is None or d2 < best.distance**2:
+            best = Match(float(np.sqrt(d2)), s, rev, shift(rr, s, nc))
+    assert best is not None
+    # recompute the norm from the image: the correlation formula loses digits when d ≪ ‖x‖
+    return best._replace(distance=float(np.linalg.norm(x - best.image)))
+
+
+def distance(x: np.ndarray, r: np.ndarray, nc: int, reversal: bool = True) -> float:
+    """d(x, r) = min over the O(2) images g r of ‖x − g r‖ (module docstring).
+
+    Parameters
+    ----------
+    x, r : ndarray
+        States with the same ``nc``.
+    nc : int
+        Coefficients per field.
+    reversal : bool
+        Include the reversal (False: modulo shift only).
+
+    Returns
+    -------
+    float
+    """
+    return match(x, r, nc, reversal).distance
