@@ -28,6 +28,7 @@ Newton steps (t = 1, δ → δ_min) and convergence is quadratic.
 from __future__ import annotations
 
 import time
+from typing import Protocol
 
 import numpy as np
 from scipy.linalg.lapack import dpotrf, dpotrs
@@ -119,7 +120,21 @@ def _project(
     return x, g, bool(norm <= CTOL)
 
 
-def newton_sqp(prob: Problem, x0: np.ndarray, tol: float = 1e-8, max_iter: int = 200) -> Result:
+class StepHook(Protocol):
+    """A deflation of the Newton iteration (``core.deflation.Deflation`` implements it)."""
+
+    def log_m(self, x: np.ndarray) -> float:
+        """log M(x) of the deflation operator M multiplying the KKT residual."""
+        ...
+
+    def factor(self, x: np.ndarray, p: np.ndarray) -> float:
+        """τ such that τ·p is the Newton step of the deflated residual M(x)·F(x)."""
+        ...
+
+
+def newton_sqp(
+    prob: Problem, x0: np.ndarray, tol: float = 1e-8, max_iter: int = 200, deflation: StepHook | None = None
+) -> Result:
     """Minimise E on g = 0 from x0 by the feasible-path Newton SQP of the module docstring.
 
     Parameters
@@ -132,6 +147,10 @@ def newton_sqp(prob: Problem, x0: np.ndarray, tol: float = 1e-8, max_iter: int =
         Stop when ‖P(∇E − Jᵀλ)‖∞ ≤ tol and ‖g‖∞ ≤ CTOL.
     max_iter : int
         Iteration limit.
+    deflation : StepHook, optional
+        Deflate known solutions (``core.deflation``): the step is scaled by the hook's factor
+        and the line search asks for a decrease of the deflated residual M(x)·‖P r(x)‖∞
+        instead of E.  None (the default) is the plain solver.
 
     Returns
     -------
@@ -226,6 +245,12 @@ def newton_sqp(prob: Problem, x0: np.ndarray, tol: float = 1e-8, max_iter: int =
         u, V = UV[:, 0], UV[:, 1:]
         nu = np.linalg.solve(Ja @ V, ga - Ja @ u)
         p = -u - V @ nu
+        # -- deflation hook (core/deflation.py): the deflated step is τ·p, and the line search
+        # asks for a decrease of the deflated residual M·‖P r‖∞ instead of E --
+        merit0 = 0.0
+        if deflation is not None:
+            p = deflation.factor(x, p) * p
+            merit0 = deflation.log_m(x) + float(np.log(max(kkt, 1e-300)))
         # fraction to boundary on the grid values of h: h + t·dh ≥ H_KEEP·h
         h = prob.o.B @ x[: prob.o.nc]
         if float(h.min()) < H_COLLAPSE:
@@ -246,7 +271,11 @@ def newton_sqp(prob: Problem, x0: np.ndarray, tol: float = 1e-8, max_iter: int =
             xt, gc, okp = _project(prob, x + t * p, J)
             if okp and prob.min_h(xt) > 0:
                 Et, gt = prob.energy_grad(xt)
-                if np.isfinite(Et) and Et <= E + 1e-4 * t * min(slope, 0.0) + 1e-13 * abs(E):
+                if deflation is not None:
+                    if np.isfinite(Et) and _deflated_merit(prob, deflation, xt, gt) <= merit0 + np.log1p(-1e-4 * t):
+                        accepted = True
+                        break
+                elif np.isfinite(Et) and Et <= E + 1e-4 * t * min(slope, 0.0) + 1e-13 * abs(E):
                     accepted = True
                     break
             t *= 0.5
@@ -258,6 +287,14 @@ def newton_sqp(prob: Problem, x0: np.ndarray, tol: float = 1e-8, max_iter: int =
             break
         x, E, grad, g = xt, Et, gt, gc
     return Result.finish(x, status, message, nit, prob, t0, evals)
+
+
+def _deflated_merit(prob: Problem, deflation: StepHook, x: np.ndarray, grad: np.ndarray) -> float:
+    """log(M(x)·‖P r(x)‖∞): the line-search merit of a deflated iteration."""
+    kkt = prob.kkt(x, grad, prob.jacobian(x))[1]
+    if not np.isfinite(kkt):
+        return float("inf")
+    return deflation.log_m(x) + float(np.log(max(kkt, 1e-300)))
 
 
 register(SolverDef("newton", "fast Newton SQP (default)", newton_sqp))

@@ -11,12 +11,14 @@ reported as a minimum: ``stable`` is the certificate's verdict on the returned s
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from . import geometry
 from . import reference as _reference  # noqa: F401  (registers the SciPy reference solvers)
+from .deflation import deflated_newton
 from .newton import project
 from .params import Params
 from .problem import Problem
@@ -88,7 +90,12 @@ class Solution:
 
 
 def minimise(
-    p: Params, x0: np.ndarray, solver: str = "newton", tol: float = 1e-8, prob: Problem | None = None
+    p: Params,
+    x0: np.ndarray,
+    solver: str = "newton",
+    tol: float = 1e-8,
+    prob: Problem | None = None,
+    deflate: Sequence[np.ndarray] = (),
 ) -> Result:
     """One run of a registered solver (no certificate, no saddle escape).
 
@@ -104,12 +111,16 @@ def minimise(
         KKT tolerance.
     prob : Problem, optional
         Reuse this problem (and its evaluation counters).
+    deflate : sequence of ndarray
+        Known solutions to deflate (``core.deflation``; solver newton only).
 
     Returns
     -------
     Result
     """
     prob = prob or Problem(p)
+    if len(deflate):
+        return deflated_newton(prob, x0, tol, deflate)
     return get_solver(solver).run(prob, x0, tol)
 
 
@@ -139,6 +150,7 @@ def solve(
     tol: float = 1e-8,
     max_escapes: int = 4,
     certify: bool = True,
+    deflate: Sequence[np.ndarray] = (),
 ) -> Solution:
     """Minimise, certify, escape saddles and classify at one parameter point.
 
@@ -156,16 +168,22 @@ def solve(
         At most this many pushes off a certified saddle.
     certify : bool
         Compute the stability certificate (and escape saddles); False leaves ``stable`` False.
+    deflate : sequence of ndarray
+        Known solutions to deflate in every minimisation of this solve, escapes included
+        (Farrell et al. 2015, ``core.deflation``; solver newton only).  What it returns is
+        certified and classified like any other solve.
 
     Returns
     -------
     Solution
     """
     get_solver(solver)  # unknown names fail before any work
+    if len(deflate) and solver != "newton":
+        raise ValueError(f"deflation needs the newton solver, not {solver!r}")
     t0 = time.perf_counter()
     prob = Problem(p)
     x0 = start_vector(p, start)
-    res = minimise(p, x0, solver, tol, prob)
+    res = minimise(p, x0, solver, tol, prob, deflate)
     escapes = 0
     stable, min_eig = False, float("nan")
     while res.success and certify:
@@ -174,7 +192,7 @@ def solve(
         if stable or escapes >= max_escapes:
             break
         escapes += 1
-        pushed = _escape(prob, res, cert.direction, solver, tol)
+        pushed = _escape(prob, res, cert.direction, solver, tol, deflate)
         if pushed is None:  # neither side leads lower: the saddle is what this start gives
             break
         res = pushed
@@ -186,7 +204,9 @@ def solve(
     return Solution(p, res, stable, min_eig, escapes, info, time.perf_counter() - t0, solver)
 
 
-def _escape(prob: Problem, res: Result, d: np.ndarray, solver: str, tol: float) -> Result | None:
+def _escape(
+    prob: Problem, res: Result, d: np.ndarray, solver: str, tol: float, deflate: Sequence[np.ndarray] = ()
+) -> Result | None:
     """Re-minimise from res.x pushed along ±d (scaled to a c-change of ESCAPE_DC on the grid)."""
     o = prob.o
     dc = np.max(np.abs(o.B @ d[2 * o.nc :]))
@@ -196,7 +216,7 @@ def _escape(prob: Problem, res: Result, d: np.ndarray, solver: str, tol: float) 
         xt, ok = project(prob, res.x + sign * s * d)
         if not ok or prob.min_h(xt) <= 0:
             continue
-        r = minimise(prob.p, xt, solver, tol, prob)
+        r = minimise(prob.p, xt, solver, tol, prob, deflate)
         # of the two sides keep the nearest minimum (smallest energy drop): the saddle's own
         # neighbourhood, not the deepest basin somewhere else (the sweep finds those anyway)
         if (
