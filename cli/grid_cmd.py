@@ -68,6 +68,14 @@ def _axis_option(name, help_):
     help=f"stop after this many passes even without a fixed point  [default: {S['max_passes']}]",
 )
 @click.option(
+    "--deflate",
+    "deflate",
+    is_flag=True,
+    default=None,
+    help="after the neighbour passes, deflation passes: every point again from every seed and "
+    "neighbour branch with its known branches deflated, until nothing new appears",
+)
+@click.option(
     "-o",
     "--output",
     default="results.parquet",
@@ -145,6 +153,8 @@ def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, **opts):
         sweep["perturbation"] = opts["perturbation"]
     if opts.get("max_passes") is not None:
         sweep["max_passes"] = opts["max_passes"]
+    if opts.get("deflate"):
+        sweep["deflate"] = True
     g = make_grid(x_axis, y_axis, axes, params, sweep, name=file_spec.get("name", ""))
 
     with Store(output).open(g.config(), g.config_hash()) as st:
@@ -205,6 +215,9 @@ def _summary(s, output) -> str:
         f"branches by N: {by_n}",
         f"saddles left: {s.saddles}   saddles escaped inside solves: {s.escapes}   "
         f"failures: {s.failures}{' (' + fails + ')' if fails else ''}",
+        "branches found by: "
+        + ", ".join(f"{m} {s.found_by.get(m, 0)}" for m in ("seed", "neighbour", "deflation"))
+        + (f"   (deflation: {s.deflation_passes} pass(es), {s.deflation_solves} solves)" if s.deflation_passes else ""),
         "resolution check of weakly stable branches: "
         + (", ".join(f"{k} {v}" for k, v in sorted(s.verified.items())) or "none needed"),
         s.ground_map,

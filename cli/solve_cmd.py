@@ -8,6 +8,7 @@ import os
 
 import click
 
+from ..core.multistart import deflated_search
 from ..core.seeds import SEED_NAMES
 from ..core.solve import SOLVERS
 from ..core.solve import solve as core_solve
@@ -51,7 +52,13 @@ JSON_KEYS = (
     help="write the solved states (parameters + coefficients, JSON) to this file",
 )
 @click.option("--force", is_flag=True, help="with --save: replace an existing loopsweep state file")
-def solve(seeds, solver, tol, as_json, save, force, **kw):
+@click.option(
+    "--deflate",
+    is_flag=True,
+    help="from every seed (and every minimum found), solve again and again with all the states "
+    "found so far deflated, until no new minimum appears (newton only)",
+)
+def solve(seeds, solver, tol, as_json, save, force, deflate, **kw):
     """Minimise the energy at one parameter point from each seed.
 
     Every result is certified: 'minimum' means the reduced Hessian (constraint null space,
@@ -77,9 +84,15 @@ def solve(seeds, solver, tol, as_json, save, force, **kw):
             else:
                 raise ParamError(f"unknown seed {part!r}; choose from {', '.join(SEED_NAMES)} or all")
     names = list(dict.fromkeys(names))
+    if deflate and solver != "newton":
+        raise ParamError(f"--deflate needs --solver newton, not {solver}")
+    if deflate:
+        found = deflated_search(p, names, tol=tol)
+        runs = [(f"{f.start}/d{f.deflated}" + ("*" if f.new else ""), f.solution) for f in found]
+    else:
+        runs = [(name, core_solve(p, name, solver=solver, tol=tol)) for name in names]
     rows, states = [], []
-    for name in names:
-        sol = core_solve(p, name, solver=solver, tol=tol)
+    for name, sol in runs:
         row = {"seed": name, **sol.summary()}
         row["self_intersect"] = bool(sol.info.get("self_intersect", False))
         row["under_resolved"] = bool(sol.info.get("under_resolved", False))
@@ -90,6 +103,12 @@ def solve(seeds, solver, tol, as_json, save, force, **kw):
         click.echo(json.dumps([{k: _j(r[k]) for k in JSON_KEYS} for r in rows], indent=1))
     else:
         click.echo(_table(p, rows, solver))
+        if deflate:
+            new = [r for r in rows if r["seed"].endswith("*")]
+            click.echo(
+                f"deflation: {len(new)} distinct minimum(s) in {len(rows)} solves (start/dK = K states "
+                "deflated, * = new minimum): " + ", ".join(f"N={r['N']} E={r['E']:.6g}" for r in new)
+            )
     for r in rows:
         if r["under_resolved"]:
             click.echo(

@@ -57,6 +57,9 @@ class Summary:
     failure_statuses: dict = field(default_factory=dict)
     escapes: int = 0  # saddles left by a push along their negative mode (inside solves)
     verified: dict = field(default_factory=dict)  # verify_status -> count
+    found_by: dict = field(default_factory=dict)  # seed / neighbour / deflation -> branches
+    deflation_passes: int = 0
+    deflation_solves: int = 0
 
 
 class Census:

@@ -148,6 +148,7 @@ class Sweep:
             elif not r["stable"]:
                 summ.saddles += 1
         summ.branches_by_N = dict(sorted(Counter(b.row["N"] for v in self.census.branches.values() for b in v).items()))
+        summ.found_by = dict(Counter(b.row["found_by"].split(":")[0] for v in self.census.branches.values() for b in v))
         summ.wall_s = time.perf_counter() - t0
         summ.ground_map = self.census.ground_map()
         self._write(cfg, h, started, summ, complete=summ.complete)

@@ -17,6 +17,7 @@ A grid file (TOML):
     seeds = ["circle", "acorn", "peanut", "polygon"]
     perturbation = 0.01         # std of the Gaussian on the non-zero c modes of a warm start
     max_passes = 30
+    deflate = false             # true: deflation passes after the neighbour passes
 
 Every key is checked; an unknown one is an error naming it.
 """
@@ -129,6 +130,8 @@ class SweepSettings:
     # (0 switches the check off).
     verify_eig: float = 0.05
     verify_factor: int = 2
+    # after the neighbour passes' fixed point, deflation passes (sweep.strategy.Deflation)
+    deflate: bool = False
 
     def __post_init__(self):
         if isinstance(self.seeds, str) or not isinstance(self.seeds, (tuple, list)):
@@ -156,6 +159,10 @@ class SweepSettings:
         number("e_tol", 0)
         number("verify_eig", 0)
         number("verify_factor", 1, integer=True)
+        if not isinstance(self.deflate, bool):
+            raise GridError(f"deflate must be true or false, got {self.deflate!r}")
+        if self.deflate and self.solver != "newton":
+            raise GridError(f"deflate needs the newton solver, not {self.solver!r}")
 
 
 @dataclass(frozen=True)
@@ -216,7 +223,7 @@ class Grid:
             "x_values": [float(v) for v in self.x_values],
             "y_values": [float(v) for v in self.y_values],
             "fixed": base,
-            "sweep": {**asdict(self.settings), "seeds": list(self.settings.seeds)},
+            "sweep": _sweep_config(self.settings),
             # the code version is part of the configuration: a store is never resumed by a
             # different loopsweep, whose solves could differ from the journalled ones
             "algorithm": 1,
@@ -226,6 +233,15 @@ class Grid:
     def config_hash(self) -> str:
         """The content hash of ``config()`` (``sweep.io.store.hash_config``)."""
         return hash_config(self.config())
+
+
+def _sweep_config(s: SweepSettings) -> dict:
+    """The sweep settings of ``Grid.config``; ``deflate`` only when on, so a store written
+    before the setting existed keeps its configuration hash."""
+    d = {**asdict(s), "seeds": list(s.seeds)}
+    if not d["deflate"]:
+        del d["deflate"]
+    return d
 
 
 PARAM_KEYS = ("alpha", "beta", "eps", "kappa0", "m", "C", "nmode", "nx", "convention", "closure")
@@ -239,6 +255,7 @@ SWEEP_KEYS = (
     "e_tol",
     "verify_eig",
     "verify_factor",
+    "deflate",
 )
 
 

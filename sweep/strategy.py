@@ -8,6 +8,10 @@ is a new class here with the ``Strategy`` methods, not an edit of the pass loop.
     NeighbourSeeding   paper App. D: pass 0 every point from every default seed; pass k every
                        point from every branch at its 3×3 neighbours not yet used there;
                        stop when a pass adds no branch (the fixed point)
+    Deflation          (``deflate = true``) after the neighbour fixed point: every point from
+                       every default seed and every branch at its neighbours with all the
+                       point's branches deflated; neighbour passes from what it finds; until
+                       nothing new appears
     ResolutionCheck    re-solve every weakly stable branch at verify_factor × N_mode from its
                        own coefficients and record the outcome (verify_* fields); the census
                        itself is not changed
@@ -15,12 +19,14 @@ is a new class here with the ``Strategy`` methods, not an edit of the pass loop.
 
 from __future__ import annotations
 
+import hashlib
 from typing import Protocol
 
 import numpy as np
 
 from .census import Branch, Census, Summary
 from .grid import SweepSettings
+from .tasks import task_key
 
 
 class Strategy(Protocol):
@@ -221,8 +227,87 @@ class ResolutionCheck:
             summary.verified[st] = summary.verified.get(st, 0) + n
 
 
+class Deflation:
+    """Deflation passes (Farrell, Birkisson & Funke 2015) alternating with neighbour passes.
+
+    Runs after ``NeighbourSeeding`` reached its fixed point and shares its bookkeeping: while
+    the neighbour seeding has work (branches it has not started from), the step is a
+    neighbour pass; otherwise it is a deflation pass, which at every point that holds a
+    branch starts from each default seed and each branch at its 3×3 neighbours with every
+    branch of the point deflated (``core.deflation``).  A (point, start, deflated set) is
+    solved once: its task key hashes the start and the sorted uids of the deflated branches,
+    so a point is revisited only when its branches or its neighbours' have changed.  New
+    minima join the census through the neighbour seeding's duplicate test with
+    ``found_by = "deflation"``.  Stops when a deflation pass and the neighbour passes after
+    it add nothing.
+
+    Parameters
+    ----------
+    neighbour : NeighbourSeeding
+        The census's neighbour seeding (its fixed point reached).
+    max_steps : int
+        Stop after this many passes (deflation and neighbour) without a fixed point.
+    """
+
+    census_pass = True
+
+    def __init__(self, neighbour: NeighbourSeeding, max_steps: int):
+        self.nb = neighbour
+        self.max_steps: int | None = max_steps
+        self._issued: set[str] = set()
+        self._kind = "deflation"
+        self.passes = 0
+        self.solves = 0
+
+    def label(self, k: int) -> str:
+        return f"pass {k} ({self._kind})"
+
+    def tasks(self, census: Census, k: int) -> list[dict]:
+        out = self.nb.tasks(census, k)
+        if out:
+            self._kind = "neighbour"
+            return out
+        self._kind = "deflation"
+        grid = census.grid
+        for pt in grid.points():
+            known = census.branches[pt]
+            if not known:  # nothing to deflate: the seeds' plain solves are pass 0
+                continue
+            uids = sorted(b.uid for b in known)
+            dset = hashlib.sha256("|".join(uids).encode()).hexdigest()[:16]
+            by_uid = {b.uid: b for b in known}
+            deflate = [by_uid[u].x.tolist() for u in uids]
+            starts: list[tuple[str, np.ndarray | None, tuple]] = [
+                (f"seed:{s}", None, (-1, -1, "")) for s in self.nb.seeds
+            ]
+            for q in grid.neighbours(*pt):
+                starts += [(b.uid, b.x, (q[0], q[1], b.uid)) for b in census.branches[q]]
+            for name, x0, source in starts:
+                key = task_key(census.pid[pt], f"deflation:{name}", dset)
+                if key in self._issued:
+                    continue
+                self._issued.add(key)
+                t = census.task(pt, "deflation", k, x0, source)
+                t["key"] = key
+                t["seed"] = name[5:] if x0 is None else None
+                t["deflate"] = deflate
+                out.append(t)
+        if out:
+            self.passes += 1
+            self.solves += len(out)
+        return out
+
+    def merge(self, census: Census, rows: list[dict], k: int) -> int:
+        return self.nb.merge(census, rows, k)
+
+    def summarise(self, summary: Summary) -> None:
+        summary.deflation_passes = self.passes
+        summary.deflation_solves = self.solves
+
+
 def default_strategies(s: SweepSettings) -> list[Strategy]:
-    """Today's sweep: neighbour seeding, then (if ``verify_eig`` > 0) the resolution check.
+    """Today's sweep: neighbour seeding, deflation (if ``deflate``), then (if ``verify_eig`` > 0)
+    the resolution check.
 
     Parameters
     ----------
@@ -234,7 +319,10 @@ def default_strategies(s: SweepSettings) -> list[Strategy]:
     list of Strategy
         In the order they run.
     """
-    out: list[Strategy] = [NeighbourSeeding(s.seeds, s.e_tol, s.max_passes)]
+    nb = NeighbourSeeding(s.seeds, s.e_tol, s.max_passes)
+    out: list[Strategy] = [nb]
+    if s.deflate:
+        out.append(Deflation(nb, s.max_passes))
     if s.verify_eig > 0:
         out.append(ResolutionCheck(s.verify_eig, s.verify_factor))
     return out

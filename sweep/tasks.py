@@ -3,10 +3,12 @@
 A task is a plain dict (picklable, cheap to ship to a worker):
     key        content hash of (point, start, source branch) — the journal key and the RNG seed
     params     the point's Params as a dict;  i, j, point_id, x_value, y_value
-    start      "seed:<name>", "neighbour", or "verify" (re-solve a branch at a finer N_mode)
+    start      "seed:<name>", "neighbour", "verify" (re-solve a branch at a finer N_mode) or
+               "deflation" (from "seed" or x0, with the states in "deflate" deflated)
     x0         the source branch's coefficients (warm starts only)
     source     (i, j, uid) of the source branch, or (-1, -1, "")
     pass       the pass number
+    seed, deflate  (deflation tasks only) the seed name or None; the point's known branches
 
 Warm starts are made constraint-compliant at the centre's parameters (``core.seeds.comply``)
 and then perturbed by a Gaussian of standard deviation ``perturbation`` on the non-zero
@@ -56,8 +58,11 @@ def run_task(task: dict, settings: dict) -> dict:
     }
     try:
         escapes = settings["max_escapes"]
+        deflate = tuple(np.asarray(r, float) for r in task.get("deflate") or ())
         if task["start"].startswith("seed:"):
             start = task["start"][5:]
+        elif task["start"] == "deflation" and task.get("seed"):
+            start = task["seed"]
         elif task["start"] == "verify":
             # the branch's own coefficients, zero-padded to the finer resolution; no
             # perturbation and no saddle escape: the question is whether it stays put
@@ -72,7 +77,7 @@ def run_task(task: dict, settings: dict) -> dict:
                 nc = p.n_coef
                 x0[2 * nc + 1 : 3 * nc] += rng.normal(0.0, std, nc - 1)
             start = x0
-        sol = solve(p, start, solver=settings["solver"], tol=settings["tol"], max_escapes=escapes)
+        sol = solve(p, start, solver=settings["solver"], tol=settings["tol"], max_escapes=escapes, deflate=deflate)
     except Exception as e:  # a failed solve is an outcome, never a crash of the sweep
         return {**base, **_empty(), "status": "error", "message": f"{type(e).__name__}: {e}"[:300]}
     r = sol.result
