@@ -11,12 +11,14 @@ reported as a minimum: ``stable`` is the certificate's verdict on the returned s
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from . import geometry
 from . import reference as _reference  # noqa: F401  (registers the SciPy reference solvers)
+from .deflation import deflated_newton
 from .errorest import error_estimate
 from .newton import kkt_tol, project
 from .params import Params
@@ -105,6 +107,7 @@ def minimise(
     tol: float = 1e-8,
     prob: Problem | None = None,
     pin_shift: bool = True,
+    deflate: Sequence[np.ndarray] = (),
 ) -> Result:
     """One run of a registered solver (no certificate, no saddle escape).
 
@@ -123,12 +126,16 @@ def minimise(
     pin_shift : bool
         False: no phase condition on the σ-shift and the full KKT residual tested (where the
         discrete problem breaks the shift symmetry).
+    deflate : sequence of ndarray
+        Known solutions to deflate (``core.deflation``; solver newton only).
 
     Returns
     -------
     Result
     """
     prob = prob or Problem(p)
+    if len(deflate):
+        return deflated_newton(prob, x0, tol, deflate)
     return get_solver(solver).runner(pin_shift)(prob, x0, tol)
 
 
@@ -159,6 +166,7 @@ def solve(
     max_escapes: int = 4,
     certify: bool = True,
     estimate_error: bool = True,
+    deflate: Sequence[np.ndarray] = (),
 ) -> Solution:
     """Minimise, certify, escape saddles and classify at one parameter point.
 
@@ -179,16 +187,22 @@ def solve(
     estimate_error : bool
         Put ``E_error`` (``core.errorest``: the relative discretisation error of E) in
         ``info`` for a converged result (NaN otherwise); it costs ~0.1–0.2 of a solve.
+    deflate : sequence of ndarray
+        Known solutions to deflate in every minimisation of this solve, escapes included
+        (Farrell et al. 2015, ``core.deflation``; solver newton only).  What it returns is
+        certified and classified like any other solve.
 
     Returns
     -------
     Solution
     """
     get_solver(solver)  # unknown names fail before any work
+    if len(deflate) and solver != "newton":
+        raise ValueError(f"deflation needs the newton solver, not {solver!r}")
     t0 = time.perf_counter()
     prob = Problem(p)
     x0 = start_vector(p, start)
-    res = minimise(p, x0, solver, tol, prob)
+    res = minimise(p, x0, solver, tol, prob, deflate=deflate)
     escapes = 0
     stable, min_eig = False, float("nan")
     # -- issue 9: the σ-shift kept where the discrete problem breaks the symmetry ------------
@@ -202,7 +216,7 @@ def solve(
             pin = False
             if cert.shift.kkt_shift > kkt_tol(tol, cert.scale, res.x):
                 if get_solver(solver).unpinned is not None:
-                    res = minimise(p, res.x, solver, tol, prob, pin_shift=False)
+                    res = minimise(p, res.x, solver, tol, prob, pin_shift=False, deflate=deflate)
                 else:  # a solver that cannot converge along the shift: honestly not converged
                     res.status = Status.NOT_CONVERGED
                     res.message += f" (KKT along the σ-shift {cert.shift.kkt_shift:.1e}: symmetry broken)"
@@ -213,7 +227,7 @@ def solve(
         if (stable and min_eig >= -EIG_FLOOR * cert.scale) or escapes >= max_escapes:
             break
         escapes += 1
-        pushed = _escape(prob, res, cert.direction, solver, tol, pin)
+        pushed = _escape(prob, res, cert.direction, solver, tol, pin, deflate)
         if pushed is None:  # neither side leads lower: the saddle is what this start gives
             break
         res = pushed
@@ -236,7 +250,15 @@ def solve(
     return Solution(p, res, stable, min_eig, escapes, info, time.perf_counter() - t0, solver)
 
 
-def _escape(prob: Problem, res: Result, d: np.ndarray, solver: str, tol: float, pin: bool = True) -> Result | None:
+def _escape(
+    prob: Problem,
+    res: Result,
+    d: np.ndarray,
+    solver: str,
+    tol: float,
+    pin: bool = True,
+    deflate: Sequence[np.ndarray] = (),
+) -> Result | None:
     """Re-minimise from res.x pushed along ±d (scaled to a c-change of ESCAPE_DC on the grid)."""
     o = prob.o
     dc = np.max(np.abs(o.B @ d[2 * o.nc :]))
@@ -246,7 +268,7 @@ def _escape(prob: Problem, res: Result, d: np.ndarray, solver: str, tol: float, 
         xt, ok = project(prob, res.x + sign * s * d)
         if not ok or prob.min_h(xt) <= 0:
             continue
-        r = minimise(prob.p, xt, solver, tol, prob, pin_shift=pin)
+        r = minimise(prob.p, xt, solver, tol, prob, pin_shift=pin, deflate=deflate)
         # of the two sides keep the nearest minimum (smallest energy drop): the saddle's own
         # neighbourhood, not the deepest basin somewhere else (the sweep finds those anyway)
         if (
