@@ -13,6 +13,9 @@ import pandas as pd
 import pytest
 from clirun import run
 
+from loopsweep.core import Params
+from loopsweep.core.errorest import error_estimate
+
 # A 3 × 4 plane at N_mode = 16 with wide interfaces (ε = 0.15, well resolved at 16 modes)
 SMALL = [
     "grid",
@@ -549,3 +552,22 @@ def test_sniff_tells_every_kind_apart(tiny_store, tmp_path):
     assert sniff(json_other) is Kind.FILE
     assert sniff(folder) is Kind.FOLDER
     assert sniff(tmp_path / "nothing.parquet") is Kind.MISSING
+
+
+def test_store_has_the_solve_json_diagnostics(small_run):
+    """The branch table and the journal carry the diagnostics `solve --json` prints; a converged
+    row has a finite E_error, and it agrees with an independent re-estimate from its coefficients."""
+    out, _ = small_run
+    d, j = pd.read_parquet(out), journal(out)
+    cols = ("E_error", "nmode", "nx", "under_resolved", "tail_ratio", "escapes", "kkt_shift", "aliased", "marginal")
+    for c in cols:
+        assert c in d.columns and c in j.columns, c
+    conv = j[j.status == "converged"]
+    assert len(conv) and np.isfinite(conv.E_error).all() and (conv.E_error >= 0).all()
+    assert np.isfinite(d.E_error).all()
+    r = d.iloc[0]
+    keys = ("alpha", "beta", "eps", "kappa0", "m", "C", "nmode", "nx", "convention", "closure")
+    p = Params(**{k: (r[k].item() if hasattr(r[k], "item") else r[k]) for k in keys})
+    x = np.concatenate([r.coef_h, r.coef_k, r.coef_c])
+    # the same estimator on the same state: equal up to the Newton step's round-off
+    assert error_estimate(x, p).E_error == pytest.approx(r.E_error, rel=1e-6, abs=1e-13)

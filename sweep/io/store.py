@@ -82,6 +82,10 @@ STATE_FIELDS = [
     ("self_intersect", _B),
     ("under_resolved", _B),
     ("tail_ratio", _F),
+    # issue 9: the same diagnostics as `solve --json` (core.solve.Solution.summary)
+    ("E_error", _F),
+    ("aliased", _B),
+    ("marginal", _B),
     ("coef_h", _L),
     ("coef_k", _L),
     ("coef_c", _L),
