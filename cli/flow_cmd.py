@@ -18,6 +18,7 @@ import numpy as np
 from click.core import ParameterSource
 
 from ..core import flow as core_flow  # module-qualified: tests replace run_flow
+from ..core.auto import solve_auto
 from ..core.flow import FlowSettings, start_state
 from ..core.params import Params
 from ..core.seeds import PROFILES, seed_help
@@ -30,13 +31,13 @@ from ..sweep.io.store import read_results
 from ..sweep.lookup import rows_at
 from .app import cli
 from .options import FLOW_DEFAULTS as FS
-from .options import model_options
+from .options import model_options, resolution_auto
 
 PARAM_NAMES = ("alpha", "beta", "eps", "kappa0", "m", "C", "nmode", "nx")
 
 
 @cli.command()
-@model_options(required=())
+@model_options(required=(), auto=True)
 @click.option("--seed", "seed_name", default=None, help="start from a named seed: " + seed_help())
 @click.option(
     "--profile",
@@ -219,7 +220,8 @@ def flow(
 
     if kw.get("no_closure"):
         raise ParamError("--no-closure has no meaning for the flow: the kinematics of a closed curve keep it closed")
-    explicit = {k: v for k, v in kw.items() if _given(ctx, k)}
+    rtol = resolution_auto(kw)  # None: a fixed N_mode
+    explicit = {k: v for k, v in kw.items() if _given(ctx, k) and not (rtol is not None and k in ("nmode", "rtol"))}
     start_info = {"perturb": perturb, "rng_seed": rng_seed}
     if seed_name:
         if kw.get("alpha") is None or kw.get("C") is None:
@@ -248,6 +250,8 @@ def flow(
             start = resample(start, row_params.n_coef, p.nmode)
         start_info.update(kind="results", file=os.path.abspath(results_file), at=at_spec, **info)
 
+    if rtol is not None:
+        p, start = _auto_nmode(p, start, rtol, quiet)
     try:
         x0 = start_state(p, start, perturb=perturb, rng_seed=rng_seed, profile=profile)
     except ValueError as e:  # core/flow.py raises a plain ValueError here (not a ParamError)
@@ -334,6 +338,31 @@ def _write_elsewhere(output: str, res, start_info: dict):
     raise click.ClickException(
         f"cannot write {output} nor a file beside it or in {tempfile.gettempdir()}; the flow is lost"
     )
+
+
+def _auto_nmode(p: Params, start, rtol: float, quiet: bool):
+    """--nmode auto for a flow: the N_mode at which the minimum the start relaxes to (a solve
+    from the unperturbed start, as `solve --nmode auto`) has E_error ≤ rtol.  The flow's fixed
+    points are the solve's minima, so that is the resolution its end state needs; transients on
+    the way (mergers, sharp fronts) are not checked."""
+    q = p.with_(nmode=p.nmode, nx=None)
+    a = solve_auto(q, start if isinstance(start, str) else np.asarray(start, float), rtol)
+    if a.status not in ("converged", "rtol_not_met"):
+        raise ParamError(
+            f"--nmode auto: the solve from the start that chooses N_mode ended {a.status} at nmode={a.nmode}; "
+            "give a fixed --nmode"
+        )
+    n = a.nmode
+    if a.status == "rtol_not_met":
+        click.echo(
+            f"loopsweep flow: warning: E_error {a.E_error:.2g} > rtol {rtol:g} even at nmode={n} (the ladder's top)",
+            err=True,
+        )
+    elif not quiet:
+        click.echo(f"loopsweep flow: --nmode auto: nmode={n} (E_error {a.E_error:.2g} ≤ rtol {rtol:g})", err=True)
+    if not isinstance(start, str):
+        start = resample(np.asarray(start, float), p.n_coef, n)
+    return p.with_(nmode=n, nx=4 * n), start
 
 
 def _given(ctx, name: str) -> bool:

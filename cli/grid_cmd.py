@@ -11,6 +11,7 @@ from ..sweep.executors import make_executor
 from ..sweep.grid import AXES, make_grid, parse_axis, read_grid_file, resolve_grid_path
 from ..sweep.io.store import Store
 from .app import cli
+from .options import NMODE_AUTO_HELP, RTOL_HELP, NModeType
 from .options import PARAM_DEFAULTS as P
 from .options import SWEEP_DEFAULTS as S
 
@@ -43,7 +44,8 @@ def _axis_option(name, help_):
 @_axis_option("eps", f"ε: axis values if swept, else fixed  [fixed default {P['eps']:g}]")
 @_axis_option("beta", f"β: axis values if swept, else fixed  [fixed default {P['beta']:g}]")
 @click.option("--m", "m", type=int, default=None, help=f"turning number  [default: {P['m']}]")
-@click.option("--nmode", type=int, default=None, help=f"Fourier modes per field  [default: {P['nmode']}]")
+@click.option("--nmode", type=NModeType(), default=None, help=f"{NMODE_AUTO_HELP}  [default: {P['nmode']}]")
+@click.option("--rtol", type=float, default=None, help=RTOL_HELP)
 @click.option("--nx", type=int, default=None, help=f"quadrature points  [default: {P['nx']}]")
 @click.option(
     "--convention",
@@ -95,6 +97,7 @@ def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, **opts):
       loopsweep grid alpha C --eps 0.05 -o aCeq.parquet    # same axes, default equations convention
       loopsweep grid kappa0 C --alpha 64 --convention table
       loopsweep grid alpha C --alpha 1:1024:6:log --C 0.1:0.7:7 --nmode 24
+      loopsweep grid --grid alphaC_eps005 --nmode auto --rtol 1e-6 -o aC_auto.parquet
     """
     if jobs < 1:
         raise GridError(f"--jobs must be >= 1, got {jobs}")
@@ -136,6 +139,8 @@ def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, **opts):
     for name in ("m", "nmode", "nx", "convention"):
         if opts.get(name) is not None:
             params[name] = opts[name]
+    if opts.get("nmode") == "auto" and opts.get("nx") is None:
+        params.pop("nx", None)  # --nmode auto over a grid file: every rung uses nx = 4·nmode
     if opts.get("no_closure"):
         params["closure"] = False
     sweep = dict(file_spec["sweep"])
@@ -145,6 +150,8 @@ def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, **opts):
         sweep["perturbation"] = opts["perturbation"]
     if opts.get("max_passes") is not None:
         sweep["max_passes"] = opts["max_passes"]
+    if opts.get("rtol") is not None:
+        sweep["rtol"] = opts["rtol"]
     g = make_grid(x_axis, y_axis, axes, params, sweep, name=file_spec.get("name", ""))
 
     with Store(output).open(g.config(), g.config_hash()) as st:
@@ -157,9 +164,10 @@ def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, **opts):
             )
             return 0
         nx, ny = g.shape
+        res = g.base.nmode if g.settings.rtol is None else f"auto (rtol {g.settings.rtol:g})"
         click.echo(
             f"loopsweep grid: {'resuming' if st.resuming else 'starting'} {g.x_axis} × {g.y_axis} = "
-            f"{nx} × {ny} points, nmode={g.base.nmode}, convention={g.base.convention}, {jobs} job(s) "
+            f"{nx} × {ny} points, nmode={res}, convention={g.base.convention}, {jobs} job(s) "
             f"-> {output}",
             err=True,
         )

@@ -8,6 +8,7 @@ import os
 
 import click
 
+from ..core.auto import solve_auto
 from ..core.seeds import SEED_NAMES
 from ..core.solve import SOLVERS
 from ..core.solve import solve as core_solve
@@ -15,7 +16,7 @@ from ..core.solvers import solver_help
 from ..errors import OutputError, ParamError, StateFileError
 from ..sweep.io.statefile import read_states, write_states
 from .app import cli
-from .options import make_params, model_options
+from .options import make_params, model_options, resolution_auto
 
 JSON_KEYS = (
     "seed",
@@ -46,7 +47,7 @@ JSON_KEYS = (
 
 
 @cli.command()
-@model_options()
+@model_options(auto=True)
 @click.option(
     "--seed", "seeds", multiple=True, default=("all",), help=f"start: {', '.join(SEED_NAMES)} or all (repeatable)"
 )
@@ -69,7 +70,9 @@ def solve(seeds, solver, tol, as_json, save, force, **kw):
     \b
     Example (the paper's Table 1 point):
       loopsweep solve --alpha 1024 --C 0.43 --convention table --nmode 64 --nx 256
+      loopsweep solve --alpha 1024 --eps 0.02 --C 0.24 --nmode auto --rtol 1e-6
     """
+    rtol = resolution_auto(kw)  # None: a fixed N_mode
     p = make_params(**kw)
     if not (tol > 0 and math.isfinite(tol)):
         raise ParamError(f"--tol must be a positive number, got {tol:g}")
@@ -88,22 +91,33 @@ def solve(seeds, solver, tol, as_json, save, force, **kw):
     names = list(dict.fromkeys(names))
     rows, states = [], []
     for name in names:
-        sol = core_solve(p, name, solver=solver, tol=tol)
-        row = {"seed": name, **sol.summary()}
+        if rtol is None:
+            sol = core_solve(p, name, solver=solver, tol=tol)
+            row = {"seed": name, **sol.summary()}
+        else:  # the smallest rung of the ladder whose E_error ≤ rtol, each continued from the last
+            a = solve_auto(p, name, rtol, solve_kw={"solver": solver, "tol": tol})
+            sol = a.solution
+            row = {"seed": name, **sol.summary(), "status": a.status}
         row["self_intersect"] = bool(sol.info.get("self_intersect", False))
         row["under_resolved"] = bool(sol.info.get("under_resolved", False))
         row["escapes"] = sol.escapes
         rows.append(row)
-        states.append({"params": p.to_dict(), "seed": name, "x": sol.x, "summary": row})
+        states.append({"params": sol.params.to_dict(), "seed": name, "x": sol.x, "summary": row})
     if as_json:
         click.echo(json.dumps([{k: _j(r[k]) for k in JSON_KEYS} for r in rows], indent=1))
     else:
-        click.echo(_table(p, rows, solver))
+        click.echo(_table(p, rows, solver, rtol))
     for r in rows:
-        if r["under_resolved"]:
+        if r["under_resolved"] and rtol is None:
             click.echo(
                 f"loopsweep: warning: seed {r['seed']}: under-resolved at nmode={p.nmode} "
                 "(coefficients do not decay); rerun with a larger --nmode",
+                err=True,
+            )
+        if r["status"] == "rtol_not_met":
+            click.echo(
+                f"loopsweep: warning: seed {r['seed']}: E_error {r['E_error']:.2g} > rtol {rtol:g} at the top "
+                f"of the ladder (nmode={r['nmode']}); the result is a minimum, not resolved to rtol",
                 err=True,
             )
     if save:
@@ -137,10 +151,11 @@ def _j(v):
     return v
 
 
-def _table(p, rows, solver) -> str:
+def _table(p, rows, solver, rtol=None) -> str:
+    res = f"nmode={p.nmode} nx={p.nx}" if rtol is None else f"nmode=auto rtol={rtol:g} nx=4·nmode"
     head = (
         f"alpha={p.alpha:g} beta={p.beta:g} eps={p.eps:g} kappa0={p.kappa0:g} m={p.m} C={p.C:g} "
-        f"nmode={p.nmode} nx={p.nx} convention={p.convention} closure={'on' if p.closure else 'off'} "
+        f"{res} convention={p.convention} closure={'on' if p.closure else 'off'} "
         f"solver={solver}"
     )
     cols = [
@@ -161,6 +176,8 @@ def _table(p, rows, solver) -> str:
         ("wall_ms", "{:>8.1f}"),
         ("status", "{}"),
     ]
+    if rtol is not None:  # --nmode auto: the rung used and its error estimate, per seed
+        cols[-1:-1] = [("nmode", "{:>5}"), ("E_error", "{:>8.2g}")]
     body = []
     for r in rows:
         vals = {

@@ -71,7 +71,7 @@ class Census:
     def __init__(self, grid: Grid):
         self.grid = grid
         self.branches: dict[tuple[int, int], list[Branch]] = {pt: [] for pt in grid.points()}
-        self.pid = {pt: point_id(grid.params(*pt)) for pt in grid.points()}
+        self.pid = {pt: point_id(grid.params(*pt), grid.settings.rtol) for pt in grid.points()}
 
     def task(
         self,

@@ -28,6 +28,7 @@ from .executors import Executor, SerialExecutor
 from .grid import Grid
 from .io.store import Store, _now, versions
 from .strategy import Strategy, default_strategies
+from .tasks import SOLVED
 
 __all__ = ["Progress", "ProgressFactory", "Summary", "Sweep"]
 
@@ -93,6 +94,7 @@ class Sweep:
             "tol": self.s.tol,
             "perturbation": self.s.perturbation,
             "max_escapes": self.s.max_escapes,
+            "rtol": self.s.rtol,  # None: the fixed N_mode; a number: --nmode auto
         }
         self.strategies = strategies if strategies is not None else default_strategies(self.s)
         self.census = Census(grid)
@@ -142,7 +144,7 @@ class Sweep:
             strat.summarise(summ)
         for r in all_rows.values():
             summ.escapes += int(r.get("escapes") or 0)
-            if r["status"] != "converged":
+            if r["status"] not in SOLVED:  # rtol_not_met: a solved minimum, flagged
                 summ.failures += 1
                 summ.failure_statuses[r["status"]] = summ.failure_statuses.get(r["status"], 0) + 1
             elif not r["stable"]:
@@ -169,7 +171,7 @@ class Sweep:
             self.store.append(k, rows)
             for r in rows:
                 done[r["task_key"]] = r
-                fails += r["status"] != "converged"
+                fails += r["status"] not in SOLVED
             summ.solves += len(rows)
             if bar is not None:
                 bar.update(len(rows), **({"branches": nb, "failures": fails} if counts else {}))

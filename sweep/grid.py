@@ -13,6 +13,8 @@ A grid file (TOML):
     alpha = "1:1024:11:log"
     [params]                    # optional: fixed parameters (defaults: the paper's)
     eps = 0.05                  # beta, eps, kappa0, m, C, alpha, nmode, nx, convention, closure
+    nmode = 32                  # or "auto": per task the smallest rung of core.auto.LADDER whose
+                                # E_error <= [sweep] rtol (default 1e-6); nx is then 4·nmode
     [sweep]                     # optional: algorithm settings
     seeds = ["circle", "acorn", "peanut", "polygon"]
     perturbation = 0.01         # std of the Gaussian on the non-zero c modes of a warm start
@@ -31,6 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import __version__
+from ..core.auto import LADDER
 from ..core.params import Params
 from ..core.seeds import SEED_NAMES
 from ..core.solve import SOLVERS
@@ -38,6 +41,7 @@ from ..errors import GridError
 from .io.store import hash_config
 
 AXES = ("alpha", "C", "kappa0", "eps", "beta")
+DEFAULT_RTOL = 1e-6  # nmode = "auto" without rtol
 LOG_AXES = ("alpha",)
 
 
@@ -157,6 +161,8 @@ class SweepSettings:
     # (0 switches the check off).
     verify_eig: float = 0.05
     verify_factor: int = 2
+    # --nmode auto: the target E_error of every task (None: the fixed N_mode of the params)
+    rtol: float | None = None
 
     def __post_init__(self):
         if isinstance(self.seeds, str) or not isinstance(self.seeds, (tuple, list)):
@@ -184,6 +190,8 @@ class SweepSettings:
         number("e_tol", 0)
         number("verify_eig", 0)
         number("verify_factor", 1, integer=True)
+        if self.rtol is not None:
+            number("rtol", 0, strict=True)
 
 
 @dataclass(frozen=True)
@@ -240,13 +248,18 @@ class Grid:
         base = self.base.to_dict()
         for a in (self.x_axis, self.y_axis):
             base.pop(a)
+        sweep = {**asdict(self.settings), "seeds": list(self.settings.seeds)}
+        if self.settings.rtol is None:
+            sweep.pop("rtol")  # a fixed-N_mode grid's configuration (and hash) as before
+        else:
+            base.update(nmode="auto", nx=None)  # the rung is per task, not configuration
         return {
             "x_axis": self.x_axis,
             "y_axis": self.y_axis,
             "x_values": [float(v) for v in self.x_values],
             "y_values": [float(v) for v in self.y_values],
             "fixed": base,
-            "sweep": {**asdict(self.settings), "seeds": list(self.settings.seeds)},
+            "sweep": sweep,
             # the code version is part of the configuration: a store is never resumed by a
             # different loopsweep, whose solves could differ from the journalled ones
             "algorithm": 1,
@@ -269,6 +282,7 @@ SWEEP_KEYS = (
     "e_tol",
     "verify_eig",
     "verify_factor",
+    "rtol",
 )
 
 
@@ -397,6 +411,16 @@ def make_grid(
     xv = axes.get(x) or paper_default(x)
     yv = axes.get(y) or paper_default(y)
     params = dict(params or {})
+    sweep = dict(sweep or {})
+    if params.get("nmode") == "auto":
+        # per task the ladder decides; the base carries its first rung as a placeholder
+        if params.get("nx") is not None:
+            raise GridError("nx cannot be given with nmode = 'auto' (every rung uses nx = 4·nmode)")
+        params.update(nmode=LADDER[0], nx=4 * LADDER[0])
+        if sweep.get("rtol") is None:
+            sweep["rtol"] = DEFAULT_RTOL
+    elif sweep.get("rtol") is not None:
+        raise GridError("rtol needs nmode = 'auto' (a fixed nmode has no error target)")
     for a in (x, y):  # placeholders, overwritten per point
         params[a] = {"x": xv, "y": yv}["x" if a == x else "y"][0]
     try:
@@ -406,7 +430,7 @@ def make_grid(
     except ValueError as e:
         raise GridError(str(e)) from None
     try:
-        settings = SweepSettings(**(sweep or {}))
+        settings = SweepSettings(**sweep)
     except TypeError as e:
         raise GridError(str(e)) from None
     except ValueError as e:

@@ -21,6 +21,7 @@ import numpy as np
 
 from .census import Branch, Census, Summary
 from .grid import SweepSettings
+from .tasks import SOLVED
 
 
 class Strategy(Protocol):
@@ -136,7 +137,7 @@ class NeighbourSeeding:
     def merge(self, census: Census, rows: list[dict], k: int) -> int:
         new = 0
         for r in sorted(rows, key=lambda r: r["task_key"]):
-            if not (r["status"] == "converged" and r["stable"]):
+            if not (r["status"] in SOLVED and r["stable"]):
                 continue
             pt = (r["i"], r["j"])
             E = r["E"]
@@ -190,7 +191,8 @@ class ResolutionCheck:
                 if not (b.row["min_eig"] < self.verify_eig):
                     continue
                 p = census.grid.params(*pt)
-                pf = p.with_(nmode=p.nmode * f, nx=p.nx * f)
+                # the branch's own resolution (with --nmode auto it is per branch)
+                pf = p.with_(nmode=int(b.row["nmode"]) * f, nx=int(b.row["nx"]) * f)
                 t = census.task(pt, "verify", k, b.x, (pt[0], pt[1], b.uid), params=pf)
                 out.append(t)
                 self._owners[t["key"]] = b

@@ -22,25 +22,57 @@ import math
 
 import numpy as np
 
+from ..core.auto import LADDER, solve_auto
 from ..core.params import Params
 from ..core.seeds import comply
 from ..core.solve import solve
 from ..core.state import resample
 
+# the statuses of a solved state: "rtol_not_met" (--nmode auto) is a converged, certified
+# solution at the top of the N_mode ladder whose E_error still exceeds rtol — kept, flagged
+SOLVED = ("converged", "rtol_not_met")
 
-def point_id(p: Params) -> str:
+
+def point_id(p: Params, rtol: float | None = None) -> str:
     """The content-addressed id of a parameter point: hash of its sorted-JSON ``Params``.
 
     Parameters
     ----------
     p : Params
+    rtol : float, optional
+        With ``--nmode auto``: the point's identity is (its model parameters, "auto", rtol),
+        never the rung a solve ends on (p's nmode/nx are placeholders then).
 
     Returns
     -------
     str
         12 hex digits of the SHA-256.
     """
-    return hashlib.sha256(json.dumps(p.to_dict(), sort_keys=True).encode()).hexdigest()[:12]
+    d = p.to_dict()
+    if rtol is not None:
+        d.update(nmode="auto", nx=None, rtol=float(rtol))
+    return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:12]
+
+
+def start_rung(nmode: int, ladder: tuple[int, ...] = LADDER) -> int:
+    """Where a warm start's climb begins: the rung just below the source's N_mode.
+
+    One rung below (not the source's own) so that the resolution may fall back where the
+    scene is easier than at the neighbour; the first rung if there is none below.
+
+    Parameters
+    ----------
+    nmode : int
+        The source branch's N_mode.
+    ladder : tuple of int
+
+    Returns
+    -------
+    int
+        An index into ``ladder``.
+    """
+    below = [k for k, n in enumerate(ladder) if n < nmode]
+    return below[-1] if below else 0
 
 
 def task_key(pid: str, start: str, source_uid: str) -> str:
@@ -71,7 +103,8 @@ def run_task(task: dict, settings: dict) -> dict:
     task : dict
         From ``Census.task``: key, point, parameters, start, source and warm-start state.
     settings : dict
-        solver, tol, perturbation, max_escapes.
+        solver, tol, perturbation, max_escapes; rtol (not None: ``--nmode auto``, the task
+        climbs ``core.auto.LADDER`` with ``solve_auto``; a verify task stays at its N_mode).
 
     Returns
     -------
@@ -95,8 +128,19 @@ def run_task(task: dict, settings: dict) -> dict:
         "pass": task["pass"],
         "solver": settings["solver"],
     }
+    rtol = settings.get("rtol")
+    auto = rtol is not None and task["start"] != "verify"
+    ladder = LADDER
+    status = None
     try:
         escapes = settings["max_escapes"]
+        if auto and not task["start"].startswith("seed:"):
+            # --nmode auto: the neighbour's coefficients restricted/prolonged to the rung just
+            # below its N_mode, where the climb starts
+            x = np.asarray(task["x0"], float)
+            ladder = LADDER[start_rung((x.size // 3 - 1) // 2) :]
+            p = p.with_(nmode=ladder[0], nx=4 * ladder[0])
+            task = {**task, "x0": resample(x, x.size // 3, p.nmode)}
         if task["start"].startswith("seed:"):
             start = task["start"][5:]
         elif task["start"] == "verify":
@@ -113,14 +157,20 @@ def run_task(task: dict, settings: dict) -> dict:
                 nc = p.n_coef
                 x0[2 * nc + 1 : 3 * nc] += rng.normal(0.0, std, nc - 1)
             start = x0
-        sol = solve(p, start, solver=settings["solver"], tol=settings["tol"], max_escapes=escapes)
+        kw = {"solver": settings["solver"], "tol": settings["tol"], "max_escapes": escapes}
+        if auto:
+            a = solve_auto(p, start, rtol, ladder=ladder, solve_kw=kw)
+            sol, status = a.solution, a.status
+            base.update(nmode=int(sol.params.nmode), nx=int(sol.params.nx))  # the rung used
+        else:
+            sol = solve(p, start, **kw)
     except Exception as e:  # a failed solve is an outcome, never a crash of the sweep
         return {**base, **_empty(), "status": "error", "message": f"{type(e).__name__}: {e}"[:300]}
     r = sol.result
     e = r.energies
     ok = r.status == "converged"
     x = r.x if np.all(np.isfinite(r.x)) else np.zeros(0)
-    nc = p.n_coef
+    nc = sol.params.n_coef
     return {
         **base,
         "N": int(sol.info.get("N", -1)),
@@ -147,7 +197,7 @@ def run_task(task: dict, settings: dict) -> dict:
         "iterations": int(r.nit),
         "escapes": int(sol.escapes),
         "wall_s": float(sol.wall_s),
-        "status": r.status,
+        "status": status or r.status,
         "message": r.message[:300],
     }
 
