@@ -12,9 +12,9 @@ from ..sweep.executors import make_executor
 from ..sweep.grid import AXES, compare_configs, make_grid, parse_axis, read_grid_file, resolve_grid_path
 from ..sweep.io.store import Store
 from .app import Terminated, cli
+from .options import NMODE_AUTO_HELP, RTOL_HELP, NModeType, allow_large_option, check_grid_size
 from .options import PARAM_DEFAULTS as P
 from .options import SWEEP_DEFAULTS as S
-from .options import allow_large_option, check_grid_size
 
 AXIS_OPTS = ("alpha", "C", "kappa0", "eps", "beta")
 FIXED_DEFAULTS = {k: P[k] for k in ("eps", "beta", "kappa0")}
@@ -45,7 +45,8 @@ def _axis_option(name, help_):
 @_axis_option("eps", f"ε: axis values if swept, else fixed  [fixed default {P['eps']:g}]")
 @_axis_option("beta", f"β: axis values if swept, else fixed  [fixed default {P['beta']:g}]")
 @click.option("--m", "m", type=int, default=None, help=f"turning number  [default: {P['m']}]")
-@click.option("--nmode", type=int, default=None, help=f"Fourier modes per field  [default: {P['nmode']}]")
+@click.option("--nmode", type=NModeType(), default=None, help=f"{NMODE_AUTO_HELP}  [default: {P['nmode']}]")
+@click.option("--rtol", type=float, default=None, help=RTOL_HELP)
 @click.option("--nx", type=int, default=None, help=f"quadrature points  [default: {P['nx']}]")
 @click.option(
     "--convention",
@@ -120,6 +121,7 @@ def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, allow_large, backe
       loopsweep grid alpha C --eps 0.05 -o aCeq.parquet    # same axes, default equations convention
       loopsweep grid --grid k0C_alpha64 -o k0C.parquet       # the paper's (κ0, C) plane at α = 64
       loopsweep grid alpha C --alpha 1:1024:6:log --C 0.1:0.7:7 --nmode 24
+      loopsweep grid --grid alphaC_eps005 --nmode auto --rtol 1e-6 -o aC_auto.parquet
 
     Exit status: 0 complete without failed solves; 1 complete with failed solves recorded,
     or stopped at --max-passes without a fixed point; 2 bad input; 130/143 interrupted.
@@ -168,6 +170,8 @@ def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, allow_large, backe
     for name in ("m", "nmode", "nx", "convention"):
         if opts.get(name) is not None:
             params[name] = opts[name]
+    if opts.get("nmode") == "auto" and opts.get("nx") is None:
+        params.pop("nx", None)  # --nmode auto over a grid file: every rung uses nx = 4·nmode
     if opts.get("no_closure"):
         params["closure"] = False
     sweep = dict(file_spec["sweep"])
@@ -179,6 +183,8 @@ def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, allow_large, backe
         sweep["max_passes"] = opts["max_passes"]
     if opts.get("deflate"):
         sweep["deflate"] = True
+    if opts.get("rtol") is not None:
+        sweep["rtol"] = opts["rtol"]
     g = make_grid(x_axis, y_axis, axes, params, sweep, name=file_spec.get("name", ""))
     check_grid_size(g.shape[0] * g.shape[1], g.base.nmode, jobs, allow_large)
     if backend == "dask":
@@ -201,10 +207,11 @@ def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, allow_large, backe
         nx, ny = g.shape
         if st.rebuilt:
             click.echo(f"loopsweep grid: {output} is damaged ({st.rebuilt}); rebuilding it from the journal", err=True)
+        res = g.base.nmode if g.settings.rtol is None else f"auto (rtol {g.settings.rtol:g})"
         click.echo(
             f"loopsweep grid: {'growing' if st.grown else 'resuming' if st.resuming else 'starting'} "
             f"{g.x_axis} × {g.y_axis} = "
-            f"{nx} × {ny} points, nmode={g.base.nmode}, convention={g.base.convention}, {where} "
+            f"{nx} × {ny} points, nmode={res}, convention={g.base.convention}, {where} "
             f"-> {output}",
             err=True,
         )

@@ -8,6 +8,7 @@ import os
 
 import click
 
+from ..core.auto import solve_auto
 from ..core.multistart import deflated_search
 from ..core.seeds import SEED_NAMES
 from ..core.solve import SOLVERS
@@ -16,7 +17,7 @@ from ..core.solvers import solver_help
 from ..errors import OutputError, ParamError, StateFileError
 from ..sweep.io.statefile import read_states, write_states
 from .app import cli
-from .options import SWEEP_DEFAULTS, allow_large_option, check_nmode, make_params, model_options
+from .options import SWEEP_DEFAULTS, allow_large_option, check_nmode, make_params, model_options, resolution_auto
 
 # a minimum whose smallest reduced-Hessian eigenvalue is below this gets a note: the threshold
 # below which `grid`'s resolution check re-solves a branch at twice N_mode (README)
@@ -51,7 +52,7 @@ JSON_KEYS = (
 
 
 @cli.command()
-@model_options()
+@model_options(auto=True)
 @click.option(
     "--seed", "seeds", multiple=True, default=("all",), help=f"start: {', '.join(SEED_NAMES)} or all (repeatable)"
 )
@@ -81,7 +82,9 @@ def solve(seeds, solver, tol, as_json, save, force, allow_large, deflate, **kw):
     \b
     Example (the paper's Table 1 point):
       loopsweep solve --alpha 1024 --C 0.43 --convention table --nmode 64 --nx 256
+      loopsweep solve --alpha 1024 --eps 0.02 --C 0.24 --nmode auto --rtol 1e-6
     """
+    rtol = resolution_auto(kw)  # None: a fixed N_mode
     p = make_params(**kw)
     check_nmode(p.nmode, allow_large)
     if not (tol > 0 and math.isfinite(tol)):
@@ -101,23 +104,30 @@ def solve(seeds, solver, tol, as_json, save, force, allow_large, deflate, **kw):
     names = list(dict.fromkeys(names))
     if deflate and solver != "newton":
         raise ParamError(f"--deflate needs --solver newton, not {solver}")
+    if deflate and rtol is not None:
+        raise ParamError("--deflate runs at a fixed --nmode; it does not combine with --nmode auto")
+    rows, states = [], []
     if deflate:
         found = deflated_search(p, names, tol=tol)
-        runs = [(f"{f.start}/d{f.deflated}" + ("*" if f.new else ""), f.solution) for f in found]
-    else:
-        runs = [(name, core_solve(p, name, solver=solver, tol=tol)) for name in names]
-    rows, states = [], []
-    for name, sol in runs:
+        runs = [(f"{f.start}/d{f.deflated}" + ("*" if f.new else ""), f.solution, None) for f in found]
+    elif rtol is None:
+        runs = [(name, core_solve(p, name, solver=solver, tol=tol), None) for name in names]
+    else:  # the smallest rung of the ladder whose E_error ≤ rtol, each continued from the last
+        autos = [(name, solve_auto(p, name, rtol, solve_kw={"solver": solver, "tol": tol})) for name in names]
+        runs = [(name, a.solution, a.status) for name, a in autos]
+    for name, sol, auto_status in runs:
         row = {"seed": name, **sol.summary()}
+        if auto_status is not None:
+            row["status"] = auto_status
         row["self_intersect"] = bool(sol.info.get("self_intersect", False))
         row["under_resolved"] = bool(sol.info.get("under_resolved", False))
         row["escapes"] = sol.escapes
         rows.append(row)
-        states.append({"params": p.to_dict(), "seed": name, "x": sol.x, "summary": row})
+        states.append({"params": sol.params.to_dict(), "seed": name, "x": sol.x, "summary": row})
     if as_json:
         click.echo(json.dumps([{k: _j(r[k]) for k in JSON_KEYS} for r in rows], indent=1))
     else:
-        click.echo(_table(p, rows, solver))
+        click.echo(_table(p, rows, solver, rtol))
         if deflate:
             new = [r for r in rows if r["seed"].endswith("*")]
             click.echo(
@@ -125,7 +135,8 @@ def solve(seeds, solver, tol, as_json, save, force, allow_large, deflate, **kw):
                 "deflated, * = new minimum): " + ", ".join(f"N={r['N']} E={r['E']:.6g}" for r in new)
             )
     for r in rows:
-        if r["under_resolved"] and r["status"] == "converged":  # a failed solve's state means nothing
+        # a failed solve's state means nothing; with --nmode auto E_error says it instead
+        if r["under_resolved"] and r["status"] == "converged" and rtol is None:
             click.echo(
                 f"loopsweep: warning: seed {r['seed']}: under-resolved at nmode={p.nmode} "
                 "(coefficients do not decay); rerun with a larger --nmode",
@@ -136,13 +147,19 @@ def solve(seeds, solver, tol, as_json, save, force, allow_large, deflate, **kw):
             click.echo(
                 f"loopsweep: note: seed {r['seed']}: the N={r['N']} minimum is only weakly stable "
                 f"(min_eig {r['min_eig']:.2g} < {WEAK_EIG:g}) and may be grid pinning; "
-                f"check it at --nmode {2 * p.nmode} --nx {2 * p.nx}",
+                f"check it at --nmode {2 * r['nmode']} --nx {2 * r['nx']}",
+                err=True,
+            )
+        if r["status"] == "rtol_not_met":
+            click.echo(
+                f"loopsweep: warning: seed {r['seed']}: E_error {r['E_error']:.2g} > rtol {rtol:g} at the top "
+                f"of the ladder (nmode={r['nmode']}); the result is a minimum, not resolved to rtol",
                 err=True,
             )
     if save:
         write_states(save, states)
         click.echo(f"saved {len(states)} state(s) to {save}", err=True)
-    if not any(r["status"] == "converged" for r in rows):
+    if not any(r["status"] in ("converged", "rtol_not_met") for r in rows):
         click.echo(f"loopsweep solve: every seed failed ({', '.join(sorted({r['status'] for r in rows}))})", err=True)
         return 1
     return 0
@@ -173,10 +190,11 @@ def _j(v):
     return v
 
 
-def _table(p, rows, solver) -> str:
+def _table(p, rows, solver, rtol=None) -> str:
+    res = f"nmode={p.nmode} nx={p.nx}" if rtol is None else f"nmode=auto rtol={rtol:g} nx=4·nmode"
     head = (
         f"alpha={p.alpha:g} beta={p.beta:g} eps={p.eps:g} kappa0={p.kappa0:g} m={p.m} C={p.C:g} "
-        f"nmode={p.nmode} nx={p.nx} convention={p.convention} closure={'on' if p.closure else 'off'} "
+        f"{res} convention={p.convention} closure={'on' if p.closure else 'off'} "
         f"solver={solver}"
     )
     cols = [
@@ -197,6 +215,8 @@ def _table(p, rows, solver) -> str:
         ("wall_ms", "{:>8.1f}"),
         ("status", "{}"),
     ]
+    if rtol is not None:  # --nmode auto: the rung used and its error estimate, per seed
+        cols[-1:-1] = [("nmode", "{:>5}"), ("E_error", "{:>8.2g}")]
     body = []
     for r in rows:
         vals = {

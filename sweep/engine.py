@@ -28,6 +28,7 @@ from .executors import Executor, SerialExecutor
 from .grid import Grid
 from .io.store import Store, _now, versions
 from .strategy import Strategy, default_strategies
+from .tasks import SOLVED
 
 __all__ = ["Progress", "ProgressFactory", "Summary", "Sweep"]
 
@@ -128,6 +129,7 @@ class Sweep:
             "tol": self.s.tol,
             "perturbation": self.s.perturbation,
             "max_escapes": self.s.max_escapes,
+            "rtol": self.s.rtol,  # None: the fixed N_mode; a number: --nmode auto
         }
         self.strategies = strategies if strategies is not None else default_strategies(self.s)
         self.census = Census(grid)
@@ -180,7 +182,7 @@ class Sweep:
             strat.summarise(summ)
         for status, stable, escapes in all_rows.values():
             summ.escapes += int(escapes or 0)
-            if status != "converged":
+            if status not in SOLVED:  # rtol_not_met: a solved minimum, flagged
                 summ.failures += 1
                 summ.failure_statuses[status] = summ.failure_statuses.get(status, 0) + 1
             elif not stable:
@@ -211,7 +213,7 @@ class Sweep:
             self.store.append(k, rows)
             for r in rows:
                 done[r["task_key"]] = r
-                fails += r["status"] != "converged"
+                fails += r["status"] not in SOLVED
             summ.solves += len(rows)
             if bar is not None:
                 bar.update(len(rows), **({"branches": nb, "failures": fails} if counts else {}))

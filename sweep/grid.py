@@ -13,6 +13,8 @@ A grid file (TOML):
     alpha = "1:1024:11:log"
     [params]                    # optional: fixed parameters (defaults: the paper's)
     eps = 0.05                  # beta, eps, kappa0, m, C, alpha, nmode, nx, convention, closure
+    nmode = 32                  # or "auto": per task the smallest rung of core.auto.LADDER whose
+                                # E_error <= [sweep] rtol (default 1e-6); nx is then 4·nmode
     [sweep]                     # optional: algorithm settings
     seeds = ["circle", "acorn", "peanut", "polygon"]
     perturbation = 0.01         # std of the Gaussian on the non-zero c modes of a warm start
@@ -32,6 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import __version__
+from ..core.auto import LADDER
 from ..core.params import Params
 from ..core.seeds import SEED_NAMES
 from ..core.solve import SOLVERS
@@ -39,6 +42,7 @@ from ..errors import GridError
 from .io.store import config_diff, hash_config
 
 AXES = ("alpha", "C", "kappa0", "eps", "beta")
+DEFAULT_RTOL = 1e-6  # nmode = "auto" without rtol
 LOG_AXES = ("alpha",)
 
 
@@ -160,6 +164,8 @@ class SweepSettings:
     verify_factor: int = 2
     # after the neighbour passes' fixed point, deflation passes (sweep.strategy.Deflation)
     deflate: bool = False
+    # --nmode auto: the target E_error of every task (None: the fixed N_mode of the params)
+    rtol: float | None = None
 
     def __post_init__(self):
         if isinstance(self.seeds, str) or not isinstance(self.seeds, (tuple, list)):
@@ -191,6 +197,8 @@ class SweepSettings:
             raise GridError(f"deflate must be true or false, got {self.deflate!r}")
         if self.deflate and self.solver != "newton":
             raise GridError(f"deflate needs the newton solver, not {self.solver!r}")
+        if self.rtol is not None:
+            number("rtol", 0, strict=True)
 
 
 @dataclass(frozen=True)
@@ -247,13 +255,16 @@ class Grid:
         base = self.base.to_dict()
         for a in (self.x_axis, self.y_axis):
             base.pop(a)
+        sweep = _sweep_config(self.settings)
+        if self.settings.rtol is not None:
+            base.update(nmode="auto", nx=None)  # the rung is per task, not configuration
         return {
             "x_axis": self.x_axis,
             "y_axis": self.y_axis,
             "x_values": [float(v) for v in self.x_values],
             "y_values": [float(v) for v in self.y_values],
             "fixed": base,
-            "sweep": _sweep_config(self.settings),
+            "sweep": sweep,
             # the code version is part of the configuration: a store is never resumed by a
             # different loopsweep, whose solves could differ from the journalled ones
             "algorithm": 1,
@@ -322,11 +333,22 @@ def compare_configs(stored: dict, config: dict) -> list[str]:
 
 
 def _sweep_config(s: SweepSettings) -> dict:
-    """The sweep settings of ``Grid.config``; ``deflate`` only when on, so a store written
-    before the setting existed keeps its configuration hash."""
+    """The sweep settings of ``Grid.config``; ``deflate`` only when on and ``rtol`` only when
+    set, so a store written before the settings existed keeps its configuration hash.
+
+    Parameters
+    ----------
+    s : SweepSettings
+
+    Returns
+    -------
+    dict
+    """
     d = {**asdict(s), "seeds": list(s.seeds)}
     if not d["deflate"]:
         del d["deflate"]
+    if d["rtol"] is None:
+        del d["rtol"]  # a fixed-N_mode grid's configuration (and hash) as before
     return d
 
 
@@ -342,6 +364,7 @@ SWEEP_KEYS = (
     "verify_eig",
     "verify_factor",
     "deflate",
+    "rtol",
 )
 
 
@@ -470,6 +493,16 @@ def make_grid(
     xv = axes.get(x) or paper_default(x)
     yv = axes.get(y) or paper_default(y)
     params = dict(params or {})
+    sweep = dict(sweep or {})
+    if params.get("nmode") == "auto":
+        # per task the ladder decides; the base carries its first rung as a placeholder
+        if params.get("nx") is not None:
+            raise GridError("nx cannot be given with nmode = 'auto' (every rung uses nx = 4·nmode)")
+        params.update(nmode=LADDER[0], nx=4 * LADDER[0])
+        if sweep.get("rtol") is None:
+            sweep["rtol"] = DEFAULT_RTOL
+    elif sweep.get("rtol") is not None:
+        raise GridError("rtol needs nmode = 'auto' (a fixed nmode has no error target)")
     for a in (x, y):  # placeholders, overwritten per point
         params[a] = {"x": xv, "y": yv}["x" if a == x else "y"][0]
     try:
@@ -479,7 +512,7 @@ def make_grid(
     except ValueError as e:
         raise GridError(str(e)) from None
     try:
-        settings = SweepSettings(**(sweep or {}))
+        settings = SweepSettings(**sweep)
     except TypeError as e:
         raise GridError(str(e)) from None
     except ValueError as e:
