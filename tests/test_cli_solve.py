@@ -168,3 +168,17 @@ def test_option_defaults_are_the_dataclass_defaults():
         ("snapshots", "snapshots"),
     ):
         assert opts[opt] == F[field], opt
+
+
+def test_deflate_finds_both_minima_of_the_decoupled_circle():
+    # κ0 = 0: uniform and one-domain states are the only minima (tests/test_deflation.py)
+    args = "solve --deflate --seed circle --alpha 64 --beta 80 --kappa0 0 --C 0.15 --nmode 16 --nx 64"
+    code, out, err = run(args.split())
+    assert code == 0, err
+    assert "deflation: 2 distinct minimum(s)" in out
+    assert "N=0" in out and "N=2" in out
+
+
+def test_deflate_needs_newton():
+    code, out, err = run("solve --deflate --solver slsqp --alpha 64 --C 0.4 --nmode 8 --nx 32".split())
+    assert code == 2 and "--deflate needs --solver newton" in err

@@ -549,3 +549,37 @@ def test_sniff_tells_every_kind_apart(tiny_store, tmp_path):
     assert sniff(json_other) is Kind.FILE
     assert sniff(folder) is Kind.FOLDER
     assert sniff(tmp_path / "nothing.parquet") is Kind.MISSING
+
+
+DEFL = SMALL[:4] + ["16,64"] + SMALL[5:6] + ["0.3,0.5"] + SMALL[7:]
+
+
+def test_deflation_pass_keeps_every_branch_and_resumes(tmp_path):
+    plain, defl = tmp_path / "p.parquet", tmp_path / "d.parquet"
+    code, _, se = run(DEFL + ["-o", str(plain), "--jobs", "1"])
+    assert code == 0, se
+    code, so, se = run(DEFL + ["--deflate", "-o", str(defl), "--jobs", "1"])
+    assert code == 0, se
+    assert "branches found by: seed" in so and "deflation" in so
+    a, b = census(plain), census(defl)
+    assert set(a) <= set(b)  # deflation only adds
+    d = pd.read_parquet(defl)
+    assert set(d.found_by) <= {"seed:circle", "seed:acorn", "seed:peanut", "seed:polygon", "neighbour", "deflation"}
+    att = journal(defl)
+    assert (att.found_by == "deflation").any()  # the deflation pass ran
+    # every deflation minimum passed the same certificate as any other branch
+    assert d[d.found_by == "deflation"].stable.all()
+    # resumable and deterministic: a rerun solves nothing and gives the same census
+    code, so, se = run(DEFL + ["--deflate", "-o", str(defl), "--jobs", "1"])
+    assert code == 0, se
+    assert "0 solves in this run" in so
+    assert census(defl) == b
+
+
+def test_deflate_setting_leaves_the_plain_configuration_hash():
+    from loopsweep.sweep.grid import make_grid
+
+    g0 = make_grid("alpha", "C", params={"eps": 0.05})
+    g1 = make_grid("alpha", "C", params={"eps": 0.05}, sweep={"deflate": True})
+    assert "deflate" not in g0.config()["sweep"]  # stores written before the setting resume
+    assert g1.config()["sweep"]["deflate"] is True and g0.config_hash() != g1.config_hash()
