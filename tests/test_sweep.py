@@ -15,6 +15,7 @@ from clirun import run
 
 from loopsweep.core import Params
 from loopsweep.core.errorest import error_estimate
+from loopsweep.sweep.grid import make_grid
 
 # A 3 × 4 plane at N_mode = 16 with wide interfaces (ε = 0.15, well resolved at 16 modes)
 SMALL = [
@@ -576,3 +577,35 @@ def test_store_has_the_solve_json_diagnostics(small_run):
     x = np.concatenate([r.coef_h, r.coef_k, r.coef_c])
     # the same estimator on the same state: equal up to the Newton step's round-off
     assert error_estimate(x, p).E_error == pytest.approx(r.E_error, rel=1e-6, abs=1e-13)
+
+
+DEFL = SMALL[:4] + ["16,64"] + SMALL[5:6] + ["0.3,0.5"] + SMALL[7:]
+
+
+def test_deflation_pass_keeps_every_branch_and_resumes(tmp_path):
+    plain, defl = tmp_path / "p.parquet", tmp_path / "d.parquet"
+    code, _, se = run(DEFL + ["-o", str(plain), "--jobs", "1"])
+    assert code == 0, se
+    code, so, se = run(DEFL + ["--deflate", "-o", str(defl), "--jobs", "1"])
+    assert code == 0, se
+    assert "branches found by: seed" in so and "deflation" in so
+    a, b = census(plain), census(defl)
+    assert set(a) <= set(b)  # deflation only adds
+    d = pd.read_parquet(defl)
+    assert set(d.found_by) <= {"seed:circle", "seed:acorn", "seed:peanut", "seed:polygon", "neighbour", "deflation"}
+    att = journal(defl)
+    assert (att.found_by == "deflation").any()  # the deflation pass ran
+    # every deflation minimum passed the same certificate as any other branch
+    assert d[d.found_by == "deflation"].stable.all()
+    # resumable and deterministic: a rerun solves nothing and gives the same census
+    code, so, se = run(DEFL + ["--deflate", "-o", str(defl), "--jobs", "1"])
+    assert code == 0, se
+    assert "0 solves in this run" in so
+    assert census(defl) == b
+
+
+def test_deflate_setting_leaves_the_plain_configuration_hash():
+    g0 = make_grid("alpha", "C", params={"eps": 0.05})
+    g1 = make_grid("alpha", "C", params={"eps": 0.05}, sweep={"deflate": True})
+    assert "deflate" not in g0.config()["sweep"]  # stores written before the setting resume
+    assert g1.config()["sweep"]["deflate"] is True and g0.config_hash() != g1.config_hash()
