@@ -647,7 +647,12 @@ CASES: list[Case] = [
     Case("solve alpha=inf", "README", ("solve", "--alpha", "inf", "--C", "0.4")),
     Case("solve tol<0", "README", ("solve", "--alpha", "4", "--C", "0.4", "--tol", "-1")),
     Case("solve kappa0=1e300", "#10.8", ("solve", "--alpha", "4", "--C", "0.4", "--kappa0", "1e300")),
-    Case("solve tol unattainable", "#10.11", (*SOLVE, "--tol", "1e-300"), codes=(1, 2)),
+    Case(
+        "solve every seed fails",
+        "#10.11",
+        ("solve", "--alpha", "64", "--C", "0.43", "--kappa0", "100", "--seed", "peanut", "--nmode", "16"),
+        codes=(1, 2),
+    ),
     Case("solve nmode 1e5", "#10.7", ("solve", "--alpha", "4", "--C", "0.4", "--nmode", "100000", "--nx", "200002")),
     Case(
         "solve --save foreign file",

@@ -25,7 +25,11 @@ CONVENTIONS = ("equations", "table")
 # 1e6 (κ0² = 1e12) they differ from the O(1) geometric terms by more than twelve orders of
 # magnitude, so double precision no longer resolves a minimum (and κ0 ~ 1e154 overflows E to
 # inf).  The paper's planes use α ≤ 1024, β = 20, |κ0| ≤ 6; the flow checks use β = 1e5.
+# β is the exception: a stiff metric drives h − 1 ~ tension/β to zero, so E_metric ~ 1/β
+# shrinks instead of growing, and β = 1e8 converges to the β = 20 shape
+# (tests/test_hardcases.py); up to 1e10, h − 1 stays six orders above h's round-off.
 MAX_MAGNITUDE = 1e6
+MAX_BETA = 1e10
 
 
 def default_nx(nmode: int) -> int:
@@ -87,9 +91,10 @@ class Params:
             object.__setattr__(self, name, float(v))
         for name in ("alpha", "beta", "kappa0"):
             v = getattr(self, name)
-            if abs(v) > MAX_MAGNITUDE:
+            top = MAX_BETA if name == "beta" else MAX_MAGNITUDE
+            if abs(v) > top:
                 bad(
-                    f"{name}={v:g} is beyond the supported range |{name}| <= {MAX_MAGNITUDE:g} "
+                    f"{name}={v:g} is beyond the supported range |{name}| <= {top:g} "
                     "(the energy's terms would differ by more than double precision resolves)"
                 )
         if self.eps <= 0:

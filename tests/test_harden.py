@@ -109,10 +109,10 @@ def test_huge_grid_is_refused_with_memory_and_time_unless_allowed(tmp_path):
 
 
 def test_absurd_magnitudes_are_refused():
-    for name in ("alpha", "beta", "kappa0"):
+    for name, v in (("alpha", 1e7), ("beta", 1e11), ("kappa0", 1e7)):
         with pytest.raises(ParamError, match="supported range"):
-            Params(**{name: 1e7})
-    Params(kappa0=-1e6, beta=1e6)  # the bound itself is accepted
+            Params(**{name: v})
+    Params(kappa0=-1e6, alpha=1e6, beta=1e10)  # the bounds themselves are accepted
     code, _, err = run(["solve", "--alpha", "4", "--C", "0.4", "--kappa0", "1e300"])
     one_line(code, err, "kappa0=1e+300 is beyond the supported range")
 
@@ -174,7 +174,11 @@ def test_show_warns_on_an_incomplete_store(tiny_store, tmp_path):
 
 
 def test_solve_exits_1_when_every_seed_fails():
-    code, _, err = run([*SOLVE, "--tol", "1e-300"])  # a KKT residual no solve reaches: max_iter
+    # κ0 = 100: the peanut seed ends max_iter (issue #9's hard case).  (A --tol below round-off no
+    # longer fails: the KKT tolerance has a floor relative to the Hessian's scale.)
+    code, _, err = run(
+        ["solve", "--alpha", "64", "--C", "0.43", "--kappa0", "100", "--seed", "peanut", "--nmode", "16"]
+    )
     assert code == 1
     assert "every seed failed" in err
 

@@ -99,7 +99,19 @@ def store_info(path: str | Path) -> dict:
 
 def grid_description(path: str | Path, width: int = 72) -> str:
     """The first clause of a grid file's leading comment (up to its first ':' or the end of
-    its first sentence), shortened to ``width`` characters; the file's name if it has none."""
+    its first sentence), shortened to ``width`` characters; the file's name if it has none.
+
+    Parameters
+    ----------
+    path : str or Path
+        A grid file.
+    width : int
+        The longest description returned.
+
+    Returns
+    -------
+    str
+    """
     lines = []
     for line in Path(path).read_text(encoding="utf-8").splitlines():
         if not line.startswith("#"):
