@@ -12,7 +12,7 @@ from loopsweep.core.multistart import deflated_search
 from loopsweep.core.params import Params
 from loopsweep.core.seeds import sharp_state
 from loopsweep.core.solve import solve
-from loopsweep.core.symmetry import distance
+from loopsweep.core.distance import distance
 
 P = Params(alpha=64.0, beta=80.0, eps=0.05, kappa0=0.0, C=0.15, nmode=16, nx=64)
 
