@@ -18,6 +18,7 @@ import os
 import tempfile
 import threading
 import time
+import warnings
 from collections.abc import Iterator
 from typing import Protocol
 
@@ -135,13 +136,22 @@ class LokyExecutor:
         from joblib import delayed  # lazy, as above
         from joblib.externals.loky.process_executor import TerminatedWorkerError  # lazy, as above
 
+        gen = self._par(delayed(run_chunk)(c, settings) for c in chunks)
         try:
-            yield from self._par(delayed(run_chunk)(c, settings) for c in chunks)
+            # not `yield from`: that would close gen itself, outside the filter below
+            for rows in gen:  # noqa: UP028
+                yield rows
         except TerminatedWorkerError:
             raise RunError(
                 "a worker process died (killed by a signal, e.g. the out-of-memory killer); every batch "
                 "finished before it is journalled: rerun the same command to resume"
             ) from None
+        finally:
+            # closed early (Ctrl-C, SIGTERM, an error): joblib warns that finished or running
+            # tasks were dropped; they are not lost (unjournalled work is redone on resume)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", UserWarning)
+                gen.close()
 
 
 def _watch_parent(parent: int) -> None:
