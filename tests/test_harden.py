@@ -257,17 +257,14 @@ def _wait_for(pred, limit=120.0):
     return False
 
 
-def _shm(tmp_before):
-    return (
-        sorted(set(Path("/dev/shm").glob("joblib_memmapping_folder_*")) - tmp_before)
-        if Path("/dev/shm").exists()
-        else []
-    )
+def _shm(pid: int) -> list:
+    """joblib memmapping folders of the run whose main process is ``pid`` (joblib names them
+    joblib_memmapping_folder_<pid>_...; other runs on the machine have their own)."""
+    return sorted(Path("/dev/shm").glob(f"joblib_memmapping_folder_{pid}_*")) if Path("/dev/shm").exists() else []
 
 
 @pytest.mark.parametrize("sig, status", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
 def test_sigterm_and_sigint_stop_cleanly_with_a_resume_hint(tmp_path, started, sig, status):
-    shm0 = set(Path("/dev/shm").glob("joblib_memmapping_folder_*"))
     p = _start_grid(tmp_path, started)
     assert _wait_for(lambda: len(_children(p.pid)) >= 2), "no workers started"
     p.send_signal(sig)
@@ -279,7 +276,7 @@ def test_sigterm_and_sigint_stop_cleanly_with_a_resume_hint(tmp_path, started, s
         status,
     )
     assert _wait_for(lambda: _session(p.pid) == [], 60), "processes of the run still alive"
-    assert _shm(shm0) == []
+    assert _shm(p.pid) == []
     assert (
         subprocess.run([*LOOPSWEEP, "grid", "--grid", "t.toml", "-o", "S.parquet", "-q"], cwd=tmp_path).returncode == 0
     )
