@@ -20,7 +20,7 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 import click  # noqa: E402
 
 from ..errors import LoopsweepError  # noqa: E402
-from . import flow_cmd, grid_cmd, plot_cmd, solve_cmd  # noqa: E402, F401 - each registers its command(s)
+from . import bench_cmd, flow_cmd, grid_cmd, plot_cmd, solve_cmd  # noqa: E402, F401 - each registers its command(s)
 from .app import cli  # noqa: E402
 
 
