@@ -99,6 +99,10 @@ def test_grid_auto_stores_the_rung_per_branch_and_resumes(tmp_path):
     code, _, se = run(args)
     assert code == 0, se
     assert len(pd.read_parquet(str(out) + ".journal")) == len(j)
+    # the figures read such a store (N_mode per branch, "auto" in the configuration)
+    code, so, se = run(["plot", str(out), "-o", str(tmp_path / "figs")])
+    assert code == 0, se
+    assert len(list((tmp_path / "figs").glob("*.png"))) == 4
 
 
 def test_grid_auto_refusals(tmp_path):

@@ -118,10 +118,10 @@ def param_tex(name: str, v) -> str:
         return f"{v} convention"
     if name == "closure":
         return "" if v else "no closure"
-    if name == "nmode":
-        return rf"$N_\mathrm{{mode}}={int(v)}$"
+    if name == "nmode":  # "auto" (--nmode auto): the rung is per branch
+        return r"$N_\mathrm{mode}$ auto" if v == "auto" else rf"$N_\mathrm{{mode}}={int(v)}$"
     if name == "nx":
-        return rf"$N_x={int(v)}$"
+        return "" if v is None else rf"$N_x={int(v)}$"
     if name in AXIS_TEX:
         return rf"${AXIS_TEX[name]}={num(v)}$"
     return f"{name}={v}"
