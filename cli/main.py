@@ -26,7 +26,15 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 import click  # noqa: E402
 
 from ..errors import LoopsweepError  # noqa: E402
-from . import flow_cmd, grid_cmd, grids_cmd, info_cmd, plot_cmd, solve_cmd  # noqa: E402, F401 - each registers its command(s)
+from . import (  # noqa: E402, F401 - each registers its command(s)
+    bench_cmd,
+    flow_cmd,
+    grid_cmd,
+    grids_cmd,
+    info_cmd,
+    plot_cmd,
+    solve_cmd,
+)
 from .app import Terminated, cli  # noqa: E402
 
 # a full disk or a file-size limit (`ulimit -f`): the run's own fault, not the input's
