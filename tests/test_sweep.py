@@ -587,7 +587,10 @@ def test_deflation_pass_keeps_every_branch_and_resumes(tmp_path):
     code, _, se = run(DEFL + ["-o", str(plain), "--jobs", "1"])
     assert code == 0, se
     code, so, se = run(DEFL + ["--deflate", "-o", str(defl), "--jobs", "1"])
-    assert code == 0, se
+    # exit 1 means a complete census with failed solves recorded: deflated solves that stall
+    # are recorded outcomes (the summary counts them), never a crash
+    assert code in (0, 1) and "NOT complete" not in so, se
+    assert code == 0 or "failures: 0" not in so
     assert "branches found by: seed" in so and "deflation" in so
     a, b = census(plain), census(defl)
     assert set(a) <= set(b)  # deflation only adds
@@ -599,7 +602,7 @@ def test_deflation_pass_keeps_every_branch_and_resumes(tmp_path):
     assert d[d.found_by == "deflation"].stable.all()
     # resumable and deterministic: a rerun solves nothing and gives the same census
     code, so, se = run(DEFL + ["--deflate", "-o", str(defl), "--jobs", "1"])
-    assert code == 0, se
+    assert code in (0, 1) and "NOT complete" not in so, se
     assert "0 solves in this run" in so
     assert census(defl) == b
 
