@@ -14,6 +14,7 @@ and ``map`` here, and one entry in ``EXECUTORS``.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import tempfile
 import threading
@@ -136,8 +137,10 @@ class LokyExecutor:
         from joblib import delayed  # lazy, as above
         from joblib.externals.loky.process_executor import TerminatedWorkerError  # lazy, as above
 
-        gen = self._par(delayed(run_chunk)(c, settings) for c in chunks)
+        gen = None
         try:
+            # inside the try: the call itself dispatches the first batches to the workers
+            gen = self._par(delayed(run_chunk)(c, settings) for c in chunks)
             # not `yield from`: that would close gen itself, outside the filter below
             for rows in gen:  # noqa: UP028
                 yield rows
@@ -149,9 +152,10 @@ class LokyExecutor:
         finally:
             # closed early (Ctrl-C, SIGTERM, an error): joblib warns that finished or running
             # tasks were dropped; they are not lost (unjournalled work is redone on resume)
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", UserWarning)
-                gen.close()
+            if gen is not None:
+                with warnings.catch_warnings(), contextlib.suppress(TerminatedWorkerError):
+                    warnings.simplefilter("ignore", UserWarning)
+                    gen.close()
 
 
 def _watch_parent(parent: int) -> None:
