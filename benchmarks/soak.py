@@ -10,7 +10,7 @@ A. Crash safety.  A reference run of a grid (default: the built-in demo) gives t
    1e-9 relative).  Counted: identical censuses, rows lost, rows duplicated, `.tmp-*` files left
    in the output folder or journal, joblib memmapping folders left in /dev/shm, and processes of
    the killed run still alive 5 s after the kill.  Targeted trials: a kill while the journal's
-   first `_config.json` is written, a kill during a results rewrite, SIGTERM and SIGINT of the
+   first configuration record is written, a kill during a results rewrite, SIGTERM and SIGINT of the
    main process, `kill -9` of the main process only, and `kill -9` of one worker.
 B. Bad inputs.  A table (data, `CASES`) of distinct bad inputs to solve, grid, plot, show and
    flow; each is run in its own scratch folder, and classified: clean one-liner (exit 2, exactly
@@ -307,15 +307,24 @@ class Soak:
         return False
 
     def config_write_kill(self, attempts: int = 3) -> dict:
-        """(i) kill -9 while the journal's first _config.json is written (a .tmp-*.json in the journal)."""
+        """(i) kill -9 while the journal's first configuration record is written: a
+        ``.tmp-S.parquet.journal.json-*`` beside the store (older layouts: a .tmp-*.json inside
+        the journal folder, then ``_config.json``)."""
         for _ in range(attempts):
             d, r, res = self._start("config-write")
-            j = d / (STORE + ".journal")
-            caught = self._poll_kill(
-                r, lambda j=j: any(j.glob(".tmp-*.json")) or (j / "_config.json").exists(), self.timeout()
-            )
-            if caught and not (j / "_config.json").exists():
-                res["caught"] = "during the _config.json write"
+            j, cfg = d / (STORE + ".journal"), d / (STORE + ".journal.json")
+
+            def writing(d=d, j=j, cfg=cfg) -> bool:
+                return (
+                    any(d.glob(f".tmp-{cfg.name}-*"))
+                    or cfg.exists()
+                    or any(j.glob(".tmp-*.json"))
+                    or (j / "_config.json").exists()
+                )
+
+            caught = self._poll_kill(r, writing, self.timeout())
+            if caught and not cfg.exists() and not (j / "_config.json").exists():
+                res["caught"] = "during the configuration write"
                 break
             kill_session(r.pid)
             r.p.wait()
@@ -503,6 +512,8 @@ def _with_meta(src: Path, dst: Path, value: bytes | None) -> None:
 def _copy_store(fx: Path, d: Path, name: str = STORE) -> Path:
     shutil.copy2(fx / STORE, d / name)
     shutil.copytree(fx / (STORE + ".journal"), d / (name + ".journal"))
+    if (fx / (STORE + ".journal.json")).exists():
+        shutil.copy2(fx / (STORE + ".journal.json"), d / (name + ".journal.json"))
     if (fx / (STORE + ".lock")).exists():
         shutil.copy2(fx / (STORE + ".lock"), d / (name + ".lock"))
     return d / name
@@ -550,11 +561,12 @@ def mk_store_truncated(fx: Path, d: Path, name: str) -> None:
 
 
 def mk_store_edit(edit):
-    """A store whose journal _config.json (as JSON) is edited by ``edit(cfg)`` (None: made corrupt)."""
+    """A store whose journal configuration (``NAME.journal.json``) is edited by ``edit(cfg)``
+    (None: made corrupt)."""
 
     def make(fx: Path, d: Path, name: str) -> None:
         p = _copy_store(fx, d, name)
-        cfg = p.parent / (name + ".journal") / "_config.json"
+        cfg = p.parent / (name + ".journal.json")
         if edit is None:
             cfg.write_text("{not json")
         else:
@@ -602,9 +614,9 @@ LONG_C = [round(0.3 + 0.001 * k, 3) for k in range(40)]  # a long axis: a config
 def mk_journal_long_c(fx: Path, d: Path, name: str) -> None:
     """The journal of a run killed after its config write, whose C axis is LONG_C."""
     (d / name).mkdir()
-    doc = json.loads((fx / (STORE + ".journal") / "_config.json").read_text())
+    doc = json.loads((fx / (STORE + ".journal.json")).read_text())
     doc["config"]["y_values"] = list(LONG_C)
-    (d / name / "_config.json").write_text(json.dumps(doc, indent=1))
+    (d / (name + ".json")).write_text(json.dumps(doc, indent=1))
 
 
 @dataclasses.dataclass(frozen=True)
