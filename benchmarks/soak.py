@@ -806,9 +806,11 @@ CASES: list[Case] = [
     Case("grid -o foreign Parquet", "README", G(), files=(TG, (STORE, mk_foreign_parquet))),
     Case("grid -o flow file", "README", G(), files=(TG, (STORE, mk_copy("fl.parquet")))),
     Case("grid -o truncated Parquet", "README", G(), files=(TG, (STORE, mk_bytes(b"PAR1" + b"\0" * 100)))),
-    Case("grid -o meta [1,2]", "#10.6", G(), files=(TG, (STORE, mk_store_meta(b"[1,2]")))),
-    Case("grid -o meta null", "#10.6", G(), files=(TG, (STORE, mk_store_meta(b"null")))),
-    Case("grid -o meta garbage", "#10.6", G(), files=(TG, (STORE, mk_store_meta(b"\xff{garbage")))),
+    # a results file whose metadata is torn, beside its intact journal, is rebuilt from the
+    # journal (#10.10's recovery): the census must come out identical
+    Case("grid -o meta [1,2]", "#10.6", G(), files=(TG, (STORE, mk_store_meta(b"[1,2]"))), recover=True),
+    Case("grid -o meta null", "#10.6", G(), files=(TG, (STORE, mk_store_meta(b"null"))), recover=True),
+    Case("grid -o meta garbage", "#10.6", G(), files=(TG, (STORE, mk_store_meta(b"\xff{garbage"))), recover=True),
     Case("grid -o store in use", "README", G(), files=(TG, (STORE, mk_store)), lock=STORE + ".lock"),
     Case("grid -o other config", "README", G("--beta", "10"), files=(TG, (STORE, mk_store))),
     Case(
@@ -1100,6 +1102,8 @@ def make_fixtures(fx: Path, store: Path | None = None, log=print) -> None:
     if store is not None:
         shutil.copy2(store, fx / STORE)
         shutil.copytree(Path(str(store) + ".journal"), fx / (STORE + ".journal"))
+        if Path(str(store) + ".journal.json").exists():
+            shutil.copy2(str(store) + ".journal.json", fx / (STORE + ".journal.json"))
     runs = [] if store is not None else [("grid", "--grid", "T.toml", "-o", STORE, "-q", "--jobs", "2")]
     runs += [(*SOLVE, "--save", "st.json"), (*FLOW, "-o", "fl.parquet")]
     procs = [Run(list(a), fx, f"fixture{k}") for k, a in enumerate(runs)]

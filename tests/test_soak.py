@@ -21,20 +21,7 @@ sys.modules["loopsweep_soak"] = soak  # dataclasses look the module up by name
 _spec.loader.exec_module(soak)
 
 # Bad inputs that fail today, with the issue #10 item whose fix they wait for.
-FAILING = {
-    "grid -o meta [1,2]": "6",
-    "grid -o meta null": "6",
-    "grid -o meta garbage": "6",
-    "grid -o config diff in long list": "9",
-    "grid -o truncated store, journal intact": "10",
-    "plot meta [1,2]": "6",
-    "plot meta null": "6",
-    "plot meta garbage": "6",
-    "show --at meta [1,2]": "6",
-    "show --at meta null": "6",
-    "flow --from meta [1,2]": "6",
-    "flow --from meta null": "6",
-}
+FAILING: dict[str, str] = {}  # bad inputs that still fail, by name -> the issue item they wait for
 
 CASE_TIMEOUT = 10.0  # s: a bad input is refused at once (~1 s); one still running after this is "hung" (and fails)
 
