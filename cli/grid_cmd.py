@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import click
-import numpy as np
 from tqdm import tqdm
 
 from ..errors import GridError
@@ -132,8 +131,7 @@ def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, allow_large, backe
         raise GridError("--scheduler needs --backend dask")
     file_spec = {"axes": {}, "params": {}, "sweep": {}, "name": ""}
     if grid_file is not None:
-        with _quiet_numpy():
-            file_spec = read_grid_file(resolve_grid_path(grid_file))
+        file_spec = read_grid_file(resolve_grid_path(grid_file))
         for given, name in ((x_axis, file_spec["x"]), (y_axis, file_spec["y"])):
             if given is not None and given != name:
                 raise GridError(
@@ -155,8 +153,7 @@ def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, allow_large, backe
         if val is None:
             continue
         if name in (x_axis, y_axis):
-            with _quiet_numpy():
-                axes[name] = parse_axis(name, val)
+            axes[name] = parse_axis(name, val)
         else:
             try:
                 params[name] = float(val)
@@ -228,12 +225,6 @@ def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, allow_large, backe
             return 143 if isinstance(e, Terminated) else 130
     click.echo(_summary(summ, output))
     return 0 if summ.complete and not summ.failures else 1
-
-
-def _quiet_numpy():
-    """numpy's floating-point warnings off while axes are read: a range such as 1:inf:3 makes
-    linspace warn before ``parse_axis`` refuses its non-finite values with one line."""
-    return np.errstate(over="ignore", invalid="ignore", divide="ignore")
 
 
 class _Bar:

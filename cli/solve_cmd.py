@@ -119,9 +119,7 @@ def solve(seeds, solver, tol, as_json, save, force, allow_large, deflate, **kw):
         row = {"seed": name, **sol.summary()}
         if auto_status is not None:
             row["status"] = auto_status
-        row["self_intersect"] = bool(sol.info.get("self_intersect", False))
-        row["under_resolved"] = bool(sol.info.get("under_resolved", False))
-        row["escapes"] = sol.escapes
+        row["self_intersect"] = bool(sol.info.get("self_intersect", False))  # under_resolved, escapes: summary()
         rows.append(row)
         states.append({"params": sol.params.to_dict(), "seed": name, "x": sol.x, "summary": row})
     if as_json:

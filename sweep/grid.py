@@ -112,6 +112,8 @@ def parse_axis(axis: str, spec) -> list[float]:
                 raise GridError(f"axis {axis}: range must be START:STOP:COUNT[:log|lin], got {spec!r}") from None
             if n < 1:
                 raise GridError(f"axis {axis}: range {spec!r} is empty (COUNT must be >= 1)")
+            if not (math.isfinite(a) and math.isfinite(b)):  # before linspace, which would warn on inf
+                raise GridError(f"axis {axis}: values must be finite")
             if kind == "log":
                 if a <= 0 or b <= 0:
                     raise GridError(f"axis {axis}: a log range needs START, STOP > 0, got {spec!r}")
