@@ -56,6 +56,7 @@ def format_info(d: dict) -> list[str]:
         + (f", {j['attempts']} attempts journaled" if j else ", journal not present"),
         f"branches: {d['branches']} at {d['points_with_branches']} of {d['points']} points; "
         f"by N: {_by(d['branches_by_N'], 'N=')}; ground states by N: {_by(d['ground_states_by_N'], 'N=')}",
+        "found by: " + _by(d.get("branches_by_method", {}), sep=" "),
         (
             f"attempts: {j['minima']} minima, {j['saddles']} saddles, failures: {j['failures']}"
             + (f" ({_by(j['failures_by_status'], sep=' ')})" if j["failures_by_status"] else "")

@@ -60,6 +60,10 @@ def test_info_json_matches_the_store(store):
     assert d["branches_by_N"] == {str(k): int(v) for k, v in df["N"].value_counts().items()}
     gs = df[df["is_ground_state"]]
     assert d["ground_states_by_N"] == {str(k): int(v) for k, v in gs["N"].value_counts().items()}
+    # found_by is "seed:<name>", "neighbour" or "deflation": counted by the part before ':'
+    method = df["found_by"].str.partition(":")[0]
+    assert d["branches_by_method"] == {k: int(v) for k, v in method.value_counts().items()}
+    assert sum(d["branches_by_method"].values()) == len(df)
     assert d["journal"]["attempts"] == len(jr)
     conv = jr["status"] == "converged"
     assert d["journal"]["minima"] == int((conv & jr["stable"]).sum())
@@ -87,6 +91,7 @@ def test_info_text_is_a_few_lines_from_the_same_numbers(store):
     assert f"branches: {len(df)} at {d['points_with_branches']} of {d['points']} points" in text
     by_n = ", ".join(f"N={n}: {c}" for n, c in sorted(df["N"].value_counts().items()))
     assert f"by N: {by_n};" in text
+    assert "found by: " + ", ".join(f"{m} {c}" for m, c in d["branches_by_method"].items()) in text
     j = d["journal"]
     assert f"attempts: {j['minima']} minima, {j['saddles']} saddles, failures: {j['failures']} (maxiter 1)" in text
     assert f"loopsweep {d['versions']['loopsweep']}" in text and d["started"] in text

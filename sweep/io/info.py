@@ -47,7 +47,8 @@ def store_info(path: str | Path) -> dict:
     dict
         JSON-serialisable: ``path, grid_name, config_hash, axes`` (two dicts: name, count,
         min, max, values), ``points, fixed, sweep, complete, passes, solves_per_pass,
-        branches, points_with_branches, branches_by_N, ground_states_by_N, verify``
+        branches, points_with_branches, branches_by_N, ground_states_by_N, branches_by_method
+        (seed / neighbour / deflation → count), verify``
         (verify_status → count over the branches checked), ``journal`` (None if absent, else
         ``attempts, minima, saddles, failures, failures_by_status``), ``versions, started,
         finished``.
@@ -89,12 +90,25 @@ def store_info(path: str | Path) -> dict:
         "points_with_branches": int(df.groupby(["i", "j"]).ngroups) if len(df) else 0,
         "branches_by_N": _counts(df["N"]),
         "ground_states_by_N": _counts(df.loc[df["is_ground_state"].astype(bool), "N"]),
+        "branches_by_method": _methods(df),
         "verify": _counts(df["verify_status"]),
         "journal": journal,
         "versions": meta.get("versions", {}),
         "started": meta.get("started", ""),
         "finished": meta.get("finished", ""),
     }
+
+
+def _methods(df: pd.DataFrame) -> dict:
+    """Branches by the method that found them first: seed, neighbour or deflation (the
+    ``found_by`` column without its ``:seed-name`` tail), in that order, then any other."""
+    if not len(df) or "found_by" not in df:
+        return {}
+    c = _counts(df["found_by"].fillna("unknown").astype(str).str.split(":").str[0])
+    order = [m for m in ("seed", "neighbour", "deflation") if m in c] + sorted(
+        set(c) - {"seed", "neighbour", "deflation"}
+    )
+    return {m: c[m] for m in order}
 
 
 def grid_description(path: str | Path, width: int = 72) -> str:
