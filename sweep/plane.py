@@ -327,6 +327,32 @@ def census_arrays(pl: Plane) -> dict:
     return out
 
 
+def found_by_deflation(pl: Plane) -> dict:
+    """Where the branch census holds branches that only the deflation pass found.
+
+    Parameters
+    ----------
+    pl : Plane
+
+    Returns
+    -------
+    dict
+        N -> (nx, ny) bool array: some branch of that N at the point has ``found_by =
+        "deflation"`` (no seed or neighbour start reached it first); empty when the store has
+        no such branch (or no ``found_by`` column).
+    """
+    df = pl.df
+    if "found_by" not in df.columns:
+        return {}
+    sub = df[df["found_by"].astype(str) == "deflation"]
+    out = {}
+    for N, g in sub.groupby("N"):
+        A = np.zeros(pl.shape, bool)
+        A[g["i"].astype(int).to_numpy(), g["j"].astype(int).to_numpy()] = True
+        out[int(N)] = A
+    return out
+
+
 def cut_axes(pl: Plane) -> tuple[str, str]:
     """(along, across) of the energy cuts: E is drawn against ``along`` (C when C is swept)
     at fixed values of ``across``.

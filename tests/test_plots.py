@@ -207,6 +207,28 @@ def test_census_marks_branches_the_resolution_check_rejected(loaded):
         assert changed.tolist() == [[i, j]]  # no other cell of the panel changes
 
 
+def test_census_marks_branches_found_by_deflation_only(loaded):
+    """A branch whose found_by is "deflation" gets a ◇ marker at its cell of its N panel, and
+    only there; a store without such a branch draws none (and no legend entry)."""
+    df, meta = loaded
+    res = F.branch_census(df, meta)
+    assert res.deflated == {}
+    assert not [ln for ax in res.axes.values() for ln in ax.lines if str(ln.get_gid()).startswith("deflated")]
+    df = df.copy()
+    k = df.index[len(df) // 2]
+    i, j, N = int(df.loc[k, "i"]), int(df.loc[k, "j"]), int(df.loc[k, "N"])
+    df.loc[k, "found_by"] = "deflation"
+    res = F.branch_census(df, meta)
+    assert list(res.deflated) == [N] and np.argwhere(res.deflated[N]).tolist() == [[i, j]]
+    (ln,) = [ln for ln in res.axes[N].lines if ln.get_gid() == f"deflated {N}"]
+    SP_pl = SP.plane(df, meta)
+    assert np.allclose(ln.get_xydata(), [[SP_pl.xt[i], SP_pl.yt[j]]])
+    others = [ln for M, ax in res.axes.items() if M != N for ln in ax.lines if str(ln.get_gid()).startswith("deflated")]
+    assert not others
+    labels = [t.get_text() for t in res.fig.legends[0].get_texts()]
+    assert "found by deflation only" in labels
+
+
 def test_energy_cuts_follow_the_store(loaded):
     df, meta = loaded
     res = F.energy_cuts(df, meta)
