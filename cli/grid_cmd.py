@@ -6,11 +6,13 @@ import click
 from tqdm import tqdm
 
 from ..errors import GridError
+from ..sweep.boundaries import DEFAULT_STEPS, DEFAULT_TOL
 from ..sweep.engine import Sweep
 from ..sweep.executors import make_executor
 from ..sweep.grid import AXES, compare_configs, make_grid, parse_axis, read_grid_file, resolve_grid_path
 from ..sweep.io.store import Store
 from .app import Terminated, cli
+from .boundaries_cmd import run_boundaries
 from .options import NMODE_AUTO_HELP, RTOL_HELP, NModeType, allow_large_option, check_grid_size
 from .options import PARAM_DEFAULTS as P
 from .options import SWEEP_DEFAULTS as S
@@ -100,10 +102,16 @@ def _axis_option(name, help_):
     help="dask scheduler to use, e.g. tcp://10.0.0.5:8786  "
     "[default: $DASK_SCHEDULER_ADDRESS, else a local cluster of --jobs workers]",
 )
+@click.option(
+    "--refine",
+    is_flag=True,
+    help="once the census is complete, locate its phase boundaries and metastability limits below the grid "
+    "spacing, as `loopsweep boundaries OUTPUT` does with its defaults (-> OUTPUT's .boundaries.parquet)",
+)
 @click.option("-q", "--quiet", is_flag=True, help="no progress bars")
 @allow_large_option
 @click.pass_context
-def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, allow_large, backend, scheduler, **opts):
+def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, allow_large, backend, scheduler, refine, **opts):
     """Map every metastable branch over a plane of two parameters X, Y.
 
     X and Y are two of alpha, C, kappa0, eps, beta.  Every point starts from the default
@@ -200,7 +208,7 @@ def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, allow_large, backe
                 "(its journal is not here); nothing to do",
                 err=True,
             )
-            return 0
+            return _refine(refine, output, jobs, backend, scheduler, quiet, 0)
         nx, ny = g.shape
         if st.rebuilt:
             click.echo(f"loopsweep grid: {output} is damaged ({st.rebuilt}); rebuilding it from the journal", err=True)
@@ -224,7 +232,18 @@ def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, allow_large, backe
             )
             return 143 if isinstance(e, Terminated) else 130
     click.echo(_summary(summ, output))
-    return 0 if summ.complete and not summ.failures else 1
+    code = 0 if summ.complete and not summ.failures else 1
+    if not summ.complete:
+        return code
+    return _refine(refine, output, jobs, backend, scheduler, quiet, code)
+
+
+def _refine(refine: bool, output, jobs, backend, scheduler, quiet, code: int) -> int:
+    """``--refine``: the boundaries of the finished census (its exit status wins if not 0)."""
+    if not refine:
+        return code
+    rc = run_boundaries(output, None, DEFAULT_TOL, DEFAULT_STEPS, True, jobs, backend, scheduler, quiet)
+    return rc or code
 
 
 class _Bar:

@@ -28,6 +28,7 @@ import click  # noqa: E402
 from ..errors import LoopsweepError  # noqa: E402
 from . import (  # noqa: E402, F401 - each registers its command(s)
     bench_cmd,
+    boundaries_cmd,
     flow_cmd,
     grid_cmd,
     grids_cmd,

@@ -26,7 +26,7 @@ import tempfile
 import threading
 import time
 import warnings
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from typing import Protocol
 
 from ..errors import ExecutorError, RunError
@@ -35,7 +35,9 @@ from .tasks import run_chunk
 BLAS_THREAD_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 # how often a loky worker checks that the process that started it is still alive
 PARENT_POLL_S = 0.5
-_watchdog: threading.Thread | None = None  # per worker process: started by its initializer
+_watchdog: threading.Thread | None = None
+# what a worker runs on one batch: (chunk, settings) -> rows
+ChunkFn = Callable[[list[dict], dict], list[dict]]  # per worker process: started by its initializer
 
 
 class Executor(Protocol):
@@ -53,8 +55,8 @@ class Executor(Protocol):
 
     def __exit__(self, *exc) -> bool: ...
 
-    def map(self, chunks: list[list[dict]], settings: dict) -> Iterator[list[dict]]:
-        """Run every chunk through ``sweep.tasks.run_chunk``.
+    def map(self, chunks: list[list[dict]], settings: dict, fn: ChunkFn = run_chunk) -> Iterator[list[dict]]:
+        """Run every chunk through ``fn`` (default ``sweep.tasks.run_chunk``).
 
         Parameters
         ----------
@@ -62,6 +64,9 @@ class Executor(Protocol):
             Batches of task dicts (see ``sweep.tasks``).
         settings : dict
             Solver settings shared by every task.
+        fn : callable
+            ``fn(chunk, settings)`` -> list of dict, a picklable module-level function (the
+            boundaries locator passes ``sweep.boundaries.run_chunk``).
 
         Returns
         -------
@@ -89,10 +94,10 @@ class SerialExecutor:
     def __exit__(self, *exc) -> bool:
         return False
 
-    def map(self, chunks: list[list[dict]], settings: dict) -> Iterator[list[dict]]:
+    def map(self, chunks: list[list[dict]], settings: dict, fn: ChunkFn = run_chunk) -> Iterator[list[dict]]:
         """See ``Executor.map``."""
         for c in chunks:
-            yield run_chunk(c, settings)
+            yield fn(c, settings)
 
 
 class LokyExecutor:
@@ -137,7 +142,7 @@ class LokyExecutor:
             self._par = None
         return False
 
-    def map(self, chunks: list[list[dict]], settings: dict) -> Iterator[list[dict]]:
+    def map(self, chunks: list[list[dict]], settings: dict, fn: ChunkFn = run_chunk) -> Iterator[list[dict]]:
         """See ``Executor.map``."""
         if not chunks:
             return
@@ -147,7 +152,7 @@ class LokyExecutor:
         gen = None
         try:
             # inside the try: the call itself dispatches the first batches to the workers
-            gen = self._par(delayed(run_chunk)(c, settings) for c in chunks)
+            gen = self._par(delayed(fn)(c, settings) for c in chunks)
             # not `yield from`: that would close gen itself, outside the filter below
             for rows in gen:  # noqa: UP028
                 yield rows
@@ -219,8 +224,8 @@ def pin_blas() -> bool:
     return True
 
 
-def run_chunk_pinned(chunk: list[dict], settings: dict) -> list[dict]:
-    """``sweep.tasks.run_chunk`` after pinning this process's BLAS once (the dask task).
+def run_chunk_pinned(chunk: list[dict], settings: dict, fn: ChunkFn = run_chunk) -> list[dict]:
+    """``fn`` (default ``sweep.tasks.run_chunk``) after pinning this process's BLAS once (the dask task).
 
     Parameters
     ----------
@@ -228,6 +233,8 @@ def run_chunk_pinned(chunk: list[dict], settings: dict) -> list[dict]:
         Task dicts.
     settings : dict
         Solver settings.
+    fn : callable
+        The chunk runner.
 
     Returns
     -------
@@ -236,7 +243,7 @@ def run_chunk_pinned(chunk: list[dict], settings: dict) -> list[dict]:
     """
     if not _PINNED:
         pin_blas()
-    return run_chunk(chunk, settings)
+    return fn(chunk, settings)
 
 
 def _distributed():
@@ -360,14 +367,14 @@ class DaskExecutor:
         if cluster is not None:
             cluster.close()
 
-    def map(self, chunks: list[list[dict]], settings: dict) -> Iterator[list[dict]]:
+    def map(self, chunks: list[list[dict]], settings: dict, fn: ChunkFn = run_chunk) -> Iterator[list[dict]]:
         """See ``Executor.map``: every chunk submitted at once, yielded as it completes, so a
         slow batch holds back only the end of its own pass."""
         if not chunks:
             return
         from distributed import as_completed  # lazy, as above
 
-        futures = [self.client.submit(run_chunk_pinned, c, settings, pure=False) for c in chunks]
+        futures = [self.client.submit(run_chunk_pinned, c, settings, fn, pure=False) for c in chunks]
         try:
             for fut in as_completed(futures, loop=self.client.loop):
                 yield fut.result()

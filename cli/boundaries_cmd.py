@@ -1,0 +1,165 @@
+"""``loopsweep boundaries``: phase boundaries and metastability limits between grid points, resumable."""
+
+from __future__ import annotations
+
+import click
+from tqdm import tqdm
+
+from ..errors import GridError
+from ..sweep.boundaries import DEFAULT_STEPS, DEFAULT_TOL, BoundarySummary, locate
+from ..sweep.executors import make_executor
+from ..sweep.io.boundaries import KINDS
+from .app import Terminated, cli
+
+
+class _Bar:
+    """One tqdm bar over the segment tasks (stderr)."""
+
+    def __init__(self, total: int, initial: int):
+        self.bar = tqdm(total=total, initial=initial, desc="boundaries", unit="segment", leave=True, dynamic_ncols=True)
+
+    def update(self, n: int) -> None:
+        self.bar.update(n)
+
+    def close(self) -> None:
+        self.bar.close()
+
+
+def executor_for(backend: str, jobs: int, scheduler: str | None):
+    """The executor of ``--backend``/``--jobs``/``--scheduler`` (as ``loopsweep grid`` makes it).
+
+    Parameters
+    ----------
+    backend : str
+        "loky" or "dask".
+    jobs : int
+        Worker processes.
+    scheduler : str or None
+        A dask scheduler address.
+
+    Returns
+    -------
+    Executor
+    """
+    if jobs < 1:
+        raise GridError(f"--jobs must be >= 1, got {jobs}")
+    if scheduler is not None and backend != "dask":
+        raise GridError("--scheduler needs --backend dask")
+    if backend == "dask":
+        ex = make_executor("dask", jobs, scheduler=scheduler)
+        ex.check()
+        return ex
+    return make_executor("auto", jobs)
+
+
+def summary_line(s: BoundarySummary) -> str:
+    """The one-line summary: rows by kind, tasks run and reused, wall time, the file.
+
+    Parameters
+    ----------
+    s : BoundarySummary
+
+    Returns
+    -------
+    str
+    """
+    kinds = ", ".join(f"{k} {s.rows_by_kind.get(k, 0)}" for k in KINDS)
+    what = "nothing to do (complete)" if s.nothing_to_do else f"{s.solved} segment task(s) run, {s.reused} reused"
+    n = sum(s.rows_by_kind.values())
+    return f"boundaries: {n} rows ({kinds}); {s.tasks} tasks: {what}; {s.wall_s:.1f} s -> {s.output}"
+
+
+def run_boundaries(results, output, tol, steps, metastable, jobs, backend, scheduler, quiet) -> int:
+    """Locate, print the summary; the exit status (0, or 130/143 interrupted).
+
+    Parameters
+    ----------
+    results, output : str or None
+        The results file and the boundaries file (None: the default name).
+    tol : float
+    steps : int
+    metastable : bool
+    jobs : int
+    backend : str
+    scheduler : str or None
+    quiet : bool
+        No progress bar.
+
+    Returns
+    -------
+    int
+    """
+    ex = executor_for(backend, jobs, scheduler)
+    try:
+        s = locate(
+            results, output, tol=tol, steps=steps, metastable=metastable, executor=ex, progress=None if quiet else _Bar
+        )
+    except KeyboardInterrupt as e:
+        click.echo(
+            f"loopsweep boundaries: {'terminated' if isinstance(e, Terminated) else 'interrupted'}; finished "
+            "segments are journalled — rerun the same command to resume",
+            err=True,
+        )
+        return 143 if isinstance(e, Terminated) else 130
+    click.echo(summary_line(s))
+    return 0
+
+
+TOL_HELP = (
+    "tolerance of every located point in the segment parameter s (relative to the segment's length; in log α for α)"
+)
+STEPS_HELP = "continuation steps across a segment before bisection"
+
+
+@cli.command()
+@click.argument("results", type=click.Path(dir_okay=False))
+@click.option(
+    "-o",
+    "--output",
+    default=None,
+    type=click.Path(dir_okay=False),
+    help="the boundaries file  [default: RESULTS with .parquet replaced by .boundaries.parquet]",
+)
+@click.option("--tol", type=float, default=DEFAULT_TOL, show_default=True, help=TOL_HELP)
+@click.option("--steps", type=int, default=DEFAULT_STEPS, show_default=True, help=STEPS_HELP)
+@click.option(
+    "--metastable/--no-metastable",
+    default=True,
+    show_default=True,
+    help="also locate the existence limits of metastable branches (a branch with no branch of its N at a neighbour)",
+)
+@click.option("-j", "--jobs", type=int, default=2, show_default=True, help="worker processes")
+@click.option(
+    "--backend",
+    type=click.Choice(["loky", "dask"]),
+    default="loky",
+    show_default=True,
+    help="where solves run: loky processes on this machine, or a dask cluster (as for grid)",
+)
+@click.option(
+    "--scheduler",
+    default=None,
+    metavar="ADDRESS",
+    help="dask scheduler to use  [default: $DASK_SCHEDULER_ADDRESS, else a local cluster of --jobs workers]",
+)
+@click.option("-q", "--quiet", is_flag=True, help="no progress bar")
+def boundaries(results, output, tol, steps, metastable, jobs, backend, scheduler, quiet):
+    """Locate the phase boundaries of a complete census below the grid spacing.
+
+    For every pair of neighbouring grid points whose ground-state N differ, both
+    ground-state branches are continued along the segment between them and the energy
+    crossing (or the stability limit of the branch that stops being a minimum first) is
+    located to --tol.  With --metastable, also where each metastable branch that has no
+    branch of its N at a neighbour ends.  One row per located point in OUTPUT (Parquet;
+    columns in README); finished segments are journalled in OUTPUT.journal/, so the same
+    command resumes and an interrupted run loses nothing.
+
+    \b
+    Examples:
+      loopsweep boundaries aC.parquet                  # -> aC.boundaries.parquet
+      loopsweep boundaries aC.parquet --tol 1e-5 -o aC.fine.boundaries.parquet
+
+    Exit status: 0 done; 2 bad input (not a complete census, an output of another kind);
+    130/143 interrupted.
+    """
+    return run_boundaries(results, output, tol, steps, metastable, jobs, backend, scheduler, quiet)
