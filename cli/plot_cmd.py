@@ -16,7 +16,8 @@ import click
 import numpy as np
 
 from ..core import classify, energy_parts
-from ..errors import FigureError, GridValueError, OutputError, StateFileError
+from ..errors import FigureError, GridValueError, OutputError, StateFileError, StoreError
+from ..sweep.io import boundaries as boundaries_io  # module-qualified, like the readers below
 from ..sweep.io import statefile, store  # module-qualified: tests replace the readers
 from ..sweep.io.sniff import Kind, sniff
 from ..sweep.lookup import cut_indices, grid_point
@@ -97,6 +98,48 @@ def _in(source: str, fn, *args):
         raise FigureError(f"{source}: {e}") from None
 
 
+def _belongs(bmeta: dict, meta: dict) -> str | None:
+    """None if a boundaries file was located from this results file, else why not."""
+    h, hb = meta.get("config_hash"), bmeta.get("config_hash")
+    if not h or h != hb:
+        return f"it was located from a results file with config_hash {hb!r}, this one has {h!r}"
+    for k in ("x_axis", "y_axis"):
+        if bmeta.get(k) != meta.get(k):
+            return f"its {k} is {bmeta.get(k)!r}, the results file's {meta.get(k)!r}"
+    for k in ("x_values", "y_values"):
+        a, b = bmeta.get(k), meta.get(k)
+        if a is None or b is None or len(a) != len(b) or not np.allclose(a, b, rtol=1e-12, atol=0):
+            return f"its {k} differ from the results file's"
+    return None
+
+
+def _boundaries_for(results: str, meta: dict, path: str | None, ignore: bool):
+    """The boundaries file's rows for RESULTS: ``--boundaries FILE`` (refused if foreign), else the
+    default-named file beside RESULTS if it exists and belongs to it (a foreign one is ignored
+    with a warning), else None."""
+    if ignore:
+        return None
+    if path is not None:
+        bdf, bmeta = boundaries_io.read_boundaries(path)
+        why = _belongs(bmeta, meta)
+        if why:
+            raise FigureError(f"--boundaries {path}: not the boundaries of {results}: {why}")
+        return bdf
+    default = boundaries_io.default_output(results)
+    if not default.exists():
+        return None
+    try:
+        bdf, bmeta = boundaries_io.read_boundaries(default)
+    except StoreError as e:
+        click.echo(f"loopsweep: warning: ignoring {default}: {e}", err=True)
+        return None
+    why = _belongs(bmeta, meta)
+    if why:
+        click.echo(f"loopsweep: warning: ignoring {default}: {why}", err=True)
+        return None
+    return bdf
+
+
 @cli.command()
 @click.argument("results", metavar="RESULTS", type=click.Path(dir_okay=False))
 @click.option(
@@ -129,7 +172,22 @@ def _in(source: str, fn, *args):
     is_flag=True,
     help="take as ground state the lowest branch that does not self-intersect (column is_admissible_ground_state)",
 )
-def plot(results, outdir, fmt, cuts, only, dpi, force, admissible):
+@click.option(
+    "--boundaries",
+    "boundaries_file",
+    default=None,
+    type=click.Path(dir_okay=False),
+    help="the boundaries file to draw (from loopsweep boundaries)  [default: RESULTS with .parquet replaced by "
+    ".boundaries.parquet, when it exists and was located from RESULTS]",
+)
+@click.option("--no-boundaries", is_flag=True, help="ignore any boundaries file: cell-edge boundaries only")
+@click.option(
+    "--sharp",
+    is_flag=True,
+    help="also draw the sharp-interface prediction (inextensible, eps -> 0): E_sharp of N = 0 and 4 in the "
+    "energy cuts, the N = 0|4 boundary on the phase map",
+)
+def plot(results, outdir, fmt, cuts, only, dpi, force, admissible, boundaries_file, no_boundaries, sharp):
     """Draw the paper's figures from a results store (no re-solving).
 
     \b
@@ -138,6 +196,11 @@ def plot(results, outdir, fmt, cuts, only, dpi, force, admissible):
     <stem>-energy_fractions E_bend/E and E_metric/E of the ground state, boundaries dashed
     <stem>-branch_census    per N: light = local minimum above the ground state, dark = ground state
     <stem>-energy_cuts      E of each branch against C at fixed α (markers: local minima), C* dotted
+
+    With a boundaries file (loopsweep boundaries; RESULTS.boundaries.parquet is picked up when it
+    belongs to RESULTS) the phase and fraction maps draw the located boundaries as curves through
+    the located points (steps remain for pairs not refined), the census the existence limits of
+    the metastable branches, and the cuts mark the located crossings.
 
     A gradient-flow file (from loopsweep flow) is handed to the flow plotter instead.
 
@@ -162,6 +225,8 @@ def plot(results, outdir, fmt, cuts, only, dpi, force, admissible):
             raise FigureError(f"{results} is a flow file: --cut and --only apply to results stores only")
         if admissible:
             raise FigureError(f"{results} is a flow file: --admissible applies to results stores only")
+        if boundaries_file or no_boundaries or sharp:
+            raise FigureError(f"{results} is a flow file: --boundaries and --sharp apply to results stores only")
         _refuse_existing([out / name for name in flow_figure.figure_names(results, fmt)], force)
         _make_dir(out)
         try:
@@ -188,14 +253,20 @@ def plot(results, outdir, fmt, cuts, only, dpi, force, admissible):
         if stem.endswith(suf):
             stem = stem[: -len(suf)]
     _refuse_existing([out / f"{stem}-{FILE_NAMES[w]}.{fmt}" for w in want], force)
+    if boundaries_file is not None and no_boundaries:
+        raise FigureError("--boundaries and --no-boundaries exclude each other")
+    bdf = _boundaries_for(results, meta, boundaries_file, no_boundaries)
     if admissible:
         df = admissible_ground(df)
     _make_dir(out)
+    # without a boundaries file and --sharp every figure is drawn exactly as before
+    bkw = {} if bdf is None else {"bounds": bdf}
+    skw = {"sharp": True} if sharp else {}
     makers = {
-        "phase": lambda: plots.phase_map(df, meta),
-        "fractions": lambda: plots.energy_fractions(df, meta),
-        "census": lambda: plots.branch_census(df, meta),
-        "cuts": lambda: plots.energy_cuts(df, meta, idx),
+        "phase": lambda: plots.phase_map(df, meta, **bkw, **skw),
+        "fractions": lambda: plots.energy_fractions(df, meta, **bkw),
+        "census": lambda: plots.branch_census(df, meta, **bkw),
+        "cuts": lambda: plots.energy_cuts(df, meta, idx, **bkw, **skw),
     }
     written = []
     for w in want:
@@ -204,6 +275,12 @@ def plot(results, outdir, fmt, cuts, only, dpi, force, admissible):
         _save(res.fig, str(path), dpi or 200)
         written.append(str(path))
         click.echo(str(path))
+        if sharp and w == "phase" and not res.sharp_lines:
+            click.echo(
+                "loopsweep: note: --sharp: the predicted N = 0|4 boundary (it depends on eps and C only) "
+                "does not cross this plane",
+                err=True,
+            )
     nx, ny = pl.shape
     click.echo(
         f"loopsweep plot: {len(written)} figure(s) of {pl.x_axis} × {pl.y_axis} = {nx} × {ny} points, "

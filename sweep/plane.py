@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core.params import Params
+from ..core.sharp import boundary_C, energy_sharp
 from ..errors import FigureError
 
 LOG2_AXES = ("alpha",)
@@ -480,4 +481,328 @@ def admissible_ground(df):
     ok = out[~out["self_intersect"].astype(bool)]
     first = ok.sort_values(["i", "j", "E"], kind="stable").groupby(["i", "j"]).head(1).index
     out["is_ground_state"] = out.index.isin(first)
+    return out
+
+
+# ---- refined boundaries (a boundaries file, issue 13) ---------------------------------------
+GROUND_KINDS = ("crossing", "stability_limit")
+
+
+@dataclass
+class Located:
+    """The refined phase boundaries of a plane, in plot coordinates (built by :func:`refined_boundaries`)."""
+
+    links: dict  # (N_lo, N_hi) -> list of ((x0, y0), (x1, y1)): the curves through the located points
+    points: dict  # (N_lo, N_hi) -> {"crossing": (n, 2) array, "stability_limit": (n, 2) array}
+    steps: list[Segment]  # the cell-edge segments of the pairs not refined (drawn as before)
+    refined: set  # {(a, b)}: the grid pairs whose boundary was located
+
+
+def _plot_xy(pl: Plane, x, y) -> tuple[float, float]:
+    tx = float(np.log2(x)) if pl.x_axis in LOG2_AXES and np.all(pl.xv > 0) else float(x)
+    ty = float(np.log2(y)) if pl.y_axis in LOG2_AXES and np.all(pl.yv > 0) else float(y)
+    return tx, ty
+
+
+def _finite(v) -> bool:
+    try:
+        return v is not None and bool(np.isfinite(float(v)))
+    except (TypeError, ValueError):
+        return False
+
+
+def _pair(r) -> tuple[tuple[int, int], tuple[int, int]]:
+    return (int(r["i_a"]), int(r["j_a"])), (int(r["i_b"]), int(r["j_b"]))
+
+
+def _sides(i: int, j: int):
+    """The four grid segments around the plaquette with lower-left grid point (i, j), in order
+    bottom, right, top, left (each as (a, b), a the lower index along its axis)."""
+    return (
+        ((i, j), (i + 1, j)),
+        ((i + 1, j), (i + 1, j + 1)),
+        ((i, j + 1), (i + 1, j + 1)),
+        ((i, j), (i, j + 1)),
+    )
+
+
+def _links(pl: Plane, pts: dict, steps: dict) -> list:
+    """Curves through located points: per plaquette of four grid points, join its located points.
+
+    ``pts``: (a, b) -> (key, (x, y)) located points; ``steps``: (a, b) -> key of boundary segments
+    drawn as cell-edge steps (they end at the plaquette's centre, the cell corner).  Two points of
+    one key and nothing else: a straight link; four of one key (a saddle): the pairing of
+    adjacent sides that is shorter; otherwise (a junction of kinds, or a step): every located point
+    is joined to the centre (with a step) or to the mean of the located points.  A point on a
+    segment at the plane's border also gets a stub to the border, along the cell edge it replaces.
+    Returns a list of (key, p0, p1).
+    """
+    nx, ny = pl.shape
+    xe, ye = pl.xe, pl.ye
+    out = []
+    for i in range(nx - 1):
+        for j in range(ny - 1):
+            here = [(s, pts[s]) for s in _sides(i, j) if s in pts]
+            if not here:
+                continue
+            st = [s for s in _sides(i, j) if s in steps]
+            keys = {k for _, (k, _) in here} | {steps[s] for s in st}
+            P = [np.asarray(p, float) for _, (_, p) in here]
+            if not st and len(keys) == 1 and len(here) == 2:
+                out.append((here[0][1][0], tuple(P[0]), tuple(P[1])))
+                continue
+            if not st and len(keys) == 1 and len(here) == 4:
+                d01 = np.hypot(*(P[0] - P[1])) + np.hypot(*(P[2] - P[3]))
+                d03 = np.hypot(*(P[0] - P[3])) + np.hypot(*(P[1] - P[2]))
+                pairs = ((0, 1), (2, 3)) if d01 <= d03 else ((0, 3), (1, 2))
+                k = here[0][1][0]
+                out.extend((k, tuple(P[a]), tuple(P[b])) for a, b in pairs)
+                continue
+            if len(here) + len(st) < 2:
+                continue
+            J = np.array([xe[i + 1], ye[j + 1]]) if st else np.mean(P, axis=0)
+            out.extend((k, tuple(p), tuple(J)) for (_, (k, _)), p in zip(here, P, strict=True))
+    for (a, b), (k, p) in pts.items():
+        if a[1] == b[1]:  # along x: the replaced edge is vertical; border stubs at j = 0, ny − 1
+            ends = ([ye[0]] if a[1] == 0 else []) + ([ye[-1]] if a[1] == ny - 1 else [])
+            out.extend((k, tuple(p), (p[0], float(e))) for e in ends)
+        else:  # along y: the replaced edge is horizontal; stubs at i = 0, nx − 1
+            ends = ([xe[0]] if a[0] == 0 else []) + ([xe[-1]] if a[0] == nx - 1 else [])
+            out.extend((k, tuple(p), (float(e), p[1])) for e in ends)
+    return out
+
+
+def refined_boundaries(pl: Plane, bdf) -> Located:
+    """The phase boundaries of a plane with the located points of a boundaries file put in.
+
+    A cell-edge boundary segment (:func:`boundaries`) between grid points a and b is refined when
+    the file has a ``crossing`` or ``stability_limit`` row of source ``ground`` for the pair
+    (a, b) with the same pair of ground-state N as the plane (a row the plane's ground states
+    disagree with, e.g. under ``--admissible``, is not used) and a finite located point.  Refined
+    pairs are drawn as curves through their located points (:func:`_links`); the others keep
+    their cell-edge step.
+
+    Parameters
+    ----------
+    pl : Plane
+        The results file's plane.
+    bdf : pandas.DataFrame
+        The boundaries file's rows (``sweep.io.boundaries.read_boundaries``; the columns of its
+        schema: kind, source, i_a, j_a, i_b, j_b, x, y, N_a, N_b).
+
+    Returns
+    -------
+    Located
+    """
+    segs = boundaries(pl)
+    by_pair = {(s.a, s.b): s for s in segs}
+    pts: dict = {}
+    kinds: dict = {}
+    if bdf is not None and len(bdf):
+        sel = bdf[(bdf["source"] == "ground") & bdf["kind"].isin(GROUND_KINDS)]
+        # a crossing wins over a stability limit on the same pair (one point per pair)
+        order = sel["kind"].map({k: n for n, k in enumerate(GROUND_KINDS)}).to_numpy()
+        for pos in np.argsort(order, kind="stable"):
+            r = sel.iloc[int(pos)]
+            key = _pair(r)
+            s = by_pair.get(key)
+            if s is None or key in pts or not (_finite(r["x"]) and _finite(r["y"])):
+                continue
+            if not (_finite(r["N_a"]) and _finite(r["N_b"])):
+                continue
+            if tuple(sorted((int(r["N_a"]), int(r["N_b"])))) != s.kind:
+                continue
+            pts[key] = (s.kind, _plot_xy(pl, r["x"], r["y"]))
+            kinds[key] = str(r["kind"])
+    steps = {(s.a, s.b): s.kind for s in segs if (s.a, s.b) not in pts}
+    links: dict = {}
+    for k, p0, p1 in _links(pl, pts, steps):
+        links.setdefault(k, []).append((p0, p1))
+    points: dict = {}
+    for key, (k, p) in pts.items():
+        d = points.setdefault(k, {g: [] for g in GROUND_KINDS})
+        d[kinds[key]].append(p)
+    points = {k: {g: np.asarray(v, float).reshape(-1, 2) for g, v in d.items()} for k, d in points.items()}
+    return Located(links, points, [s for s in segs if (s.a, s.b) not in pts], set(pts))
+
+
+@dataclass
+class Limits:
+    """The existence limits of the metastable branches of one N, in plot coordinates."""
+
+    points: np.ndarray  # (n, 2)
+    links: list  # ((x0, y0), (x1, y1)): the curve through them
+
+
+def existence_limits(pl: Plane, bdf) -> dict:
+    """Where each metastable branch stops existing: the ``existence_limit`` rows, per N.
+
+    Parameters
+    ----------
+    pl : Plane
+    bdf : pandas.DataFrame
+        The boundaries file's rows (columns kind, source, i_a, j_a, i_b, j_b, x, y, N_a).
+
+    Returns
+    -------
+    dict
+        N (the branch's, column N_a) -> Limits: the located points and a curve through them
+        (joined per plaquette as the phase boundaries, :func:`_links`).  One point per grid pair
+        and N (the first row).
+    """
+    out: dict = {}
+    if bdf is None or not len(bdf):
+        return out
+    sel = bdf[(bdf["source"] == "metastable") & (bdf["kind"] == "existence_limit")]
+    nx, ny = pl.shape
+    per_n: dict = {}
+    for _, r in sel.iterrows():
+        if not (_finite(r["x"]) and _finite(r["y"]) and _finite(r["N_a"])):
+            continue
+        a, b = _pair(r)
+        if not (0 <= min(a[0], b[0]) and max(a[0], b[0]) < nx and 0 <= min(a[1], b[1]) and max(a[1], b[1]) < ny):
+            continue
+        per_n.setdefault(int(r["N_a"]), {}).setdefault((a, b), (int(r["N_a"]), _plot_xy(pl, r["x"], r["y"])))
+    for N, pts in sorted(per_n.items()):
+        links = [(p0, p1) for _, p0, p1 in _links(pl, pts, {})]
+        out[N] = Limits(np.asarray([p for _, p in pts.values()], float).reshape(-1, 2), links)
+    return out
+
+
+def cut_marks(pl: Plane, bdf, k: int) -> list[dict]:
+    """The located ground-state boundaries on one energy cut (:func:`cut_axes`, index k across).
+
+    Parameters
+    ----------
+    pl : Plane
+    bdf : pandas.DataFrame
+        The boundaries file's rows.
+    k : int
+        The index of the cut on the across axis.
+
+    Returns
+    -------
+    list of dict
+        One per ``crossing`` / ``stability_limit`` row of source ``ground`` on a segment along the
+        cut: ``at`` (the value on the along axis), ``E`` (E_a, or E_b where E_a is null), ``kind``,
+        ``N`` (N_a, N_b).
+    """
+    if bdf is None or not len(bdf):
+        return []
+    along, _ = cut_axes(pl)
+    along_is_y = along == pl.y_axis
+    sel = bdf[(bdf["source"] == "ground") & bdf["kind"].isin(GROUND_KINDS) & (bdf["axis"] == along)]
+    out = []
+    for _, r in sel.iterrows():
+        (ia, ja), (ib, jb) = _pair(r)
+        on = (ia == ib == k) if along_is_y else (ja == jb == k)
+        at = r["y"] if along_is_y else r["x"]
+        E = r["E_a"] if _finite(r["E_a"]) else r["E_b"]
+        if not (on and _finite(at) and _finite(E)):
+            continue
+        N = tuple(int(v) if _finite(v) else -1 for v in (r["N_a"], r["N_b"]))
+        out.append({"at": float(at), "E": float(E), "kind": str(r["kind"]), "N": N})
+    return sorted(out, key=lambda d: d["at"])
+
+
+# ---- the sharp-interface prediction (core.sharp) --------------------------------------------
+SHARP_N = (0, 4)
+
+
+def _sharp_param(pl: Plane, name: str):
+    if name in pl.fixed and pl.fixed[name] is not None:
+        return pl.fixed[name]
+    raise FigureError(f"--sharp: the store's fixed parameters lack {name}")
+
+
+def sharp_boundary(pl: Plane, n: int = 400) -> list[np.ndarray]:
+    """The predicted N = 0|4 boundary on the plane (``core.sharp.boundary_C``), in plot coordinates.
+
+    The prediction depends on ε and C only: on a plane with a C axis it is C = C_lo, C_hi (lines
+    across the plane, or curves if ε is the other axis); with an ε axis and C fixed it is the line
+    ε = 3√2π W(C); on a plane with neither axis there is nothing to draw.
+
+    Parameters
+    ----------
+    pl : Plane
+    n : int
+        Points per curve when ε is an axis.
+
+    Returns
+    -------
+    list of numpy.ndarray
+        Polylines ((m, 2) arrays), clipped to the plane's extent; empty if the boundary is
+        outside it or does not depend on the plane's axes.
+    """
+    axes = (pl.x_axis, pl.y_axis)
+    lo_hi = {"x": (pl.xe[0], pl.xe[-1]), "y": (pl.ye[0], pl.ye[-1])}
+    lines: list[np.ndarray] = []
+    if "C" in axes:
+        c_is_y = pl.y_axis == "C"
+        other = pl.x_axis if c_is_y else pl.y_axis
+        t0, t1 = lo_hi["x" if c_is_y else "y"]
+        c0, c1 = lo_hi["y" if c_is_y else "x"]
+        if other == "eps":
+            t = np.linspace(t0, t1, n)
+            roots = [boundary_C(e) if e > 0 else () for e in t]
+            for r in (0, 1):
+                c = np.array([b[r] if b else np.nan for b in roots])
+                c[(c < c0) | (c > c1)] = np.nan
+                ok = np.isfinite(c)
+                if ok.sum() >= 2:
+                    lines.append(np.stack([t[ok], c[ok]], 1) if c_is_y else np.stack([c[ok], t[ok]], 1))
+        else:
+            for c in boundary_C(float(_sharp_param(pl, "eps"))):
+                if c0 <= c <= c1:
+                    seg = np.array([[t0, c], [t1, c]]) if c_is_y else np.array([[c, t0], [c, t1]])
+                    lines.append(seg)
+    elif "eps" in axes:
+        C = float(_sharp_param(pl, "C"))
+        e_is_y = pl.y_axis == "eps"
+        e = 3.0 * np.sqrt(2.0) * np.pi * 0.25 * C * C * (1 - C) ** 2  # W(C) = √2 ε/(6π)
+        e0, e1 = lo_hi["y" if e_is_y else "x"]
+        t0, t1 = lo_hi["x" if e_is_y else "y"]
+        if e0 <= e <= e1:
+            lines.append(np.array([[t0, e], [t1, e]]) if e_is_y else np.array([[e, t0], [e, t1]]))
+    return lines
+
+
+def sharp_cut(pl: Plane, k: int, n: int = 300) -> dict:
+    """E_sharp of N = 0 and N = 4 along one energy cut (``core.sharp.energy_sharp``).
+
+    Parameters
+    ----------
+    pl : Plane
+    k : int
+        The index of the cut on the across axis (:func:`cut_axes`).
+    n : int
+        Points along the cut.
+
+    Returns
+    -------
+    dict
+        N -> (along values, E_sharp): the inextensible sharp-interface limit at the plane's
+        fixed parameters, the cut's across value and the along values (geometric spacing on a
+        log₂ α axis).
+
+    Raises
+    ------
+    FigureError
+        If a parameter the prediction needs (α, ε, κ0, C, m) is neither an axis nor fixed.
+    """
+    along, across = cut_axes(pl)
+    avals = pl.yv if along == pl.y_axis else pl.xv
+    cval = float((pl.xv if across == pl.x_axis else pl.yv)[k])
+    lo, hi = float(np.min(avals)), float(np.max(avals))
+    t = np.geomspace(lo, hi, n) if along in LOG2_AXES and lo > 0 else np.linspace(lo, hi, n)
+    args: dict = {}
+    for name in ("alpha", "eps", "kappa0", "C", "m"):
+        args[name] = t if name == along else cval if name == across else _sharp_param(pl, name)
+    if np.ndim(args["m"]) != 0:
+        raise FigureError("--sharp: the sharp energies are not drawn against m")
+    conv = str(pl.fixed.get("convention") or "equations")
+    out = {}
+    for N in SHARP_N:
+        E = energy_sharp(N, args["alpha"], args["eps"], args["kappa0"], args["C"], int(args["m"]), conv)
+        out[N] = (t, np.broadcast_to(np.asarray(E, float), t.shape).copy())
     return out

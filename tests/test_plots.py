@@ -585,3 +585,227 @@ def test_flow_files_of_another_version_or_with_bad_snapshots(tmp_path):
         "snapshot at t=0 has 7 coef_c coefficients, expected 9",
     )
     assert not list(tmp_path.rglob("*.png"))
+
+
+# ---- issue 13: refined boundaries, existence limits, the sharp-interface prediction ------------
+def _lerp(axis, a, b, t):
+    return a * (b / a) ** t if axis == "alpha" else a + t * (b - a)
+
+
+def synthetic_boundaries(df, meta, drop=0):
+    """Rows of the boundaries schema for the store: a located point on every cell-edge boundary but
+    the ``drop``-th (at s = 0.3 or 0.7, crossings and every third a stability limit, E = the end a
+    ground state's E) and an existence limit at s = 0.5 on every segment where an N appears."""
+    pl = SP.plane(df, meta)
+    rows = []
+    for n, s in enumerate(SP.boundaries(pl)):
+        if n == drop:
+            continue
+        (ia, ja), (ib, jb) = s.a, s.b
+        axis = pl.x_axis if ja == jb else pl.y_axis
+        t = 0.3 + 0.4 * (n % 2)
+        xa, ya, xb, yb = pl.xv[ia], pl.yv[ja], pl.xv[ib], pl.yv[jb]
+        E = float(pl.ground_row(ia, ja)["E"])
+        rows.append(
+            dict(kind="crossing" if n % 3 else "stability_limit", source="ground", axis=axis, i_a=ia, j_a=ja,
+                 i_b=ib, j_b=jb, x_a=xa, y_a=ya, x_b=xb, y_b=yb, s=t, x=_lerp(pl.x_axis, xa, xb, t),
+                 y=_lerp(pl.y_axis, ya, yb, t), N_a=int(pl.ground[ia, ja]), N_b=int(pl.ground[ib, jb]), E_a=E,
+                 E_b=E, iterations=3, wall_s=0.1, status="ok", message="synthetic")
+        )  # fmt: skip
+    for N, A in SP.census_arrays(pl).items():
+        nx, ny = A.shape
+        for i in range(nx):
+            for j in range(ny):
+                for i2, j2 in ((i + 1, j), (i, j + 1)):
+                    if i2 < nx and j2 < ny and (A[i, j] > 0) != (A[i2, j2] > 0):
+                        axis = pl.x_axis if j == j2 else pl.y_axis
+                        xa, ya, xb, yb = pl.xv[i], pl.yv[j], pl.xv[i2], pl.yv[j2]
+                        rows.append(
+                            dict(kind="existence_limit", source="metastable", axis=axis, i_a=i, j_a=j, i_b=i2,
+                                 j_b=j2, x_a=xa, y_a=ya, x_b=xb, y_b=yb, s=0.5, x=_lerp(pl.x_axis, xa, xb, 0.5),
+                                 y=_lerp(pl.y_axis, ya, yb, 0.5), N_a=N, N_b=None, E_a=1.0, E_b=None,
+                                 limited="a" if A[i, j] > 0 else "b", iterations=1, wall_s=0.0, status="ok",
+                                 message="synthetic")
+                        )  # fmt: skip
+    return rows
+
+
+def write_boundaries_file(path, rows, meta, config_hash=None):
+    from loopsweep.sweep.io.boundaries import make_meta, write_boundaries
+
+    h = meta["config_hash"] if config_hash is None else config_hash
+    write_boundaries(path, rows, make_meta("x", h, meta["x_axis"], meta["y_axis"], meta["x_values"],
+                                           meta["y_values"], 1e-4))  # fmt: skip
+
+
+def bframe(rows):
+    from loopsweep.sweep.io.boundaries import COLUMNS
+
+    return pd.DataFrame([{c: r.get(c) for c in COLUMNS} for r in rows], columns=COLUMNS)
+
+
+def test_refined_boundaries_pass_through_the_located_points(loaded):
+    df, meta = loaded
+    pl = SP.plane(df, meta)
+    rows = synthetic_boundaries(df, meta, drop=0)
+    segs = SP.boundaries(pl)
+    loc = SP.refined_boundaries(pl, bframe(rows))
+    ground = [r for r in rows if r["source"] == "ground"]
+    # every located pair is refined, the dropped one keeps its cell-edge step
+    assert loc.refined == {((r["i_a"], r["j_a"]), (r["i_b"], r["j_b"])) for r in ground}
+    assert [(s.a, s.b) for s in loc.steps] == [(segs[0].a, segs[0].b)]
+    ends = [tuple(np.round(p, 12)) for ls in loc.links.values() for seg in ls for p in seg]
+    for r in ground:
+        kind = tuple(sorted((r["N_a"], r["N_b"])))
+        P = (np.log2(r["x"]), r["y"])  # α is drawn on a log₂ axis
+        got = loc.points[kind][r["kind"]]
+        assert np.any(np.all(np.isclose(got, P, rtol=0, atol=1e-12), axis=1))
+        # each located point is on the curve: an end of at least one of its kind's links
+        assert ends.count(tuple(np.round(P, 12))) >= 1
+        assert any(np.allclose(p, P, atol=1e-12) for seg in loc.links[kind] for p in seg)
+    # a row whose pair of N disagrees with the plane's ground states is not used: a step again
+    bad = [dict(r) for r in ground]
+    bad[0]["N_b"] = 6
+    loc2 = SP.refined_boundaries(pl, bframe(bad))
+    first = ((bad[0]["i_a"], bad[0]["j_a"]), (bad[0]["i_b"], bad[0]["j_b"]))
+    assert first not in loc2.refined and first in {(s.a, s.b) for s in loc2.steps}
+    # nothing located (only not_found rows): every segment stays a step
+    nf = [dict(r, kind="not_found", s=None, x=None, y=None) for r in ground]
+    assert SP.refined_boundaries(pl, bframe(nf)).steps == segs
+
+
+def test_plaquette_links_join_two_points_and_reach_the_border():
+    # a 2 × 2 plane, one vertical boundary: the left column N = 0, the right one N = 4
+    xv, yv = np.array([1.0, 2.0]), np.array([0.2, 0.4])
+    pl = SP.Plane(None, {}, "kappa0", "C", xv, yv, {}, np.array([[0, 0], [4, 4]]), {}, True)
+    pts = {((0, 0), (1, 0)): ((0, 4), (1.3, 0.2)), ((0, 1), (1, 1)): ((0, 4), (1.6, 0.4))}
+    links = SP._links(pl, pts, {})
+    xe, ye = SP.cell_edges(xv), SP.cell_edges(yv)
+    # the straight link through the plaquette, and a stub from each point to the border it faces
+    assert ((0, 4), (1.3, 0.2), (1.6, 0.4)) in links
+    assert ((0, 4), (1.3, 0.2), (1.3, ye[0])) in links and ((0, 4), (1.6, 0.4), (1.6, ye[-1])) in links
+    assert len(links) == 3
+    # with one pair left as a step, the located point joins the plaquette centre (the step's end)
+    links = SP._links(pl, dict(list(pts.items())[:1]), {((0, 1), (1, 1)): (0, 4)})
+    assert ((0, 4), (1.3, 0.2), (xe[1], ye[1])) in links
+
+
+def test_figures_draw_refined_boundaries_limits_and_crossings(loaded):
+    df, meta = loaded
+    pl = SP.plane(df, meta)
+    rows = synthetic_boundaries(df, meta, drop=0)
+    b = bframe(rows)
+    loc = SP.refined_boundaries(pl, b)
+    res = F.phase_map(df, meta, bounds=b)
+    drawn = {c.get_gid(): c for c in res.ax.collections}
+    for k, ls in loc.links.items():
+        assert np.allclose(np.asarray(drawn[f"refined {k}"].get_segments()), np.asarray(ls))
+    steps = [seg for k, c in drawn.items() if k.startswith("boundary ") for seg in c.get_segments()]
+    assert np.allclose(np.asarray(steps), [[s.p0, s.p1] for s in loc.steps])
+    fr = F.energy_fractions(df, meta, bounds=b)
+    assert fr.located.refined == loc.refined
+    # the census: each N's existence limits at the located points
+    ce = F.branch_census(df, meta, bounds=b)
+    ex = [r for r in rows if r["kind"] == "existence_limit"]
+    for N, lim in ce.limits.items():
+        want = sorted((np.log2(r["x"]), r["y"]) for r in ex if r["N_a"] == N)
+        assert np.allclose(sorted(map(tuple, lim.points)), want)
+        line = [ln for ln in ce.axes[N].lines if ln.get_gid() == f"existence points {N}"][0]
+        assert np.allclose(sorted(zip(line.get_xdata(), line.get_ydata(), strict=True)), want)
+    assert set(ce.limits) == {r["N_a"] for r in ex}
+    # the cuts: the crossings along C at each cut's α, drawn at (C, E)
+    cu = F.energy_cuts(df, meta, bounds=b)
+    for ax, v in zip(cu.axes, cu.values, strict=True):
+        want = sorted(
+            (r["y"], r["E_a"], r["kind"]) for r in rows if r["source"] == "ground" and r["axis"] == "C" and r["x"] == v
+        )
+        assert sorted((d["at"], d["E"], d["kind"]) for d in cu.marks[v]) == want
+        for kind in ("crossing", "stability_limit"):
+            ln = [x for x in ax.lines if x.get_gid() == f"located {kind}"]
+            pts = sorted((a, e) for a, e, k in want if k == kind)
+            got = sorted(zip(*(ln[0].get_data() if ln else ([], [])), strict=True))
+            assert np.allclose(np.asarray(got, float).reshape(-1, 2), np.asarray(pts, float).reshape(-1, 2))
+
+
+def test_sharp_prediction_on_the_phase_map_and_the_cuts(loaded):
+    from loopsweep.core.sharp import boundary_C
+
+    df, meta = loaded
+    res = F.phase_map(df, meta, sharp=True)
+    C_lo, C_hi = boundary_C(0.15)  # the store's ε
+    ye = edges(CS)
+    want = [c for c in (C_lo, C_hi) if ye[0] <= c <= ye[-1]]
+    assert want, "the tiny grid should hold the predicted boundary"
+    assert [float(P[0, 1]) for P in res.sharp_lines] == pytest.approx(want)
+    assert all(np.all(P[:, 1] == P[0, 1]) for P in res.sharp_lines)  # a line across the plane at fixed C
+    drawn = [ln for ln in res.ax.lines if ln.get_gid() == "sharp N=0|4"]
+    assert len(drawn) == len(want)
+    cu = F.energy_cuts(df, meta, sharp=True)
+    for ax, v in zip(cu.axes, cu.values, strict=True):
+        for N in (0, 4):
+            C, E = cu.sharp[v][N]
+            # table convention (E_bend = ∫u², no ½), L = 2π, λ = m − κ0C, γ = αε/(6√2)
+            bend = 2 * np.pi * (1 - 3 * C) ** 2
+            extra = v * 2 * np.pi * 0.25 * C**2 * (1 - C) ** 2 if N == 0 else 4 * v * 0.15 / (6 * np.sqrt(2))
+            assert E == pytest.approx(bend + extra, rel=1e-12)
+            ln = [x for x in ax.lines if x.get_gid() == f"sharp N={N}"][0]
+            assert np.allclose(ln.get_ydata(), E)
+
+
+def test_plot_picks_up_its_boundaries_file_and_only_its_own(store, tmp_path):
+    import shutil
+
+    from loopsweep.sweep.io.boundaries import default_output
+
+    res = tmp_path / "s.parquet"
+    shutil.copy(store, res)
+    df, meta = read_results(res)
+
+    def render(name, *extra):
+        code, out, err = run(["plot", str(res), "-o", str(tmp_path / name), "--only", "fractions", *extra])
+        assert code == 0, err
+        return (tmp_path / name / "s-energy_fractions.png").read_bytes(), err
+
+    plain, _ = render("plain")
+    bfile = default_output(res)
+    # a file that locates nothing changes nothing: the figure is byte-identical
+    nf = [dict(r, kind="not_found", s=None, x=None, y=None) for r in synthetic_boundaries(df, meta)]
+    write_boundaries_file(bfile, nf, meta)
+    assert render("nf")[0] == plain
+    # the default-named file of this RESULTS is drawn; --no-boundaries ignores it
+    write_boundaries_file(bfile, synthetic_boundaries(df, meta), meta)
+    refined, err = render("refined")
+    assert refined != plain and "warning" not in err
+    assert render("ignored", "--no-boundaries")[0] == plain
+    # a file at the default name located from another results file is ignored, with a warning
+    write_boundaries_file(bfile, synthetic_boundaries(df, meta), meta, config_hash="0" * 16)
+    other, err = render("foreign")
+    assert other == plain and "warning: ignoring" in err and "config_hash" in err
+    # ... and refused when named
+    _one_line_error(
+        *run(["plot", str(res), "-o", str(tmp_path / "x"), "--only", "fractions", "--boundaries", str(bfile)]),
+        "not the boundaries of",
+    )
+    _one_line_error(*run(["plot", str(res), "-o", str(tmp_path / "y"), "--boundaries", str(res)]), "boundaries file")
+    # --boundaries FILE at another name is drawn
+    named = tmp_path / "elsewhere.parquet"
+    write_boundaries_file(named, synthetic_boundaries(df, meta), meta)
+    assert render("named", "--boundaries", str(named))[0] == refined
+
+
+def test_sharp_boundary_on_other_planes():
+    from loopsweep.core.sharp import boundary_C
+
+    def pl(xa, ya, xv, yv, fixed):
+        return SP.Plane(None, {}, xa, ya, np.asarray(xv, float), np.asarray(yv, float), fixed, np.zeros((2, 2)), {}, 1)
+
+    # (α, κ0) at fixed C and ε: the prediction depends on neither axis, nothing to draw
+    assert SP.sharp_boundary(pl("alpha", "kappa0", [1, 4], [2, 3], {"C": 0.3, "eps": 0.05})) == []
+    # (ε, C): two curves C_lo(ε), C_hi(ε) where they lie on the plane
+    lines = SP.sharp_boundary(pl("eps", "C", [0.02, 0.1], [0.05, 0.95], {}))
+    assert len(lines) == 2
+    for r, P in enumerate(lines):
+        assert np.allclose(P[:, 1], [boundary_C(e)[r] for e in P[:, 0]], rtol=0, atol=1e-14)
+    # (ε, κ0) at fixed C: the line ε = 3√2π W(C), where W(C) = √2ε/(6π)
+    (P,) = SP.sharp_boundary(pl("eps", "kappa0", [0.01, 0.1], [2, 4], {"C": 0.15}))
+    assert P[0, 0] == P[1, 0] and boundary_C(P[0, 0])[0] == pytest.approx(0.15, rel=1e-12)

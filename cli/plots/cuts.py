@@ -3,12 +3,12 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from ...errors import FigureError
-from ...sweep.plane import LOG2_AXES, UNCONFIRMED, cut_axes, default_cuts, plane
+from ...sweep.plane import LOG2_AXES, UNCONFIRMED, cut_axes, cut_marks, default_cuts, plane, sharp_cut
 from .style import AXIS_TEX, _mpl, fixed_text, n_color, num
 
 
@@ -21,9 +21,17 @@ class Cuts:
     values: list  # the fixed values, one panel each
     curves: dict  # panel value -> {N: (along values, E, is_ground)} (NaN where no such minimum)
     unconfirmed: dict  # panel value -> {N: bool array}: the resolution check did not confirm it
+    marks: dict = field(default_factory=dict)  # panel value -> located boundaries on it (sweep.plane.cut_marks)
+    sharp: dict = field(default_factory=dict)  # panel value -> {N: (along, E_sharp)} (sweep.plane.sharp_cut)
 
 
-def energy_cuts(df, meta, cut_indices: list[int] | None = None) -> Cuts:
+MARK_STYLE = {"crossing": dict(marker="D", ms=5), "stability_limit": dict(marker="v", ms=5.5)}
+
+
+def energy_cuts(df, meta, cut_indices: list[int] | None = None, bounds=None, sharp: bool = False) -> Cuts:
+    """The energy cuts; ``bounds`` (a boundaries file's rows) marks the located crossings (and
+    stability limits) on each cut; ``sharp`` draws the sharp-limit energies of N = 0 and N = 4
+    (``core.sharp``) beside the computed branches, within the computed energies' range."""
     mpl, Figure = _mpl()
     from matplotlib.lines import Line2D
 
@@ -39,7 +47,7 @@ def energy_cuts(df, meta, cut_indices: list[int] | None = None) -> Cuts:
     n = len(idx)
     fig = Figure(figsize=(n * 2.55 + 0.6, 3.4), layout="constrained")
     axs = np.atleast_1d(fig.subplots(1, n, sharey=False))
-    curves, unconfirmed = {}, {}
+    curves, unconfirmed, marks, sharps = {}, {}, {}, {}
     has_verify = "verify_status" in df.columns
     m = float(pl.fixed.get("m", 1))
     for ax, k in zip(axs, idx, strict=True):
@@ -94,6 +102,30 @@ def energy_cuts(df, meta, cut_indices: list[int] | None = None) -> Cuts:
                 ax.plot(np.asarray(avals)[fin & gs], E[fin & gs], "o", ms=4, color=col, ls="none", zorder=3)
         curves[float(cvals[k])] = per_n
         unconfirmed[float(cvals[k])] = per_n_unc
+        if bounds is not None:
+            mk = cut_marks(pl, bounds, k)
+            for kind, st in MARK_STYLE.items():
+                sel = [d for d in mk if d["kind"] == kind]
+                if sel:
+                    ax.plot(
+                        [d["at"] for d in sel],
+                        [d["E"] for d in sel],
+                        ls="none",
+                        mfc="none",
+                        mec="k",
+                        mew=1.1,
+                        zorder=4,
+                        gid=f"located {kind}",
+                        **st,
+                    )
+            marks[float(cvals[k])] = mk
+        if sharp:
+            ylim = ax.get_ylim()
+            sc = sharp_cut(pl, k)
+            for N, (t, E) in sc.items():
+                ax.plot(t, E, color=n_color(N), ls="--", lw=1.0, zorder=1.5, gid=f"sharp N={N}")
+            ax.set_ylim(ylim)  # the inextensible limit may lie far off (β = 20): the computed range rules
+            sharps[float(cvals[k])] = sc
         if along == "C":
             k0 = float(cvals[k]) if across == "kappa0" else pl.fixed.get("kappa0")
             if k0:
@@ -119,9 +151,14 @@ def energy_cuts(df, meta, cut_indices: list[int] | None = None) -> Cuts:
         )
     if along == "C":
         handles.append(Line2D([], [], color="k", ls=":", label="$C^*=m/\\kappa_0$"))
+    for kind, label in (("crossing", "located crossing"), ("stability_limit", "stability limit")):
+        if any(d["kind"] == kind for mk in marks.values() for d in mk):
+            handles.append(Line2D([], [], ls="none", mfc="none", mec="k", label=label, **MARK_STYLE[kind]))
+    if sharps:
+        handles.append(Line2D([], [], color="0.3", ls="--", lw=1.0, label="sharp limit $N=0, 4$"))
     fig.legend(handles=handles, loc="outside lower center", ncols=min(len(handles), 7), frameon=False)
     fig.suptitle(
         f"Energy of each branch against ${AXIS_TEX.get(along, along)}$ (markers: local minima)\n" + fixed_text(pl),
         fontsize=9,
     )
-    return Cuts(fig, list(axs), along, across, [float(cvals[k]) for k in idx], curves, unconfirmed)
+    return Cuts(fig, list(axs), along, across, [float(cvals[k]) for k in idx], curves, unconfirmed, marks, sharps)

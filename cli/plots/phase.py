@@ -9,17 +9,21 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ...core.geometry import embedding, fine_fields
-from ...sweep.plane import Segment, boundaries, plane, row_params, state_x
+from ...sweep.plane import Segment, boundaries, plane, refined_boundaries, row_params, sharp_boundary, state_x
 from .style import (
     AXIS_TEX,
     N0_SHADE,
     _mpl,
     closed_segments,
     draw_boundaries,
+    draw_located,
+    draw_sharp_boundary,
     fixed_text,
     format_axes,
+    located_handles,
     pair_color,
     pcolor,
+    sharp_boundary_handle,
 )
 
 SHAPE_POINTS = 192  # points per drawn curve in the phase map
@@ -36,6 +40,9 @@ class PhaseMap:
     self_intersecting: list
     n0_cells: list
     boundary_artists: dict = field(default_factory=dict)
+    located: object = None  # sweep.plane.Located when a boundaries file was given
+    located_artists: dict = field(default_factory=dict)  # (N_lo, N_hi) -> LineCollection of the refined curve
+    sharp_lines: list = field(default_factory=list)  # the predicted N = 0|4 boundary, plot coordinates
 
 
 def curve(x: np.ndarray, p, m: int):
@@ -61,7 +68,10 @@ def align(X, Y):
     return ca * P[0] - sa * P[1], sa * P[0] + ca * P[1]
 
 
-def phase_map(df, meta, cell_in: float | None = None) -> PhaseMap:
+def phase_map(df, meta, cell_in: float | None = None, bounds=None, sharp: bool = False) -> PhaseMap:
+    """The phase map; ``bounds`` (a boundaries file's rows) draws refined boundaries as curves
+    through the located points (cell-edge steps stay for the pairs not refined); ``sharp`` draws
+    the predicted sharp-limit N = 0|4 boundary.  Without either the figure is as before."""
     mpl, Figure = _mpl()
     from matplotlib.collections import LineCollection
     from matplotlib.colors import ListedColormap, Normalize
@@ -136,7 +146,17 @@ def phase_map(df, meta, cell_in: float | None = None) -> PhaseMap:
         py = [ye[j + 1] - 0.13 * (ye[j + 1] - ye[j]) for _, j in crossing]
         ax.plot(px, py, ls="none", marker="x", ms=4.0, mew=1.1, color="k", zorder=6, gid="self-intersecting")
     segs = boundaries(pl)
-    arts = draw_boundaries(ax, segs, dashed=False, lw=2.4 if cell >= 0.35 else 1.8)
+    blw = 2.4 if cell >= 0.35 else 1.8
+    loc, larts, sharp_lines = None, {}, []
+    if bounds is None:
+        arts = draw_boundaries(ax, segs, dashed=False, lw=blw)
+    else:
+        loc = refined_boundaries(pl, bounds)
+        arts = draw_boundaries(ax, loc.steps, dashed=False, lw=blw)
+        larts = draw_located(ax, loc, dashed=False, lw=blw)
+    if sharp:
+        sharp_lines = sharp_boundary(pl)
+        draw_sharp_boundary(ax, sharp_lines)
     format_axes(ax, pl, max_x=int(mw / 0.3), max_y=int(mh / 0.22))
     names = {pl.x_axis, pl.y_axis}
     ax.set_title(
@@ -151,7 +171,13 @@ def phase_map(df, meta, cell_in: float | None = None) -> PhaseMap:
 
     cb = fig.colorbar(ScalarMappable(norm=norm, cmap=cmap), cax=cb_ax)
     cb.set_label("$c$")
-    handles = [Line2D([], [], color=pair_color(k), lw=2.4, label=f"$N$: {k[0]}|{k[1]}") for k in sorted(arts)]
+    handles = [
+        Line2D([], [], color=pair_color(k), lw=2.4, label=f"$N$: {k[0]}|{k[1]}") for k in sorted(set(arts) | set(larts))
+    ]
+    if loc is not None:
+        handles += located_handles(loc)
+    if sharp_lines:
+        handles.append(sharp_boundary_handle())
     if n0:
         handles.append(Patch(facecolor=N0_SHADE, alpha=0.45, label="$N=0$"))
     if crossing:
@@ -164,8 +190,8 @@ def phase_map(df, meta, cell_in: float | None = None) -> PhaseMap:
             loc="upper left",
             bbox_to_anchor=((L + mw + 0.58) / W, (B + 0.48 * mh) / H),
             frameon=False,
-            title="boundaries" if arts else None,
+            title="boundaries" if (arts or larts) else None,
             handlelength=1.4,
             borderaxespad=0,
         )
-    return PhaseMap(fig, ax, segs, shapes, len(shapes), empty, crossing, n0, arts)
+    return PhaseMap(fig, ax, segs, shapes, len(shapes), empty, crossing, n0, arts, loc, larts, sharp_lines)

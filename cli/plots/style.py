@@ -14,7 +14,7 @@ import math
 import numpy as np
 
 from ...core.geometry import morphology
-from ...sweep.plane import LOG2_AXES, Plane, Segment
+from ...sweep.plane import GROUND_KINDS, LOG2_AXES, Located, Plane, Segment
 
 AXIS_TEX = {"alpha": r"\alpha", "C": "C", "kappa0": r"\kappa_0", "eps": r"\varepsilon", "beta": r"\beta", "m": "m"}
 # Okabe & Ito's colour-blind-safe palette
@@ -111,6 +111,74 @@ def draw_boundaries(ax, segs: list[Segment], dashed: bool, by_kind: bool = True,
         ax.add_collection(lc)
         artists[k] = lc
     return artists
+
+
+LOCATED_MARKERS = {"crossing": "o", "stability_limit": "^"}
+LOCATED_LABELS = {"crossing": "located crossing", "stability_limit": "stability limit"}
+SHARP_STYLE = dict(color="k", lw=1.3, ls=(0, (6.0, 2.0, 1.2, 2.0)), zorder=6)
+
+
+def draw_located(ax, loc: Located, dashed: bool, by_kind: bool = True, lw: float = 2.2, markers: bool = True):
+    """The refined boundaries: a curve through the located points per kind, and the points."""
+    from matplotlib.collections import LineCollection
+
+    artists = {}
+    for k in sorted(loc.links):
+        lc = LineCollection(
+            loc.links[k],
+            colors=pair_color(k) if (by_kind and not dashed) else "k",
+            linewidths=lw,
+            linestyles=(0, (3.0, 1.6)) if dashed else "solid",
+            capstyle="round",
+            zorder=5,
+            gid=f"refined {k}",
+        )
+        ax.add_collection(lc)
+        artists[k] = lc
+    if markers:
+        for k in sorted(loc.points):
+            for g in GROUND_KINDS:
+                P = loc.points[k][g]
+                if len(P):
+                    ax.plot(
+                        P[:, 0],
+                        P[:, 1],
+                        LOCATED_MARKERS[g],
+                        ms=3.2,
+                        mfc="white" if g == "stability_limit" else (pair_color(k) if by_kind and not dashed else "k"),
+                        mec="k",
+                        mew=0.6,
+                        ls="none",
+                        zorder=6,
+                        gid=f"located {g} {k}",
+                    )
+    return artists
+
+
+def located_handles(loc: Located) -> list:
+    """Legend entries for the located points that are drawn."""
+    from matplotlib.lines import Line2D
+
+    out = []
+    for g in GROUND_KINDS:
+        if any(len(d[g]) for d in loc.points.values()):
+            mfc = "white" if g == "stability_limit" else "0.4"
+            out.append(
+                Line2D([], [], ls="none", marker=LOCATED_MARKERS[g], ms=4, mfc=mfc, mec="k", label=LOCATED_LABELS[g])
+            )
+    return out
+
+
+def draw_sharp_boundary(ax, lines: list) -> list:
+    """The predicted sharp-limit N = 0|4 boundary (``sweep.plane.sharp_boundary``)."""
+    return [ax.plot(P[:, 0], P[:, 1], gid="sharp N=0|4", **SHARP_STYLE)[0] for P in lines]
+
+
+def sharp_boundary_handle():
+    """The legend entry of the predicted boundary."""
+    from matplotlib.lines import Line2D
+
+    return Line2D([], [], label="sharp limit\n$N$: 0|4", **SHARP_STYLE)
 
 
 def param_tex(name: str, v) -> str:
