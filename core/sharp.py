@@ -267,29 +267,35 @@ def energy_sharp_stretched(N: int, p: Params) -> float:
     return L0 * (p.bend_factor * lam2 / (1.0 + u) + p.metric_factor * u**2) + N * float(tension(p.alpha, p.eps))
 
 
-def boundary_C_stretched(p: Params, width: float = 0.05) -> tuple[float, ...]:
-    """The N = 0|4 boundary in C at ε → 0 and the finite β of ``p``: roots of E_0(β) − E_4(β).
+def boundary_C_stretched(p: Params, n: int = 50) -> tuple[float, ...]:
+    """The N = 0|4 boundary in C at ε → 0 and the finite β of ``p``: the roots of E_0(β) − E_4(β).
 
     Parameters
     ----------
     p : Params
         Model parameters (its C is not used).
-    width : float
-        Each root is looked for within ± width of the inextensible one (``boundary_C``).
+    n : int
+        Points of the scan of C ∈ [0.001, 0.999] for sign changes (the two roots lie far apart:
+        near C*_lo and C*_hi of ``boundary_C``, moved by the stretch).
 
     Returns
     -------
     tuple of float
-        The roots found near C_lo and C_hi (a root without a sign change there is left out).
+        The roots, increasing (each to 1e-12 by Brent's method).  At β = 20 (κ0 = 3, m = 1) the
+        upper one moves much more than the lower: there |λ| = |1 − κ0C| is large, and so is the
+        circle's stretch.
     """
 
     def f(C: float) -> float:
         q = p.with_(C=float(C))
         return energy_sharp_stretched(0, q) - energy_sharp_stretched(4, q)
 
+    cs = np.linspace(1e-3, 1.0 - 1e-3, int(n))
+    fs = [f(c) for c in cs]
     out = []
-    for c in boundary_C(p.eps):
-        lo, hi = max(c - width, 1e-6), min(c + width, 1.0 - 1e-6)
-        if f(lo) * f(hi) < 0:
-            out.append(float(brentq(f, lo, hi, xtol=1e-12, rtol=1e-12)))
+    for k in range(len(cs) - 1):
+        if fs[k] == 0.0:
+            out.append(float(cs[k]))
+        elif fs[k] * fs[k + 1] < 0:
+            out.append(float(brentq(f, cs[k], cs[k + 1], xtol=1e-12, rtol=1e-12)))
     return tuple(out)

@@ -18,8 +18,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core.params import Params
-from ..core.sharp import boundary_C, energy_sharp
-from ..errors import FigureError
+from ..core.sharp import boundary_C, boundary_C_stretched, energy_sharp
+from ..errors import FigureError, ParamError
 
 LOG2_AXES = ("alpha",)
 DEFAULT_ALPHA_CUTS = (128.0, 256.0, 512.0, 1024.0)
@@ -764,6 +764,54 @@ def sharp_boundary(pl: Plane, n: int = 400) -> list[np.ndarray]:
         t0, t1 = lo_hi["x" if e_is_y else "y"]
         if e0 <= e <= e1:
             lines.append(np.array([[t0, e], [t1, e]]) if e_is_y else np.array([[e, t0], [e, t1]]))
+    return lines
+
+
+def sharp_boundary_stretched(pl: Plane, n: int = 24) -> list[np.ndarray]:
+    """The N = 0|4 boundary of the ε → 0 limit at the plane's finite β
+    (``core.sharp.boundary_C_stretched``), on a plane with a C axis, in plot coordinates.
+
+    Parameters
+    ----------
+    pl : Plane
+    n : int
+        Values of the other axis (evenly spaced in plot coordinates across the plane).
+
+    Returns
+    -------
+    list of numpy.ndarray
+        One polyline per root (lower and upper boundary) where it lies on the plane; empty on a
+        plane without a C axis.
+
+    Raises
+    ------
+    FigureError
+        If a model parameter is neither an axis nor fixed, or a value is not a valid parameter.
+    """
+    if "C" not in (pl.x_axis, pl.y_axis):
+        return []
+    c_is_y = pl.y_axis == "C"
+    other = pl.x_axis if c_is_y else pl.y_axis
+    te = pl.xe if c_is_y else pl.ye
+    ce = pl.ye if c_is_y else pl.xe
+    t = np.linspace(te[0], te[-1], n)
+    vals = 2.0**t if other in LOG2_AXES and np.all((pl.xv if c_is_y else pl.yv) > 0) else t
+    model = ("alpha", "beta", "eps", "kappa0", "m", "convention")
+    base = {k: _sharp_param(pl, k) for k in model if k != other}
+    roots = []
+    for v in vals:
+        try:
+            q = Params(**base, **{other: float(v) if other != "m" else int(round(v))})
+        except ParamError as e:
+            raise FigureError(f"--sharp: {e}") from None
+        roots.append(boundary_C_stretched(q))
+    lines = []
+    for r in (0, 1):
+        c = np.array([b[r] if len(b) == 2 else np.nan for b in roots])
+        c[(c < ce[0]) | (c > ce[-1])] = np.nan
+        ok = np.isfinite(c)
+        if ok.sum() >= 2:
+            lines.append(np.stack([t[ok], c[ok]], 1) if c_is_y else np.stack([c[ok], t[ok]], 1))
     return lines
 
 

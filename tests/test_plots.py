@@ -740,6 +740,18 @@ def test_sharp_prediction_on_the_phase_map_and_the_cuts(loaded):
     assert all(np.all(P[:, 1] == P[0, 1]) for P in res.sharp_lines)  # a line across the plane at fixed C
     drawn = [ln for ln in res.ax.lines if ln.get_gid() == "sharp N=0|4"]
     assert len(drawn) == len(want)
+    # the same limit at the store's β = 20: on every point of the curve (α = 2^x) E_0 = E_4
+    from loopsweep.core.params import Params
+    from loopsweep.core.sharp import energy_sharp_stretched
+
+    assert res.sharp_beta_lines
+    for P in res.sharp_beta_lines:
+        assert np.all(np.diff(P[:, 0]) > 0) and ye[0] <= P[:, 1].min() and P[:, 1].max() <= ye[-1]
+        for t, C in P[::5]:
+            q = Params(alpha=2.0**t, beta=20, eps=0.15, kappa0=3, m=1, C=C, convention="table")
+            e0, e4 = energy_sharp_stretched(0, q), energy_sharp_stretched(4, q)
+            assert e0 - e4 == pytest.approx(0.0, abs=1e-9 * abs(e4))  # Brent to 1e-12 in C
+    assert len([ln for ln in res.ax.lines if ln.get_gid() == "sharp N=0|4 beta"]) == len(res.sharp_beta_lines)
     cu = F.energy_cuts(df, meta, sharp=True)
     for ax, v in zip(cu.axes, cu.values, strict=True):
         for N in (0, 4):

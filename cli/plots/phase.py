@@ -9,7 +9,16 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ...core.geometry import embedding, fine_fields
-from ...sweep.plane import Segment, boundaries, plane, refined_boundaries, row_params, sharp_boundary, state_x
+from ...sweep.plane import (
+    Segment,
+    boundaries,
+    plane,
+    refined_boundaries,
+    row_params,
+    sharp_boundary,
+    sharp_boundary_stretched,
+    state_x,
+)
 from .style import (
     AXIS_TEX,
     N0_SHADE,
@@ -43,6 +52,7 @@ class PhaseMap:
     located: object = None  # sweep.plane.Located when a boundaries file was given
     located_artists: dict = field(default_factory=dict)  # (N_lo, N_hi) -> LineCollection of the refined curve
     sharp_lines: list = field(default_factory=list)  # the predicted N = 0|4 boundary, plot coordinates
+    sharp_beta_lines: list = field(default_factory=list)  # the same limit at the plane's β
 
 
 def curve(x: np.ndarray, p, m: int):
@@ -147,7 +157,7 @@ def phase_map(df, meta, cell_in: float | None = None, bounds=None, sharp: bool =
         ax.plot(px, py, ls="none", marker="x", ms=4.0, mew=1.1, color="k", zorder=6, gid="self-intersecting")
     segs = boundaries(pl)
     blw = 2.4 if cell >= 0.35 else 1.8
-    loc, larts, sharp_lines = None, {}, []
+    loc, larts, sharp_lines, sharp_beta = None, {}, [], []
     if bounds is None:
         arts = draw_boundaries(ax, segs, dashed=False, lw=blw)
     else:
@@ -157,6 +167,8 @@ def phase_map(df, meta, cell_in: float | None = None, bounds=None, sharp: bool =
     if sharp:
         sharp_lines = sharp_boundary(pl)
         draw_sharp_boundary(ax, sharp_lines)
+        sharp_beta = sharp_boundary_stretched(pl)
+        draw_sharp_boundary(ax, sharp_beta, stretched=True)
     format_axes(ax, pl, max_x=int(mw / 0.3), max_y=int(mh / 0.22))
     names = {pl.x_axis, pl.y_axis}
     ax.set_title(
@@ -178,6 +190,8 @@ def phase_map(df, meta, cell_in: float | None = None, bounds=None, sharp: bool =
         handles += located_handles(loc)
     if sharp_lines:
         handles.append(sharp_boundary_handle())
+    if sharp_beta:
+        handles.append(sharp_boundary_handle(stretched=True))
     if n0:
         handles.append(Patch(facecolor=N0_SHADE, alpha=0.45, label="$N=0$"))
     if crossing:
@@ -194,4 +208,4 @@ def phase_map(df, meta, cell_in: float | None = None, bounds=None, sharp: bool =
             handlelength=1.4,
             borderaxespad=0,
         )
-    return PhaseMap(fig, ax, segs, shapes, len(shapes), empty, crossing, n0, arts, loc, larts, sharp_lines)
+    return PhaseMap(fig, ax, segs, shapes, len(shapes), empty, crossing, n0, arts, loc, larts, sharp_lines, sharp_beta)

@@ -116,6 +116,7 @@ def draw_boundaries(ax, segs: list[Segment], dashed: bool, by_kind: bool = True,
 LOCATED_MARKERS = {"crossing": "o", "stability_limit": "^"}
 LOCATED_LABELS = {"crossing": "located crossing", "stability_limit": "stability limit"}
 SHARP_STYLE = dict(color="k", lw=1.3, ls=(0, (6.0, 2.0, 1.2, 2.0)), zorder=6)
+SHARP_BETA_STYLE = dict(color="k", lw=1.3, ls=(0, (1.0, 1.6)), zorder=6)
 
 
 def draw_located(ax, loc: Located, dashed: bool, by_kind: bool = True, lw: float = 2.2, markers: bool = True):
@@ -169,15 +170,19 @@ def located_handles(loc: Located) -> list:
     return out
 
 
-def draw_sharp_boundary(ax, lines: list) -> list:
-    """The predicted sharp-limit N = 0|4 boundary (``sweep.plane.sharp_boundary``)."""
-    return [ax.plot(P[:, 0], P[:, 1], gid="sharp N=0|4", **SHARP_STYLE)[0] for P in lines]
+def draw_sharp_boundary(ax, lines: list, stretched: bool = False) -> list:
+    """The predicted sharp-limit N = 0|4 boundary (``sweep.plane.sharp_boundary``; with
+    ``stretched``, ``sweep.plane.sharp_boundary_stretched``)."""
+    style, gid = (SHARP_BETA_STYLE, "sharp N=0|4 beta") if stretched else (SHARP_STYLE, "sharp N=0|4")
+    return [ax.plot(P[:, 0], P[:, 1], gid=gid, **style)[0] for P in lines]
 
 
-def sharp_boundary_handle():
+def sharp_boundary_handle(stretched: bool = False):
     """The legend entry of the predicted boundary."""
     from matplotlib.lines import Line2D
 
+    if stretched:
+        return Line2D([], [], label="sharp limit at\nthis $\\beta$", **SHARP_BETA_STYLE)
     return Line2D([], [], label="sharp limit\n$N$: 0|4", **SHARP_STYLE)
 
 
