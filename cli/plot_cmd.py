@@ -184,8 +184,8 @@ def _boundaries_for(results: str, meta: dict, path: str | None, ignore: bool):
 @click.option(
     "--sharp",
     is_flag=True,
-    help="also draw the sharp-interface prediction (inextensible, eps -> 0): E_sharp of N = 0 and 4 in the "
-    "energy cuts, the N = 0|4 boundary on the phase map",
+    help="also draw the sharp-interface prediction (eps -> 0): E_sharp of N = 0 and 4 (inextensible) in the "
+    "energy cuts; on the phase map the N = 0|4 boundary, inextensible (dash-dot) and at the plane's beta (dotted)",
 )
 def plot(results, outdir, fmt, cuts, only, dpi, force, admissible, boundaries_file, no_boundaries, sharp):
     """Draw the paper's figures from a results store (no re-solving).
