@@ -255,7 +255,8 @@ def _summary(s, output) -> str:
         + (f"; resolution check: {sum(check)} solves" if check else ""),
         f"branches by N: {by_n}",
         f"saddles left: {s.saddles}   saddles escaped inside solves: {s.escapes}   "
-        f"failures: {s.failures}{' (' + fails + ')' if fails else ''}",
+        f"failures: {s.failures}{' (' + fails + ')' if fails else ''}"
+        + (f"   warm starts stopped early as duplicates: {s.duplicates}" if s.duplicates else ""),
         "branches found by: "
         + ", ".join(f"{m} {s.found_by.get(m, 0)}" for m in ("seed", "neighbour", "deflation"))
         + (f"   (deflation: {s.deflation_passes} pass(es), {s.deflation_solves} solves)" if s.deflation_passes else ""),

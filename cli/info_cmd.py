@@ -57,7 +57,9 @@ def format_info(d: dict) -> list[str]:
         f"branches: {d['branches']} at {d['points_with_branches']} of {d['points']} points; "
         f"by N: {_by(d['branches_by_N'], 'N=')}; ground states by N: {_by(d['ground_states_by_N'], 'N=')}",
         (
-            f"attempts: {j['minima']} minima, {j['saddles']} saddles, failures: {j['failures']}"
+            f"attempts: {j['minima']} minima, {j['saddles']} saddles, "
+            + (f"{j['duplicates']} stopped early as duplicates, " if j.get("duplicates") else "")
+            + f"failures: {j['failures']}"
             + (f" ({_by(j['failures_by_status'], sep=' ')})" if j["failures_by_status"] else "")
             if j
             else "attempts: unknown (no journal beside the file)"

@@ -180,3 +180,63 @@ def distance(x: np.ndarray, r: np.ndarray, nc: int, reversal: bool = True) -> fl
     float
     """
     return match(x, r, nc, reversal).distance
+
+
+# -- early duplicate detection (issue 14) --------------------------------------------------
+# A warm start whose iterate is this close (relative to the branch's norm, modulo O(2)) to a
+# certified minimum of the same point, right after a pure Newton step, is in that minimum's
+# quadratic basin: on the paper's (α, C) census the distance then falls 1e-3 → 1e-6 → 1e-12
+# in two more steps, always to the branch it approached (every branch of the census is still
+# found with this radius; benchmarks/sweep.py).  1e-3 is far below the distance between any
+# two distinct branches of one point there (≥ 0.1).
+NEAR_RTOL = 1e-3
+
+
+class NearKnown:
+    """An early-stop test for a Newton iteration: is x within ``rtol`` of a known state?
+
+    The distance is taken modulo the shift and the reversal (``distance``); both maps keep
+    the Euclidean norm, so a state whose norm differs from ‖r‖ by more than the radius is
+    skipped without the correlation (|‖x‖ − ‖r‖| ≤ d(x, r)).
+
+    Parameters
+    ----------
+    states : sequence of ndarray
+        The known states (coefficient vectors with ``nc`` coefficients per field).
+    labels : sequence of str
+        A name for each (the branch uid), quoted in the message.
+    nc : int
+        Coefficients per field.
+    rtol : float
+        The radius relative to max(1, ‖r‖).
+    """
+
+    def __init__(self, states, labels, nc: int, rtol: float = NEAR_RTOL):
+        self.states = [np.asarray(r, float) for r in states]
+        self.labels = list(labels)
+        self.nc = nc
+        self.norms = [float(np.linalg.norm(r)) for r in self.states]
+        self.radii = [rtol * max(1.0, n) for n in self.norms]
+        self.hit: str | None = None  # the label of the state matched last
+
+    def __call__(self, x: np.ndarray) -> str | None:
+        """The reason to stop (which state x is near, and how near), or None.
+
+        Parameters
+        ----------
+        x : ndarray
+            The current iterate.
+
+        Returns
+        -------
+        str or None
+        """
+        nx = float(np.linalg.norm(x))
+        for r, lab, n, rad in zip(self.states, self.labels, self.norms, self.radii, strict=True):
+            if r.size != x.size or abs(nx - n) > rad:
+                continue
+            d = distance(x, r, self.nc)
+            if d <= rad:
+                self.hit = lab
+                return f"duplicate of {lab}: within {d:.1e} of it (modulo shift and reversal)"
+        return None

@@ -165,6 +165,14 @@ class StepHook(Protocol):
         ...
 
 
+class EarlyStop(Protocol):
+    """A test that ends the iteration early (``core.distance.NearKnown`` implements it)."""
+
+    def __call__(self, x: np.ndarray) -> str | None:
+        """The reason to stop at the iterate x (status ``duplicate``), or None to go on."""
+        ...
+
+
 def newton_sqp(
     prob: Problem,
     x0: np.ndarray,
@@ -172,6 +180,7 @@ def newton_sqp(
     max_iter: int = 200,
     pin_shift: bool = True,
     deflation: StepHook | None = None,
+    stop: EarlyStop | None = None,
 ) -> Result:
     """Minimise E on g = 0 from x0 by the feasible-path Newton SQP of the module docstring.
 
@@ -195,12 +204,16 @@ def newton_sqp(
         Deflate known solutions (``core.deflation``): the step is scaled by the hook's factor
         and the line search asks for a decrease of the deflated residual M(x)·‖P r(x)‖∞
         instead of E.  None (the default) is the plain solver.
+    stop : EarlyStop, optional
+        Asked after every pure Newton step (full step, no inertia correction) whether to stop:
+        a message ends the iteration with status ``duplicate`` (the sweep's early duplicate
+        detection, issue 14).  Until it fires the iterates are exactly the plain solver's.
 
     Returns
     -------
     Result
         Status converged, max_iter, line_search_failed, singular, h_collapse, nan,
-        h_nonpositive or infeasible.
+        h_nonpositive, infeasible or (with ``stop``) duplicate.
     """
     t0 = time.perf_counter()
     n = prob.n
@@ -218,7 +231,14 @@ def newton_sqp(
     evals = None
     hscale = None  # max|diag ∇²L| of the last Hessian (the KKT tolerance's scale)
     g = None  # g(x), carried over from the line search's projection
+    pure = False  # the last step was a pure Newton step (t = 1, δ = 0)
     for nit in range(1, max_iter + 1):
+        if stop is not None and pure:
+            why = stop(x)
+            if why is not None:
+                status, message = Status.DUPLICATE, why
+                nit -= 1
+                break
         J = prob.jacobian(x)
         if g is None:
             g = prob.constraints(x)
@@ -334,6 +354,7 @@ def newton_sqp(
             message = f"no decrease along the Newton direction (KKT {kkt_test:.2e} > {tol_eff:.3g})"
             break
         x, E, grad, g = xt, Et, gt, gc
+        pure = t == 1.0 and last_delta == 0.0
     return Result.finish(x, status, message, nit, prob, t0, evals)
 
 

@@ -1,7 +1,7 @@
 """The structured outcome of one minimisation (after SciPy's OptimizeResult).
 
 ``status`` is a ``Status`` (converged, max_iter, line_search_failed, singular, infeasible, nan,
-h_nonpositive, h_collapse, solver_error, not_converged, error; ``STATUS_MESSAGES`` says what
+h_nonpositive, h_collapse, solver_error, not_converged, error, duplicate; ``STATUS_MESSAGES`` says what
 each means).  A failure is an outcome, not an exception: the sweep records it and moves on.
 ``FlowStop`` lists the reasons a gradient flow ends.  Both are ``StrEnum``: a member *is* its
 string (``==``, ``str()``, f-strings, JSON and Parquet all see the plain value).
@@ -33,6 +33,7 @@ class Status(StrEnum):
     SOLVER_ERROR = "solver_error"
     NOT_CONVERGED = "not_converged"
     ERROR = "error"
+    DUPLICATE = "duplicate"
 
 
 STATUS_MESSAGES: dict[Status, str] = {
@@ -47,6 +48,7 @@ STATUS_MESSAGES: dict[Status, str] = {
     Status.SOLVER_ERROR: "the SciPy solver stopped with an error",
     Status.NOT_CONVERGED: "a SciPy reference solver stopped above 10·tol (KKT) or 1e-8 (residual)",
     Status.ERROR: "an exception, recorded by the sweep",
+    Status.DUPLICATE: "stopped early: the iterate came within tolerance of a known branch (modulo shift and reversal)",
 }
 
 

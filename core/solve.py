@@ -20,7 +20,7 @@ from . import geometry
 from . import reference as _reference  # noqa: F401  (registers the SciPy reference solvers)
 from .deflation import deflated_newton
 from .errorest import error_estimate
-from .newton import kkt_tol, project
+from .newton import EarlyStop, kkt_tol, newton_sqp, project
 from .params import Params
 from .problem import Problem
 from .result import Result, Status
@@ -108,6 +108,7 @@ def minimise(
     prob: Problem | None = None,
     pin_shift: bool = True,
     deflate: Sequence[np.ndarray] = (),
+    stop: EarlyStop | None = None,
 ) -> Result:
     """One run of a registered solver (no certificate, no saddle escape).
 
@@ -128,6 +129,9 @@ def minimise(
         discrete problem breaks the shift symmetry).
     deflate : sequence of ndarray
         Known solutions to deflate (``core.deflation``; solver newton only).
+    stop : EarlyStop, optional
+        An early-stop test for the plain Newton iteration (``newton_sqp``'s ``stop``); ignored
+        by the other solvers and with ``deflate``.
 
     Returns
     -------
@@ -136,6 +140,8 @@ def minimise(
     prob = prob or Problem(p)
     if len(deflate):
         return deflated_newton(prob, x0, tol, deflate)
+    if stop is not None and solver == "newton":
+        return newton_sqp(prob, x0, tol, pin_shift=pin_shift, stop=stop)
     return get_solver(solver).runner(pin_shift)(prob, x0, tol)
 
 
@@ -167,6 +173,7 @@ def solve(
     certify: bool = True,
     estimate_error: bool = True,
     deflate: Sequence[np.ndarray] = (),
+    stop: EarlyStop | None = None,
 ) -> Solution:
     """Minimise, certify, escape saddles and classify at one parameter point.
 
@@ -191,6 +198,10 @@ def solve(
         Known solutions to deflate in every minimisation of this solve, escapes included
         (Farrell et al. 2015, ``core.deflation``; solver newton only).  What it returns is
         certified and classified like any other solve.
+    stop : EarlyStop, optional
+        Early duplicate detection for the first minimisation (solver newton, no deflation):
+        when it fires the result has status ``duplicate`` and is neither certified, escaped,
+        classified (N is None) nor error-estimated.  Saddle escapes run without it.
 
     Returns
     -------
@@ -202,7 +213,11 @@ def solve(
     t0 = time.perf_counter()
     prob = Problem(p)
     x0 = start_vector(p, start)
-    res = minimise(p, x0, solver, tol, prob, deflate=deflate)
+    res = minimise(p, x0, solver, tol, prob, deflate=deflate, stop=stop)
+    if res.status == Status.DUPLICATE:  # a known branch's basin: nothing more to learn here
+        res.nfev, res.njev, res.nhev = prob.nfev, prob.njev, prob.nhev
+        info = {"N": None, "morphology": None, "E_error": float("nan")}
+        return Solution(p, res, False, float("nan"), 0, info, time.perf_counter() - t0, solver)
     escapes = 0
     stable, min_eig = False, float("nan")
     # -- issue 9: the σ-shift kept where the discrete problem breaks the symmetry ------------

@@ -158,7 +158,7 @@ class Ops:
         ndarray
             Shape (m, nc).
         """
-        return _basis(self.nmode, np.arange(m) * (2 * np.pi / m))[0]
+        return _fine_basis(self.nmode, m)
 
 
 def _gram_index(nmode: int, nx: int) -> np.ndarray:
@@ -211,6 +211,15 @@ def _basis(nmode: int, sigma: np.ndarray):
     B = np.hstack([np.ones((sigma.size, 1)), np.cos(ns), np.sin(ns)])
     D = np.hstack([np.zeros((sigma.size, 1)), -n * np.sin(ns), n * np.cos(ns)])
     return B, D
+
+
+@lru_cache(maxsize=32)
+def _fine_basis(nmode: int, m: int) -> np.ndarray:
+    """The basis on m uniform points, built once per (N_mode, m) and read-only (classify asks
+    for it at every solve: rebuilding it cost ~8 % of a Table-point solve)."""
+    B = _basis(nmode, np.arange(m) * (2 * np.pi / m))[0]
+    B.setflags(write=False)
+    return B
 
 
 @lru_cache(maxsize=32)

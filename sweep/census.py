@@ -59,6 +59,8 @@ class Summary:
     found_by: dict = field(default_factory=dict)  # seed / neighbour / deflation -> branches
     deflation_passes: int = 0
     deflation_solves: int = 0
+    duplicates: int = 0  # warm starts stopped early in the basin of a branch their point held
+    duplicates_resolved: int = 0  # journaled early stops re-solved in full (a grown store)
 
 
 class Census:

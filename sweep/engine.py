@@ -27,8 +27,8 @@ from .census import Census, Summary
 from .executors import Executor, SerialExecutor
 from .grid import Grid
 from .io.store import Store, _now, versions
-from .strategy import Strategy, default_strategies
-from .tasks import SOLVED
+from .strategy import Strategy, default_strategies, solve_settings
+from .tasks import DUPLICATE, SOLVED
 
 __all__ = ["Progress", "ProgressFactory", "Summary", "Sweep"]
 
@@ -124,13 +124,7 @@ class Sweep:
         self.executor = executor if executor is not None else SerialExecutor()
         self.progress = progress
         self.s = grid.settings
-        self.settings = {
-            "solver": self.s.solver,
-            "tol": self.s.tol,
-            "perturbation": self.s.perturbation,
-            "max_escapes": self.s.max_escapes,
-            "rtol": self.s.rtol,  # None: the fixed N_mode; a number: --nmode auto
-        }
+        self.settings = solve_settings(self.s)
         self.strategies = strategies if strategies is not None else default_strategies(self.s)
         self.census = Census(grid)
 
@@ -182,7 +176,9 @@ class Sweep:
             strat.summarise(summ)
         for status, stable, escapes in all_rows.values():
             summ.escapes += int(escapes or 0)
-            if status not in SOLVED:  # rtol_not_met: a solved minimum, flagged
+            if status == DUPLICATE:  # stopped early in a known branch's basin: no failure
+                summ.duplicates += 1
+            elif status not in SOLVED:  # rtol_not_met: a solved minimum, flagged
                 summ.failures += 1
                 summ.failure_statuses[status] = summ.failure_statuses.get(status, 0) + 1
             elif not stable:
@@ -213,7 +209,7 @@ class Sweep:
             self.store.append(k, rows)
             for r in rows:
                 done[r["task_key"]] = r
-                fails += r["status"] not in SOLVED
+                fails += r["status"] not in SOLVED and r["status"] != DUPLICATE
             summ.solves += len(rows)
             if bar is not None:
                 bar.update(len(rows), **({"branches": nb, "failures": fails} if counts else {}))

@@ -20,13 +20,16 @@ is a new class here with the ``Strategy`` methods, not an edit of the pass loop.
 from __future__ import annotations
 
 import hashlib
+from dataclasses import fields
 from typing import Protocol
 
 import numpy as np
 
+from ..core.errorest import error_estimate
+from ..core.params import Params
 from .census import Branch, Census, Summary
 from .grid import SweepSettings
-from .tasks import SOLVED, task_key
+from .tasks import DUPLICATE, SOLVED, run_task, task_key
 
 
 class Strategy(Protocol):
@@ -106,16 +109,27 @@ class NeighbourSeeding:
         The relative energy tolerance of the duplicate test.
     max_passes : int
         Stop after this many passes even without a fixed point.
+    settings : dict, optional
+        The sweep's solve settings (``Sweep.settings``).  Given (and not ``--nmode auto``), a
+        neighbour warm start carries the branches its point holds and stops early, status
+        "duplicate", once its iterate is in the basin of one of them (issue 14); a journaled
+        duplicate of a branch this run does not hold at the point (a grown store replays its
+        passes over a new grid) is re-solved here in full, so the census stays the one a fresh
+        run gives.
     """
 
     census_pass = True
 
-    def __init__(self, seeds: tuple[str, ...], e_tol: float, max_passes: int):
+    def __init__(self, seeds: tuple[str, ...], e_tol: float, max_passes: int, settings: dict | None = None):
         self.seeds = tuple(seeds)
         self.e_tol = e_tol
         self.max_steps: int | None = max_passes
         self._started = False
         self.tried: dict[tuple[int, int], set[str]] = {}
+        self.settings = settings
+        self.early = settings is not None and settings.get("rtol") is None and settings.get("solver") == "newton"
+        self._issued: dict[str, dict] = {}  # this pass's early-stopping tasks, by key
+        self.resolved = 0  # journaled duplicates re-solved in full (their branch not held here)
 
     def label(self, k: int) -> str:
         return f"pass {k}"
@@ -130,32 +144,61 @@ class NeighbourSeeding:
                 for s in self.seeds:
                     out.append(census.task(pt, f"seed:{s}", k))
             return out
+        self._issued = {}
         for pt in grid.points():
+            # the branches the point holds now (the end of the last pass): the early stop's targets
+            known = [[b.uid, b.row["N"], b.row["E"], b.x.tolist()] for b in census.branches[pt]] if self.early else []
             for q in grid.neighbours(*pt):
                 for b in census.branches[q]:
                     if b.uid in self.tried[pt]:
                         continue
                     self.tried[pt].add(b.uid)
-                    out.append(census.task(pt, "neighbour", k, b.x, (q[0], q[1], b.uid)))
+                    t = census.task(pt, "neighbour", k, b.x, (q[0], q[1], b.uid))
+                    if known:  # not hashed into the key: the outcome it changes is never a branch
+                        t["known"], t["e_tol"] = known, self.e_tol
+                        self._issued[t["key"]] = t
+                    out.append(t)
         return out
 
     def merge(self, census: Census, rows: list[dict], k: int) -> int:
         new = 0
         for r in sorted(rows, key=lambda r: r["task_key"]):
+            pt = (r["i"], r["j"])
+            if r["status"] == DUPLICATE and not self._holds(census, pt, r):
+                r = self._full(r)  # a journaled early stop near a branch this run does not hold
             if not (r["status"] in SOLVED and r["stable"]):
                 continue
-            pt = (r["i"], r["j"])
             E = r["E"]
             tol = self.e_tol * max(1.0, abs(E))
             if any(b.row["N"] == r["N"] and abs(b.row["E"] - E) <= tol for b in census.branches[pt]):
                 continue
+            if r["E_error"] is None and r["status"] == "converged" and self.early:
+                # skipped by the worker as a duplicate of a branch this run does not hold here
+                # (a grown store's replay): computed now, as the worker would have
+                p = Params(**{f.name: r[f.name] for f in fields(Params)})
+                xr = np.concatenate([r["coef_h"], r["coef_k"], r["coef_c"]])
+                ee = error_estimate(xr, p, r["E"]).E_error
+                r = {**r, "E_error": None if np.isnan(ee) else float(ee)}
             x = np.concatenate([r["coef_h"], r["coef_k"], r["coef_c"]])
             census.branches[pt].append(Branch(r["task_key"], r, x, k))
             new += 1
         return new
 
+    def _holds(self, census: Census, pt: tuple[int, int], r: dict) -> bool:
+        """Whether the point holds the branch an early-stopped row names ("duplicate of UID: ...")."""
+        uid = str(r.get("message") or "").removeprefix("duplicate of ").split(":")[0]
+        return any(b.uid == uid for b in census.branches[pt])
+
+    def _full(self, r: dict) -> dict:
+        """Re-solve the task of an early-stopped row without the early stop."""
+        t = self._issued.get(r["task_key"])
+        if t is None or self.settings is None:  # not this pass's task: nothing to re-solve
+            return r
+        self.resolved += 1
+        return run_task({k: v for k, v in t.items() if k not in ("known", "e_tol")}, self.settings)
+
     def summarise(self, summary: Summary) -> None:
-        pass
+        summary.duplicates_resolved += self.resolved
 
 
 class ResolutionCheck:
@@ -306,6 +349,27 @@ class Deflation:
         summary.deflation_solves = self.solves
 
 
+def solve_settings(s: SweepSettings) -> dict:
+    """The settings every task is solved with (``run_task``), from the grid's sweep settings.
+
+    Parameters
+    ----------
+    s : SweepSettings
+
+    Returns
+    -------
+    dict
+        solver, tol, perturbation, max_escapes, rtol.
+    """
+    return {
+        "solver": s.solver,
+        "tol": s.tol,
+        "perturbation": s.perturbation,
+        "max_escapes": s.max_escapes,
+        "rtol": s.rtol,  # None: the fixed N_mode; a number: --nmode auto
+    }
+
+
 def default_strategies(s: SweepSettings) -> list[Strategy]:
     """Today's sweep: neighbour seeding, deflation (if ``deflate``), then (if ``verify_eig`` > 0)
     the resolution check.
@@ -320,7 +384,7 @@ def default_strategies(s: SweepSettings) -> list[Strategy]:
     list of Strategy
         In the order they run.
     """
-    nb = NeighbourSeeding(s.seeds, s.e_tol, s.max_passes)
+    nb = NeighbourSeeding(s.seeds, s.e_tol, s.max_passes, solve_settings(s))
     out: list[Strategy] = [nb]
     if s.deflate:
         out.append(Deflation(nb, s.max_passes))

@@ -9,6 +9,12 @@ A task is a plain dict (picklable, cheap to ship to a worker):
     source     (i, j, uid) of the source branch, or (-1, -1, "")
     pass       the pass number
     seed, deflate  (deflation tasks only) the seed name or None; the point's known branches
+    known, e_tol   (neighbour warm starts, optional) the branches the point held when the pass
+               was issued, as [uid, N, E, coefficients], and the duplicate test's tolerance:
+               the solve stops early (status "duplicate") once its iterate is in the basin of
+               one of them (``core.distance.NearKnown``), and a converged minimum that matches
+               one by the census's duplicate test (same N, |ΔE| ≤ e_tol·max(1, |E|)) gets no
+               E_error (it cannot join the census; issue 14)
 
 Warm starts are made constraint-compliant at the centre's parameters (``core.seeds.comply``)
 and then perturbed by a Gaussian of standard deviation ``perturbation`` on the non-zero
@@ -25,6 +31,8 @@ import math
 import numpy as np
 
 from ..core.auto import LADDER, solve_auto
+from ..core.distance import NearKnown
+from ..core.errorest import error_estimate
 from ..core.params import Params
 from ..core.seeds import comply
 from ..core.solve import solve
@@ -33,6 +41,32 @@ from ..core.state import resample
 # the statuses of a solved state: "rtol_not_met" (--nmode auto) is a converged, certified
 # solution at the top of the N_mode ladder whose E_error still exceeds rtol — kept, flagged
 SOLVED = ("converged", "rtol_not_met")
+# a warm start stopped early in the basin of a branch its point already holds (issue 14):
+# neither a failure nor a saddle, and never a new branch
+DUPLICATE = "duplicate"
+
+
+def is_known(N, E, known: list, e_tol: float) -> bool:
+    """The census's duplicate test against a point's known branches.
+
+    Parameters
+    ----------
+    N : int or None
+        The solution's interface count.
+    E : float
+        Its energy.
+    known : list
+        [uid, N, E, coefficients] of each known branch.
+    e_tol : float
+        Relative energy tolerance.
+
+    Returns
+    -------
+    bool
+        Some known branch has the same N and |ΔE| ≤ e_tol·max(1, |E|).
+    """
+    tol = e_tol * max(1.0, abs(E))
+    return any(kN == N and abs(kE - E) <= tol for _, kN, kE, _ in known)
 
 
 def point_id(p: Params, rtol: float | None = None) -> str:
@@ -165,13 +199,27 @@ def run_task(task: dict, settings: dict) -> dict:
                 x0[2 * nc + 1 : 3 * nc] += rng.normal(0.0, std, nc - 1)
             start = x0
         kw = {"solver": settings["solver"], "tol": settings["tol"], "max_escapes": escapes}
+        known = task.get("known") or []
         if auto:
             # deflation and the N_mode ladder are not combined: a deflated task solves at its rung
             a = solve_auto(p, start, rtol, ladder=ladder, solve_kw={**kw, "deflate": deflate})
             sol, status = a.solution, a.status
             base.update(nmode=int(sol.params.nmode), nx=int(sol.params.nx))  # the rung used
         else:
-            sol = solve(p, start, deflate=deflate, **kw)
+            stop = None
+            if known and task["start"] == "neighbour" and not deflate:
+                stop = NearKnown([k[3] for k in known], [k[0] for k in known], p.n_coef)
+            # E_error only for a solve that can become a branch (below), not inside solve
+            sol = solve(p, start, deflate=deflate, stop=stop, estimate_error=False, **kw)
+            res = sol.result
+            if (
+                res.success
+                and sol.stable
+                and task["start"] != "verify"  # the resolution check records no E_error
+                and not (known and is_known(sol.info.get("N"), res.energies["E"], known, task["e_tol"]))
+            ):
+                est = error_estimate(res.x, sol.params, res.energies["E"])
+                sol.info["E_error"] = est.E_error
     except Exception as e:  # a failed solve is an outcome, never a crash of the sweep
         return {**base, **_empty(), "status": "error", "message": f"{type(e).__name__}: {e}"[:300]}
     r = sol.result

@@ -16,6 +16,7 @@ import pandas as pd
 
 from ...core.params import Params
 from ..grid import builtin_grids, paper_default, read_grid_file
+from ..tasks import DUPLICATE
 from .store import Store, read_results
 
 
@@ -67,12 +68,14 @@ def store_info(path: str | Path) -> dict:
         attempts = store.load_attempts()
         rows = pd.DataFrame.from_records(list(attempts.values()), columns=["status", "stable", "found_by"])
         conv = rows["status"] == "converged"
+        dup = rows["status"] == DUPLICATE  # stopped early in a known branch's basin: not a failure
         journal = {
             "attempts": len(rows),
             "minima": int((conv & rows["stable"].fillna(False).astype(bool)).sum()),
             "saddles": int((conv & ~rows["stable"].fillna(False).astype(bool)).sum()),
-            "failures": int((~conv).sum()),
-            "failures_by_status": _counts(rows.loc[~conv, "status"]),
+            "duplicates": int(dup.sum()),
+            "failures": int((~conv & ~dup).sum()),
+            "failures_by_status": _counts(rows.loc[~conv & ~dup, "status"]),
         }
     return {
         "path": str(path),
