@@ -188,7 +188,7 @@ def distance(x: np.ndarray, r: np.ndarray, nc: int, reversal: bool = True) -> fl
 # quadratic basin: on the paper's (α, C) census the distance then falls 1e-3 → 1e-6 → 1e-12
 # in two more steps, always to the branch it approached (every branch of the census is still
 # found with this radius; benchmarks/sweep.py).  1e-3 is far below the distance between any
-# two distinct branches of one point there (≥ 0.1).
+# two distinct branches of one point there (≥ 0.4 relative).
 NEAR_RTOL = 1e-3
 
 

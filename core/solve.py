@@ -216,7 +216,7 @@ def solve(
     res = minimise(p, x0, solver, tol, prob, deflate=deflate, stop=stop)
     if res.status == Status.DUPLICATE:  # a known branch's basin: nothing more to learn here
         res.nfev, res.njev, res.nhev = prob.nfev, prob.njev, prob.nhev
-        info = {"N": None, "morphology": None, "E_error": float("nan")}
+        info: dict = {"N": None, "morphology": None, "E_error": float("nan")}
         return Solution(p, res, False, float("nan"), 0, info, time.perf_counter() - t0, solver)
     escapes = 0
     stable, min_eig = False, float("nan")

@@ -64,7 +64,9 @@ def test_info_json_matches_the_store(store):
     conv = jr["status"] == "converged"
     assert d["journal"]["minima"] == int((conv & jr["stable"]).sum())
     assert d["journal"]["saddles"] == int((conv & ~jr["stable"]).sum())
-    assert d["journal"]["failures"] == int((~conv).sum()) == 1
+    dup = jr["status"] == "duplicate"  # warm starts stopped early in a held branch's basin
+    assert d["journal"]["duplicates"] == int(dup.sum()) > 0
+    assert d["journal"]["failures"] == int((~conv & ~dup).sum()) == 1
     assert d["journal"]["failures_by_status"] == {"maxiter": 1}
     checked = df["verify_status"][df["verify_status"].notna() & (df["verify_status"] != "")]
     assert d["verify"] == {k: int(v) for k, v in checked.value_counts().items()}
@@ -88,7 +90,10 @@ def test_info_text_is_a_few_lines_from_the_same_numbers(store):
     by_n = ", ".join(f"N={n}: {c}" for n, c in sorted(df["N"].value_counts().items()))
     assert f"by N: {by_n};" in text
     j = d["journal"]
-    assert f"attempts: {j['minima']} minima, {j['saddles']} saddles, failures: {j['failures']} (maxiter 1)" in text
+    assert (
+        f"attempts: {j['minima']} minima, {j['saddles']} saddles, {j['duplicates']} stopped early as duplicates, "
+        f"failures: {j['failures']} (maxiter 1)"
+    ) in text
     assert f"loopsweep {d['versions']['loopsweep']}" in text and d["started"] in text
 
 

@@ -561,16 +561,25 @@ def test_sniff_tells_every_kind_apart(tiny_store, tmp_path):
 
 
 def test_store_has_the_solve_json_diagnostics(small_run):
-    """The branch table and the journal carry the diagnostics `solve --json` prints; a converged
-    row has a finite E_error, and it agrees with an independent re-estimate from its coefficients."""
+    """The branch table and the journal carry the diagnostics `solve --json` prints; every branch
+    has a finite E_error, and it agrees with an independent re-estimate from its coefficients."""
     out, _ = small_run
     d, j = pd.read_parquet(out), journal(out)
     cols = ("E_error", "nmode", "nx", "under_resolved", "tail_ratio", "escapes", "kkt_shift", "aliased", "marginal")
     for c in cols:
         assert c in d.columns and c in j.columns, c
     conv = j[j.status == "converged"]
-    assert len(conv) and np.isfinite(conv.E_error).all() and (conv.E_error >= 0).all()
-    assert np.isfinite(d.E_error).all()
+    # E_error is computed for exactly the solves that can become branches (issue 14): every
+    # branch has one, and a converged row without one is a saddle, a resolution check or a
+    # duplicate of a branch its point already held
+    assert len(conv) and np.isfinite(d.E_error).all() and (d.E_error >= 0).all()
+    stored = j[j.task_key.isin(set(d.branch_uid))]
+    assert len(stored) == len(d) and np.isfinite(stored.E_error).all()
+    skipped = conv[conv.E_error.isna()]
+    assert not skipped.task_key.isin(set(d.branch_uid)).any()
+    for r in skipped[skipped.stable & (skipped.found_by != "verify")].to_dict("records"):
+        held = d[(d.i == r["i"]) & (d.j == r["j"]) & (d["pass"] < r["pass"])]  # held when its pass began
+        assert ((held.N == r["N"]) & (abs(held.E - r["E"]) <= 1e-5 * max(1.0, abs(r["E"])))).any()  # e_tol
     r = d.iloc[0]
     keys = ("alpha", "beta", "eps", "kappa0", "m", "C", "nmode", "nx", "convention", "closure")
     p = Params(**{k: (r[k].item() if hasattr(r[k], "item") else r[k]) for k in keys})
