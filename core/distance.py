@@ -219,18 +219,27 @@ class NearKnown:
         self.radii = [rtol * max(1.0, n) for n in self.norms]
         self.hit: str | None = None  # the label of the state matched last
 
-    def __call__(self, x: np.ndarray) -> str | None:
+    def __call__(self, x: np.ndarray, E: float = float("nan"), pure: bool = True) -> str | None:
         """The reason to stop (which state x is near, and how near), or None.
+
+        Asked by the Newton iteration after every step; it answers only after a pure Newton
+        step (t = 1, δ = 0), where the iteration is in the quadratic regime.
 
         Parameters
         ----------
         x : ndarray
             The current iterate.
+        E : float
+            Its energy (unused).
+        pure : bool
+            The step to x was a pure Newton step.
 
         Returns
         -------
         str or None
         """
+        if not pure:
+            return None
         nx = float(np.linalg.norm(x))
         for r, lab, n, rad in zip(self.states, self.labels, self.norms, self.radii, strict=True):
             if r.size != x.size or abs(nx - n) > rad:

@@ -166,11 +166,49 @@ class StepHook(Protocol):
 
 
 class EarlyStop(Protocol):
-    """A test that ends the iteration early (``core.distance.NearKnown`` implements it)."""
+    """A test that ends the iteration early: its outcome is already known (``core.distance.NearKnown``,
+    ``EnergyBelow``)."""
 
-    def __call__(self, x: np.ndarray) -> str | None:
-        """The reason to stop at the iterate x (status ``duplicate``), or None to go on."""
+    def __call__(self, x: np.ndarray, E: float, pure: bool) -> str | None:
+        """The reason to stop at the iterate x of energy E (status ``duplicate``), or None to go on;
+        ``pure``: the step that led to x was a pure Newton step (t = 1, δ = 0)."""
         ...
+
+
+class EnergyBelow:
+    """Stop once E < ``floor``: the result could not be used (a saddle escape's second side,
+    ``core.solve._escape``, once it is below the first side's minimum).
+
+    E never rises along the iteration by more than the Armijo test's round-off slack,
+    1e-13·|E| a step, so a run stopped at E < floor would have ended below floor too as long
+    as the floor sits more than 200 such slacks under the value it guards (the caller's margin).
+
+    Parameters
+    ----------
+    floor : float
+        The energy below which the iteration stops.
+    """
+
+    def __init__(self, floor: float):
+        self.floor = floor
+
+    def __call__(self, x: np.ndarray, E: float, pure: bool) -> str | None:
+        """The reason to stop (E below the floor), or None.
+
+        Parameters
+        ----------
+        x : ndarray
+            The iterate (unused).
+        E : float
+            Its energy.
+        pure : bool
+            Unused.
+
+        Returns
+        -------
+        str or None
+        """
+        return f"E = {E:.12g} below {self.floor:.12g}" if E < self.floor else None
 
 
 def newton_sqp(
@@ -205,9 +243,9 @@ def newton_sqp(
         and the line search asks for a decrease of the deflated residual M(x)·‖P r(x)‖∞
         instead of E.  None (the default) is the plain solver.
     stop : EarlyStop, optional
-        Asked after every pure Newton step (full step, no inertia correction) whether to stop:
-        a message ends the iteration with status ``duplicate`` (the sweep's early duplicate
-        detection, issue 14).  Until it fires the iterates are exactly the plain solver's.
+        Asked after every accepted step whether to stop: a message ends the iteration with
+        status ``duplicate`` (the sweep's early duplicate detection and the saddle escape's
+        second side, issue 14).  Until it fires the iterates are exactly the plain solver's.
 
     Returns
     -------
@@ -233,8 +271,8 @@ def newton_sqp(
     g = None  # g(x), carried over from the line search's projection
     pure = False  # the last step was a pure Newton step (t = 1, δ = 0)
     for nit in range(1, max_iter + 1):
-        if stop is not None and pure:
-            why = stop(x)
+        if stop is not None and nit > 1:
+            why = stop(x, E, pure)
             if why is not None:
                 status, message = Status.DUPLICATE, why
                 nit -= 1

@@ -20,7 +20,7 @@ from . import geometry
 from . import reference as _reference  # noqa: F401  (registers the SciPy reference solvers)
 from .deflation import deflated_newton
 from .errorest import error_estimate
-from .newton import EarlyStop, kkt_tol, newton_sqp, project
+from .newton import EarlyStop, EnergyBelow, kkt_tol, newton_sqp, project
 from .params import Params
 from .problem import Problem
 from .result import Result, Status
@@ -283,7 +283,14 @@ def _escape(
         xt, ok = project(prob, res.x + sign * s * d)
         if not ok or prob.min_h(xt) <= 0:
             continue
-        r = minimise(prob.p, xt, solver, tol, prob, pin_shift=pin, deflate=deflate)
+        # the second side can only win by ending above the first side's minimum (its E), and E
+        # does not rise along a plain Newton run beyond 1e-13·|E| a step: once it is 1e-9·|E|
+        # below, it is stopped (issue 14: this side often runs 70 steps into a deeper basin),
+        # and the choice is the one the full run gives
+        stop = None
+        if best is not None and not len(deflate):
+            stop = EnergyBelow(best.energies["E"] - 1e-9 * max(1.0, abs(best.energies["E"])))
+        r = minimise(prob.p, xt, solver, tol, prob, pin_shift=pin, deflate=deflate, stop=stop)
         # of the two sides keep the nearest minimum (smallest energy drop): the saddle's own
         # neighbourhood, not the deepest basin somewhere else (the sweep finds those anyway)
         if (

@@ -132,3 +132,34 @@ def test_a_journaled_duplicate_of_a_branch_not_held_is_solved_in_full():
     assert added.row["status"] == "converged" and added.row["N"] == gone.row["N"]
     assert added.row["E"] == pytest.approx(gone.row["E"], rel=1e-9)  # the same branch, found again
     assert np.isfinite(added.row["E_error"])
+
+
+def test_escape_second_side_stopped_below_the_first_gives_the_same_result(monkeypatch):
+    """At α = 64, C = 0.43 the polygon seed converges to a saddle; of the two pushed sides the
+    second runs ~70 steps into a deeper basin, which the first side's minimum already rules out."""
+    import importlib
+
+    from loopsweep.core.newton import EnergyBelow
+
+    S = importlib.import_module("loopsweep.core.solve")
+    p = Params(alpha=64.0, C=0.43, convention="table", nmode=32, nx=128)
+    fired = []
+
+    class Counting(EnergyBelow):
+        def __call__(self, x, E, pure):
+            why = super().__call__(x, E, pure)
+            fired.append(why is not None)
+            return why
+
+    class Never(EnergyBelow):  # the full second side, as before the early stop
+        def __call__(self, x, E, pure):
+            return None
+
+    monkeypatch.setattr(S, "EnergyBelow", Counting)
+    a = S.solve(p, "polygon", estimate_error=False)
+    monkeypatch.setattr(S, "EnergyBelow", Never)
+    b = S.solve(p, "polygon", estimate_error=False)
+    assert a.escapes == b.escapes == 1 and any(fired)  # the stop fired (the test can fail)
+    assert a.result.nhev < b.result.nhev  # and saved work
+    # the chosen side is the same, bit for bit
+    assert np.array_equal(a.x, b.x) and a.E == b.E and a.min_eig == b.min_eig and a.info["N"] == b.info["N"]
