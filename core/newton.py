@@ -165,6 +165,52 @@ class StepHook(Protocol):
         ...
 
 
+class EarlyStop(Protocol):
+    """A test that ends the iteration early: its outcome is already known (``core.distance.NearKnown``,
+    ``EnergyBelow``)."""
+
+    def __call__(self, x: np.ndarray, E: float, pure: bool) -> str | None:
+        """The reason to stop at the iterate x of energy E (status ``duplicate``), or None to go on;
+        ``pure``: the step that led to x was a pure Newton step (t = 1, δ = 0)."""
+        ...
+
+
+class EnergyBelow:
+    """Stop once E < ``floor``: the result could not be used (a saddle escape's second side,
+    ``core.solve._escape``, once it is below the first side's minimum).
+
+    E never rises along the iteration by more than the Armijo test's round-off slack,
+    1e-13·|E| a step, so a run stopped at E < floor would have ended below floor too as long
+    as the floor sits more than 200 such slacks under the value it guards (the caller's margin).
+
+    Parameters
+    ----------
+    floor : float
+        The energy below which the iteration stops.
+    """
+
+    def __init__(self, floor: float):
+        self.floor = floor
+
+    def __call__(self, x: np.ndarray, E: float, pure: bool) -> str | None:
+        """The reason to stop (E below the floor), or None.
+
+        Parameters
+        ----------
+        x : ndarray
+            The iterate (unused).
+        E : float
+            Its energy.
+        pure : bool
+            Unused.
+
+        Returns
+        -------
+        str or None
+        """
+        return f"E = {E:.12g} below {self.floor:.12g}" if E < self.floor else None
+
+
 def newton_sqp(
     prob: Problem,
     x0: np.ndarray,
@@ -172,6 +218,7 @@ def newton_sqp(
     max_iter: int = 200,
     pin_shift: bool = True,
     deflation: StepHook | None = None,
+    stop: EarlyStop | None = None,
 ) -> Result:
     """Minimise E on g = 0 from x0 by the feasible-path Newton SQP of the module docstring.
 
@@ -195,12 +242,16 @@ def newton_sqp(
         Deflate known solutions (``core.deflation``): the step is scaled by the hook's factor
         and the line search asks for a decrease of the deflated residual M(x)·‖P r(x)‖∞
         instead of E.  None (the default) is the plain solver.
+    stop : EarlyStop, optional
+        Asked after every accepted step whether to stop: a message ends the iteration with
+        status ``duplicate`` (the sweep's early duplicate detection and the saddle escape's
+        second side, issue 14).  Until it fires the iterates are exactly the plain solver's.
 
     Returns
     -------
     Result
         Status converged, max_iter, line_search_failed, singular, h_collapse, nan,
-        h_nonpositive or infeasible.
+        h_nonpositive, infeasible or (with ``stop``) duplicate.
     """
     t0 = time.perf_counter()
     n = prob.n
@@ -218,7 +269,14 @@ def newton_sqp(
     evals = None
     hscale = None  # max|diag ∇²L| of the last Hessian (the KKT tolerance's scale)
     g = None  # g(x), carried over from the line search's projection
+    pure = False  # the last step was a pure Newton step (t = 1, δ = 0)
     for nit in range(1, max_iter + 1):
+        if stop is not None and nit > 1:
+            why = stop(x, E, pure)
+            if why is not None:
+                status, message = Status.DUPLICATE, why
+                nit -= 1
+                break
         J = prob.jacobian(x)
         if g is None:
             g = prob.constraints(x)
@@ -334,6 +392,7 @@ def newton_sqp(
             message = f"no decrease along the Newton direction (KKT {kkt_test:.2e} > {tol_eff:.3g})"
             break
         x, E, grad, g = xt, Et, gt, gc
+        pure = t == 1.0 and last_delta == 0.0
     return Result.finish(x, status, message, nit, prob, t0, evals)
 
 
