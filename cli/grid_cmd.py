@@ -74,8 +74,9 @@ def _axis_option(name, help_):
     "deflate",
     is_flag=True,
     default=None,
-    help="after the neighbour passes, deflation passes: every point again from every seed and "
-    "neighbour branch with its known branches deflated, until nothing new appears",
+    help="after the neighbour passes, deflation passes: every point again, with its known branches "
+    "deflated, from the seeds and neighbour branches that start near one of them (a seed that is "
+    "a branch kicked off it), until nothing new appears",
 )
 @click.option(
     "-o",

@@ -70,8 +70,8 @@ JSON_KEYS = (
 @click.option(
     "--deflate",
     is_flag=True,
-    help="from every seed (and every minimum found), solve again and again with all the states "
-    "found so far deflated, until no new minimum appears (newton only)",
+    help="from every seed, then from every minimum found (kicked off it along c-modes), solve with "
+    "all the states found so far deflated, until no start is left (newton only)",
 )
 def solve(seeds, solver, tol, as_json, save, force, allow_large, deflate, **kw):
     """Minimise the energy at one parameter point from each seed.
@@ -109,7 +109,7 @@ def solve(seeds, solver, tol, as_json, save, force, allow_large, deflate, **kw):
     rows, states = [], []
     if deflate:
         found = deflated_search(p, names, tol=tol)
-        runs = [(f"{f.start}/d{f.deflated}" + ("*" if f.new else ""), f.solution, None) for f in found]
+        runs = [(f"{f.start}{_kick(f.kick)}/d{f.deflated}" + ("*" if f.new else ""), f.solution, None) for f in found]
     elif rtol is None:
         runs = [(name, core_solve(p, name, solver=solver, tol=tol), None) for name in names]
     else:  # the smallest rung of the ladder whose E_error ≤ rtol, each continued from the last
@@ -129,8 +129,9 @@ def solve(seeds, solver, tol, as_json, save, force, allow_large, deflate, **kw):
         if deflate:
             new = [r for r in rows if r["seed"].endswith("*")]
             click.echo(
-                f"deflation: {len(new)} distinct minimum(s) in {len(rows)} solves (start/dK = K states "
-                "deflated, * = new minimum): " + ", ".join(f"N={r['N']} E={r['E']:.6g}" for r in new)
+                f"deflation: {len(new)} distinct minimum(s) in {len(rows)} solves (start~kick/dK: kicked off "
+                "the known state by c += ±0.05 cos kσ, K states deflated, * = new minimum): "
+                + ", ".join(f"N={r['N']} E={r['E']:.6g}" for r in new)
             )
     for r in rows:
         # a failed solve's state means nothing; with --nmode auto E_error says it instead
@@ -237,3 +238,8 @@ def _table(p, rows, solver, rtol=None) -> str:
         left = (0, 2, 8, len(cols) - 1)  # text columns
         out.append("  ".join(s.ljust(w) if i in left else s.rjust(w) for i, (s, w) in cells).rstrip())
     return "\n".join(out)
+
+
+def _kick(kick: tuple[int, float] | None) -> str:
+    """'~k+' / '~k-' for the kick c → c ± a cos kσ off a known state, '' for none."""
+    return "" if kick is None else f"~{kick[0]}{'+' if kick[1] > 0 else '-'}"

@@ -1,5 +1,5 @@
 """Deflated Newton SQP: push a start away from solutions already known (Farrell, Birkisson &
-Funke, SIAM J. Sci. Comput. 37 (2015) A2026).
+Funke, SIAM J. Sci. Comput. 37 (2015) A2026), then minimise the energy from where it lands.
 
 The KKT residual F(x) = P(∇E − Jᵀλ) (feasible path, so g = 0 throughout) is multiplied by
 the shifted deflation operator
@@ -14,10 +14,26 @@ scaled (Sherman–Morrison on M J + F ∇Mᵀ):
 
     δ_M = τ δ,   τ = 1 / (1 − ∇(log M)·δ),
 
-so the factorisation of the plain step is reused; near a known root τ < 0 sends the
-iterate away from it.  The line search then asks for a decrease of M·‖F‖ (E is no merit
+so the factorisation of the plain step is reused; near a known root τ ≈ 1/(1 − p) < 0 sends
+the iterate away from it.  The line search asks for a decrease of M·‖F‖ (E is no merit
 any more: leaving a known minimum raises it).  ∇d = (x − g* r)/d at the nearest image g* r
 (envelope theorem: the minimisation over the group is stationary there).
+
+**Hybrid.**  Residual-merit Newton on an energy landscape is drawn to saddles, to stalls of
+the merit (measured at the Table 1 point: the deflated iteration from the kicked circle
+stalls at d ≈ 0.4–0.5 with KKT ≈ 5) and to the h → 0 singularity (the old fully deflated
+solve ended there).  So deflation is used only to *leave* the known roots: the deflated
+iteration runs while the iterate is within ``RADIUS`` of some known root (at most
+``MAX_DEFLATED`` iterations), with an absolute floor ``H_FLOOR`` on h and a trust radius
+``TRUST`` on the step; from wherever it stops the plain energy-descent Newton SQP (E as the
+merit, robust, ends at minima) finishes.  What that returns may be a known root again: the
+caller's duplicate test (same N and E, or distance modulo symmetry) says so; deflation never
+relabels.
+
+A start that *is* a known root (d < KICK_RADIUS) is first kicked along a c-mode,
+c → c + a cos kσ (``KICKS``: the seeds' shapes, k = 1, 2, 3 for N = 2, 4, 6, a = ±KICK_C;
+deterministic), and projected back onto g = 0.  For a uniform root the ± kicks of one k are
+images of each other under the σ-shift by π/k, so only one sign is tried (``kicks_for``).
 
 A deflated solve can converge to any stationary point: ``core.solve.solve(..., deflate=...)``
 certifies, escapes and classifies what it returns exactly like any other solve.
@@ -33,27 +49,42 @@ import numpy as np
 from .distance import match
 from .newton import newton_sqp, project
 from .problem import Problem
-from .result import Result
+from .result import Result, Status
 from .state import resample
 
-# p = 2 (Farrell et al.'s default) and σ = 0.1, by measurement at the Table 1 point
-# (N_mode 32, circle seed, circle deflated): σ = 1 puts the merit's stall ring d = σ^(−1/p)
-# at d = 1, inside the circle's basin, and no new state was found (p = 2 and p = 3); σ = 0.3
-# and 0.1 reached the N = 2 minimum in ~40 iterations
+# p = 2 (Farrell et al.'s default) and σ = 1 (the common default, DESIGN-NOTES).  With the
+# hybrid below σ only shapes τ inside RADIUS: measured at the Table 1 point (N_mode 32, the
+# kicked circle and the kicked N = 2 minimum, circle deflated), σ = 0.1 and σ = 1 took the
+# same paths to the same states (N = 2 from the circle, N = 4 from N = 2)
 POWER = 2.0
-SHIFT = 0.1
-# a deflated iteration that has not converged by then is lost (it creeps along a stall of
-# the merit); the N = 2 minimum above took 40-43 iterations
-MAX_ITER = 80
+SHIFT = 1.0
+# the deflated iteration stops once the iterate is this far (modulo symmetry) from every
+# known root, and the plain solver takes over.  Distinct minima at the Table 1 point are
+# 1.74–2.45 apart (N = 0/2/4); a radius of 1 is about half of that, and at 0.5 the same
+# kicks ended as often back at the known root (the deflated iteration's merit stalls at
+# d ≈ 0.4–0.5 before leaving, see module docstring)
+RADIUS = 1.0
+# … or after this many deflated iterations: the successful escapes measured at the Table 1
+# point left RADIUS within 7–12 iterations; the stalled ones gain nothing after ~15
+MAX_DEFLATED = 15
+# an absolute floor on h for the deflated steps (the fraction-to-boundary rule of the plain
+# solver alone let them pinch the filament, h → 0): physical minima at β = 20 have h within a
+# factor ~3 of 1 (the uniform state at the Table 1 point: h ≈ 0.45)
+H_FLOOR = 0.25
+# a trust radius on a deflated step (Euclidean norm of the coefficient change): |τ| can be
+# large where 1 − ∇log M·δ → 0; 0.25 is an eighth of the distance between minima above (0.5
+# gave the same outcomes from the four random c-kicks of the circle measured)
+TRUST = 0.25
 # a start this close (modulo symmetry) to a known root is that root: F = 0 there and the
-# deflated step 0·∞ is undefined, so the start is first kicked by a fixed pseudo-random
-# perturbation of the non-constant c coefficients (std KICK_C/√j on the j-th, so the kick is
-# smooth; the RNG seed is fixed, so a solve is deterministic) and projected back onto g = 0.
-# Measured at the Table 1 point: a kick along the softest reduced-Hessian mode (a shape mode,
-# c hardly changes there) only led the deflated iteration round the known minimum
+# deflated step 0·∞ is undefined, so the start is first kicked
 KICK_RADIUS = 1e-4
+# c → c + a cos kσ, k = 1, 2, 3, a = ±KICK_C.  Measured at the Table 1 point (N_mode 32): from
+# the circle (circle deflated) k = 1, a = 0.05 reached N = 2 where a = 0.2 fell back (the
+# deflated iteration stalls sooner); from N = 2 (both deflated) k = 3, a = −0.05 reached N = 4.
+# The softest reduced-Hessian modes of the circle are curvature modes (c hardly moves): the
+# plain solver pushed along them by up to 0.8 went back to the circle every time
 KICK_C = 0.05
-KICK_SEED = 20150
+KICKS: tuple[tuple[int, float], ...] = tuple((k, s * KICK_C) for k in (1, 2, 3) for s in (1.0, -1.0))
 
 
 @dataclass
@@ -72,6 +103,12 @@ class Deflation:
         σ ≥ 0 (σ = 0 is the unshifted operator, which shrinks every residual far away).
     reversal : bool
         Deflate the reversed images too (False: modulo the σ-shift only).
+    radius : float
+        ``leave`` is true once every known root is at least this far.
+    h_floor : float
+        ``max_step`` keeps h ≥ h_floor on the grid.
+    trust : float
+        ``max_step`` keeps ‖t·p‖ ≤ trust.
     """
 
     roots: Sequence[np.ndarray]
@@ -79,6 +116,9 @@ class Deflation:
     power: float = POWER
     shift: float = SHIFT
     reversal: bool = True
+    radius: float = RADIUS
+    h_floor: float = H_FLOOR
+    trust: float = TRUST
     _r: list[np.ndarray] = field(default_factory=list, init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -134,6 +174,61 @@ class Deflation:
             gr -= (self.power * dp / (d * d * (dp + self.shift))) * v
         return gr
 
+    def nearest(self, x: np.ndarray) -> float:
+        """min_i d(x, r_i) (inf with no roots).
+
+        Parameters
+        ----------
+        x : ndarray
+            State.
+
+        Returns
+        -------
+        float
+        """
+        return min((d for d, _ in self._terms(x)), default=float("inf"))
+
+    def max_step(self, prob: Problem, x: np.ndarray, p: np.ndarray) -> float:
+        """The largest t with h + t·Δh ≥ h_floor on the grid and ‖t·p‖ ≤ trust.
+
+        Parameters
+        ----------
+        prob : Problem
+            The program (its grid operators).
+        x : ndarray
+            The iterate.
+        p : ndarray
+            The (deflated) step.
+
+        Returns
+        -------
+        float
+        """
+        nc = prob.o.nc
+        h, dh = prob.o.B @ x[:nc], prob.o.B @ p[:nc]
+        t = float("inf")
+        neg = dh < 0
+        if np.any(neg):
+            t = float(np.min(np.maximum(h[neg] - self.h_floor, 0.0) / -dh[neg]))
+        pn = float(np.linalg.norm(p))
+        if pn > self.trust:
+            t = min(t, self.trust / pn)
+        return t
+
+    def leave(self, x: np.ndarray) -> bool:
+        """Whether every known root is at least ``radius`` from x (modulo symmetry).
+
+        Parameters
+        ----------
+        x : ndarray
+            The accepted iterate.
+
+        Returns
+        -------
+        bool
+        """
+        return self.nearest(x) >= self.radius
+
     def factor(self, x: np.ndarray, p: np.ndarray) -> float:
         """τ = 1 / (1 − ∇(log M)·p): the deflated Newton step is τ·p (module docstring).
 
@@ -163,38 +258,74 @@ def deflated_newton(
     x0: np.ndarray,
     tol: float,
     roots: Sequence[np.ndarray],
-    power: float = POWER,
-    shift: float = SHIFT,
+    kick: tuple[int, float] | None = None,
+    pin_shift: bool = True,
+    max_iter: int = 200,
 ) -> Result:
-    """The Newton SQP (``core.newton.newton_sqp``) with the known ``roots`` deflated.
+    """Leave the known ``roots`` by deflated Newton SQP steps, then minimise E plainly (the
+    hybrid of the module docstring).
 
     Parameters
     ----------
     prob : Problem
         The program.
     x0 : ndarray
-        Start.
+        Start.  If it lies on a known root it is kicked first (``kick``).
     tol : float
         KKT tolerance (on the undeflated residual: a root of M F is a root of F).
     roots : sequence of ndarray
         The known solutions; none gives the plain solver.
-    power, shift : float
-        p and σ of M.
+    kick : (k, a), optional
+        The kick c → c + a cos kσ for a start on a root (default ``KICKS[0]``).
+    pin_shift : bool
+        As for ``newton_sqp``.
+    max_iter : int
+        Iteration limit of the plain phase.
 
     Returns
     -------
     Result
+        The plain phase's result (its ``nit`` counts the deflated iterations too); the
+        deflated phase's if it converged on its own or left no feasible state.
     """
     if len(roots) == 0:
-        return newton_sqp(prob, x0, tol)
-    defl = Deflation(roots, prob.o.nc, power, shift)
-    x0 = kick(prob, x0, defl)
-    return newton_sqp(prob, x0, tol, MAX_ITER, deflation=defl)
+        return newton_sqp(prob, x0, tol, max_iter, pin_shift)
+    defl = Deflation(roots, prob.o.nc, radius=RADIUS, h_floor=H_FLOOR, trust=TRUST)
+    x0 = kick_start(prob, x0, defl, kick)
+    if defl.leave(x0):  # out of every root's reach already: nothing to deflate
+        return newton_sqp(prob, x0, tol, max_iter, pin_shift)
+    r1 = newton_sqp(prob, x0, tol, MAX_DEFLATED, pin_shift, deflation=defl)
+    if r1.status == Status.CONVERGED or not np.all(np.isfinite(r1.x)) or prob.min_h(r1.x) <= 0:
+        return r1
+    r2 = newton_sqp(prob, r1.x, tol, max_iter, pin_shift)
+    r2.nit += r1.nit
+    r2.wall_s += r1.wall_s
+    return r2
 
 
-def kick(prob: Problem, x0: np.ndarray, defl: Deflation) -> np.ndarray:
-    """x0 itself, or, if it lies on a known root (d < KICK_RADIUS), x0 with the fixed kick of
-    the c coefficients (KICK_C, KICK_SEED) projected back onto g = 0.
+def kicks_for(x: np.ndarray, nc: int) -> tuple[tuple[int, float], ...]:
+    """The kicks worth trying from the root x: ``KICKS``, one sign per k if x is uniform.
+
+    Parameters
+    ----------
+    x : ndarray
+        A known root.
+    nc : int
+        Coefficients per field.
+
+    Returns
+    -------
+    tuple of (k, a)
+    """
+    X = np.asarray(x, float).reshape(3, nc)
+    if float(np.max(np.abs(X[:, 1:]))) < 1e-10:  # uniform: invariant under every shift
+        return tuple(kk for kk in KICKS if kk[1] > 0)
+    return KICKS
+
+
+def kick_start(prob: Problem, x0: np.ndarray, defl: Deflation, kick: tuple[int, float] | None = None) -> np.ndarray:
+    """x0 itself, or, if it lies on a known root (d < KICK_RADIUS), x0 with c → c + a cos kσ
+    projected back onto g = 0.
 
     Parameters
     ----------
@@ -204,17 +335,19 @@ def kick(prob: Problem, x0: np.ndarray, defl: Deflation) -> np.ndarray:
         Start.
     defl : Deflation
         The known roots.
+    kick : (k, a), optional
+        Mode and amplitude (default ``KICKS[0]``).
 
     Returns
     -------
     ndarray
     """
     x, ok = project(prob, x0)
-    if not ok or min((d for d, _ in defl._terms(x)), default=np.inf) >= KICK_RADIUS:
+    if not ok or defl.nearest(x) >= KICK_RADIUS:
         return x0
+    k, a = KICKS[0] if kick is None else kick
     nc = prob.o.nc
-    rng = np.random.default_rng(KICK_SEED)
     xk = x.copy()
-    xk[2 * nc + 1 :] += rng.normal(0.0, KICK_C, nc - 1) / np.sqrt(np.arange(1, nc))
+    xk[2 * nc + k] += a  # the cos kσ coefficient of c
     xk, ok = project(prob, xk)
     return xk if ok and prob.min_h(xk) > 0 else x0

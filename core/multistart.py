@@ -1,11 +1,14 @@
-"""Every minimum one point yields to deflation: from every start, solve again and again with
-all the stationary points found so far deflated, until no start gives a new minimum.
+"""Every minimum one point yields to deflation: solve from every start with all the states
+found so far deflated; every new minimum becomes a start too, until the queue is empty.
 
 Each solve is an ordinary ``core.solve.solve`` (certificate, saddle escape, classification)
-with ``deflate=`` the states found so far; every certified minimum found becomes a start as
-well.  Two minima are one branch when N agrees and |ΔE| ≤ e_tol·max(1, |E|), the census's
-duplicate test (``sweep.grid.SweepSettings.e_tol``); their distance modulo symmetry
-(``core.distance``) is reported with them.
+with ``deflate=`` the converged states found so far (``core.deflation``: deflated steps leave
+them, the plain solver finishes).  A start that is a known state (a minimum found, or a seed
+that is itself a minimum, like the uniform circle) is kicked off it along each c-mode of
+``core.deflation.kicks_for``, one solve per kick.  Two minima are one branch when N agrees
+and |ΔE| ≤ e_tol·max(1, |E|), the census's duplicate test (``sweep.grid.SweepSettings.e_tol``);
+a solve that falls back onto a known minimum is reported as that duplicate (``new`` False,
+``nearest`` its distance modulo symmetry, ``core.distance``).
 """
 
 from __future__ import annotations
@@ -15,8 +18,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .deflation import KICK_RADIUS, kicks_for
+from .distance import distance
 from .params import Params
-from .solve import Solution, solve
+from .solve import Solution, solve, start_vector
 
 E_TOL = 1e-5  # the census's duplicate test (SweepSettings.e_tol)
 
@@ -29,21 +34,26 @@ class Found:
     ----------
     start : str
         The seed name, or "branch <k>" for a start from the k-th minimum found.
-    round : int
-        How many solves that start had before this one (0: undeflated unless roots known).
+    kick : (k, a) or None
+        The c-mode kick c → c + a cos kσ off the known state the start is (None: the start
+        is no known state and was not kicked).
     deflated : int
         How many states were deflated.
     solution : Solution
         The outcome.
     new : bool
         A certified minimum not found before.
+    nearest : float
+        Distance modulo symmetry from the final state to the nearest minimum found before
+        (inf if none).
     """
 
     start: str
-    round: int
+    kick: tuple[int, float] | None
     deflated: int
     solution: Solution
     new: bool
+    nearest: float = float("inf")
 
 
 def is_known(sol: Solution, minima: Sequence[Solution], e_tol: float = E_TOL) -> bool:
@@ -70,14 +80,14 @@ def deflated_search(
     p: Params,
     starts: Sequence[str | np.ndarray],
     tol: float = 1e-8,
-    max_rounds: int = 8,
     max_solves: int = 64,
 ) -> list[Found]:
-    """Solve from every start, repeatedly, with every stationary point found so far deflated.
+    """Solve from every start with every converged state found so far deflated.
 
-    A start is retried while it gives a new certified minimum (at most ``max_rounds``
-    times); every new minimum is appended to the starts.  Converged saddles are deflated
-    too (they are roots of the KKT residual), but only minima are starts and results.
+    A start that is no known state is solved once; one that is a known state (after its
+    first solve, e.g. the circle seed) is solved once per kick of ``kicks_for``.  Every new
+    certified minimum is appended to the starts.  Converged saddles are deflated too (they
+    are roots of the KKT residual), but only minima are starts and results.
 
     Parameters
     ----------
@@ -87,8 +97,6 @@ def deflated_search(
         Seed names or coefficient vectors.
     tol : float
         KKT tolerance.
-    max_rounds : int
-        Solves per start at most.
     max_solves : int
         Solves in all at most.
 
@@ -97,25 +105,44 @@ def deflated_search(
     list of Found
         Every solve in order; ``[f.solution for f in out if f.new]`` are the distinct minima.
     """
+    nc = p.n_coef
     queue: list[tuple[str, str | np.ndarray]] = [(s if isinstance(s, str) else "warm", s) for s in starts]
     roots: list[np.ndarray] = []
     minima: list[Solution] = []
     out: list[Found] = []
+
+    def on_root(x: np.ndarray) -> np.ndarray | None:
+        near = [(distance(x, r, nc), k) for k, r in enumerate(roots)]
+        d, k = min(near, default=(np.inf, -1))
+        return roots[k] if d < KICK_RADIUS else None
+
     i = 0
     while i < len(queue) and len(out) < max_solves:
         label, start = queue[i]
         i += 1
-        for rnd in range(max_rounds):
-            if len(out) >= max_solves:
-                break
-            sol = solve(p, start, tol=tol, deflate=tuple(roots))
+        x0 = start_vector(p, start)
+        root = on_root(x0)
+        tries: list[tuple[int, float] | None] = list(kicks_for(root, nc)) if root is not None else [None]
+        j = 0
+        while j < len(tries) and len(out) < max_solves:
+            kick = tries[j]
+            j += 1
+            sol = solve(p, x0, tol=tol, deflate=tuple(roots), kick=kick)
             conv = sol.result.success
+            nearest = min((distance(sol.x, m.x, nc) for m in minima), default=float("inf"))
             new = bool(conv and sol.stable and not is_known(sol, minima))
-            out.append(Found(label, rnd, len(roots), sol, new))
-            if conv:
+            out.append(Found(label, kick, len(roots), sol, new, nearest))
+            if conv and on_root(sol.x) is None:
                 roots.append(np.array(sol.x))
-            if not new:
-                break
-            minima.append(sol)
-            queue.append((f"branch {len(minima) - 1}", np.array(sol.x)))
+            if kick is None and root is None and (r := on_root(x0)) is not None:
+                # the start was itself a state (a seed that is a minimum, like the uniform
+                # circle): kick it off here rather than queue it again as a branch
+                root = r
+                tries += list(kicks_for(r, nc))
+                if new:
+                    minima.append(sol)
+                continue
+            if new:
+                minima.append(sol)
+                queue.append((f"branch {len(minima) - 1}", np.array(sol.x)))
     return out

@@ -164,6 +164,15 @@ class StepHook(Protocol):
         """τ such that τ·p is the Newton step of the deflated residual M(x)·F(x)."""
         ...
 
+    def max_step(self, prob: Problem, x: np.ndarray, p: np.ndarray) -> float:
+        """The largest step length t along the (deflated) step p the deflation allows."""
+        ...
+
+    def leave(self, x: np.ndarray) -> bool:
+        """True once the accepted iterate x is out of the deflation's reach: the deflated
+        iteration stops there (the caller hands over to the plain solver)."""
+        ...
+
 
 def newton_sqp(
     prob: Problem,
@@ -192,9 +201,12 @@ def newton_sqp(
         discrete problem whose σ-shift symmetry is broken (``core.symmetry``) the shift is a
         real direction to converge along.
     deflation : StepHook, optional
-        Deflate known solutions (``core.deflation``): the step is scaled by the hook's factor
-        and the line search asks for a decrease of the deflated residual M(x)·‖P r(x)‖∞
-        instead of E.  None (the default) is the plain solver.
+        Deflate known solutions (``core.deflation``): the step is scaled by the hook's factor,
+        its length is further limited by the hook's ``max_step`` (an h floor, a trust
+        radius), the line search asks for a decrease of the deflated residual
+        M(x)·‖P r(x)‖∞ instead of E, and the iteration stops (status max_iter) as soon as
+        the hook's ``leave`` is true at an accepted iterate.  None (the default) is the
+        plain solver, untouched by all of this.
 
     Returns
     -------
@@ -312,6 +324,8 @@ def newton_sqp(
         dcmax = float(np.max(np.abs(prob.o.B @ p[2 * prob.o.nc :])))
         if dcmax > DC_MAX:
             tmax = min(tmax, DC_MAX / dcmax)
+        if deflation is not None:  # the deflation's own limits (an h floor, a trust radius)
+            tmax = min(tmax, deflation.max_step(prob, x, p))
         slope = float(grad @ p)
         t = tmax
         accepted = False
@@ -334,6 +348,9 @@ def newton_sqp(
             message = f"no decrease along the Newton direction (KKT {kkt_test:.2e} > {tol_eff:.3g})"
             break
         x, E, grad, g = xt, Et, gt, gc
+        if deflation is not None and deflation.leave(x):
+            status, message = Status.MAX_ITER, f"left the deflation region after {nit} iterations"
+            break
     return Result.finish(x, status, message, nit, prob, t0, evals)
 
 

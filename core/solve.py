@@ -108,6 +108,7 @@ def minimise(
     prob: Problem | None = None,
     pin_shift: bool = True,
     deflate: Sequence[np.ndarray] = (),
+    kick: tuple[int, float] | None = None,
 ) -> Result:
     """One run of a registered solver (no certificate, no saddle escape).
 
@@ -128,6 +129,8 @@ def minimise(
         discrete problem breaks the shift symmetry).
     deflate : sequence of ndarray
         Known solutions to deflate (``core.deflation``; solver newton only).
+    kick : (k, a), optional
+        With ``deflate``: the kick c → c + a cos kσ of a start that is a known solution.
 
     Returns
     -------
@@ -135,7 +138,7 @@ def minimise(
     """
     prob = prob or Problem(p)
     if len(deflate):
-        return deflated_newton(prob, x0, tol, deflate)
+        return deflated_newton(prob, x0, tol, deflate, kick, pin_shift)
     return get_solver(solver).runner(pin_shift)(prob, x0, tol)
 
 
@@ -167,6 +170,7 @@ def solve(
     certify: bool = True,
     estimate_error: bool = True,
     deflate: Sequence[np.ndarray] = (),
+    kick: tuple[int, float] | None = None,
 ) -> Solution:
     """Minimise, certify, escape saddles and classify at one parameter point.
 
@@ -188,9 +192,14 @@ def solve(
         Put ``E_error`` (``core.errorest``: the relative discretisation error of E) in
         ``info`` for a converged result (NaN otherwise); it costs ~0.1–0.2 of a solve.
     deflate : sequence of ndarray
-        Known solutions to deflate in every minimisation of this solve, escapes included
-        (Farrell et al. 2015, ``core.deflation``; solver newton only).  What it returns is
-        certified and classified like any other solve.
+        Known solutions to deflate in the first minimisation (Farrell et al. 2015,
+        ``core.deflation``: deflated steps leave them, the plain solver finishes; solver
+        newton only).  The re-minimisations after it (saddle escapes, the unpinned shift) are
+        plain: they start where the deflation already left the known states.  What it
+        returns is certified and classified like any other solve.
+    kick : (k, a), optional
+        With ``deflate``: how a start that is one of the deflated states is kicked off it
+        (``core.deflation.kick_start``; default ``KICKS[0]``).
 
     Returns
     -------
@@ -202,7 +211,7 @@ def solve(
     t0 = time.perf_counter()
     prob = Problem(p)
     x0 = start_vector(p, start)
-    res = minimise(p, x0, solver, tol, prob, deflate=deflate)
+    res = minimise(p, x0, solver, tol, prob, deflate=deflate, kick=kick)
     escapes = 0
     stable, min_eig = False, float("nan")
     # -- issue 9: the σ-shift kept where the discrete problem breaks the symmetry ------------
@@ -216,7 +225,7 @@ def solve(
             pin = False
             if cert.shift.kkt_shift > kkt_tol(tol, cert.scale, res.x):
                 if get_solver(solver).unpinned is not None:
-                    res = minimise(p, res.x, solver, tol, prob, pin_shift=False, deflate=deflate)
+                    res = minimise(p, res.x, solver, tol, prob, pin_shift=False)
                 else:  # a solver that cannot converge along the shift: honestly not converged
                     res.status = Status.NOT_CONVERGED
                     res.message += f" (KKT along the σ-shift {cert.shift.kkt_shift:.1e}: symmetry broken)"
@@ -227,7 +236,7 @@ def solve(
         if (stable and min_eig >= -EIG_FLOOR * cert.scale) or escapes >= max_escapes:
             break
         escapes += 1
-        pushed = _escape(prob, res, cert.direction, solver, tol, pin, deflate)
+        pushed = _escape(prob, res, cert.direction, solver, tol, pin)
         if pushed is None:  # neither side leads lower: the saddle is what this start gives
             break
         res = pushed
@@ -257,7 +266,6 @@ def _escape(
     solver: str,
     tol: float,
     pin: bool = True,
-    deflate: Sequence[np.ndarray] = (),
 ) -> Result | None:
     """Re-minimise from res.x pushed along ±d (scaled to a c-change of ESCAPE_DC on the grid)."""
     o = prob.o
@@ -268,7 +276,7 @@ def _escape(
         xt, ok = project(prob, res.x + sign * s * d)
         if not ok or prob.min_h(xt) <= 0:
             continue
-        r = minimise(prob.p, xt, solver, tol, prob, pin_shift=pin, deflate=deflate)
+        r = minimise(prob.p, xt, solver, tol, prob, pin_shift=pin)
         # of the two sides keep the nearest minimum (smallest energy drop): the saddle's own
         # neighbourhood, not the deepest basin somewhere else (the sweep finds those anyway)
         if (

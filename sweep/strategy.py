@@ -9,9 +9,9 @@ is a new class here with the ``Strategy`` methods, not an edit of the pass loop.
                        point from every branch at its 3×3 neighbours not yet used there;
                        stop when a pass adds no branch (the fixed point)
     Deflation          (``deflate = true``) after the neighbour fixed point: every point from
-                       every default seed and every branch at its neighbours with all the
-                       point's branches deflated; neighbour passes from what it finds; until
-                       nothing new appears
+                       the default seeds and neighbour branches that start near one of its
+                       branches, with all of them deflated; neighbour passes from what it
+                       finds; until nothing new appears
     ResolutionCheck    re-solve every weakly stable branch at verify_factor × N_mode from its
                        own coefficients and record the outcome (verify_* fields); the census
                        itself is not changed
@@ -24,9 +24,21 @@ from typing import Protocol
 
 import numpy as np
 
+from ..core.deflation import KICK_RADIUS, RADIUS, kicks_for
+from ..core.deflation import Deflation as CoreDeflation
+from ..core.distance import distance
+from ..core.seeds import seed
+from ..core.state import resample
 from .census import Branch, Census, Summary
 from .grid import SweepSettings
 from .tasks import SOLVED, task_key
+
+# a neighbour branch within this distance (modulo symmetry) of a branch of the point is the
+# continuation of that branch, not a deflation start.  Measured on the paper's (α, C) plane
+# (equations convention, N_mode 32, plain census): of the 3013 (point, neighbour branch)
+# pairs, all 2454 within 0.5 of a branch of the point have that branch's N; of the 286
+# between 0.5 and core.deflation.RADIUS = 1, a quarter do not
+CONTINUATION = 0.5
 
 
 class Strategy(Protocol):
@@ -233,14 +245,24 @@ class Deflation:
 
     Runs after ``NeighbourSeeding`` reached its fixed point and shares its bookkeeping: while
     the neighbour seeding has work (branches it has not started from), the step is a
-    neighbour pass; otherwise it is a deflation pass, which at every point that holds a
-    branch starts from each default seed and each branch at its 3×3 neighbours with every
-    branch of the point deflated (``core.deflation``).  A (point, start, deflated set) is
-    solved once: its task key hashes the start and the sorted uids of the deflated branches,
-    so a point is revisited only when its branches or its neighbours' have changed.  New
-    minima join the census through the neighbour seeding's duplicate test with
-    ``found_by = "deflation"``.  Stops when a deflation pass and the neighbour passes after
-    it add nothing.
+    neighbour pass; otherwise it is a deflation pass.  At every point that holds a branch it
+    starts, with every branch of the point deflated (``core.deflation``: deflated steps
+    leave the known branches, the plain solver finishes), from
+
+    - each default seed that *is* one of the point's branches (the uniform circle where it is
+      a minimum), once per c-mode kick of ``core.deflation.kicks_for``;
+    - each default seed and each branch at its 3×3 neighbours that starts within
+      ``core.deflation.RADIUS`` of a branch of the point (distance modulo symmetry).
+
+    A start farther than that from every known branch is not deflated at all, so its solve
+    would repeat the plain solve of pass 0 or of a neighbour pass: it is skipped.  A
+    neighbour branch within ``continuation`` of a branch of the point is the continuation of
+    that branch (the neighbour pass solved from it already) and is skipped as well: the
+    neighbour starts deflated are those in the window [continuation, RADIUS).  A (point, start,
+    kick, deflated set) is solved once: its task key hashes them, so a point is revisited
+    only when its branches or its neighbours' have changed.  New minima join the census
+    through the neighbour seeding's duplicate test with ``found_by = "deflation"``.  Stops
+    when a deflation pass and the neighbour passes after it add nothing.
 
     Parameters
     ----------
@@ -248,20 +270,30 @@ class Deflation:
         The census's neighbour seeding (its fixed point reached).
     max_steps : int
         Stop after this many passes (deflation and neighbour) without a fixed point.
+    continuation : float
+        The distance of the continuation test above.
     """
 
     census_pass = True
 
-    def __init__(self, neighbour: NeighbourSeeding, max_steps: int):
+    def __init__(self, neighbour: NeighbourSeeding, max_steps: int, continuation: float = CONTINUATION):
         self.nb = neighbour
         self.max_steps: int | None = max_steps
+        self.continuation = continuation
         self._issued: set[str] = set()
         self._kind = "deflation"
+        self._seeds: dict[tuple[int, int], dict[str, np.ndarray]] = {}
         self.passes = 0
         self.solves = 0
 
     def label(self, k: int) -> str:
         return f"pass {k} ({self._kind})"
+
+    def _seed_vectors(self, census: Census, pt: tuple[int, int]) -> dict[str, np.ndarray]:
+        if pt not in self._seeds:
+            p = census.grid.params(*pt)
+            self._seeds[pt] = {s: seed(s, p) for s in self.nb.seeds}
+        return self._seeds[pt]
 
     def tasks(self, census: Census, k: int) -> list[dict]:
         out = self.nb.tasks(census, k)
@@ -274,24 +306,38 @@ class Deflation:
             known = census.branches[pt]
             if not known:  # nothing to deflate: the seeds' plain solves are pass 0
                 continue
+            p = grid.params(*pt)
+            nc = p.n_coef
             uids = sorted(b.uid for b in known)
             dset = hashlib.sha256("|".join(uids).encode()).hexdigest()[:16]
             by_uid = {b.uid: b for b in known}
-            deflate = [by_uid[u].x.tolist() for u in uids]
-            starts: list[tuple[str, np.ndarray | None, tuple]] = [
-                (f"seed:{s}", None, (-1, -1, "")) for s in self.nb.seeds
-            ]
+            roots = [by_uid[u].x for u in uids]
+            defl = CoreDeflation(roots, nc)
+            # (name, x0 or None for the seed, source, kick)
+            starts: list[tuple[str, np.ndarray | None, tuple, tuple[int, float] | None]] = []
+            for s, xs in self._seed_vectors(census, pt).items():
+                d = defl.nearest(xs)
+                if d < KICK_RADIUS:  # the seed is a branch of the point: kick it off
+                    root = min(roots, key=lambda r: distance(xs, r, nc))
+                    starts += [(f"seed:{s}", None, (-1, -1, ""), kk) for kk in kicks_for(root, nc)]
+                elif d < RADIUS:
+                    starts.append((f"seed:{s}", None, (-1, -1, ""), None))
             for q in grid.neighbours(*pt):
-                starts += [(b.uid, b.x, (q[0], q[1], b.uid)) for b in census.branches[q]]
-            for name, x0, source in starts:
-                key = task_key(census.pid[pt], f"deflation:{name}", dset)
+                for b in census.branches[q]:
+                    xb = b.x if b.x.size == 3 * nc else resample(b.x, b.x.size // 3, p.nmode)
+                    if self.continuation <= defl.nearest(xb) < RADIUS:
+                        starts.append((b.uid, b.x, (q[0], q[1], b.uid), None))
+            for name, x0, source, kick in starts:
+                tag = f"deflation:{name}" + ("" if kick is None else f"~{kick[0]}{kick[1]:+g}")
+                key = task_key(census.pid[pt], tag, dset)
                 if key in self._issued:
                     continue
                 self._issued.add(key)
                 t = census.task(pt, "deflation", k, x0, source)
                 t["key"] = key
                 t["seed"] = name[5:] if x0 is None else None
-                t["deflate"] = deflate
+                t["kick"] = None if kick is None else [int(kick[0]), float(kick[1])]
+                t["deflate"] = [r.tolist() for r in roots]
                 out.append(t)
         if out:
             self.passes += 1

@@ -8,7 +8,9 @@ A task is a plain dict (picklable, cheap to ship to a worker):
     x0         the source branch's coefficients (warm starts only)
     source     (i, j, uid) of the source branch, or (-1, -1, "")
     pass       the pass number
-    seed, deflate  (deflation tasks only) the seed name or None; the point's known branches
+    seed, kick, deflate  (deflation tasks only) the seed name or None; the c-mode kick [k, a]
+               off a known branch or None (``core.deflation.kick_start``); the point's
+               known branches
 
 Warm starts are made constraint-compliant at the centre's parameters (``core.seeds.comply``)
 and then perturbed by a Gaussian of standard deviation ``perturbation`` on the non-zero
@@ -165,13 +167,15 @@ def run_task(task: dict, settings: dict) -> dict:
                 x0[2 * nc + 1 : 3 * nc] += rng.normal(0.0, std, nc - 1)
             start = x0
         kw = {"solver": settings["solver"], "tol": settings["tol"], "max_escapes": escapes}
+        kick = task.get("kick")
+        kick = None if kick is None else (int(kick[0]), float(kick[1]))
         if auto:
             # deflation and the N_mode ladder are not combined: a deflated task solves at its rung
-            a = solve_auto(p, start, rtol, ladder=ladder, solve_kw={**kw, "deflate": deflate})
+            a = solve_auto(p, start, rtol, ladder=ladder, solve_kw={**kw, "deflate": deflate, "kick": kick})
             sol, status = a.solution, a.status
             base.update(nmode=int(sol.params.nmode), nx=int(sol.params.nx))  # the rung used
         else:
-            sol = solve(p, start, deflate=deflate, **kw)
+            sol = solve(p, start, deflate=deflate, kick=kick, **kw)
     except Exception as e:  # a failed solve is an outcome, never a crash of the sweep
         return {**base, **_empty(), "status": "error", "message": f"{type(e).__name__}: {e}"[:300]}
     r = sol.result
