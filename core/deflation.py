@@ -68,8 +68,9 @@ RADIUS = 1.0
 # point left RADIUS within 7–12 iterations; the stalled ones gain nothing after ~15
 MAX_DEFLATED = 15
 # an absolute floor on h for the deflated steps (the fraction-to-boundary rule of the plain
-# solver alone let them pinch the filament, h → 0): physical minima at β = 20 have h within a
-# factor ~3 of 1 (the uniform state at the Table 1 point: h ≈ 0.45)
+# solver alone let them pinch the filament, h → 0): most minima at β = 20 have h within a
+# factor ~3 of 1 (the uniform state at the Table 1 point: h ≈ 0.45); for a start already
+# below it the floor is half the start's smallest h (``deflated_newton``)
 H_FLOOR = 0.25
 # a trust radius on a deflated step (Euclidean norm of the coefficient change): |τ| can be
 # large where 1 − ∇log M·δ → 0; 0.25 is an eighth of the distance between minima above (0.5
@@ -292,6 +293,9 @@ def deflated_newton(
         return newton_sqp(prob, x0, tol, max_iter, pin_shift)
     defl = Deflation(roots, prob.o.nc, radius=RADIUS, h_floor=H_FLOOR, trust=TRUST)
     x0 = kick_start(prob, x0, defl, kick)
+    # a start with h below the floor somewhere (the uniform minima at α = 1024, C ≤ 0.19 have
+    # h = 0.11–0.2) keeps the fraction-to-boundary rule's half of its own h instead
+    defl.h_floor = min(H_FLOOR, 0.5 * prob.min_h(x0))
     if defl.leave(x0):  # out of every root's reach already: nothing to deflate
         return newton_sqp(prob, x0, tol, max_iter, pin_shift)
     r1 = newton_sqp(prob, x0, tol, MAX_DEFLATED, pin_shift, deflation=defl)

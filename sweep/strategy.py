@@ -24,7 +24,7 @@ from typing import Protocol
 
 import numpy as np
 
-from ..core.deflation import KICK_RADIUS, RADIUS, kicks_for
+from ..core.deflation import KICK_RADIUS, kicks_for
 from ..core.deflation import Deflation as CoreDeflation
 from ..core.distance import distance
 from ..core.seeds import seed
@@ -250,15 +250,17 @@ class Deflation:
     leave the known branches, the plain solver finishes), from
 
     - each default seed that *is* one of the point's branches (the uniform circle where it is
-      a minimum), once per c-mode kick of ``core.deflation.kicks_for``;
-    - each default seed and each branch at its 3×3 neighbours that starts within
-      ``core.deflation.RADIUS`` of a branch of the point (distance modulo symmetry).
+      a minimum), once per c-mode kick of ``core.deflation.kicks_for``.  The other seeds are
+      not started again: on the paper's (α, C) plane the ~460 deflated solves from seeds
+      within ``core.deflation.RADIUS`` of a branch found nothing new and cost about 0.3× the
+      plain census, which the budget (≤ 1× the plain census) could not spare;
+    - each branch at its 3×3 neighbours at least ``continuation`` from every branch of the
+      point, unperturbed (``sweep.tasks``).  One nearer is the continuation of a branch the
+      point holds (the neighbour pass solved from it already) and is skipped.  Beyond
+      ``RADIUS`` the deflation does not act and the solve is the plain one from the
+      unperturbed neighbour state.
 
-    A start farther than that from every known branch is not deflated at all, so its solve
-    would repeat the plain solve of pass 0 or of a neighbour pass: it is skipped.  A
-    neighbour branch within ``continuation`` of a branch of the point is the continuation of
-    that branch (the neighbour pass solved from it already) and is skipped as well: the
-    neighbour starts deflated are those in the window [continuation, RADIUS).  A (point, start,
+    A (point, start,
     kick, deflated set) is solved once: its task key hashes them, so a point is revisited
     only when its branches or its neighbours' have changed.  New minima join the census
     through the neighbour seeding's duplicate test with ``found_by = "deflation"``.  Stops
@@ -320,12 +322,10 @@ class Deflation:
                 if d < KICK_RADIUS:  # the seed is a branch of the point: kick it off
                     root = min(roots, key=lambda r: distance(xs, r, nc))
                     starts += [(f"seed:{s}", None, (-1, -1, ""), kk) for kk in kicks_for(root, nc)]
-                elif d < RADIUS:
-                    starts.append((f"seed:{s}", None, (-1, -1, ""), None))
             for q in grid.neighbours(*pt):
                 for b in census.branches[q]:
                     xb = b.x if b.x.size == 3 * nc else resample(b.x, b.x.size // 3, p.nmode)
-                    if self.continuation <= defl.nearest(xb) < RADIUS:
+                    if defl.nearest(xb) >= self.continuation:
                         starts.append((b.uid, b.x, (q[0], q[1], b.uid), None))
             for name, x0, source, kick in starts:
                 tag = f"deflation:{name}" + ("" if kick is None else f"~{kick[0]}{kick[1]:+g}")

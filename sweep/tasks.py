@@ -160,7 +160,11 @@ def run_task(task: dict, settings: dict) -> dict:
             escapes = 0
         else:
             x0 = comply(np.asarray(task["x0"], float), p)
-            std = settings["perturbation"]
+            # a deflation task starts from the neighbour's coefficients as they are: the
+            # deflation (or, for a start that is a known branch, the kick) breaks the symmetry
+            # the perturbation is there for, and the perturbation is what made the plain
+            # neighbour solves from the low-h uniform branches at α = 1024 pinch (README)
+            std = 0.0 if task["start"] == "deflation" else settings["perturbation"]
             if std > 0:
                 rng = np.random.default_rng(int(task["key"], 16))
                 nc = p.n_coef
