@@ -27,7 +27,9 @@ from loopsweep.core.problem import Problem
 from loopsweep.core.seeds import seed, sharp_state
 from loopsweep.core.solve import solve
 
-P = Params(alpha=64.0, beta=80.0, eps=0.05, kappa0=0.0, C=0.15, nmode=16, nx=64)
+# N_mode 32: at 16 the one-domain state is under-resolved (its coefficients do not decay) and
+# only weakly stable (smallest eigenvalue 6e-6); at 32 it is resolved, eigenvalue 3.2
+P = Params(alpha=64.0, beta=80.0, eps=0.05, kappa0=0.0, C=0.15, nmode=32, nx=128)
 TABLE = Params(alpha=1024.0, C=0.43, convention="table", nmode=32, nx=128)
 
 
@@ -53,8 +55,10 @@ def test_deflation_finds_the_known_minima_once():
     found = deflated_search(P, ["circle"])
     minima = _distinct(found)
     assert sorted(m.info["N"] for m in minima) == [0, 2]
-    # every state deflation reports as a minimum is certified like any other solve
-    assert all(m.stable and m.result.success for m in minima)
+    # every state deflation reports as a minimum is certified like any other solve, and
+    # resolved (not a grid artefact)
+    assert all(m.stable and m.result.success and not m.info["under_resolved"] for m in minima)
+    assert min(m.min_eig for m in minima) > 1.0
     _no_duplicates(found, minima, P.n_coef)
     # the circle seed is itself the uniform minimum: the one-domain state came from a kick
     two = next(f for f in found if f.new and f.solution.info["N"] == 2)
