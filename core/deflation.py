@@ -52,29 +52,30 @@ from .problem import Problem
 from .result import Result, Status
 from .state import resample
 
-# p = 2 (Farrell et al.'s default) and σ = 1 (the common default, DESIGN-NOTES).  With the
-# hybrid below σ only shapes τ inside RADIUS: measured at the Table 1 point (N_mode 32, the
-# kicked circle and the kicked N = 2 minimum, circle deflated), σ = 0.1 and σ = 1 took the
-# same paths to the same states (N = 2 from the circle, N = 4 from N = 2)
+# The constants below were measured with ``deflated_search`` from the circle seed alone at
+# the Table 1 point (N_mode 32), one change at a time from these values, which find the
+# N = 0, 2 and 4 minima in 16 solves (387 Newton iterations in all):
+# p = 2 (Farrell et al.'s default) and σ = 1 (the common default, DESIGN-NOTES).  Both matter:
+# σ = 0.1, σ = 10 and p = 3 each found the N = 0 minimum only (every kick fell back onto it)
 POWER = 2.0
 SHIFT = 1.0
 # the deflated iteration stops once the iterate is this far (modulo symmetry) from every
 # known root, and the plain solver takes over.  Distinct minima at the Table 1 point are
-# 1.74–2.45 apart (N = 0/2/4); a radius of 1 is about half of that, and at 0.5 the same
-# kicks ended as often back at the known root (the deflated iteration's merit stalls at
-# d ≈ 0.4–0.5 before leaving, see module docstring)
+# 1.74–2.45 apart (N = 0/2/4); 1 is about half of that.  0.5 and 2 found the same three
+# minima (319 and 351 iterations)
 RADIUS = 1.0
-# … or after this many deflated iterations: the successful escapes measured at the Table 1
-# point left RADIUS within 7–12 iterations; the stalled ones gain nothing after ~15
+# … or after this many deflated iterations (the merit can stall at d ≈ 0.2–0.5, see the
+# module docstring): 8 and 30 found the same three minima (252 and 485 iterations)
 MAX_DEFLATED = 15
 # an absolute floor on h for the deflated steps (the fraction-to-boundary rule of the plain
 # solver alone let them pinch the filament, h → 0): most minima at β = 20 have h within a
 # factor ~3 of 1 (the uniform state at the Table 1 point: h ≈ 0.45); for a start already
-# below it the floor is half the start's smallest h (``deflated_newton``)
+# below it the floor is half the start's smallest h (``deflated_newton``).  A floor of 0.1
+# found an N = 6 minimum as well, in 22 solves and 635 iterations
 H_FLOOR = 0.25
 # a trust radius on a deflated step (Euclidean norm of the coefficient change): |τ| can be
-# large where 1 − ∇log M·δ → 0; 0.25 is an eighth of the distance between minima above (0.5
-# gave the same outcomes from the four random c-kicks of the circle measured)
+# large where 1 − ∇log M·δ → 0.  0.5 found the same three minima (309 iterations); 0.1 only
+# the N = 0 one (the steps too short to leave before the merit stalls)
 TRUST = 0.25
 # a start this close (modulo symmetry) to a known root is that root: F = 0 there and the
 # deflated step 0·∞ is undefined, so the start is first kicked
