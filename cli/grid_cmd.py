@@ -75,8 +75,8 @@ def _axis_option(name, help_):
     is_flag=True,
     default=None,
     help="after the neighbour passes, deflation passes: every point again, with its known branches "
-    "deflated, from the seeds and neighbour branches that start near one of them (a seed that is "
-    "a branch kicked off it), until nothing new appears",
+    "deflated, from each seed that is one of them (kicked off it) and each neighbour branch that "
+    "is no continuation of one (unperturbed), until nothing new appears",
 )
 @click.option(
     "-o",

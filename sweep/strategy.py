@@ -8,10 +8,11 @@ is a new class here with the ``Strategy`` methods, not an edit of the pass loop.
     NeighbourSeeding   paper App. D: pass 0 every point from every default seed; pass k every
                        point from every branch at its 3×3 neighbours not yet used there;
                        stop when a pass adds no branch (the fixed point)
-    Deflation          (``deflate = true``) after the neighbour fixed point: every point from
-                       the default seeds and neighbour branches that start near one of its
-                       branches, with all of them deflated; neighbour passes from what it
-                       finds; until nothing new appears
+    Deflation          (``deflate = true``) after the neighbour fixed point: every point
+                       again, with all its branches deflated, from each default seed that
+                       is one of them (kicked off it) and each neighbour branch that is no
+                       continuation of one; neighbour passes from what it finds; until
+                       nothing new appears
     ResolutionCheck    re-solve every weakly stable branch at verify_factor × N_mode from its
                        own coefficients and record the outcome (verify_* fields); the census
                        itself is not changed
@@ -260,9 +261,8 @@ class Deflation:
       ``RADIUS`` the deflation does not act and the solve is the plain one from the
       unperturbed neighbour state.
 
-    A (point, start,
-    kick, deflated set) is solved once: its task key hashes them, so a point is revisited
-    only when its branches or its neighbours' have changed.  New minima join the census
+    A (point, start, kick, deflated set) is solved once: its task key hashes them, so a point
+    is revisited only when its branches or its neighbours' have changed.  New minima join the census
     through the neighbour seeding's duplicate test with ``found_by = "deflation"``.  Stops
     when a deflation pass and the neighbour passes after it add nothing.
 
