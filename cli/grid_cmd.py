@@ -76,8 +76,9 @@ def _axis_option(name, help_):
     "deflate",
     is_flag=True,
     default=None,
-    help="after the neighbour passes, deflation passes: every point again from every seed and "
-    "neighbour branch with its known branches deflated, until nothing new appears",
+    help="after the neighbour passes, deflation passes: every point again, with its known branches "
+    "deflated, from each seed that is one of them (kicked off it) and each neighbour branch that "
+    "is no continuation of one (unperturbed), until nothing new appears",
 )
 @click.option(
     "-o",

@@ -109,6 +109,7 @@ def minimise(
     pin_shift: bool = True,
     deflate: Sequence[np.ndarray] = (),
     stop: EarlyStop | None = None,
+    kick: tuple[int, float] | None = None,
 ) -> Result:
     """One run of a registered solver (no certificate, no saddle escape).
 
@@ -132,6 +133,8 @@ def minimise(
     stop : EarlyStop, optional
         An early-stop test for the plain Newton iteration (``newton_sqp``'s ``stop``); ignored
         by the other solvers and with ``deflate``.
+    kick : (k, a), optional
+        With ``deflate``: the kick c → c + a cos kσ of a start that is a known solution.
 
     Returns
     -------
@@ -139,7 +142,7 @@ def minimise(
     """
     prob = prob or Problem(p)
     if len(deflate):
-        return deflated_newton(prob, x0, tol, deflate)
+        return deflated_newton(prob, x0, tol, deflate, kick, pin_shift)
     if stop is not None and solver == "newton":
         return newton_sqp(prob, x0, tol, pin_shift=pin_shift, stop=stop)
     return get_solver(solver).runner(pin_shift)(prob, x0, tol)
@@ -174,6 +177,7 @@ def solve(
     estimate_error: bool = True,
     deflate: Sequence[np.ndarray] = (),
     stop: EarlyStop | None = None,
+    kick: tuple[int, float] | None = None,
 ) -> Solution:
     """Minimise, certify, escape saddles and classify at one parameter point.
 
@@ -195,13 +199,18 @@ def solve(
         Put ``E_error`` (``core.errorest``: the relative discretisation error of E) in
         ``info`` for a converged result (NaN otherwise); it costs ~0.1–0.2 of a solve.
     deflate : sequence of ndarray
-        Known solutions to deflate in every minimisation of this solve, escapes included
-        (Farrell et al. 2015, ``core.deflation``; solver newton only).  What it returns is
-        certified and classified like any other solve.
+        Known solutions to deflate in the first minimisation (Farrell et al. 2015,
+        ``core.deflation``: deflated steps leave them, the plain solver finishes; solver
+        newton only).  The re-minimisations after it (saddle escapes, the unpinned shift) are
+        plain: they start where the deflation already left the known states.  What it
+        returns is certified and classified like any other solve.
     stop : EarlyStop, optional
         Early duplicate detection for the first minimisation (solver newton, no deflation):
         when it fires the result has status ``duplicate`` and is neither certified, escaped,
         classified (N is None) nor error-estimated.  Saddle escapes run without it.
+    kick : (k, a), optional
+        With ``deflate``: how a start that is one of the deflated states is kicked off it
+        (``core.deflation.kick_start``; default ``KICKS[0]``).
 
     Returns
     -------
@@ -213,7 +222,7 @@ def solve(
     t0 = time.perf_counter()
     prob = Problem(p)
     x0 = start_vector(p, start)
-    res = minimise(p, x0, solver, tol, prob, deflate=deflate, stop=stop)
+    res = minimise(p, x0, solver, tol, prob, deflate=deflate, stop=stop, kick=kick)
     if res.status == Status.DUPLICATE:  # a known branch's basin: nothing more to learn here
         res.nfev, res.njev, res.nhev = prob.nfev, prob.njev, prob.nhev
         info: dict = {"N": None, "morphology": None, "E_error": float("nan")}
@@ -231,7 +240,7 @@ def solve(
             pin = False
             if cert.shift.kkt_shift > kkt_tol(tol, cert.scale, res.x):
                 if get_solver(solver).unpinned is not None:
-                    res = minimise(p, res.x, solver, tol, prob, pin_shift=False, deflate=deflate)
+                    res = minimise(p, res.x, solver, tol, prob, pin_shift=False)
                 else:  # a solver that cannot converge along the shift: honestly not converged
                     res.status = Status.NOT_CONVERGED
                     res.message += f" (KKT along the σ-shift {cert.shift.kkt_shift:.1e}: symmetry broken)"
@@ -242,7 +251,7 @@ def solve(
         if (stable and min_eig >= -EIG_FLOOR * cert.scale) or escapes >= max_escapes:
             break
         escapes += 1
-        pushed = _escape(prob, res, cert.direction, solver, tol, pin, deflate)
+        pushed = _escape(prob, res, cert.direction, solver, tol, pin)
         if pushed is None:  # neither side leads lower: the saddle is what this start gives
             break
         res = pushed
@@ -272,7 +281,6 @@ def _escape(
     solver: str,
     tol: float,
     pin: bool = True,
-    deflate: Sequence[np.ndarray] = (),
 ) -> Result | None:
     """Re-minimise from res.x pushed along ±d (scaled to a c-change of ESCAPE_DC on the grid)."""
     o = prob.o
@@ -286,11 +294,11 @@ def _escape(
         # the second side can only win by ending above the first side's minimum (its E), and E
         # does not rise along a plain Newton run beyond 1e-13·|E| a step: once it is 1e-9·|E|
         # below, it is stopped (issue 14: this side often runs 70 steps into a deeper basin),
-        # and the choice is the one the full run gives
+        # and the choice is the one the full run gives (escapes are plain, deflation or not)
         stop = None
-        if best is not None and not len(deflate):
+        if best is not None:
             stop = EnergyBelow(best.energies["E"] - 1e-9 * max(1.0, abs(best.energies["E"])))
-        r = minimise(prob.p, xt, solver, tol, prob, pin_shift=pin, deflate=deflate, stop=stop)
+        r = minimise(prob.p, xt, solver, tol, prob, pin_shift=pin, stop=stop)
         # of the two sides keep the nearest minimum (smallest energy drop): the saddle's own
         # neighbourhood, not the deepest basin somewhere else (the sweep finds those anyway)
         if (

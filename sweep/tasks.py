@@ -8,7 +8,9 @@ A task is a plain dict (picklable, cheap to ship to a worker):
     x0         the source branch's coefficients (warm starts only)
     source     (i, j, uid) of the source branch, or (-1, -1, "")
     pass       the pass number
-    seed, deflate  (deflation tasks only) the seed name or None; the point's known branches
+    seed, kick, deflate  (deflation tasks only) the seed name or None; the c-mode kick [k, a]
+               off a known branch or None (``core.deflation.kick_start``); the point's
+               known branches
     known, e_tol   (neighbour warm starts, optional) the branches the point held when the pass
                was issued, as [uid, N, E, coefficients], and the duplicate test's tolerance:
                the solve stops early (status "duplicate") once its iterate is in the basin of
@@ -192,7 +194,11 @@ def run_task(task: dict, settings: dict) -> dict:
             escapes = 0
         else:
             x0 = comply(np.asarray(task["x0"], float), p)
-            std = settings["perturbation"]
+            # a deflation task starts from the neighbour's coefficients as they are: the
+            # deflation (or, for a start that is a known branch, the kick) breaks the symmetry
+            # the perturbation is there for, and the perturbation is what made the plain
+            # neighbour solves from the low-h uniform branches at α = 1024 pinch (README)
+            std = 0.0 if task["start"] == "deflation" else settings["perturbation"]
             if std > 0:
                 rng = np.random.default_rng(int(task["key"], 16))
                 nc = p.n_coef
@@ -200,9 +206,11 @@ def run_task(task: dict, settings: dict) -> dict:
             start = x0
         kw = {"solver": settings["solver"], "tol": settings["tol"], "max_escapes": escapes}
         known = task.get("known") or []
+        kick = task.get("kick")
+        kick = None if kick is None else (int(kick[0]), float(kick[1]))
         if auto:
             # deflation and the N_mode ladder are not combined: a deflated task solves at its rung
-            a = solve_auto(p, start, rtol, ladder=ladder, solve_kw={**kw, "deflate": deflate})
+            a = solve_auto(p, start, rtol, ladder=ladder, solve_kw={**kw, "deflate": deflate, "kick": kick})
             sol, status = a.solution, a.status
             base.update(nmode=int(sol.params.nmode), nx=int(sol.params.nx))  # the rung used
         else:
@@ -210,7 +218,7 @@ def run_task(task: dict, settings: dict) -> dict:
             if known and task["start"] == "neighbour" and not deflate:
                 stop = NearKnown([k[3] for k in known], [k[0] for k in known], p.n_coef)
             # E_error only for a solve that can become a branch (below), not inside solve
-            sol = solve(p, start, deflate=deflate, stop=stop, estimate_error=False, **kw)
+            sol = solve(p, start, deflate=deflate, stop=stop, kick=kick, estimate_error=False, **kw)
             res = sol.result
             if (
                 res.success
