@@ -66,8 +66,8 @@ def main() -> int:
     )
     print(f"# grid --refine: exit {code}, {time.perf_counter() - t:.1f} s (census + boundaries)")
     print("\n".join("#   " + line for line in out.strip().splitlines()[-3:]))
-    if code != 0:
-        return code
+    if not default_output(res).exists():  # exit 1 alone (failed solves recorded) still refines
+        return code or 1
     df, meta = read_boundaries(default_output(res))
     rows = df[(df.kind == "crossing") & (df.axis == "C") & (df.x_a == 256.0)]
     rows = rows[rows.apply(lambda r: {int(r.N_a), int(r.N_b)} == {2, 4}, axis=1)]
