@@ -63,7 +63,7 @@ from .io.boundaries import (
 from .io.store import read_results
 from .plane import plane, row_params, state_x
 
-ALGORITHM = 1  # part of every task key: a change of the method never reuses old rows
+ALGORITHM = 2  # part of every task key: a change of the method never reuses old rows
 DEFAULT_TOL = 1e-4  # in s, i.e. relative to the segment's length (in log α for α)
 DEFAULT_STEPS = 4  # continuation steps across a segment before any bisection
 # a warm-started solve that moves c by more than this anywhere on the grid (against the
@@ -434,8 +434,20 @@ def _run(task: dict, path: SegmentPath, settings: dict) -> list[dict]:
     a, b = br["a"], br["b"]
     ta = follow(path, Params(**a["params"]), a["N"], np.asarray(a["x"], float), 0.0, 1.0, settings)
     tb = follow(path, Params(**b["params"]), b["N"], np.asarray(b["x"], float), 1.0, 0.0, settings)
-    its = ta.iterations + tb.iterations
     ids = {"N_a": a["N"], "N_b": b["N"], "branch_uid_a": a["uid"], "branch_uid_b": b["uid"]}
+    rows, its = _pair(task, path, ta, tb, ids, settings)
+    its += ta.iterations + tb.iterations
+    if len(rows) == 1 and rows[0]["kind"] == "crossing" and task.get("others"):
+        more, it = _hidden(task, path, ta, tb, rows[0], settings)
+        its += it
+        rows = more or rows
+    rows[0]["iterations"] = its
+    return rows
+
+
+def _pair(task: dict, path: SegmentPath, ta: Track, tb: Track, ids: dict, settings: dict) -> tuple[list[dict], int]:
+    """The crossing of tracks a and b, or the limit of the one that ends first: (rows, iterations)."""
+    its = 0
     for tr, name in ((ta, "a"), (tb, "b")):
         if tr.why == "start":
             return [
@@ -445,20 +457,18 @@ def _run(task: dict, path: SegmentPath, settings: dict) -> list[dict]:
                     "not_found",
                     None,
                     **ids,
-                    iterations=its,
                     status="start_failed",
                     message=f"branch {name}: {tr.reason}",
                 )
-            ]
+            ], its
     lo, hi = tb.reach, ta.reach  # the overlap: a exists on [0, ta.reach], b on [tb.reach, 1]
     roots = _roots(ta, tb, lo, hi) if lo <= hi else []
     if roots:
         blo, bhi, pred = roots[0]
-        # the bracket in which the Hermite models change sign, widened to the nodes around it
         s, na, nb, pit, msg = _polish(path, ta, tb, blo, bhi, pred, settings)
         its += pit
         if s is None:
-            return [_row(task, path, "not_found", None, **ids, iterations=its, status="polish_failed", message=msg)]
+            return [_row(task, path, "not_found", None, **ids, status="polish_failed", message=msg)], its
         return [
             _row(
                 task,
@@ -468,10 +478,9 @@ def _run(task: dict, path: SegmentPath, settings: dict) -> list[dict]:
                 **ids,
                 E_a=na.E,
                 E_b=nb.E,
-                iterations=its,
-                message=f"E(N = {a['N']}) = E(N = {b['N']}) here; both branches are minima",
+                message=f"E(N = {ta.N}) = E(N = {tb.N}) here; both branches are minima",
             )
-        ]
+        ], its
     rows = []
     # no crossing where both exist: the branch that is lower there ends first (or they do not overlap)
     f_lo = ta.hermite(lo) - tb.hermite(lo) if lo <= hi else None
@@ -491,12 +500,11 @@ def _run(task: dict, path: SegmentPath, settings: dict) -> list[dict]:
                 "not_found",
                 None,
                 **ids,
-                iterations=its,
                 status="no_crossing",
                 message=f"branch {lower} stays the lower one across the whole segment (the census ground state "
                 "at the other end is another branch)",
             )
-        ]
+        ], its
     for tr, name in limited:
         other = tb if name == "a" else ta
         e_other, it = _energy_at(other, path, tr.limit, settings)
@@ -516,8 +524,76 @@ def _run(task: dict, path: SegmentPath, settings: dict) -> list[dict]:
                 message=f"the N = {tr.N} branch ({name}) {what} before the branches cross: {tr.reason}",
             )
         )
-    rows[0]["iterations"] = its
-    return rows
+    return rows, its
+
+
+def _hidden(task: dict, path: SegmentPath, ta: Track, tb: Track, row: dict, settings: dict):
+    """A third branch lower than both at the a|b crossing (a phase between them the grid misses).
+
+    Every other branch of the task (``others``: the lowest stable branch of each other N at
+    either end) is followed across the segment; if one is lower than a and b at their
+    crossing s*, the ground-state boundaries are a|o before s* and o|b after it, and those
+    two crossings replace the row.  Returns (rows or [], iterations)."""
+    s_star, e_star = row["s"], min(row["E_a"], row["E_b"])
+    its, best = 0, None
+    for o in task["others"]:
+        s0, s1 = (0.0, 1.0) if o["end"] == "a" else (1.0, 0.0)
+        to = follow(path, Params(**o["params"]), o["N"], np.asarray(o["x"], float), s0, s1, settings)
+        its += to.iterations
+        if not to.nodes or not to.covers(s_star):
+            continue
+        e, it = _energy_at(to, path, s_star, settings)
+        its += it
+        if e is not None and e < e_star - 1e-9 * abs(e_star) and (best is None or e < best[0]):
+            best = (e, to, o)
+    if best is None:
+        return [], its
+    _, to, o = best
+    out = []
+    for left, right, name in ((ta, to, "a"), (to, tb, "b")):
+        if name == "a":
+            ids = {"N_a": ta.N, "N_b": to.N, "branch_uid_a": row["branch_uid_a"], "branch_uid_b": o["uid"]}
+        else:
+            ids = {"N_a": to.N, "N_b": tb.N, "branch_uid_a": o["uid"], "branch_uid_b": row["branch_uid_b"]}
+        # where both exist, on the side of s* this crossing lies
+        lo = max(min(left.s0, left.reach), min(right.s0, right.reach), 0.0 if name == "a" else s_star)
+        hi = min(max(left.s0, left.reach), max(right.s0, right.reach), s_star if name == "a" else 1.0)
+        roots = _roots(left, right, lo, hi)
+        if not roots:
+            return [
+                _row(
+                    task,
+                    path,
+                    "not_found",
+                    None,
+                    N_a=ta.N,
+                    N_b=tb.N,
+                    branch_uid_a=row["branch_uid_a"],
+                    branch_uid_b=row["branch_uid_b"],
+                    status="hidden_phase",
+                    message=f"an N = {to.N} branch is lower than both at their crossing, and its own crossings "
+                    "with them were not bracketed",
+                )
+            ], its
+        blo, bhi, pred = roots[-1] if name == "a" else roots[0]
+        s, na, nb, pit, msg = _polish(path, left, right, blo, bhi, pred, settings)
+        its += pit
+        if s is None:
+            return [_row(task, path, "not_found", None, **ids, status="polish_failed", message=msg)], its
+        out.append(
+            _row(
+                task,
+                path,
+                "crossing",
+                s,
+                **ids,
+                E_a=na.E,
+                E_b=nb.E,
+                message=f"E(N = {left.N}) = E(N = {right.N}) here: an N = {to.N} phase lies between the "
+                f"grid points' N = {ta.N} and N = {tb.N}",
+            )
+        )
+    return out, its
 
 
 def run_chunk(tasks: list[dict], settings: dict) -> list[dict]:
@@ -548,8 +624,9 @@ def _branch(row, end: str) -> dict:
 
 
 def _key(config_hash: str, settings: dict, task: dict) -> str:
-    d = {k: v for k, v in task.items() if k not in ("branches", "key")}
+    d = {k: v for k, v in task.items() if k not in ("branches", "others", "key")}
     d["branches"] = [(b["end"], b["uid"], b["N"]) for b in task["branches"]]
+    d["others"] = [(b["end"], b["uid"], b["N"]) for b in task.get("others", [])]
     d.update(config_hash=config_hash, algorithm=ALGORITHM, settings=settings)
     return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:20]
 
@@ -595,6 +672,8 @@ def plan(df, meta: dict, settings: dict, metastable: bool = True) -> list[dict]:
             "v_b": float(pl.xv[i2] if axis == pl.x_axis else pl.yv[j2]),
         }
 
+    stable = df[df["stable"].astype(bool)]
+    stable_at = {(int(i), int(j)): g for (i, j), g in stable.groupby(["i", "j"])}
     pairs = [(i, j, i + 1, j, pl.x_axis) for i in range(nx - 1) for j in range(ny)]
     pairs += [(i, j, i, j + 1, pl.y_axis) for i in range(nx) for j in range(ny - 1)]
     for i, j, i2, j2, axis in pairs:
@@ -603,9 +682,18 @@ def plan(df, meta: dict, settings: dict, metastable: bool = True) -> list[dict]:
             continue
         t = base(i, j, i2, j2, axis)
         t.update(source="ground", branches=[_branch(pl.ground_row(i, j), "a"), _branch(pl.ground_row(i2, j2), "b")])
+        # the candidates for a phase between the two: the lowest stable branch of every other N at either end
+        others = []
+        for (pi, pj), end in (((i, j), "a"), ((i2, j2), "b")):
+            here = stable_at.get((pi, pj))
+            if here is None:
+                continue
+            for n, g in here.groupby("N"):
+                if int(n) not in (ga, gb):
+                    others.append(_branch(g.sort_values("E", kind="stable").iloc[0], end))
+        t["others"] = others
         tasks.append(t)
     if metastable:
-        stable = df[df["stable"].astype(bool)]
         Ns = {(int(i), int(j)): set(g["N"].astype(int)) for (i, j), g in df.groupby(["i", "j"])}
         for i, j, i2, j2, axis in pairs:
             for (pi, pj), (qi, qj), end in (((i, j), (i2, j2), "a"), ((i2, j2), (i, j), "b")):

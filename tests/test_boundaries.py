@@ -249,3 +249,27 @@ def test_read_boundaries_refuses_other_files(coarse, tmp_path):
     pq.write_table(t.replace_schema_metadata({b"loopsweep": json.dumps({**md, "format": 99}).encode()}), tmp_path / "f")
     with pytest.raises(StoreError, match="format 99"):
         read_boundaries(tmp_path / "f")
+
+
+# An N = 2 sliver between N = 4 and N = 0 at C = 0.764: on the α line 256 → 512 the two
+# grid points' ground states are N = 4 and N = 0, the N = 2 phase lies in between (found
+# by neighbour seeding, so the plane needs its C neighbours too).
+HC = [0.7161972439, 0.7639437268, 0.8116902097]
+
+
+def test_a_phase_between_two_grid_points_is_located_as_two_crossings(tmp_path):
+    """The coarse segment's two crossings (4|2, then 2|0) are the plain crossings of the grid
+    with the α midpoint added (where N = 2 is the ground state), to 1.5·TOL in coarse s."""
+    located = {}
+    for name, alpha in (("coarse", [256.0, 512.0]), ("fine", [256.0, 362.038671968, 512.0])):
+        out = tmp_path / f"{name}.parquet"
+        code, _, se = run(grid_args(alpha, HC) + ["-o", str(out), "--jobs", "1", "-q", "--refine"])
+        assert code == 0, se
+        df, _ = read_boundaries(default_output(out))
+        on = df[(df.axis == "alpha") & (df.j_a == 1) & (df.kind == "crossing")]
+        located[name] = sorted((math.log(r.x), int(r.N_a), int(r.N_b)) for r in on.itertuples())
+    c, f = located["coarse"], located["fine"]
+    assert [n for _, *n in c] == [[4, 2], [2, 0]] == [n for _, *n in f]
+    span = math.log(512.0 / 256.0)
+    for (vc, *_), (vf, *_) in zip(c, f, strict=True):
+        assert abs(vc - vf) / span <= 1.5 * TOL
