@@ -207,7 +207,7 @@ def test_census_marks_branches_the_resolution_check_rejected(loaded):
         assert changed.tolist() == [[i, j]]  # no other cell of the panel changes
 
 
-def test_census_marks_branches_found_by_deflation_only(loaded):
+def test_census_marks_branches_found_by_the_deflation_pass(loaded):
     """A branch whose found_by is "deflation" gets a ◇ marker at its cell of its N panel, and
     only there; a store without such a branch draws none (and no legend entry)."""
     df, meta = loaded
@@ -226,7 +226,7 @@ def test_census_marks_branches_found_by_deflation_only(loaded):
     others = [ln for M, ax in res.axes.items() if M != N for ln in ax.lines if str(ln.get_gid()).startswith("deflated")]
     assert not others
     labels = [t.get_text() for t in res.fig.legends[0].get_texts()]
-    assert "found by deflation only" in labels
+    assert "found by the deflation pass" in labels
 
 
 def test_energy_cuts_follow_the_store(loaded):

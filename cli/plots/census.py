@@ -39,7 +39,9 @@ class Census:
     arrays: dict  # N -> (nx, ny) int: 0 no such branch, 1 local minimum above the ground state, 2 ground state
     segments: list[Segment]
     crossed: dict  # N -> (nx, ny) bool: every branch of that N at the point self-intersects (drawn ×)
-    deflated: dict  # N -> (nx, ny) bool: a branch of that N at the point was found by deflation only (drawn ◇)
+    deflated: (
+        dict  # N -> (nx, ny) bool: a branch of that N at the point was found first by the deflation pass (drawn ◇)
+    )
     limits: dict = field(default_factory=dict)  # N -> sweep.plane.Limits drawn (with a boundaries file)
     located: object = None  # sweep.plane.Located when a boundaries file was given
 
@@ -118,7 +120,9 @@ def branch_census(df, meta, bounds=None) -> Census:
         )
     if any(X.any() for X in deflated.values()):
         handles.append(
-            Line2D([], [], color=OI["black"], marker="D", mfc="none", ls="none", ms=5, label="found by deflation only")
+            Line2D(
+                [], [], color=OI["black"], marker="D", mfc="none", ls="none", ms=5, label="found by the deflation pass"
+            )
         )
     if any(N in limits for N in arrays):
         handles.append(
