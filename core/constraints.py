@@ -27,15 +27,21 @@ class _Closure(NamedTuple):
     theta: np.ndarray
     Qh: np.ndarray | None  # (Nx, nc) dθ/dĥ (None when built without derivatives)
     Qk: np.ndarray | None  # (Nx, nc) dθ/dκ̂
+    Q: np.ndarray | None = None  # (Nx, 2nc) dθ/d(ĥ, κ̂) = [Qh, Qk] (Qh, Qk are views of it)
 
 
 def _closure_geom(g: Grid, o: Ops, with_derivs: bool) -> _Closure:
     theta = o.A @ (g.k * g.h)
     if not with_derivs:
         return _Closure(theta, None, None)
-    # one GEMM with the dense antiderivative matrix (faster than column FFTs at Nx = 128)
-    Q = o.A @ np.hstack([g.k[:, None] * o.B, g.h[:, None] * o.B])
-    return _Closure(theta, Q[:, : o.nc], Q[:, o.nc :])
+    # one GEMM with the dense antiderivative matrix (faster than column FFTs at Nx = 128); its
+    # right-hand side [diag(κ)B, diag(h)B] written in place (no hstack of two temporaries)
+    nc = o.nc
+    KB = np.empty((o.nx, 2 * nc))
+    np.multiply(g.k[:, None], o.B, out=KB[:, :nc])
+    np.multiply(g.h[:, None], o.B, out=KB[:, nc:])
+    Q = o.A @ KB
+    return _Closure(theta, Q[:, :nc], Q[:, nc:], Q)
 
 
 def constraints(x: np.ndarray, p: Params) -> np.ndarray:
@@ -202,8 +208,8 @@ def add_closure_dense(H: np.ndarray, g: Grid, lam: np.ndarray, o: Ops, cl: _Clos
     ct, st = np.cos(cl.theta), np.sin(cl.theta)
     psi = lam[2] * ct + lam[3] * st  # ψ'' = −ψ
     dpsi = -lam[2] * st + lam[3] * ct
-    assert cl.Qh is not None and cl.Qk is not None  # the Hessian path builds the derivatives
-    Q = np.hstack([cl.Qh, cl.Qk])  # dθ/d(ĥ, κ̂), (Nx, 2nc)
+    assert cl.Q is not None  # the Hessian path builds the derivatives
+    Q = cl.Q  # dθ/d(ĥ, κ̂), (Nx, 2nc): the product _closure_geom built (no hstack copy)
     # dθᵀ diag(w h ψ'') dθ
     H[: 2 * nc, : 2 * nc] += Q.T @ ((-sign * w * g.h * psi)[:, None] * Q)
     # 2 dh·diag(w ψ')·dθ  (h appears outside and inside θ)

@@ -60,6 +60,24 @@ CTOL = 1e-11  # constraint residual target: the g_j are O(1) sums of Nx terms, s
 # so paper-grid solves stop exactly where they did.  A residual r moves E by at most ~r²/min_eig:
 # at β = 1e8 (min_eig 0.64, E = 1.77) the floor costs ≤ 2e-10 relative in E.
 KKT_ULPS = 64.0
+# -- skipping Cholesky trials that must fail ----------------------------------------------
+# dpotrf stops at the first column whose leading minor is not positive, so a failed trial
+# names a leading block Kₗ of K; K + δI is then indefinite for every δ < −λ_min(Kₗ).  A
+# Cholesky that succeeds is exact for K + δI + E with ‖E‖₂ ≲ c·k²·ulp·‖Kₗ‖ (k ≤ LEAD_MAX, so
+# ≲ 1e-12‖Kₗ‖_F with c of order 1); LEAD_MARGIN = 1e-8 leaves four orders of magnitude, so a
+# skipped δ could not have succeeded and the δ accepted — hence every iterate — is the
+# one the full trial sequence gives.  A cold start's first iteration fails ~15 trials at the
+# 27th column (the double-well c block), each ~25 µs, against ~75 µs for the 27 × 27
+# eigenvalues: the bound is taken once per iteration, at its second failure (a single failed
+# δ = 0 trial is the common case and needs none).  Deeper failures are tried as before.
+LEAD_MAX = 64
+LEAD_MARGIN = 1e-8
+
+
+def _lead_bound(lead: np.ndarray) -> float:
+    """The δ below which lead + δI (a leading block of K) is certainly indefinite (LEAD_MAX)."""
+    lmin = float(np.linalg.eigvalsh(lead, UPLO="U")[0])  # the triangle dpotrf reads (K.T lower)
+    return -lmin - LEAD_MARGIN * float(np.linalg.norm(lead))
 
 
 def kkt_tol(tol: float, hscale: float | None, x: np.ndarray) -> float:
@@ -112,15 +130,21 @@ def project(prob: Problem, x: np.ndarray, J: np.ndarray | None = None, max_iter:
     return x, ok
 
 
+def _pinv_t(J: np.ndarray) -> np.ndarray:
+    """Jᵀ(JJᵀ)⁻¹, the min-norm chord operator of ``_project`` for the Jacobian J."""
+    return np.linalg.solve(J @ J.T, J).T
+
+
 def _project(
-    prob: Problem, x: np.ndarray, J: np.ndarray | None, max_iter: int = 30
+    prob: Problem, x: np.ndarray, J: np.ndarray | None, max_iter: int = 30, Jp: np.ndarray | None = None
 ) -> tuple[np.ndarray, np.ndarray, bool]:
-    """project(), also returning g at the returned x (the solver's next iterate needs it)."""
+    """project(), also returning g at the returned x (the solver's next iterate needs it);
+    ``Jp`` = ``_pinv_t(J)`` for the given J, so every line-search trial need not rebuild it."""
     x = np.array(x, dtype=float)
     g = prob.constraints(x)
     norm = np.max(np.abs(g))
     fresh = J is None
-    JJ = None
+    built = Jp is not None  # Jp = Jᵀ(JJᵀ)⁻¹ for the current J
     for _ in range(max_iter):
         if not np.isfinite(norm):
             return x, g, False
@@ -128,10 +152,9 @@ def _project(
             return x, g, True
         if J is None:
             J = prob.jacobian(x)
-            JJ = None
-        if JJ is None:
-            JJ = J @ J.T
-            Jp = np.linalg.solve(JJ, J).T  # Jᵀ(JJᵀ)⁻¹, reused by every chord step with this J
+            built = False
+        if not built or Jp is None:
+            Jp, built = _pinv_t(J), True  # Jᵀ(JJᵀ)⁻¹, reused by every chord step with this J
         dx = Jp @ g
         t = 1.0
         while True:
@@ -280,7 +303,8 @@ def newton_sqp(
         J = prob.jacobian(x)
         if g is None:
             g = prob.constraints(x)
-        lam, kkt, kkt_shift = prob.kkt(x, grad, J)
+        t_shift = shift_generator(x, prob)  # for the KKT split and the step's phase pin
+        lam, kkt, kkt_shift = prob.kkt(x, grad, J, t_shift)
         if not (np.isfinite(E) and np.isfinite(kkt)):
             status, message = Status.NAN, "energy or gradient is not finite"
             break
@@ -299,7 +323,6 @@ def newton_sqp(
         # with the extra linear condition tᵀp = 0 (t the shift generator), or round-off
         # drives the step along the orbit once δ is small
         Ja, ga = J, g
-        t_shift = shift_generator(x, prob)
         tn = float(np.linalg.norm(t_shift))
         if pin_shift and tn > 1e-8 * max(1.0, float(np.linalg.norm(x))):
             rn = float(np.max(np.linalg.norm(J, axis=1)))
@@ -322,6 +345,7 @@ def newton_sqp(
         Kr = Kbase[::-1, ::-1]
         diag = np.diag(Kr).copy()
         K = np.empty_like(Kbase)  # factorised in place
+        d_fail, fails = -np.inf, 0  # every δ below d_fail provably fails (the leading-block bound)
         for trial in range(int(skip_zero), 60):
             if trial == 0:
                 d_try = 0.0
@@ -331,6 +355,8 @@ def newton_sqp(
                 d_try *= DELTA_GROW
             if d_try > 1e6 * scale:
                 break
+            if d_try < d_fail:  # the same δ sequence, without the factorisations bound to fail
+                continue
             np.copyto(K, Kr)  # (again after a failed, partial factorisation)
             K.flat[:: n + 1] = diag + d_try  # K + δI without an identity temporary
             # LAPACK directly (no cho_factor wrapper or copies): K.T is Fortran-ordered, so it
@@ -341,6 +367,9 @@ def newton_sqp(
                 break
             if info < 0:
                 raise ValueError(f"dpotrf: illegal argument {-info}")
+            fails += 1
+            if fails == 2 and info <= LEAD_MAX:  # δ is growing: bound it once (LEAD_MAX)
+                d_fail = _lead_bound(Kr[:info, :info])
         if cf is not None:
             delta = d_try if d_try > 0 else delta
             last_delta = d_try
@@ -373,8 +402,9 @@ def newton_sqp(
         slope = float(grad @ p)
         t = tmax
         accepted = False
+        Jp = _pinv_t(J)  # the chord operator at x, shared by every trial point
         while t > 1e-10:
-            xt, gc, okp = _project(prob, x + t * p, J)
+            xt, gc, okp = _project(prob, x + t * p, J, Jp=Jp)
             if okp and prob.min_h(xt) > 0:
                 Et, gt = prob.energy_grad(xt)
                 if deflation is not None:

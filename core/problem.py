@@ -184,7 +184,9 @@ class Problem:
         except np.linalg.LinAlgError:
             return np.linalg.lstsq(J.T, grad, rcond=None)[0]
 
-    def kkt(self, x: np.ndarray, grad: np.ndarray, J: np.ndarray) -> tuple[np.ndarray, float, float]:
+    def kkt(
+        self, x: np.ndarray, grad: np.ndarray, J: np.ndarray, t: np.ndarray | None = None
+    ) -> tuple[np.ndarray, float, float]:
         """(λ, ‖P r‖∞, |r·t̂|) for the Lagrangian gradient r = ∇E − Jᵀλ.
 
         r is split into its part orthogonal to the σ-shift generator t and its component along t.
@@ -201,6 +203,8 @@ class Problem:
             ∇E at x.
         J : ndarray
             Constraint Jacobian at x.
+        t : ndarray, optional
+            The σ-shift generator at x (``core.stability.shift_generator``) if the caller has it.
 
         Returns
         -------
@@ -209,7 +213,8 @@ class Problem:
         """
         lam = self.multipliers(grad, J)
         r = grad - J.T @ lam
-        t = np.concatenate([self.o.Dc @ blk for blk in x.reshape(3, self.o.nc)])
+        if t is None:
+            t = np.concatenate([self.o.Dc @ blk for blk in x.reshape(3, self.o.nc)])
         tn = np.linalg.norm(t)
         if tn > 1e-8 * max(1.0, float(np.linalg.norm(x))):
             t = t / tn
