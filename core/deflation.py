@@ -47,7 +47,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .distance import match
-from .newton import newton_sqp, project
+from .newton import EarlyStop, newton_sqp, project
 from .problem import Problem
 from .result import Result, Status
 from .state import resample
@@ -263,6 +263,7 @@ def deflated_newton(
     kick: tuple[int, float] | None = None,
     pin_shift: bool = True,
     max_iter: int = 200,
+    stop: EarlyStop | None = None,
 ) -> Result:
     """Leave the known ``roots`` by deflated Newton SQP steps, then minimise E plainly (the
     hybrid of the module docstring).
@@ -283,6 +284,10 @@ def deflated_newton(
         As for ``newton_sqp``.
     max_iter : int
         Iteration limit of the plain phase.
+    stop : EarlyStop, optional
+        An early-stop test for the plain phase only (``newton_sqp``'s ``stop``; the sweep's
+        ``core.distance.NearKnown`` on the deflated states: a plain phase that runs back
+        into a known state's basin ends as ``duplicate`` instead of converging onto it).
 
     Returns
     -------
@@ -291,18 +296,18 @@ def deflated_newton(
         deflated phase's if it converged on its own or left no feasible state.
     """
     if len(roots) == 0:
-        return newton_sqp(prob, x0, tol, max_iter, pin_shift)
+        return newton_sqp(prob, x0, tol, max_iter, pin_shift, stop=stop)
     defl = Deflation(roots, prob.o.nc, radius=RADIUS, h_floor=H_FLOOR, trust=TRUST)
     x0 = kick_start(prob, x0, defl, kick)
     # a start with h below the floor somewhere (the uniform minima at α = 1024, C ≤ 0.19 have
     # h = 0.11–0.2) keeps the fraction-to-boundary rule's half of its own h instead
     defl.h_floor = min(H_FLOOR, 0.5 * prob.min_h(x0))
     if defl.leave(x0):  # out of every root's reach already: nothing to deflate
-        return newton_sqp(prob, x0, tol, max_iter, pin_shift)
+        return newton_sqp(prob, x0, tol, max_iter, pin_shift, stop=stop)
     r1 = newton_sqp(prob, x0, tol, MAX_DEFLATED, pin_shift, deflation=defl)
     if r1.status == Status.CONVERGED or not np.all(np.isfinite(r1.x)) or prob.min_h(r1.x) <= 0:
         return r1
-    r2 = newton_sqp(prob, r1.x, tol, max_iter, pin_shift)
+    r2 = newton_sqp(prob, r1.x, tol, max_iter, pin_shift, stop=stop)
     r2.nit += r1.nit
     r2.wall_s += r1.wall_s
     return r2

@@ -131,8 +131,8 @@ def minimise(
     deflate : sequence of ndarray
         Known solutions to deflate (``core.deflation``; solver newton only).
     stop : EarlyStop, optional
-        An early-stop test for the plain Newton iteration (``newton_sqp``'s ``stop``); ignored
-        by the other solvers and with ``deflate``.
+        An early-stop test for the plain Newton iteration (``newton_sqp``'s ``stop``; with
+        ``deflate``, for its plain phase); ignored by the other solvers.
     kick : (k, a), optional
         With ``deflate``: the kick c → c + a cos kσ of a start that is a known solution.
 
@@ -142,7 +142,7 @@ def minimise(
     """
     prob = prob or Problem(p)
     if len(deflate):
-        return deflated_newton(prob, x0, tol, deflate, kick, pin_shift)
+        return deflated_newton(prob, x0, tol, deflate, kick, pin_shift, stop=stop if solver == "newton" else None)
     if stop is not None and solver == "newton":
         return newton_sqp(prob, x0, tol, pin_shift=pin_shift, stop=stop)
     return get_solver(solver).runner(pin_shift)(prob, x0, tol)
@@ -205,7 +205,8 @@ def solve(
         plain: they start where the deflation already left the known states.  What it
         returns is certified and classified like any other solve.
     stop : EarlyStop, optional
-        Early duplicate detection for the first minimisation (solver newton, no deflation):
+        Early duplicate detection for the first minimisation (solver newton; with ``deflate``
+        its plain phase):
         when it fires the result has status ``duplicate`` and is neither certified, escaped,
         classified (N is None) nor error-estimated.  Saddle escapes run without it.
     kick : (k, a), optional

@@ -381,6 +381,9 @@ class Deflation:
                 t["seed"] = name[5:] if x0 is None else None
                 t["kick"] = None if kick is None else [int(kick[0]), float(kick[1])]
                 t["deflate"] = [r.tolist() for r in roots]
+                if self.nb.early:  # the plain phase's early stop (not hashed: it makes no branch)
+                    t["known"] = [[u, by_uid[u].row["N"], by_uid[u].row["E"], by_uid[u].x.tolist()] for u in uids]
+                    t["e_tol"] = self.nb.e_tol
                 out.append(t)
         if out:
             self.passes += 1

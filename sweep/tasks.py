@@ -11,7 +11,7 @@ A task is a plain dict (picklable, cheap to ship to a worker):
     seed, kick, deflate  (deflation tasks only) the seed name or None; the c-mode kick [k, a]
                off a known branch or None (``core.deflation.kick_start``); the point's
                known branches
-    known, e_tol   (neighbour warm starts, optional) the branches the point held when the pass
+    known, e_tol   (neighbour and deflation tasks, optional) the branches the point held when the pass
                was issued, as [uid, N, E, coefficients], and the duplicate test's tolerance:
                the solve stops early (status "duplicate") once its iterate is in the basin of
                one of them (``core.distance.NearKnown``), and a converged minimum that matches
@@ -215,7 +215,9 @@ def run_task(task: dict, settings: dict) -> dict:
             base.update(nmode=int(sol.params.nmode), nx=int(sol.params.nx))  # the rung used
         else:
             stop = None
-            if known and task["start"] == "neighbour" and not deflate:
+            # neighbour warm starts, and the plain phase of a deflation task (its known
+            # branches are the deflated states)
+            if known and task["start"] in ("neighbour", "deflation"):
                 stop = NearKnown([k[3] for k in known], [k[0] for k in known], p.n_coef)
             # E_error only for a solve that can become a branch (below), not inside solve
             sol = solve(p, start, deflate=deflate, stop=stop, kick=kick, estimate_error=False, **kw)
