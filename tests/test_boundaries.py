@@ -249,6 +249,11 @@ def test_read_boundaries_refuses_other_files(coarse, tmp_path):
     pq.write_table(t.replace_schema_metadata({b"loopsweep": json.dumps({**md, "format": 99}).encode()}), tmp_path / "f")
     with pytest.raises(StoreError, match="format 99"):
         read_boundaries(tmp_path / "f")
+    # and the other way round: a boundaries file given where a results store is expected
+    with pytest.raises(StoreError, match="a loopsweep boundaries file, not a results file"):
+        read_results(out)
+    code, _, err = run(["plot", str(out), "-o", str(tmp_path / "figs")])
+    assert code == 2 and "a loopsweep boundaries file, not a results file" in err and len(err.strip().splitlines()) == 1
 
 
 # An N = 2 sliver between N = 4 and N = 0 at C = 0.764: on the α line 256 → 512 the two

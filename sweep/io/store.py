@@ -213,6 +213,10 @@ def read_meta(path: str | Path) -> dict:
         raise DamagedStore(f"{path}: corrupt loopsweep metadata (a JSON {type(meta).__name__}, not an object){hint}")
     if meta.get("format") == "loopsweep-flow":
         raise StoreError(f"{path}: a loopsweep flow file, not a results file")
+    if meta.get("kind") == "boundaries":  # sweep.io.boundaries.META_KIND (that module imports this one)
+        raise StoreError(
+            f"{path}: a loopsweep boundaries file, not a results file (located from {meta.get('results', '?')})"
+        )
     if meta.get("format") != FORMAT:
         raise StoreError(f"{path}: not a loopsweep results file (format {meta.get('format')!r})")
     if meta.get("version") not in READABLE_VERSIONS:
