@@ -10,6 +10,7 @@ from ..sweep.boundaries import DEFAULT_STEPS, DEFAULT_TOL, BoundarySummary, loca
 from ..sweep.executors import make_executor
 from ..sweep.io.boundaries import KINDS
 from .app import Terminated, cli
+from .options import executor_options
 
 
 class _Bar:
@@ -128,20 +129,7 @@ STEPS_HELP = "continuation steps across a segment before bisection"
     show_default=True,
     help="also locate the existence limits of metastable branches (a branch with no branch of its N at a neighbour)",
 )
-@click.option("-j", "--jobs", type=int, default=2, show_default=True, help="worker processes")
-@click.option(
-    "--backend",
-    type=click.Choice(["loky", "dask"]),
-    default="loky",
-    show_default=True,
-    help="where solves run: loky processes on this machine, or a dask cluster (as for grid)",
-)
-@click.option(
-    "--scheduler",
-    default=None,
-    metavar="ADDRESS",
-    help="dask scheduler to use  [default: $DASK_SCHEDULER_ADDRESS, else a local cluster of --jobs workers]",
-)
+@executor_options
 @click.option("-q", "--quiet", is_flag=True, help="no progress bar")
 def boundaries(results, output, tol, steps, metastable, jobs, backend, scheduler, quiet):
     """Locate the phase boundaries of a complete census below the grid spacing.

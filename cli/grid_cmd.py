@@ -13,7 +13,7 @@ from ..sweep.grid import AXES, compare_configs, make_grid, parse_axis, read_grid
 from ..sweep.io.store import Store
 from .app import Terminated, cli
 from .boundaries_cmd import run_boundaries
-from .options import NMODE_AUTO_HELP, RTOL_HELP, NModeType, allow_large_option, check_grid_size
+from .options import NMODE_AUTO_HELP, RTOL_HELP, NModeType, allow_large_option, check_grid_size, executor_options
 from .options import PARAM_DEFAULTS as P
 from .options import SWEEP_DEFAULTS as S
 
@@ -88,21 +88,7 @@ def _axis_option(name, help_):
     type=click.Path(dir_okay=False),
     help="the results store (a rerun of the same command resumes it)",
 )
-@click.option("-j", "--jobs", type=int, default=2, show_default=True, help="worker processes")
-@click.option(
-    "--backend",
-    type=click.Choice(["loky", "dask"]),
-    default="loky",
-    show_default=True,
-    help="where solves run: loky processes on this machine, or a dask cluster (see README)",
-)
-@click.option(
-    "--scheduler",
-    default=None,
-    metavar="ADDRESS",
-    help="dask scheduler to use, e.g. tcp://10.0.0.5:8786  "
-    "[default: $DASK_SCHEDULER_ADDRESS, else a local cluster of --jobs workers]",
-)
+@executor_options
 @click.option(
     "--refine",
     is_flag=True,

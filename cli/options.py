@@ -179,3 +179,28 @@ def check_grid_size(n_points: int, nmode: int, jobs: int, allow_large: bool) -> 
             f"memory before the first solve and roughly {hours:.3g} h on {jobs} job(s); "
             "pass --allow-large to run it anyway"
         )
+
+
+def executor_options(f):
+    """-j/--jobs, --backend and --scheduler: where the solves run (``grid`` and ``boundaries``;
+    ``sweep.executors.make_executor`` takes them)."""
+    opts = [
+        click.option("-j", "--jobs", type=int, default=2, show_default=True, help="worker processes"),
+        click.option(
+            "--backend",
+            type=click.Choice(["loky", "dask"]),
+            default="loky",
+            show_default=True,
+            help="where solves run: loky processes on this machine, or a dask cluster (see README)",
+        ),
+        click.option(
+            "--scheduler",
+            default=None,
+            metavar="ADDRESS",
+            help="dask scheduler to use, e.g. tcp://10.0.0.5:8786  "
+            "[default: $DASK_SCHEDULER_ADDRESS, else a local cluster of --jobs workers]",
+        ),
+    ]
+    for opt in reversed(opts):
+        f = opt(f)
+    return f

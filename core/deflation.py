@@ -122,6 +122,9 @@ class Deflation:
     h_floor: float = H_FLOOR
     trust: float = TRUST
     _r: list[np.ndarray] = field(default_factory=list, init=False, repr=False)
+    # the last state's terms: the Newton iteration asks for log M, ∇log M (the step factor) and
+    # the nearest root (leave) at the same iterate, each a matching over the O(2) images
+    _last: tuple[np.ndarray, list] | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
         if not self.power > 0:
@@ -137,11 +140,14 @@ class Deflation:
         ]
 
     def _terms(self, x: np.ndarray) -> list[tuple[float, np.ndarray]]:
-        """(d_i, x − g*r_i) for every root."""
+        """(d_i, x − g*r_i) for every root (the last state's kept: see ``_last``)."""
+        if self._last is not None and np.array_equal(self._last[0], x):
+            return self._last[1]
         out = []
         for r in self._r:
             m = match(x, r, self.nc, self.reversal)
             out.append((max(m.distance, 1e-300), x - m.image))
+        self._last = (np.array(x, float), out)
         return out
 
     def log_m(self, x: np.ndarray) -> float:

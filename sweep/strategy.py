@@ -358,6 +358,14 @@ class Deflation:
             by_uid = {b.uid: b for b in known}
             roots = [by_uid[u].x for u in uids]
             defl = CoreDeflation(roots, nc)
+            # the point's branches once, shared by all its tasks (and by "known" and "deflate":
+            # the same lists, so a pickled batch carries the coefficients once)
+            deflate = [r.tolist() for r in roots]
+            known_rows = (
+                [[u, by_uid[u].row["N"], by_uid[u].row["E"], xs] for u, xs in zip(uids, deflate, strict=True)]
+                if self.nb.early
+                else []
+            )
             # (name, x0 or None for the seed, source, kick)
             starts: list[tuple[str, np.ndarray | None, tuple, tuple[int, float] | None]] = []
             for s, xs in self._seed_vectors(census, pt).items():
@@ -380,10 +388,9 @@ class Deflation:
                 t["key"] = key
                 t["seed"] = name[5:] if x0 is None else None
                 t["kick"] = None if kick is None else [int(kick[0]), float(kick[1])]
-                t["deflate"] = [r.tolist() for r in roots]
-                if self.nb.early:  # the plain phase's early stop (not hashed: it makes no branch)
-                    t["known"] = [[u, by_uid[u].row["N"], by_uid[u].row["E"], by_uid[u].x.tolist()] for u in uids]
-                    t["e_tol"] = self.nb.e_tol
+                t["deflate"] = deflate
+                if known_rows:  # the plain phase's early stop (not hashed: it makes no branch)
+                    t["known"], t["e_tol"] = known_rows, self.nb.e_tol
                 out.append(t)
         if out:
             self.passes += 1
