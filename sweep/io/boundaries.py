@@ -26,7 +26,7 @@ import pyarrow.parquet as pq
 
 from ...errors import StoreError
 from .atomic import clean_temporaries, write_table
-from .store import META_KEY, versions
+from .store import META_KEY, file_meta, versions
 
 META_KIND = "boundaries"
 FORMAT = 1
@@ -180,22 +180,9 @@ def read_boundaries(path: str | Path):
         or a row of an unknown kind.
     """
     path = Path(path)
-    if not path.exists():
-        raise StoreError(f"{path}: no such file")
-    if path.is_dir():
-        raise StoreError(f"{path}: is a directory, not a loopsweep boundaries file")
-    try:
-        md = pq.read_schema(path).metadata or {}
-    except (pa.ArrowInvalid, OSError) as e:
-        raise StoreError(f"{path}: not a Parquet file, or a damaged one ({str(e).splitlines()[0][:120]})") from None
-    if META_KEY not in md:
-        raise StoreError(f"{path}: a Parquet file, but not a loopsweep boundaries file (no loopsweep metadata)")
-    try:
-        meta = json.loads(md[META_KEY])
-    except (json.JSONDecodeError, UnicodeDecodeError):
-        raise StoreError(f"{path}: corrupt loopsweep metadata (not JSON)") from None
-    if not isinstance(meta, dict) or meta.get("kind") != META_KIND:
-        what = meta.get("format") if isinstance(meta, dict) else None
+    meta = file_meta(path, "boundaries")
+    if meta.get("kind") != META_KIND:
+        what = meta.get("format")
         raise StoreError(
             f"{path}: not a loopsweep boundaries file"
             + (f" (a {what} file)" if isinstance(what, str) else "")

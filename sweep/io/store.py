@@ -165,6 +165,47 @@ def _reason(e: BaseException) -> str:
     return line.split(". ")[0].rstrip(".") or type(e).__name__
 
 
+def file_meta(path: Path, what: str, hint: str = "") -> dict:
+    """The JSON object under the Parquet metadata key ``loopsweep`` of a loopsweep file.
+
+    Parameters
+    ----------
+    path : Path
+        The file.
+    what : str
+        Its expected kind, for the messages ("results", "boundaries").
+    hint : str
+        Appended to the message of a damaged file (how to rebuild it).
+
+    Returns
+    -------
+    dict
+
+    Raises
+    ------
+    StoreError
+        A missing file or a folder, a Parquet file without loopsweep metadata;
+        ``DamagedStore`` if it is not readable Parquet or its metadata is not a JSON object.
+    """
+    if not path.exists():
+        raise StoreError(f"{path}: no such file")
+    if path.is_dir():
+        raise StoreError(f"{path}: is a directory, not a loopsweep {what} file")
+    try:
+        md = pq.read_schema(path).metadata or {}
+    except (pa.ArrowInvalid, OSError) as e:
+        raise DamagedStore(f"{path}: not a Parquet file, or a damaged one ({_reason(e)}){hint}") from None
+    if META_KEY not in md:
+        raise StoreError(f"{path}: a Parquet file, but not a loopsweep {what} file (no loopsweep metadata)")
+    try:
+        meta = json.loads(md[META_KEY])
+    except (json.JSONDecodeError, UnicodeDecodeError):
+        raise DamagedStore(f"{path}: corrupt loopsweep metadata (not JSON){hint}") from None
+    if not isinstance(meta, dict):
+        raise DamagedStore(f"{path}: corrupt loopsweep metadata (a JSON {type(meta).__name__}, not an object){hint}")
+    return meta
+
+
 def read_meta(path: str | Path) -> dict:
     """Provenance of a results file.
 
@@ -188,10 +229,6 @@ def read_meta(path: str | Path) -> dict:
         rebuild the file from it.
     """
     path = Path(path)
-    if not path.exists():
-        raise StoreError(f"{path}: no such file")
-    if path.is_dir():
-        raise StoreError(f"{path}: is a directory, not a loopsweep results file")
     journal = Path(str(path) + ".journal")
     hint = (
         f"; its journal {journal.name} is beside it: rerun the `loopsweep grid` command that wrote it "
@@ -199,18 +236,7 @@ def read_meta(path: str | Path) -> dict:
         if journal.is_dir()
         else ""
     )
-    try:
-        md = pq.read_schema(path).metadata or {}
-    except (pa.ArrowInvalid, OSError) as e:
-        raise DamagedStore(f"{path}: not a Parquet file, or a damaged one ({_reason(e)}){hint}") from None
-    if META_KEY not in md:
-        raise StoreError(f"{path}: a Parquet file, but not a loopsweep results file (no loopsweep metadata)")
-    try:
-        meta = json.loads(md[META_KEY])
-    except (json.JSONDecodeError, UnicodeDecodeError):
-        raise DamagedStore(f"{path}: corrupt loopsweep metadata (not JSON){hint}") from None
-    if not isinstance(meta, dict):
-        raise DamagedStore(f"{path}: corrupt loopsweep metadata (a JSON {type(meta).__name__}, not an object){hint}")
+    meta = file_meta(path, "results", hint)
     if meta.get("format") == "loopsweep-flow":
         raise StoreError(f"{path}: a loopsweep flow file, not a results file")
     if meta.get("kind") == "boundaries":  # sweep.io.boundaries.META_KIND (that module imports this one)
