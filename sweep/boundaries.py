@@ -49,7 +49,7 @@ from ..core.solve import solve
 from ..core.spectral import ops
 from ..core.state import on_grid
 from ..errors import OutputError, ParamError, StoreError
-from .executors import Executor, SerialExecutor
+from .executors import Executor, SerialExecutor, batches
 from .grid import LOG_AXES
 from .io.boundaries import (
     JournalWriter,
@@ -743,13 +743,6 @@ def settings_of(meta: dict, tol: float, steps: int) -> dict:
     return {"solver": str(sw.get("solver", "newton")), "tol": float(sw.get("tol", 1e-8)), "steps": steps, "s_tol": tol}
 
 
-def _chunks(tasks: list[dict], jobs: int) -> list[list[dict]]:
-    if not tasks:
-        return []
-    size = max(1, min(8, math.ceil(len(tasks) / (4 * max(jobs, 1)))))
-    return [tasks[k : k + size] for k in range(0, len(tasks), size)]
-
-
 @contextlib.contextmanager
 def _locked(out: Path):
     lock = Path(str(out) + ".lock")
@@ -893,7 +886,7 @@ def locate(
         bar = progress(len(tasks), len(done)) if progress is not None else None
         try:
             with ex:
-                for batch in ex.map(_chunks(todo, ex.jobs), settings, fn=run_chunk):
+                for batch in ex.map(batches(todo, ex.jobs, most=8), settings, fn=run_chunk):
                     got = {r["key"]: r["rows"] for r in batch}
                     writer.append(got)
                     done.update(got)

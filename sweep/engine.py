@@ -17,14 +17,13 @@ no record of.  Progress goes to an injected callback (the CLI draws tqdm bars).
 
 from __future__ import annotations
 
-import math
 import time
 from collections import Counter
 from collections.abc import Callable
 from typing import Protocol
 
 from .census import Census, Summary
-from .executors import Executor, SerialExecutor
+from .executors import Executor, SerialExecutor, batches
 from .grid import Grid
 from .io.store import Store, _now, versions
 from .strategy import Strategy, default_strategies, solve_settings
@@ -47,15 +46,6 @@ class Progress(Protocol):
 
 # (total tasks, tasks already done from the journal, label such as "pass 3") -> a display
 ProgressFactory = Callable[[int, int, str], Progress]
-
-
-def _chunks(tasks: list[dict], jobs: int) -> list[list[dict]]:
-    """Batches small enough to balance two workers, large enough that pool overhead
-    (≈1 ms a batch) stays below ~5 % of the solve time."""
-    if not tasks:
-        return []
-    size = max(1, min(24, math.ceil(len(tasks) / (4 * max(jobs, 1)))))
-    return [tasks[k : k + size] for k in range(0, len(tasks), size)]
 
 
 def _placed(row: dict, task: dict) -> dict:
@@ -205,7 +195,7 @@ class Sweep:
         counts = strat.census_pass  # census passes show the branch and failure counts
         nb = self.census.size()
         fails = 0
-        for rows in ex.map(_chunks(todo, ex.jobs), self.settings):
+        for rows in ex.map(batches(todo, ex.jobs), self.settings):
             self.store.append(k, rows)
             for r in rows:
                 done[r["task_key"]] = r

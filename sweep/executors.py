@@ -21,6 +21,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
+import math
 import os
 import tempfile
 import threading
@@ -380,6 +381,30 @@ class DaskExecutor:
                 yield fut.result()
         finally:
             self.client.cancel([f for f in futures if not f.done()])
+
+
+def batches(tasks: list[dict], jobs: int, most: int = 24) -> list[list[dict]]:
+    """Batches small enough to balance the workers (about four per worker), large enough that
+    pool overhead (≈1 ms a batch) stays below ~5 % of the solve time.
+
+    Parameters
+    ----------
+    tasks : list of dict
+        The tasks, in order.
+    jobs : int
+        Workers.
+    most : int
+        The largest batch (24 sweep solves; a boundary segment task is many solves, so fewer).
+
+    Returns
+    -------
+    list of list of dict
+        Consecutive slices of ``tasks``.
+    """
+    if not tasks:
+        return []
+    size = max(1, min(most, math.ceil(len(tasks) / (4 * max(jobs, 1)))))
+    return [tasks[k : k + size] for k in range(0, len(tasks), size)]
 
 
 EXECUTORS: dict[str, type] = {"serial": SerialExecutor, "loky": LokyExecutor, "dask": DaskExecutor}
