@@ -1,0 +1,103 @@
+"""Compare two censuses branch by branch, modulo the O(2) symmetry (issue 14).
+
+Two runs of the same grid whose numerics differ in round-off (a cheaper Hessian, another
+tie rule) may store a branch as another copy of its orbit — shifted in σ or reversed —
+and with different last bits; the comparison that matters is whether the same minima
+were found.  For every point, each branch of A is matched to the branch of B of the same
+N with the smallest distance modulo shift and reversal (``core.distance``); a match needs
+|ΔE| ≤ --etol·max(1, |E|) and distance ≤ --dtol·max(1, ‖x‖).
+
+    python benchmarks/census_diff.py A.parquet B.parquet [--etol 1e-9] [--dtol 1e-5]
+
+Prints: branches in each, matched, bit-identical, matched as another copy (shifted or
+reversed), unmatched in either (with point, N, E), max |ΔE| relative and max distance
+over matches, and ground-state changes.  Exit status 1 when any branch is unmatched.
+
+Default tolerances: two converged solves of the same minimum differ by the KKT residual
+(≤ 1e-8) over the smallest curvature (min_eig ≳ 1e-3 for a stored branch), so in the
+state by ≲ 1e-5 and, E being stationary there, in E by ≲ 1e-10 relative; distinct
+branches of one point differ by ≥ 0.4 in the state (core.distance.NEAR_RTOL).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+import numpy as np
+
+from loopsweep.core.distance import match
+from loopsweep.sweep.io.store import read_results
+
+
+def _branches(path: str):
+    df, _ = read_results(path)
+    out: dict[tuple[int, int], list[dict]] = {}
+    for r in df.itertuples(index=False):
+        x = np.concatenate([r.coef_h, r.coef_k, r.coef_c]).astype(float)
+        out.setdefault((int(r.i), int(r.j)), []).append({"N": int(r.N), "E": float(r.E), "x": x, "nc": len(r.coef_h)})
+    return out
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("a")
+    ap.add_argument("b")
+    ap.add_argument("--etol", type=float, default=1e-9, help="|ΔE| / max(1, |E|) for a match")
+    ap.add_argument("--dtol", type=float, default=1e-5, help="distance / max(1, ‖x‖) for a match")
+    a = ap.parse_args()
+    A, B = _branches(a.a), _branches(a.b)
+    na = sum(map(len, A.values()))
+    nb = sum(map(len, B.values()))
+    matched = identical = copies = 0
+    max_de = max_d = 0.0
+    unmatched_a, used_b = [], set()
+    for key, rows in sorted(A.items()):
+        cand = B.get(key, [])
+        for ra in rows:
+            best = None
+            for ib, rb in enumerate(cand):
+                if rb["N"] != ra["N"] or rb["nc"] != ra["nc"] or (key, ib) in used_b:
+                    continue
+                m = match(ra["x"], rb["x"], ra["nc"])
+                if best is None or m.distance < best[1].distance:
+                    best = (ib, m)
+            if best is None:
+                unmatched_a.append((key, ra))
+                continue
+            ib, m = best
+            rb = cand[ib]
+            de = abs(ra["E"] - rb["E"]) / max(1.0, abs(ra["E"]))
+            dd = m.distance / max(1.0, float(np.linalg.norm(ra["x"])))
+            if de > a.etol or dd > a.dtol:
+                unmatched_a.append((key, ra))
+                continue
+            used_b.add((key, ib))
+            matched += 1
+            max_de, max_d = max(max_de, de), max(max_d, dd)
+            if np.array_equal(ra["x"], rb["x"]) and ra["E"] == rb["E"]:
+                identical += 1
+            elif float(np.linalg.norm(ra["x"] - rb["x"])) > 10 * m.distance + 1e-12:
+                copies += 1  # nearer as a shifted or reversed image than as stored
+    unmatched_b = [
+        (key, rb) for key, rows in sorted(B.items()) for ib, rb in enumerate(rows) if (key, ib) not in used_b
+    ]
+
+    def ground(T):
+        return {k: min(rows, key=lambda r: r["E"])["N"] for k, rows in T.items()}
+
+    ga, gb = ground(A), ground(B)
+    gchange = sorted(k for k in set(ga) | set(gb) if ga.get(k) != gb.get(k))
+    print(f"branches           A {na}, B {nb}")
+    print(f"matched            {matched} (bit-identical {identical}; stored as another copy of the orbit {copies})")
+    print(f"max over matches   |ΔE|/max(1,|E|) {max_de:.2e}, distance/max(1,‖x‖) {max_d:.2e}")
+    for label, lst in (("only in A", unmatched_a), ("only in B", unmatched_b)):
+        print(f"{label:<18} {len(lst)}")
+        for (i, j), r in lst:
+            print(f"    point ({i}, {j})  N = {r['N']}  E = {r['E']:.10g}")
+    print(f"ground-state N changed at {len(gchange)} point(s)" + (f": {gchange}" if gchange else ""))
+    return 1 if unmatched_a or unmatched_b else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
