@@ -185,11 +185,13 @@ def distance(x: np.ndarray, r: np.ndarray, nc: int, reversal: bool = True) -> fl
 # -- early duplicate detection (issue 14) --------------------------------------------------
 # A warm start whose iterate is this close (relative to the branch's norm, modulo O(2)) to a
 # certified minimum of the same point, right after a pure Newton step, is in that minimum's
-# quadratic basin: on the paper's (α, C) census the distance then falls 1e-3 → 1e-6 → 1e-12
-# in two more steps, always to the branch it approached (every branch of the census is still
-# found with this radius; benchmarks/sweep.py).  1e-3 is far below the distance between any
-# two distinct branches of one point there (≥ 0.4 relative).
-NEAR_RTOL = 1e-3
+# quadratic basin.  Measured on 927 neighbour warm starts of the paper's (α, C) census (every
+# third point, each run to convergence with the distances logged): every run that came
+# within 3e-2 of a branch after a pure step converged to that branch; the nearest approach
+# (after a pure step) to a branch a run did *not* end on was 5.7e-2, the next 0.14.  1e-2
+# keeps a factor 5.7 from that; against 1e-3 it stops 12 % fewer iterations into the pass
+# (4626 instead of 5286 of 8323).  Distinct branches of one point are ≥ 0.4 apart there.
+NEAR_RTOL = 1e-2
 
 
 class NearKnown:
