@@ -31,6 +31,14 @@ from .stability import EIG_FLOOR, certificate
 # A small push: large enough to leave the saddles neighbourhood, small enough that the
 # re-minimisation lands in the nearest minimum rather than jumping branches.
 ESCAPE_DC = 0.005
+# ... then lengthened (doubled, at most ESCAPE_DOUBLINGS times: ×64) while E keeps falling
+# along the line, the projected point keeping h ≥ half the saddle's min h (issue 14).  Saddles
+# of the census are often nearly degenerate (min_eig ~ −1e-5: domains sliding along the loop,
+# interactions ~ e^(−d/ε)), and the Newton iteration from the small push then creeps in steps
+# of ~ε along the soft direction.  On the paper's plane the 880 seed solves make 229 escapes
+# taking 15,229 Newton iterations; the lengthened push takes 12,956 and every one of the 880
+# solves ends on the same state (N, stability, E to 1e-9, state modulo O(2) to 1e-5).
+ESCAPE_DOUBLINGS = 6
 
 SOLVERS = tuple(SOLVER_REGISTRY)  # newton, trust-constr, trust-constr-bfgs, slsqp (registration order)
 
@@ -289,8 +297,8 @@ def _escape(
     s = ESCAPE_DC / max(dc, 1e-3)
     best = None
     for sign in (1.0, -1.0):
-        xt, ok = project(prob, res.x + sign * s * d)
-        if not ok or prob.min_h(xt) <= 0:
+        xt, ok = _push(prob, res.x, sign * d, s)
+        if not ok:
             continue
         # the second side can only win by ending above the first side's minimum (its E), and E
         # does not rise along a plain Newton run beyond 1e-13·|E| a step: once it is 1e-9·|E|
@@ -309,3 +317,23 @@ def _escape(
         ):
             best = r
     return best
+
+
+def _push(prob: Problem, x: np.ndarray, d: np.ndarray, s: float) -> tuple[np.ndarray, bool]:
+    """The start of one escape side: x + s·d projected onto g = 0, then x + 2ᵏs·d (k ≤
+    ESCAPE_DOUBLINGS) for as long as the projected point's E keeps falling and its min h stays
+    ≥ half the saddle's; False when even the first push cannot be projected with h > 0."""
+    xt, ok = project(prob, x + s * d)
+    if not ok or prob.min_h(xt) <= 0:
+        return xt, False
+    E, h_floor = prob.energy(xt), 0.5 * prob.min_h(x)
+    for _ in range(ESCAPE_DOUBLINGS):
+        s *= 2.0
+        xn, okn = project(prob, x + s * d)
+        if not okn or prob.min_h(xn) < h_floor:
+            break
+        En = prob.energy(xn)
+        if not En < E:  # (NaN stops too)
+            break
+        xt, E = xn, En
+    return xt, True
