@@ -19,6 +19,7 @@ import numpy as np
 from . import geometry
 from . import reference as _reference  # noqa: F401  (registers the SciPy reference solvers)
 from .deflation import deflated_newton
+from .distance import match
 from .errorest import error_estimate
 from .newton import EarlyStop, EnergyBelow, kkt_tol, newton_sqp, project
 from .params import Params
@@ -39,6 +40,11 @@ ESCAPE_DC = 0.005
 # taking 15,229 Newton iterations; the lengthened push takes 12,956 and every one of the 880
 # solves ends on the same state (N, stability, E to 1e-9, state modulo O(2) to 1e-5).
 ESCAPE_DOUBLINGS = 6
+# The two escape starts count as images of each other when they are this close modulo O(2)
+# (relative to the state's norm).  Measured over the 229 escapes of the census's seed solves:
+# 109 pairs agree to < 1e-12 (images to round-off), the next are 1e-10–1e-8 apart and then
+# 1e-6–1e-2; 1e-11 sits in the empty decade, so only round-off images count.
+MIRROR_RTOL = 1e-11
 
 SOLVERS = tuple(SOLVER_REGISTRY)  # newton, trust-constr, trust-constr-bfgs, slsqp (registration order)
 
@@ -296,8 +302,14 @@ def _escape(
     dc = np.max(np.abs(o.B @ d[2 * o.nc :]))
     s = ESCAPE_DC / max(dc, 1e-3)
     best = None
-    for sign in (1.0, -1.0):
-        xt, ok = _push(prob, res.x, sign * d, s)
+    starts = [_push(prob, res.x, sign * d, s) for sign in (1.0, -1.0)]
+    (x0, ok0), (x1, ok1) = starts
+    if ok0 and ok1 and match(x1, x0, o.nc).distance <= MIRROR_RTOL * max(1.0, float(np.linalg.norm(x0))):
+        # the two starts are images of each other under O(2) (a symmetric saddle whose unstable
+        # direction the symmetry reverses): the Newton iteration is equivariant, so the second
+        # side's run would be the image of the first's, ending on the same state — run one
+        starts = starts[:1]
+    for xt, ok in starts:
         if not ok:
             continue
         # the second side can only win by ending above the first side's minimum (its E), and E
