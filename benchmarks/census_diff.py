@@ -11,12 +11,16 @@ N with the smallest distance modulo shift and reversal (``core.distance``); a ma
 
 Prints: branches in each, matched, bit-identical, matched as another copy (shifted or
 reversed), unmatched in either (with point, N, E), max |ΔE| relative and max distance
-over matches, and ground-state changes.  Exit status 1 when any branch is unmatched.
+over matches, and ground-state changes.  Exit status 1 when any branch is unmatched, 2 when
+the two files are not the same grid.
 
-Default tolerances: two converged solves of the same minimum differ by the KKT residual
-(≤ 1e-8) over the smallest curvature (min_eig ≳ 1e-3 for a stored branch), so in the
-state by ≲ 1e-5 and, E being stationary there, in E by ≲ 1e-10 relative; distinct
-branches of one point differ by ≥ 0.4 in the state (core.distance.NEAR_RTOL).
+Default tolerances: two converged solves of the same minimum differ in the state by about
+the KKT residual (≤ 1e-8) over the smallest curvature — ≲ 1e-5 for min_eig ≳ 1e-3, most of a
+census; a marginal branch (min_eig near 0) can differ by more and then shows as unmatched,
+which is a reason to look, not a false match — and, E being stationary there, in E by
+≲ 1e-10 relative; distinct branches of one point are ≥ 0.4 apart in the state (measured on
+the paper's plane, core/distance.py).  Coefficients of different N_mode are compared after
+zero-padding the shorter (``core.state.resample``, exact on the coarser span).
 """
 
 from __future__ import annotations
@@ -25,18 +29,33 @@ import argparse
 import sys
 
 import numpy as np
+import pandas as pd
 
 from loopsweep.core.distance import match
+from loopsweep.core.state import resample
 from loopsweep.sweep.io.store import read_results
 
 
 def _branches(path: str):
     df, _ = read_results(path)
     out: dict[tuple[int, int], list[dict]] = {}
+    where: dict[tuple[int, int], tuple[float, float]] = {}
     for r in df.itertuples(index=False):
         x = np.concatenate([r.coef_h, r.coef_k, r.coef_c]).astype(float)
-        out.setdefault((int(r.i), int(r.j)), []).append({"N": int(r.N), "E": float(r.E), "x": x, "nc": len(r.coef_h)})
-    return out
+        N = -1 if pd.isna(r.N) else int(r.N)
+        key = (int(r.i), int(r.j))
+        out.setdefault(key, []).append({"N": N, "E": float(r.E), "x": x, "nc": len(r.coef_h)})
+        where[key] = (float(r.x_value), float(r.y_value))
+    return out, where
+
+
+def _common(xa: np.ndarray, nca: int, xb: np.ndarray, ncb: int) -> tuple[np.ndarray, np.ndarray, int]:
+    """Both states at the larger N_mode (zero-padding the other)."""
+    if nca == ncb:
+        return xa, xb, nca
+    nc = max(nca, ncb)
+    m = (nc - 1) // 2
+    return (resample(xa, nca, m) if nca < nc else xa), (resample(xb, ncb, m) if ncb < nc else xb), nc
 
 
 def main() -> int:
@@ -46,7 +65,14 @@ def main() -> int:
     ap.add_argument("--etol", type=float, default=1e-9, help="|ΔE| / max(1, |E|) for a match")
     ap.add_argument("--dtol", type=float, default=1e-5, help="distance / max(1, ‖x‖) for a match")
     a = ap.parse_args()
-    A, B = _branches(a.a), _branches(a.b)
+    (A, wa), (B, wb) = _branches(a.a), _branches(a.b)
+    off = [k for k in set(wa) & set(wb) if not np.allclose(wa[k], wb[k], rtol=1e-12, atol=0.0)]
+    if off:
+        print(
+            f"census_diff: the two files are different grids (point {off[0]}: {wa[off[0]]} against {wb[off[0]]})",
+            file=sys.stderr,
+        )
+        return 2
     na = sum(map(len, A.values()))
     nb = sum(map(len, B.values()))
     matched = identical = copies = 0
@@ -57,9 +83,12 @@ def main() -> int:
         for ra in rows:
             best = None
             for ib, rb in enumerate(cand):
-                if rb["N"] != ra["N"] or rb["nc"] != ra["nc"] or (key, ib) in used_b:
+                if rb["N"] != ra["N"] or (key, ib) in used_b:
                     continue
-                m = match(ra["x"], rb["x"], ra["nc"])
+                xa, xb, nc = _common(ra["x"], ra["nc"], rb["x"], rb["nc"])
+                m = match(xa, xb, nc)
+                if not np.isfinite(m.distance):
+                    continue
                 if best is None or m.distance < best[1].distance:
                     best = (ib, m)
             if best is None:
@@ -69,15 +98,16 @@ def main() -> int:
             rb = cand[ib]
             de = abs(ra["E"] - rb["E"]) / max(1.0, abs(ra["E"]))
             dd = m.distance / max(1.0, float(np.linalg.norm(ra["x"])))
-            if de > a.etol or dd > a.dtol:
+            if not (de <= a.etol and dd <= a.dtol):  # (NaN is no match)
                 unmatched_a.append((key, ra))
                 continue
             used_b.add((key, ib))
             matched += 1
             max_de, max_d = max(max_de, de), max(max_d, dd)
+            xa, xb, _ = _common(ra["x"], ra["nc"], rb["x"], rb["nc"])
             if np.array_equal(ra["x"], rb["x"]) and ra["E"] == rb["E"]:
                 identical += 1
-            elif float(np.linalg.norm(ra["x"] - rb["x"])) > 10 * m.distance + 1e-12:
+            elif float(np.linalg.norm(xa - xb)) > 10 * m.distance + 1e-12:
                 copies += 1  # nearer as a shifted or reversed image than as stored
     unmatched_b = [
         (key, rb) for key, rows in sorted(B.items()) for ib, rb in enumerate(rows) if (key, ib) not in used_b

@@ -189,8 +189,9 @@ def distance(x: np.ndarray, r: np.ndarray, nc: int, reversal: bool = True) -> fl
 # third point, each run to convergence with the distances logged): every run that came
 # within 3e-2 of a branch after a pure step converged to that branch; the nearest approach
 # (after a pure step) to a branch a run did *not* end on was 5.7e-2, the next 0.14.  1e-2
-# keeps a factor 5.7 from that; against 1e-3 it stops 12 % fewer iterations into the pass
-# (4626 instead of 5286 of 8323).  Distinct branches of one point are ≥ 0.4 apart there.
+# keeps a factor 5.7 from that; those runs then need 4626 iterations up to the stop, against
+# 5286 at 1e-3 (of 8323 run to convergence).  Distinct branches of one point are ≥ 0.4 apart
+# there.
 NEAR_RTOL = 1e-2
 
 

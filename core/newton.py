@@ -72,26 +72,6 @@ KKT_ULPS = 64.0
 # δ = 0 trial is the common case and needs none).  Deeper failures are tried as before.
 LEAD_MAX = 64
 LEAD_MARGIN = 1e-8
-# -- longer steps where the quadratic model underestimates the decrease (issue 14) ---------
-# Along a soft direction whose energy is an exponential tail (domain interactions ~ e^(−d/ε)),
-# a Newton step is ~ε long whatever the distance left to go: the model's decrease is ½ of the
-# step's curvature term while the actual one is 1 − 1/e ≈ 0.63 of E − E∞, a ratio ≈ 1.26.  A
-# full step (t = 1, uncapped) whose actual decrease exceeds EXPAND_RATIO × the model's is
-# therefore doubled, while E keeps falling and the step stays inside the h and c caps below,
-# at most EXPAND_MAX × the Newton step.  In the quadratic regime the ratio is 1 + O(‖p‖), so
-# the final iterations (and their quadratic convergence) are untouched; 1.1 is 10 % beyond
-# that.  Measured on the 880 seed solves of the paper's (α, C) plane: Newton iterations in
-# saddle escapes 12,956 → 11,729, every solve ending on the same state (census_diff).
-EXPAND_RATIO = 1.1
-EXPAND_MAX = 64.0
-
-
-def _step_cap(prob: Problem, h: np.ndarray, dh: np.ndarray, p: np.ndarray) -> float:
-    """The largest t with h + t·dh ≥ H_KEEP·h on the grid and |t·Δc| ≤ DC_MAX (no cap at 1)."""
-    neg = dh < 0
-    t = float(np.min((1 - H_KEEP) * h[neg] / -dh[neg])) if np.any(neg) else np.inf
-    dcmax = float(np.max(np.abs(prob.o.B @ p[2 * prob.o.nc :])))
-    return min(t, DC_MAX / dcmax) if dcmax > 0 else t
 
 
 def _lead_bound(lead: np.ndarray) -> float:
@@ -424,11 +404,13 @@ def newton_sqp(
             status, message = Status.H_COLLAPSE, f"min h = {h.min():.2e} < {H_COLLAPSE:g}: the filament pinches"
             break
         dh = prob.o.B @ p[: prob.o.nc]
-        # fraction to the boundary h = 0 and the step cap (a trust radius in the state):
-        # |Δc| ≤ DC_MAX on the grid, so a step taken with a strongly regularised Hessian near
-        # a saddle cannot jump to another basin
-        tcap = _step_cap(prob, h, dh, p)
-        tmax = min(1.0, tcap)
+        neg = dh < 0
+        tmax = min(1.0, float(np.min((1 - H_KEEP) * h[neg] / -dh[neg]))) if np.any(neg) else 1.0
+        # step cap (a trust radius in the state): |Δc| ≤ DC_MAX on the grid, so a step taken
+        # with a strongly regularised Hessian near a saddle cannot jump to another basin
+        dcmax = float(np.max(np.abs(prob.o.B @ p[2 * prob.o.nc :])))
+        if dcmax > DC_MAX:
+            tmax = min(tmax, DC_MAX / dcmax)
         if deflation is not None:  # the deflation's own limits (an h floor, a trust radius)
             tmax = min(tmax, deflation.max_step(prob, x, p))
         slope = float(grad @ p)
@@ -447,18 +429,6 @@ def newton_sqp(
                     accepted = True
                     break
             t *= 0.5
-        if accepted and t == 1.0 and tcap >= 2.0 and deflation is None:
-            # the model's decrease −(∇E·p + ½ pᵀKp) against the actual one (EXPAND_RATIO)
-            pred = -(slope + 0.5 * float(p @ (Kbase @ p)))
-            if pred > 0 and E - Et > EXPAND_RATIO * pred:
-                while 2.0 * t <= min(tcap, EXPAND_MAX):
-                    x2, g2, ok2 = _project(prob, x + 2.0 * t * p, J, Jp=Jp)
-                    if not (ok2 and prob.min_h(x2) > 0):
-                        break
-                    E2, gr2 = prob.energy_grad(x2)
-                    if not E2 < Et:  # (NaN stops too)
-                        break
-                    t, xt, gc, Et, gt = 2.0 * t, x2, g2, E2, gr2
         if not accepted:
             # never "converged" above tol: a stall is a recorded failure (it did not occur in
             # the 3738 solves of the paper's (α, C) census)

@@ -32,18 +32,14 @@ from .stability import EIG_FLOOR, certificate
 # A small push: large enough to leave the saddles neighbourhood, small enough that the
 # re-minimisation lands in the nearest minimum rather than jumping branches.
 ESCAPE_DC = 0.005
-# ... then lengthened (doubled, at most ESCAPE_DOUBLINGS times: ×64) while E keeps falling
-# along the line, the projected point keeping h ≥ half the saddle's min h (issue 14).  Saddles
-# of the census are often nearly degenerate (min_eig ~ −1e-5: domains sliding along the loop,
-# interactions ~ e^(−d/ε)), and the Newton iteration from the small push then creeps in steps
-# of ~ε along the soft direction.  On the paper's plane the 880 seed solves make 229 escapes
-# taking 15,229 Newton iterations; the lengthened push takes 12,956 and every one of the 880
-# solves ends on the same state (N, stability, E to 1e-9, state modulo O(2) to 1e-5).
-ESCAPE_DOUBLINGS = 6
-# The two escape starts count as images of each other when they are this close modulo O(2)
-# (relative to the state's norm).  Measured over the 229 escapes of the census's seed solves:
-# 109 pairs agree to < 1e-12 (images to round-off), the next are 1e-10–1e-8 apart and then
-# 1e-6–1e-2; 1e-11 sits in the empty decade, so only round-off images count.
+# The two escape starts x ± s·d count as images of each other under O(2) when they are this
+# close modulo shift and reversal (relative to the state's norm).  Measured over the 227
+# escapes of the paper's (α, C) polygon and circle seed solves: 109 pairs agree to < 1e-12
+# (images to round-off: the uniform circle's and the symmetric polygons' unstable directions
+# are reversed by a symmetry of the saddle), none in 1e-12–1e-10, 2 in 1e-10–1e-8, the rest
+# 1e-8–1e-2; 1e-11 sits in the empty decade, so only round-off images count.  (``match``
+# locates the shift to ~√ulp, so an exact image can measure ~1e-10 and is then run twice:
+# a lost saving, never a false skip, since the distance is recomputed as a norm.)
 MIRROR_RTOL = 1e-11
 
 SOLVERS = tuple(SOLVER_REGISTRY)  # newton, trust-constr, trust-constr-bfgs, slsqp (registration order)
@@ -332,20 +328,6 @@ def _escape(
 
 
 def _push(prob: Problem, x: np.ndarray, d: np.ndarray, s: float) -> tuple[np.ndarray, bool]:
-    """The start of one escape side: x + s·d projected onto g = 0, then x + 2ᵏs·d (k ≤
-    ESCAPE_DOUBLINGS) for as long as the projected point's E keeps falling and its min h stays
-    ≥ half the saddle's; False when even the first push cannot be projected with h > 0."""
+    """The start of one escape side: x + s·d projected onto g = 0; False when that fails or h ≤ 0."""
     xt, ok = project(prob, x + s * d)
-    if not ok or prob.min_h(xt) <= 0:
-        return xt, False
-    E, h_floor = prob.energy(xt), 0.5 * prob.min_h(x)
-    for _ in range(ESCAPE_DOUBLINGS):
-        s *= 2.0
-        xn, okn = project(prob, x + s * d)
-        if not okn or prob.min_h(xn) < h_floor:
-            break
-        En = prob.energy(xn)
-        if not En < E:  # (NaN stops too)
-            break
-        xt, E = xn, En
-    return xt, True
+    return xt, bool(ok and prob.min_h(xt) > 0)
