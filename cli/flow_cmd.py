@@ -287,6 +287,7 @@ def flow(
 
 _KIND_TEXT = {
     Kind.RESULTS: "a loopsweep results store",
+    Kind.BOUNDARIES: "a loopsweep boundaries file",
     Kind.PARQUET: "a Parquet file that is not a loopsweep flow file",
 }
 

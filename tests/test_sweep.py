@@ -548,6 +548,17 @@ def test_sniff_tells_every_kind_apart(tiny_store, tmp_path):
     broken.write_bytes(path.read_bytes()[:100])  # starts as Parquet does, unreadable
     folder = tmp_path / "d"
     folder.mkdir()
+    from loopsweep.sweep.io.boundaries import make_meta, write_boundaries
+
+    bnd = tmp_path / "b.boundaries.parquet"
+    write_boundaries(bnd, [], make_meta(path, "h", "alpha", "C", [1.0], [0.5], 1e-4))
+    assert sniff(bnd) is Kind.BOUNDARIES
+    before = bnd.read_bytes()
+    code, _, se = run(
+        ["flow", "--alpha", "64", "--C", "0.43", "--nmode", "8", "--nx", "32", "--seed", "circle"]
+        + ["--t-end", "1e-3", "-q", "-o", str(bnd)]
+    )
+    assert code == 2 and "exists and is a loopsweep boundaries file" in se and bnd.read_bytes() == before
     assert sniff(path) is Kind.RESULTS
     assert sniff(str(path) + ".journal") is Kind.JOURNAL
     assert sniff(flow) is Kind.FLOW

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import pyarrow.parquet as pq
 
+from .boundaries import META_KIND as BOUNDARIES_KIND
 from .flowfile import FORMAT as FLOW_FORMAT
 from .statefile import FORMAT as STATE_FORMAT
 from .store import FORMAT as RESULTS_FORMAT
@@ -29,6 +30,7 @@ class Kind(enum.Enum):
     JOURNAL = "journal"  # a results journal folder (X.journal beside X.journal.json, or holding _config.json)
     RESULTS = "results"  # a loopsweep results store (Parquet, metadata format loopsweep-results)
     FLOW = "flow"  # a loopsweep flow file (Parquet, metadata format loopsweep-flow)
+    BOUNDARIES = "boundaries"  # a loopsweep boundaries file (Parquet, metadata kind boundaries)
     STATE = "state"  # a loopsweep state file (JSON, format loopsweep-state)
     PARQUET = "parquet"  # any other file that starts as Parquet does (foreign, unreadable, other metadata)
     FILE = "file"  # any other file
@@ -45,7 +47,7 @@ def sniff(path: str | Path) -> Kind:
     Returns
     -------
     Kind
-        MISSING, FOLDER, JOURNAL, RESULTS, FLOW, STATE, PARQUET or FILE.  Any version of a
+        MISSING, FOLDER, JOURNAL, RESULTS, FLOW, BOUNDARIES, STATE, PARQUET or FILE.  Any version of a
         loopsweep format counts as that format; anything unreadable as PARQUET (if it starts
         with the Parquet magic bytes) or FILE.
     """
@@ -61,7 +63,13 @@ def sniff(path: str | Path) -> Kind:
     except OSError:
         return Kind.FILE
     if magic == PARQUET_MAGIC:
-        return {RESULTS_FORMAT: Kind.RESULTS, FLOW_FORMAT: Kind.FLOW}.get(parquet_format(path), Kind.PARQUET)
+        meta = _parquet_meta(path)
+        if meta.get("kind") == BOUNDARIES_KIND:
+            return Kind.BOUNDARIES
+        fmt = meta.get("format")
+        return {RESULTS_FORMAT: Kind.RESULTS, FLOW_FORMAT: Kind.FLOW}.get(
+            fmt if isinstance(fmt, str) else None, Kind.PARQUET
+        )
     try:
         doc = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, ValueError):
@@ -83,9 +91,15 @@ def parquet_format(path: str | Path) -> str | None:
         The format string, or None if the file is unreadable, has no loopsweep metadata, or
         its metadata is not a JSON object with a string ``format``.
     """
+    fmt = _parquet_meta(path).get("format")
+    return fmt if isinstance(fmt, str) else None
+
+
+def _parquet_meta(path: str | Path) -> dict:
+    """A Parquet file's loopsweep metadata, or {} (unreadable, none, or not a JSON object)."""
     try:
         md = pq.read_schema(path).metadata or {}
-        fmt = json.loads(md[META_KEY]).get("format")
+        meta = json.loads(md[META_KEY])
     except Exception:  # noqa: BLE001 - unreadable or foreign metadata: not a file of ours
-        return None
-    return fmt if isinstance(fmt, str) else None
+        return {}
+    return meta if isinstance(meta, dict) else {}
