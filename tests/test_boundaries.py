@@ -3,6 +3,7 @@ solves, the envelope-theorem derivatives, resume, refusals."""
 
 import json
 import math
+import re
 
 import numpy as np
 import pandas as pd
@@ -206,6 +207,42 @@ def test_resume_after_an_interruption_gives_the_same_rows(coarse, tmp_path):
     s = locate(res, new, executor=SerialExecutor())
     assert s.solved == 0 and s.reused == s.tasks
     pd.testing.assert_frame_equal(pq.read_table(new).to_pandas(), before)
+
+
+def test_kill_9_then_rerun_gives_the_same_rows(coarse, tmp_path):
+    """`loopsweep boundaries` killed with SIGKILL (no cleanup runs) after its first journaled
+    segments: the rerun reuses them and writes the rows of the uninterrupted run."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    res, out, _ = coarse
+    new = tmp_path / "k.parquet"
+    journal = tmp_path / "k.parquet.journal"
+    cmd = [sys.executable, "-m", "loopsweep", "boundaries", str(res), "-o", str(new), "--jobs", "1", "-q"]
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+    try:
+        t0 = time.monotonic()  # 120 s: a generous bound on a loaded machine, not a timing claim
+        while not (journal.is_dir() and any(journal.glob("part-*.parquet"))) and time.monotonic() - t0 < 120:
+            if p.poll() is not None:
+                break
+            time.sleep(0.05)
+        killed = p.poll() is None
+        if killed:
+            os.killpg(p.pid, signal.SIGKILL)
+    finally:
+        p.communicate(timeout=60)
+    assert killed, "the run ended before its first journaled segment could be interrupted"
+    assert not new.exists()  # killed before the end: only the journal holds its work
+    parts = len(list(journal.glob("part-*.parquet")))
+    assert parts >= 1
+    done = subprocess.run([a for a in cmd if a != "-q"], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    reused = re.search(r"(\d+) reused", done.stdout + done.stderr)
+    assert reused and int(reused.group(1)) >= 1, done.stdout + done.stderr  # resumed, not redone
+    pd.testing.assert_frame_equal(_rows(new), _rows(out))
 
 
 def test_bad_input_is_one_line_and_exit_2(coarse, tmp_path):
