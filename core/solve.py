@@ -35,8 +35,8 @@ ESCAPE_DC = 0.005
 # The two escape starts x ± s·d count as images of each other under O(2) when they are this
 # close modulo shift and reversal (relative to the state's norm).  Measured over the 227
 # escapes of the paper's (α, C) polygon and circle seed solves: 109 pairs agree to < 1e-12
-# (images to round-off: the uniform circle's and the symmetric polygons' unstable directions
-# are reversed by a symmetry of the saddle), none in 1e-12–1e-10, 2 in 1e-10–1e-8, the rest
+# (images to round-off — as many as the circle seed's escapes: a reflection of the uniform
+# circle reverses its unstable directions), none in 1e-12–1e-10, 2 in 1e-10–1e-8, the rest
 # 1e-8–1e-2; 1e-11 sits in the empty decade, so only round-off images count.  (``match``
 # locates the shift to ~√ulp, so an exact image can measure ~1e-10 and is then run twice:
 # a lost saving, never a false skip, since the distance is recomputed as a norm.)
