@@ -63,13 +63,10 @@ def sniff(path: str | Path) -> Kind:
     except OSError:
         return Kind.FILE
     if magic == PARQUET_MAGIC:
-        meta = _parquet_meta(path)
+        meta = _parquet_meta(path)  # one read of the footer for both tests
         if meta.get("kind") == BOUNDARIES_KIND:
             return Kind.BOUNDARIES
-        fmt = meta.get("format")
-        return {RESULTS_FORMAT: Kind.RESULTS, FLOW_FORMAT: Kind.FLOW}.get(
-            fmt if isinstance(fmt, str) else None, Kind.PARQUET
-        )
+        return {RESULTS_FORMAT: Kind.RESULTS, FLOW_FORMAT: Kind.FLOW}.get(_format(meta), Kind.PARQUET)
     try:
         doc = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, ValueError):
@@ -77,21 +74,9 @@ def sniff(path: str | Path) -> Kind:
     return Kind.STATE if isinstance(doc, dict) and doc.get("format") == STATE_FORMAT else Kind.FILE
 
 
-def parquet_format(path: str | Path) -> str | None:
-    """The ``format`` in a Parquet file's loopsweep metadata.
-
-    Parameters
-    ----------
-    path : str or Path
-        A Parquet file.
-
-    Returns
-    -------
-    str or None
-        The format string, or None if the file is unreadable, has no loopsweep metadata, or
-        its metadata is not a JSON object with a string ``format``.
-    """
-    fmt = _parquet_meta(path).get("format")
+def _format(meta: dict) -> str | None:
+    """The metadata's ``format`` if it is a string (a loopsweep Parquet format name), else None."""
+    fmt = meta.get("format")
     return fmt if isinstance(fmt, str) else None
 
 
