@@ -90,11 +90,11 @@ def main() -> int:
                 if not np.isfinite(m.distance):
                     continue
                 if best is None or m.distance < best[1].distance:
-                    best = (ib, m)
+                    best = (ib, m, xa, xb)
             if best is None:
                 unmatched_a.append((key, ra))
                 continue
-            ib, m = best
+            ib, m, xa, xb = best
             rb = cand[ib]
             de = abs(ra["E"] - rb["E"]) / max(1.0, abs(ra["E"]))
             dd = m.distance / max(1.0, float(np.linalg.norm(ra["x"])))
@@ -104,7 +104,6 @@ def main() -> int:
             used_b.add((key, ib))
             matched += 1
             max_de, max_d = max(max_de, de), max(max_d, dd)
-            xa, xb, _ = _common(ra["x"], ra["nc"], rb["x"], rb["nc"])
             if np.array_equal(ra["x"], rb["x"]) and ra["E"] == rb["E"]:
                 identical += 1
             elif float(np.linalg.norm(xa - xb)) > 10 * m.distance + 1e-12:
