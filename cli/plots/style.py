@@ -91,26 +91,32 @@ def morph_name(N: int) -> str:
 
 
 def draw_boundaries(ax, segs: list[Segment], dashed: bool, by_kind: bool = True, lw: float = 2.2):
-    from matplotlib.collections import LineCollection
-
     kinds = sorted({s.kind for s in segs})
     artists = {}
     groups = [(k, [s for s in segs if s.kind == k]) for k in kinds] if by_kind else [("all", segs)]
     for k, ss in groups:
         if not ss:
             continue
-        lc = LineCollection(
-            [[s.p0, s.p1] for s in ss],
-            colors=pair_color(k) if (by_kind and not dashed) else "k",
-            linewidths=lw,
-            linestyles=(0, (3.0, 1.6)) if dashed else "solid",
-            capstyle="projecting",
-            zorder=5,
-            gid=f"boundary {k}",
-        )
-        ax.add_collection(lc)
-        artists[k] = lc
+        artists[k] = _boundary_lines(ax, [[s.p0, s.p1] for s in ss], k, dashed, by_kind, lw, "projecting", "boundary")
     return artists
+
+
+def _boundary_lines(ax, lines, k, dashed: bool, by_kind: bool, lw: float, capstyle: str, what: str):
+    """One LineCollection of boundary lines of pair kind k (its pair colour, or black when
+    dashed or not by kind), added to ax; ``gid`` "<what> <k>"."""
+    from matplotlib.collections import LineCollection
+
+    lc = LineCollection(
+        lines,
+        colors=pair_color(k) if (by_kind and not dashed) else "k",
+        linewidths=lw,
+        linestyles=(0, (3.0, 1.6)) if dashed else "solid",
+        capstyle=capstyle,
+        zorder=5,
+        gid=f"{what} {k}",
+    )
+    ax.add_collection(lc)
+    return lc
 
 
 LOCATED_MARKERS = {"crossing": "o", "stability_limit": "^"}
@@ -121,21 +127,9 @@ SHARP_BETA_STYLE = dict(color="k", lw=1.3, ls=(0, (1.0, 1.6)), zorder=6)
 
 def draw_located(ax, loc: Located, dashed: bool, by_kind: bool = True, lw: float = 2.2, markers: bool = True):
     """The refined boundaries: a curve through the located points per kind, and the points."""
-    from matplotlib.collections import LineCollection
-
-    artists = {}
-    for k in sorted(loc.links):
-        lc = LineCollection(
-            loc.links[k],
-            colors=pair_color(k) if (by_kind and not dashed) else "k",
-            linewidths=lw,
-            linestyles=(0, (3.0, 1.6)) if dashed else "solid",
-            capstyle="round",
-            zorder=5,
-            gid=f"refined {k}",
-        )
-        ax.add_collection(lc)
-        artists[k] = lc
+    artists = {
+        k: _boundary_lines(ax, loc.links[k], k, dashed, by_kind, lw, "round", "refined") for k in sorted(loc.links)
+    }
     if markers:
         for k in sorted(loc.points):
             for g in GROUND_KINDS:
