@@ -3,13 +3,16 @@ solves, the envelope-theorem derivatives, resume, refusals."""
 
 import json
 import math
+import os
 import re
+import signal
+import subprocess
 
 import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
 import pytest
-from clirun import run
+from clirun import LOOPSWEEP, run, wait_for
 from scipy.optimize import brentq
 
 from loopsweep.core import Params
@@ -212,23 +215,14 @@ def test_resume_after_an_interruption_gives_the_same_rows(coarse, tmp_path):
 def test_kill_9_then_rerun_gives_the_same_rows(coarse, tmp_path):
     """`loopsweep boundaries` killed with SIGKILL (no cleanup runs) after its first journaled
     segments: the rerun reuses them and writes the rows of the uninterrupted run."""
-    import os
-    import signal
-    import subprocess
-    import sys
-    import time
-
     res, out, _ = coarse
     new = tmp_path / "k.parquet"
     journal = tmp_path / "k.parquet.journal"
-    cmd = [sys.executable, "-m", "loopsweep", "boundaries", str(res), "-o", str(new), "--jobs", "1", "-q"]
+    cmd = [*LOOPSWEEP, "boundaries", str(res), "-o", str(new), "--jobs", "1", "-q"]
     p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
     try:
-        t0 = time.monotonic()  # 120 s: a generous bound on a loaded machine, not a timing claim
-        while not (journal.is_dir() and any(journal.glob("part-*.parquet"))) and time.monotonic() - t0 < 120:
-            if p.poll() is not None:
-                break
-            time.sleep(0.05)
+        # 120 s: a generous bound on a loaded machine, not a timing claim
+        wait_for(lambda: p.poll() is not None or (journal.is_dir() and any(journal.glob("part-*.parquet"))))
         killed = p.poll() is None
         if killed:
             os.killpg(p.pid, signal.SIGKILL)

@@ -8,14 +8,12 @@ import os
 import resource
 import signal
 import subprocess
-import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
-from clirun import run
+from clirun import LOOPSWEEP, run, wait_for
 
 from loopsweep.cli import grid_cmd, options
 from loopsweep.cli.plots import branch_census, energy_cuts
@@ -28,7 +26,6 @@ from loopsweep.sweep.grid import make_grid
 from loopsweep.sweep.io.store import read_results
 
 ROOT = Path(__file__).resolve().parents[1]
-LOOPSWEEP = [sys.executable, "-m", "loopsweep"]
 TINY = """[grid]
 x = "alpha"
 y = "C"
@@ -252,15 +249,6 @@ def _start_grid(tmp_path, started, jobs=2):
     return p
 
 
-def _wait_for(pred, limit=120.0):
-    t0 = time.monotonic()
-    while time.monotonic() - t0 < limit:
-        if pred():
-            return True
-        time.sleep(0.1)
-    return False
-
-
 def _shm(pid: int) -> list:
     """joblib memmapping folders of the run whose main process is ``pid`` (joblib names them
     joblib_memmapping_folder_<pid>_...; other runs on the machine have their own)."""
@@ -270,7 +258,7 @@ def _shm(pid: int) -> list:
 @pytest.mark.parametrize("sig, status", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
 def test_sigterm_and_sigint_stop_cleanly_with_a_resume_hint(tmp_path, started, sig, status):
     p = _start_grid(tmp_path, started)
-    assert _wait_for(lambda: len(_children(p.pid)) >= 2), "no workers started"
+    assert wait_for(lambda: len(_children(p.pid)) >= 2), "no workers started"
     p.send_signal(sig)
     _, err = p.communicate(timeout=120)
     one_line(
@@ -279,7 +267,7 @@ def test_sigterm_and_sigint_stop_cleanly_with_a_resume_hint(tmp_path, started, s
         "rerun the same command to resume",
         status,
     )
-    assert _wait_for(lambda: _session(p.pid) == [], 60), "processes of the run still alive"
+    assert wait_for(lambda: _session(p.pid) == [], 60), "processes of the run still alive"
     assert _shm(p.pid) == []
     assert (
         subprocess.run([*LOOPSWEEP, "grid", "--grid", "t.toml", "-o", "S.parquet", "-q"], cwd=tmp_path).returncode == 0
@@ -288,19 +276,19 @@ def test_sigterm_and_sigint_stop_cleanly_with_a_resume_hint(tmp_path, started, s
 
 def test_kill_9_of_the_main_process_only_takes_the_workers_with_it(tmp_path, started):
     p = _start_grid(tmp_path, started)
-    assert _wait_for(lambda: len(_children(p.pid)) >= 2), "no workers started"
+    assert wait_for(lambda: len(_children(p.pid)) >= 2), "no workers started"
     os.kill(p.pid, signal.SIGKILL)
     p.communicate(timeout=60)
     # the workers notice within PARENT_POLL_S, and loky's resource trackers end when they do;
     # 60 s is a generous bound on a loaded machine, not a timing claim
-    assert _wait_for(lambda: _session(p.pid) == [], 60), [
+    assert wait_for(lambda: _session(p.pid) == [], 60), [
         Path(f"/proc/{q}/cmdline").read_text() for q in _session(p.pid)
     ]
 
 
 def test_a_killed_worker_gives_one_line_and_the_run_resumes(tmp_path, started):
     p = _start_grid(tmp_path, started)
-    assert _wait_for(lambda: len(_children(p.pid)) >= 2 and any((tmp_path / "S.parquet.journal").glob("*.parquet")))
+    assert wait_for(lambda: len(_children(p.pid)) >= 2 and any((tmp_path / "S.parquet.journal").glob("*.parquet")))
     workers = [q for q in _children(p.pid) if "popen_loky" in Path(f"/proc/{q}/cmdline").read_text()]
     assert workers
     os.kill(workers[0], signal.SIGKILL)
