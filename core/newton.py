@@ -243,6 +243,41 @@ class EnergyBelow:
         return f"E = {E:.12g} below {self.floor:.12g}" if E < self.floor else None
 
 
+class FirstOf:
+    """Several early-stop tests asked in turn: the first that fires ends the iteration.
+
+    Parameters
+    ----------
+    *stops : EarlyStop
+        The tests, in the order they are asked.
+    """
+
+    def __init__(self, *stops: EarlyStop):
+        self.stops = stops
+
+    def __call__(self, x: np.ndarray, E: float, pure: bool) -> str | None:
+        """The first test's reason to stop, or None when none fires.
+
+        Parameters
+        ----------
+        x : ndarray
+            The iterate.
+        E : float
+            Its energy.
+        pure : bool
+            The step to x was a pure Newton step.
+
+        Returns
+        -------
+        str or None
+        """
+        for s in self.stops:
+            why = s(x, E, pure)
+            if why is not None:
+                return why
+        return None
+
+
 def newton_sqp(
     prob: Problem,
     x0: np.ndarray,

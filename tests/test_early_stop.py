@@ -163,3 +163,40 @@ def test_escape_second_side_stopped_below_the_first_gives_the_same_result(monkey
     assert a.result.nhev < b.result.nhev  # and saved work
     # the chosen side is the same, bit for bit
     assert np.array_equal(a.x, b.x) and a.E == b.E and a.min_eig == b.min_eig and a.info["N"] == b.info["N"]
+
+
+def test_escape_second_side_stopped_at_the_first_sides_minimum(monkeypatch):
+    """At α = 8, C = 0.2387 the polygon seed's saddle has two escape sides that end on the same
+    minimum modulo O(2); the second is stopped once it is within NEAR_RTOL of the first's, and
+    the result is that minimum — as when the second side runs to convergence."""
+    import importlib
+
+    from loopsweep.core.distance import NearKnown as Near
+    from loopsweep.core.distance import distance
+
+    S = importlib.import_module("loopsweep.core.solve")
+    p = Params(alpha=8.0, C=0.238732, convention="table", nmode=32, nx=128)
+    fired = []
+
+    class Counting(Near):
+        def __call__(self, x, E=float("nan"), pure=True):
+            why = super().__call__(x, E, pure)
+            fired.append(why is not None)
+            return why
+
+    class Never(Near):  # the full second side, as before this stop
+        def __call__(self, x, E=float("nan"), pure=True):
+            return None
+
+    monkeypatch.setattr(S, "NearKnown", Counting)
+    a = S.solve(p, "polygon", estimate_error=False)
+    monkeypatch.setattr(S, "NearKnown", Never)
+    b = S.solve(p, "polygon", estimate_error=False)
+    assert a.escapes == b.escapes == 1 and any(fired)  # the stop fired (the test can fail)
+    assert a.result.nhev < b.result.nhev  # and saved work
+    assert a.stable and b.stable and a.info["N"] == b.info["N"]
+    # the same minimum: E to 1e-12 (both sides converged to a KKT residual ≤ 1e-8 at a minimum
+    # with min_eig ≈ 0.14, so E agrees to ~r²/min_eig ~ 1e-15, far inside), the state to 1e-6
+    # modulo O(2) (r/min_eig ~ 1e-7, with a margin)
+    assert a.E == pytest.approx(b.E, rel=1e-12)
+    assert distance(a.x, b.x, p.n_coef) < 1e-6 * max(1.0, float(np.linalg.norm(b.x)))
