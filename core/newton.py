@@ -139,8 +139,12 @@ def _project(
     prob: Problem, x: np.ndarray, J: np.ndarray | None, max_iter: int = 30, Jp: np.ndarray | None = None
 ) -> tuple[np.ndarray, np.ndarray, bool]:
     """project(), also returning g at the returned x (the solver's next iterate needs it);
-    ``Jp`` = ``_pinv_t(J)`` for the given J, so every line-search trial need not rebuild it."""
+    ``Jp`` = ``_pinv_t(J)`` for the given J, so every line-search trial need not rebuild it.
+    With the compiled kernels (``Problem.chord_project``) the same steps run in one call."""
     x = np.array(x, dtype=float)
+    done = prob.chord_project(x, J, Jp, max_iter, CTOL)
+    if done is not None:
+        return done
     g = prob.constraints(x)
     norm = np.max(np.abs(g))
     fresh = J is None
@@ -241,6 +245,58 @@ class EnergyBelow:
         str or None
         """
         return f"E = {E:.12g} below {self.floor:.12g}" if E < self.floor else None
+
+
+def _augment(
+    HL: np.ndarray, J: np.ndarray, g: np.ndarray, t: np.ndarray, x: np.ndarray, pin: bool
+) -> tuple[np.ndarray, np.ndarray, float, np.ndarray, np.ndarray, np.ndarray]:
+    """The augmented system of a Newton step (``core.kernels.augment`` computes the same).
+
+    scale = max(1, max|diag ∇²L|); with ``pin`` and t ≠ 0, Ja = [J; t·(max_j ‖J_j‖/‖t‖)] and
+    ga = [g; 0] (the phase pin tᵀp = 0), else Ja = J, ga = g; ρ = 10·scale / λ_min(Ja Jaᵀ);
+    K = ∇²L + ρ JaᵀJa (∇²L is overwritten).
+
+    Returns
+    -------
+    tuple
+        (K in reversed index order, factorised that way — an indefinite K then fails within the
+        first columns, the c block, where the double well has W'' < 0, instead of after the
+        whole (h, κ) part: at the Table point this cut the columns factorised by 40 %; its
+        diagonal; scale; Ja; ga; R, whose rows 1.. are Ja's rows reversed and row 0 is left for
+        the reversed ∇E: the right-hand sides of K⁻¹[∇E, Jaᵀ]).
+    """
+    scale = max(1.0, float(np.max(np.abs(np.diag(HL)))))
+    Ja, ga = J, g
+    tn = float(np.linalg.norm(t))
+    if pin and tn > 1e-8 * max(1.0, float(np.linalg.norm(x))):
+        rn = float(np.max(np.linalg.norm(J, axis=1)))
+        Ja = np.vstack([J, t * (rn / tn)])
+        ga = np.concatenate([g, [0.0]])
+    JJ = Ja @ Ja.T
+    rho = 10.0 * scale / max(float(np.min(np.linalg.eigvalsh(JJ))), 1e-12)
+    HL += Ja.T @ (rho * Ja)
+    Kr = HL[::-1, ::-1]
+    R = np.empty((Ja.shape[0] + 1, HL.shape[0]))
+    R[1:] = Ja[:, ::-1]
+    return Kr, np.diag(Kr).copy(), scale, Ja, ga, R
+
+
+def _step_bounds(prob: Problem, x: np.ndarray, p: np.ndarray) -> tuple[float, float]:
+    """(min h on the grid, the largest step length t ≤ 1 along p) (``core.kernels.step_bounds``).
+
+    t keeps h + t·dh ≥ H_KEEP·h on the grid (a fraction to the boundary h = 0) and |Δc| ≤
+    DC_MAX on the grid: a trust radius in the state, so a step taken with a strongly
+    regularised Hessian near a saddle cannot jump to another basin.
+    """
+    nc = prob.o.nc
+    h = prob.o.B @ x[:nc]
+    dh = prob.o.B @ p[:nc]
+    neg = dh < 0
+    tmax = min(1.0, float(np.min((1 - H_KEEP) * h[neg] / -dh[neg]))) if np.any(neg) else 1.0
+    dcmax = float(np.max(np.abs(prob.o.B @ p[2 * nc :])))
+    if dcmax > DC_MAX:
+        tmax = min(tmax, DC_MAX / dcmax)
+    return float(h.min()), tmax
 
 
 class FirstOf:
@@ -364,34 +420,20 @@ def newton_sqp(
             evals = (E, grad, g, lam, kkt, kkt_shift)
             break
         HL = prob.lagrangian_hess(x, lam)
-        scale = max(1.0, float(np.max(np.abs(np.diag(HL)))))
-        hscale = scale
         # the σ-shift orbit is an exact zero mode of the reduced Hessian: pin the step's phase
         # with the extra linear condition tᵀp = 0 (t the shift generator), or round-off
-        # drives the step along the orbit once δ is small
-        Ja, ga = J, g
-        tn = float(np.linalg.norm(t_shift))
-        if pin_shift and tn > 1e-8 * max(1.0, float(np.linalg.norm(x))):
-            rn = float(np.max(np.linalg.norm(J, axis=1)))
-            Ja = np.vstack([J, t_shift * (rn / tn)])
-            ga = np.concatenate([g, [0.0]])
-        JJ = Ja @ Ja.T
-        rho = 10.0 * scale / max(float(np.min(np.linalg.eigvalsh(JJ))), 1e-12)
-        Kbase = HL
-        Kbase += Ja.T @ (rho * Ja)
+        # drives the step along the orbit once δ is small; K = ∇²L + ρ JaᵀJa (_augment)
+        Kr, diag, scale, Ja, ga, R = prob.augment(HL, J, g, t_shift, x, pin_shift) or _augment(
+            HL, J, g, t_shift, x, pin_shift
+        )
+        hscale = scale
         # inertia correction (after IPOPT): δ = 0 first; if K is not SPD, restart from
         # the last δ that worked / 16 (or δ_min) and grow ×4 until the Cholesky succeeds
         cf = None
         # after a step that needed δ > 0, skip the δ = 0 trial while δ is still sizeable:
         # it nearly always fails there and a failed Cholesky costs as much as a solve
         skip_zero = SKIP_ZERO and last_delta > ZERO_RETRY * scale
-        # factorise in reversed index order (ĉ, κ̂, ĥ backwards): K is SPD iff its symmetric
-        # permutation is, and an indefinite K then fails within the first columns (the c block,
-        # where the double well has W'' < 0) instead of after the whole (h, κ) part — failed
-        # trials are ~2/3 of all; at the Table point this cut the columns factorised by 40 %
-        Kr = Kbase[::-1, ::-1]
-        diag = np.diag(Kr).copy()
-        K = np.empty_like(Kbase)  # factorised in place
+        K = np.empty((n, n))  # factorised in place (K.T, Fortran order)
         d_fail, fails = -np.inf, 0  # every δ below d_fail provably fails (the leading-block bound)
         for trial in range(int(skip_zero), 60):
             if trial == 0:
@@ -423,7 +465,8 @@ def newton_sqp(
         if cf is None:
             status, message = Status.SINGULAR, "inertia correction failed"
             break
-        UV = dpotrs(cf, np.column_stack([grad, Ja.T])[::-1], lower=1)[0][::-1]
+        R[0] = grad[::-1]
+        UV = dpotrs(cf, R.T, lower=1)[0][::-1]  # K⁻¹[∇E, Jaᵀ] (R: their rows, reversed)
         u, V = UV[:, 0], UV[:, 1:]
         nu = np.linalg.solve(Ja @ V, ga - Ja @ u)
         p = -u - V @ nu
@@ -433,19 +476,11 @@ def newton_sqp(
         if deflation is not None:
             p = deflation.factor(x, p) * p
             merit0 = deflation.log_m(x) + float(np.log(max(kkt, 1e-300)))
-        # fraction to boundary on the grid values of h: h + t·dh ≥ H_KEEP·h
-        h = prob.o.B @ x[: prob.o.nc]
-        if float(h.min()) < H_COLLAPSE:
-            status, message = Status.H_COLLAPSE, f"min h = {h.min():.2e} < {H_COLLAPSE:g}: the filament pinches"
+        # fraction to the boundary h = 0 and the |Δc| cap (_step_bounds)
+        hmin, tmax = prob.step_bounds(x, p, H_KEEP, DC_MAX) or _step_bounds(prob, x, p)
+        if hmin < H_COLLAPSE:
+            status, message = Status.H_COLLAPSE, f"min h = {hmin:.2e} < {H_COLLAPSE:g}: the filament pinches"
             break
-        dh = prob.o.B @ p[: prob.o.nc]
-        neg = dh < 0
-        tmax = min(1.0, float(np.min((1 - H_KEEP) * h[neg] / -dh[neg]))) if np.any(neg) else 1.0
-        # step cap (a trust radius in the state): |Δc| ≤ DC_MAX on the grid, so a step taken
-        # with a strongly regularised Hessian near a saddle cannot jump to another basin
-        dcmax = float(np.max(np.abs(prob.o.B @ p[2 * prob.o.nc :])))
-        if dcmax > DC_MAX:
-            tmax = min(tmax, DC_MAX / dcmax)
         if deflation is not None:  # the deflation's own limits (an h floor, a trust radius)
             tmax = min(tmax, deflation.max_step(prob, x, p))
         slope = float(grad @ p)

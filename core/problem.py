@@ -6,10 +6,14 @@ reports comparable work.  Lagrangian convention: L = E − λᵀg, ∇²L = ∇�
 
 from __future__ import annotations
 
+from functools import lru_cache
+from typing import NamedTuple
+
 import numpy as np
 
 from . import constraints as _cons
 from . import energy as _en
+from . import kernels as _k
 from .params import Params
 from .spectral import ops
 from .state import on_grid
@@ -33,6 +37,8 @@ class Problem:
         self.ncev = 0  # constraint evaluations
         self.njev = 0  # constraint Jacobians
         self.nhev = 0  # Hessians
+        # the compiled evaluations (core.kernels) and their operands, when numba is there
+        self._kern = _kernel_operands(p) if _k.ENABLED else None
 
     # -- objective -----------------------------------------------------------------
     def energy(self, x: np.ndarray) -> float:
@@ -64,6 +70,9 @@ class Problem:
             (float, ndarray)
         """
         self.nfev += 1
+        if self._kern is not None:
+            kp = self._kern
+            return _k.energy_grad(np.ascontiguousarray(x, dtype=float), kp.pars, kp.B, kp.D)
         return _en.energy_grad(x, self.p)
 
     # -- constraints ---------------------------------------------------------------
@@ -81,6 +90,9 @@ class Problem:
             Length n_constraints.
         """
         self.ncev += 1
+        if self._kern is not None:
+            kp = self._kern
+            return _k.constraints(np.ascontiguousarray(x, dtype=float), kp.pars, kp.B, kp.A, self.p.closure)
         return _cons._values(on_grid(x, self.o), self.p, self.o)
 
     def jacobian(self, x: np.ndarray) -> np.ndarray:
@@ -97,11 +109,49 @@ class Problem:
             (n_constraints, 3nc).
         """
         self.njev += 1
+        if self._kern is not None:
+            kp = self._kern
+            return _k.jacobian(np.ascontiguousarray(x, dtype=float), kp.pars, kp.B, kp.A, self.p.closure)
         g = on_grid(x, self.o)
         # θ only: the Jacobian needs no dθ/dx (Qh, Qk are built by the Hessian, _geom)
         cl = _cons._closure_geom(g, self.o, False) if self.p.closure else None
         self._memo = (np.array(x), g, cl)
         return _cons._jacobian(g, self.p, self.o, cl)
+
+    def chord_project(
+        self, x: np.ndarray, J: np.ndarray | None, Jp: np.ndarray | None, max_iter: int, ctol: float
+    ) -> tuple[np.ndarray, np.ndarray, bool] | None:
+        """``newton._project`` in one compiled call (``core.kernels.project``), or None without the
+        kernels (the caller then runs its own loop).
+
+        Parameters
+        ----------
+        x : ndarray
+            State (a float copy the caller owns).
+        J, Jp : ndarray or None
+            A Jacobian to reuse and its chord operator Jᵀ(JJᵀ)⁻¹ (built from J if None).
+        max_iter : int
+            Step limit.
+        ctol : float
+            Target ‖g‖∞.
+
+        Returns
+        -------
+        tuple or None
+            (x, g(x), ok) as ``newton._project``; the evaluations are counted.
+        """
+        if self._kern is None:
+            return None
+        kp = self._kern
+        has_J, has_Jp = J is not None, J is not None and Jp is not None
+        Jz = np.ascontiguousarray(J, dtype=float) if J is not None else np.zeros((self.m, self.n))
+        Jpz = np.ascontiguousarray(Jp, dtype=float) if has_Jp else np.zeros((self.n, self.m))
+        x, g, ok, ncev, njev = _k.project(
+            x, Jz, Jpz, has_J, has_Jp, int(max_iter), float(ctol), kp.pars, kp.B, kp.A, self.p.closure
+        )
+        self.ncev += ncev
+        self.njev += njev
+        return x, g, bool(ok)
 
     # -- second order ----------------------------------------------------------------
     def _geom(self, x: np.ndarray):
@@ -155,11 +205,81 @@ class Problem:
         """
         self.nhev += 1
         lam = np.asarray(lam, float)
+        if self._kern is not None:
+            kp = self._kern
+            return _k.lagrangian_hess(
+                np.ascontiguousarray(x, dtype=float),
+                lam,
+                kp.pars,
+                kp.B,
+                kp.D,
+                kp.A,
+                kp.Cm,
+                kp.Sm,
+                kp.g0,
+                kp.g1,
+                kp.dperm,
+                kp.dscale,
+                self.p.closure,
+            )
         g, cl = self._geom(x)
         H = _en._hess_grid(g, self.p, self.o, _cons.gram_coeffs(g, lam, self.p, self.o, cl))
         if self.p.closure:
             _cons.add_closure_dense(H, g, lam, self.o, cl, -1.0)
         return H
+
+    def augment(
+        self, HL: np.ndarray, J: np.ndarray, g: np.ndarray, t: np.ndarray, x: np.ndarray, pin: bool
+    ) -> tuple | None:
+        """``newton._augment`` in one compiled call (``core.kernels.augment``; HL is overwritten),
+        or None without the kernels.
+
+        Parameters
+        ----------
+        HL : ndarray
+            ∇²L at x.
+        J, g : ndarray
+            Constraint Jacobian and values at x.
+        t : ndarray
+            The σ-shift generator at x.
+        x : ndarray
+            The state.
+        pin : bool
+            Pin the step's phase (tᵀp = 0).
+
+        Returns
+        -------
+        tuple or None
+            (K reversed, its diagonal, scale, Ja, ga, R) as ``newton._augment``.
+        """
+        if self._kern is None:
+            return None
+        c = np.ascontiguousarray
+        return _k.augment(
+            c(HL, dtype=float), c(J, dtype=float), c(g, dtype=float), c(t, dtype=float), c(x, dtype=float), bool(pin)
+        )
+
+    def step_bounds(self, x: np.ndarray, p: np.ndarray, h_keep: float, dc_max: float) -> tuple[float, float] | None:
+        """``newton._step_bounds`` in one compiled call (``core.kernels.step_bounds``), or None.
+
+        Parameters
+        ----------
+        x, p : ndarray
+            The state and the step.
+        h_keep, dc_max : float
+            The fraction of h a step may keep at least, and the largest |Δc| on the grid.
+
+        Returns
+        -------
+        tuple or None
+            (min h, t_max).
+        """
+        if self._kern is None:
+            return None
+        hmin, tmax = _k.step_bounds(
+            np.ascontiguousarray(x, dtype=float), np.ascontiguousarray(p, dtype=float), self._kern.B, h_keep, dc_max
+        )
+        return float(hmin), float(tmax)
 
     def multipliers(self, grad: np.ndarray, J: np.ndarray) -> np.ndarray:
         """Least-squares λ with Jᵀλ ≈ ∇E.
@@ -211,10 +331,17 @@ class Problem:
         tuple
             (λ, KKT residual, shift component).
         """
-        lam = self.multipliers(grad, J)
-        r = grad - J.T @ lam
         if t is None:
             t = np.concatenate([self.o.Dc @ blk for blk in x.reshape(3, self.o.nc)])
+        if self._kern is not None:
+            c = np.ascontiguousarray
+            try:
+                lam, k, ks = _k.kkt(c(x, dtype=float), c(grad, dtype=float), c(J, dtype=float), c(t, dtype=float))
+                return lam, float(k), float(ks)
+            except np.linalg.LinAlgError:  # JJᵀ singular: the least-squares λ below
+                pass
+        lam = self.multipliers(grad, J)
+        r = grad - J.T @ lam
         tn = np.linalg.norm(t)
         if tn > 1e-8 * max(1.0, float(np.linalg.norm(x))):
             t = t / tn
@@ -236,6 +363,8 @@ class Problem:
         -------
         float
         """
+        if self._kern is not None:
+            return float(_k.min_h(np.ascontiguousarray(x, dtype=float), self._kern.B))
         return float(np.min(self.o.B @ x[: self.o.nc]))
 
     def counts(self) -> dict[str, int]:
@@ -247,3 +376,43 @@ class Problem:
             nfev, ncev, njev, nhev.
         """
         return {"nfev": self.nfev, "ncev": self.ncev, "njev": self.njev, "nhev": self.nhev}
+
+
+class _KernelOperands(NamedTuple):
+    """The arrays ``core.kernels`` takes, contiguous, for one (Params)."""
+
+    pars: np.ndarray  # (f_b, f_m, α, κ0, αε²/2, w, m, C)
+    B: np.ndarray
+    D: np.ndarray
+    A: np.ndarray
+    Cm: np.ndarray  # cos kσ on the grid, k = 0..Nx/2 (the DFT of the Gram weights)
+    Sm: np.ndarray  # sin kσ
+    g0: np.ndarray
+    g1: np.ndarray
+    dperm: np.ndarray
+    dscale: np.ndarray
+
+
+@lru_cache(maxsize=32)
+def _grid_operands(nmode: int, nx: int) -> tuple:
+    o = ops(nmode, nx)
+    kk = np.arange(nx // 2 + 1)
+    c = np.ascontiguousarray
+    return (
+        c(o.B),
+        c(o.D),
+        c(o.A),
+        c(np.cos(np.outer(o.sigma, kk))),
+        c(np.sin(np.outer(o.sigma, kk))),
+        c(o.gidx[0]),
+        c(o.gidx[1]),
+        c(o.dperm),
+        c(o.dscale),
+    )
+
+
+def _kernel_operands(p: Params) -> _KernelOperands:
+    pars = np.array(
+        [p.bend_factor, p.metric_factor, p.alpha, p.kappa0, 0.5 * p.alpha * p.eps**2, 2 * np.pi / p.nx, p.m, p.C]
+    )
+    return _KernelOperands(pars, *_grid_operands(p.nmode, p.nx))

@@ -1,0 +1,384 @@
+"""Compiled kernels (numba) for the Newton iteration: E and ∇E, g, ∂g/∂x, ∇²L, the chord
+projection, the KKT residual, the augmented system and the step bounds.
+
+Each kernel computes what the NumPy function it names computes, with the same formulas and the
+same steps, in one compiled call instead of 20–100 NumPy calls: at N_mode = 32 (195 unknowns)
+an iteration is otherwise two thirds call overhead (``benchmarks/iteration_floor.py``: 1.56 ms
+against a 0.51 ms floor of its dense algebra).  The dense products stay BLAS calls; the sums
+run in another order, and the Gram matrices of the energy come from a real DFT written as a
+product (F = (w d/2)·[cos kσ, −sin kσ], 8×128·128×65) where ``Ops.gram`` calls the FFT, so the
+two paths agree to round-off, not bit for bit (tests/test_kernels.py).
+
+``Problem`` uses them when numba imports (``AVAILABLE``) and ``ENABLED`` is true; otherwise the
+NumPy functions run.  The first call of each kernel compiles it (~17 s for all of them, once per
+machine and source change: ``cache=True`` keeps the machine code next to this file, in
+``__pycache__``; a process then loads them in ~0.7 s).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+try:
+    import numba
+
+    AVAILABLE = True
+except ImportError:
+    AVAILABLE = False
+
+ENABLED = AVAILABLE  # tests switch it off to compare the two paths
+
+TWO_PI = 2.0 * np.pi
+
+
+def _jit(f):
+    """numba.njit(cache=True) when numba is there, else the plain function (never called then)."""
+    return numba.njit(cache=True, nogil=True)(f) if AVAILABLE else f
+
+
+@_jit
+def energy_grad(x, pars, B, D):
+    """(E, ∂E/∂x): ``energy.energy_grad`` (the densities of ``energy._energy_grid`` and
+    ``energy.grid_gradient``; pars = (f_b, f_m, α, κ0, αε²/2, w, m, C)).
+
+    Returns
+    -------
+    tuple
+        (E, ∂E/∂x).
+    """
+    fb, fm, al, k0, a2, w = pars[0], pars[1], pars[2], pars[3], pars[4], pars[5]
+    nc = B.shape[1]
+    nx = B.shape[0]
+    h = B @ x[:nc]
+    k = B @ x[nc : 2 * nc]
+    c = B @ x[2 * nc :]
+    cp = D @ x[2 * nc :]
+    G3 = np.empty((3, nx))
+    ep = np.empty(nx)
+    e = 0.0
+    for i in range(nx):
+        hi, ci, pi = h[i], c[i], cp[i]
+        u = k[i] - k0 * ci
+        Wc = 0.25 * ci * ci * (1 - ci) ** 2
+        # e = f_b u² h + f_m (h−1)² + α W(c) h + a2 p²/h
+        e += fb * u * u * hi + fm * (hi - 1) ** 2 + al * Wc * hi + a2 * pi * pi / hi
+        G3[0, i] = w * (fb * u * u + 2 * fm * (hi - 1) + al * Wc - a2 * pi * pi / (hi * hi))
+        G3[1, i] = w * (2 * fb * u * hi)
+        G3[2, i] = w * (-2 * fb * k0 * u * hi + al * (0.5 * ci * (1 - ci) * (1 - 2 * ci)) * hi)
+        ep[i] = w * (2 * a2 * pi / hi)
+    G = G3 @ B  # Bᵀ(w ∂e), (3, nc)
+    G[2] += ep @ D  # + Dᵀ(w ∂e/∂p)
+    return w * e, G.ravel()
+
+
+@_jit
+def constraints(x, pars, B, A, closure):
+    """g(x): ``constraints._values`` (turning, mass and, with ``closure``, the closure pair).
+
+    Returns
+    -------
+    ndarray
+        g, length 4 (2 without closure).
+    """
+    w, m, C = pars[5], pars[6], pars[7]
+    nc = B.shape[1]
+    h = B @ x[:nc]
+    k = B @ x[nc : 2 * nc]
+    c = B @ x[2 * nc :]
+    q = k * h
+    g = np.empty(4 if closure else 2)
+    g[0] = w * q.sum() - TWO_PI * m
+    g[1] = w * (c @ h) / TWO_PI - C
+    if closure:
+        th = A @ q
+        g[2] = w * (h @ np.cos(th))
+        g[3] = w * (h @ np.sin(th))
+    return g
+
+
+@_jit
+def min_h(x, B):
+    """min h on the grid: ``Problem.min_h``.
+
+    Returns
+    -------
+    float
+    """
+    return (B @ x[: B.shape[1]]).min()
+
+
+@_jit
+def jacobian(x, pars, B, A, closure):
+    """∂g/∂x: ``constraints._jacobian``.
+
+    Returns
+    -------
+    ndarray
+        (n_constraints, 3nc).
+    """
+    w = pars[5]
+    nc = B.shape[1]
+    h = B @ x[:nc]
+    k = B @ x[nc : 2 * nc]
+    c = B @ x[2 * nc :]
+    J = np.zeros((4 if closure else 2, 3 * nc))
+    J[0, :nc] = (w * k) @ B
+    J[0, nc : 2 * nc] = (w * h) @ B
+    J[1, :nc] = (w * c) @ B / TWO_PI
+    J[1, 2 * nc :] = (w * h) @ B / TWO_PI
+    if closure:
+        th = A @ (k * h)
+        ct, st = np.cos(th), np.sin(th)
+        for row in range(2):
+            val, dval = (ct, -st) if row == 0 else (st, ct)
+            # ∂/∂θ of Σ w h ψ(θ), pulled back through θ = A q
+            r = (w * h * dval) @ A
+            J[2 + row, :nc] = (w * val + r * k) @ B
+            J[2 + row, nc : 2 * nc] = (r * h) @ B
+    return J
+
+
+@_jit
+def lagrangian_hess(x, lam, pars, B, D, A, Cm, Sm, g0, g1, dperm, dscale, closure):
+    """∇²E − Σ λ_j ∇²g_j: ``Problem.lagrangian_hess`` (``energy._hess_grid`` with the Gram
+    coefficients of ``constraints.gram_coeffs``, then ``constraints.add_closure_dense``).
+
+    Cm, Sm: cos kσ, sin kσ on the grid (k = 0..Nx/2) for the DFT of the Gram weights; g0, g1,
+    dperm, dscale: ``Ops.gidx`` and the signed permutation of ``Ops.times_Dc``.
+
+    Returns
+    -------
+    ndarray
+        (3nc, 3nc), symmetric.
+    """
+    fb, fm, al, k0, a2, w = pars[0], pars[1], pars[2], pars[3], pars[4], pars[5]
+    nx, nc = B.shape
+    L = Cm.shape[1]
+    h = B @ x[:nc]
+    k = B @ x[nc : 2 * nc]
+    c = B @ x[2 * nc :]
+    cp = D @ x[2 * nc :]
+    # turning λ0 -> (h, κ) block; mass λ1/2π -> (h, c) block; closure: gq/w = Aᵀ(h ψ') in (h, κ)
+    dk = np.full(nx, lam[0])
+    psi = np.zeros(nx)
+    dpsi = np.zeros(nx)
+    if closure:
+        th = A @ (k * h)
+        ct, st = np.cos(th), np.sin(th)
+        psi = lam[2] * ct + lam[3] * st
+        dpsi = -lam[2] * st + lam[3] * ct
+        dk = dk + (h * dpsi) @ A
+    dc = lam[1] / TWO_PI
+    Wt = np.empty((8, nx))
+    for i in range(nx):
+        hi, ci, pi = h[i], c[i], cp[i]
+        u = k[i] - k0 * ci
+        Wt[0, i] = 2 * fm + 2 * a2 * pi * pi / (hi * hi * hi)  # e_hh
+        Wt[1, i] = 2 * fb * u - dk[i]  # e_hκ − d_hκ
+        Wt[2, i] = -2 * fb * k0 * u + al * (0.5 * ci * (1 - ci) * (1 - 2 * ci)) - dc  # e_hc − d_hc
+        Wt[3, i] = 2 * fb * hi  # e_κκ
+        Wt[4, i] = -2 * fb * k0 * hi  # e_κc
+        Wt[5, i] = 2 * fb * k0 * k0 * hi + al * (0.5 * (1 - 6 * ci + 6 * ci * ci)) * hi  # e_cc
+        Wt[6, i] = -2 * a2 * pi / (hi * hi)  # e_hp
+        Wt[7, i] = 2 * a2 / hi  # e_pp
+    # Gram matrices S(d) = Bᵀ diag(w d) B by Toeplitz-plus-Hankel (Ops.gram), F = DFT of w d/2
+    Wh = Wt * (0.5 * w)
+    FR = Wh @ Cm
+    FI = -(Wh @ Sm)
+    V = np.empty((8, 4 * L))
+    V[:, :L] = FR
+    V[:, L : 2 * L] = FI
+    V[:, 2 * L : 3 * L] = -FR
+    V[:, 3 * L :] = -FI
+    Sf = np.empty((8, nc * nc))
+    for q in range(8):
+        Vq, Sq = V[q], Sf[q]
+        for e in range(nc * nc):
+            Sq[e] = Vq[g0[e]] + Vq[g1[e]]
+    S = Sf.reshape((8, nc, nc))
+    n = 3 * nc
+    H = np.empty((n, n))
+    for i in range(nc):
+        for j in range(nc):
+            H[i, j] = S[0, i, j]
+            H[i, nc + j] = S[1, i, j]
+            H[nc + i, j] = S[1, j, i]
+            H[nc + i, nc + j] = S[3, i, j]
+            H[nc + i, 2 * nc + j] = S[4, i, j]
+            H[2 * nc + i, nc + j] = S[4, j, i]
+            # Bᵀ diag(·) D = S Dc and Dᵀ diag(·) D = Dcᵀ S Dc (Dc a signed permutation)
+            hc = S[2, i, j] + S[6, i, dperm[j]] * dscale[j]
+            H[i, 2 * nc + j] = hc
+            H[2 * nc + j, i] = hc
+            H[2 * nc + i, 2 * nc + j] = S[5, i, j] + dscale[i] * S[7, dperm[i], dperm[j]] * dscale[j]
+    if closure:
+        # Q = dθ/d(ĥ, κ̂) = A [diag(κ) B, diag(h) B]
+        KB = np.empty((nx, 2 * nc))
+        for i in range(nx):
+            for j in range(nc):
+                KB[i, j] = k[i] * B[i, j]
+                KB[i, nc + j] = h[i] * B[i, j]
+        Q = A @ KB
+        aQ = np.empty_like(Q)
+        bQ = np.empty_like(Q)
+        for i in range(nx):
+            ai = w * h[i] * psi[i]  # −(w h ψ''), ψ'' = −ψ, subtracted: + w h ψ
+            bi = -w * dpsi[i]
+            for j in range(2 * nc):
+                aQ[i, j] = ai * Q[i, j]
+                bQ[i, j] = bi * Q[i, j]
+        T1 = Q.T @ aQ  # dθᵀ diag(w h ψ'') dθ
+        T2 = B.T @ bQ  # 2 dh·diag(w ψ')·dθ, both triangles
+        for i in range(2 * nc):
+            for j in range(2 * nc):
+                H[i, j] += T1[i, j]
+        for i in range(nc):
+            for j in range(2 * nc):
+                H[i, j] += T2[i, j]
+                H[j, i] += T2[i, j]
+    return H
+
+
+@_jit
+def project(x, J, Jp, has_J, has_Jp, max_iter, ctol, pars, B, A, closure):
+    """``newton._project``, step for step: min-norm chord steps x ← x − Jᵀ(JJᵀ)⁻¹g(x), halved
+    until ‖g‖∞ falls with h > 0, the Jacobian refreshed when progress is poor.  J, Jp are used
+    only when has_J, has_Jp.  Returns (x, g, ok, constraint evaluations, Jacobians).
+
+    Returns
+    -------
+    tuple
+        (x, g(x), ok, constraint evaluations, Jacobian evaluations).
+    """
+    ncev, njev = 1, 0
+    g = constraints(x, pars, B, A, closure)
+    norm = np.max(np.abs(g))
+    fresh = not has_J
+    built = has_Jp
+    for _ in range(max_iter):
+        if not np.isfinite(norm):
+            return x, g, False, ncev, njev
+        if norm <= ctol:
+            return x, g, True, ncev, njev
+        if not has_J:
+            J = jacobian(x, pars, B, A, closure)
+            njev += 1
+            has_J, built = True, False
+        if not built:
+            Jp = np.ascontiguousarray(np.linalg.solve(J @ J.T, J).T)  # Jᵀ(JJᵀ)⁻¹
+            built = True
+        dx = Jp @ g
+        t = 1.0
+        xt, gt, nt = x, g, norm
+        while True:
+            xt = x - t * dx
+            gt = constraints(xt, pars, B, A, closure)
+            ncev += 1
+            nt = np.max(np.abs(gt))
+            if np.isfinite(nt) and nt < norm and min_h(xt, B) > 0:
+                break
+            t *= 0.5
+            if t < 1e-4:
+                break
+        if t < 1e-4 or nt > 0.5 * norm:  # poor progress: refresh the Jacobian
+            if fresh and t < 1e-4:
+                return x, g, False, ncev, njev
+            has_J, fresh = False, True
+            if t < 1e-4:
+                continue
+        x, g, norm = xt, gt, nt
+    return x, g, norm <= ctol, ncev, njev
+
+
+@_jit
+def kkt(x, grad, J, t):
+    """``Problem.kkt`` for a given shift generator t: (λ, ‖P r‖∞, |r·t̂|), r = ∇E − Jᵀλ with the
+    least-squares λ of the normal equations (JJᵀ)λ = J∇E.  A singular JJᵀ raises (the caller
+    then takes the NumPy path, which falls back to lstsq).
+
+    Returns
+    -------
+    tuple
+        (λ, KKT residual, shift component).
+    """
+    lam = np.linalg.solve(J @ J.T, J @ grad)
+    r = grad - J.T @ lam
+    tn = np.sqrt(t @ t)
+    rs = 0.0
+    if tn > 1e-8 * max(1.0, np.sqrt(x @ x)):
+        th = t / tn
+        rs = r @ th
+        r = r - rs * th
+    return lam, np.max(np.abs(r)), abs(rs)
+
+
+@_jit
+def augment(HL, J, g, t, x, pin):
+    """The augmented system of ``newton.newton_sqp``, from ∇²L (overwritten):
+
+        scale = max(1, max|diag ∇²L|),  Ja = [J; t·(max_j ‖J_j‖/‖t‖)] (the phase pin, if ``pin``
+        and t ≠ 0),  ρ = 10·scale / max(λ_min(Ja Jaᵀ), 1e-12),  K = ∇²L + ρ JaᵀJa,
+
+    returned as (K reversed in both indices, contiguous; its diagonal; scale; Ja; ga = [g; 0];
+    R = [∇E-slot left empty, Jaᵀ] reversed, as rows: R[1:] = Ja[:, ::-1] (R[0] is for ∇E)).
+
+    Returns
+    -------
+    tuple
+        (K reversed, its diagonal, scale, Ja, ga, R).
+    """
+    n = HL.shape[0]
+    scale = 1.0
+    for i in range(n):
+        scale = max(scale, abs(HL[i, i]))
+    m = J.shape[0]
+    tn = np.sqrt(t @ t)
+    pinned = pin and tn > 1e-8 * max(1.0, np.sqrt(x @ x))
+    ma = m + 1 if pinned else m
+    Ja = np.empty((ma, n))
+    ga = np.zeros(ma)
+    Ja[:m] = J
+    ga[:m] = g
+    if pinned:
+        rn = 0.0
+        for j in range(m):
+            rn = max(rn, np.sqrt(J[j] @ J[j]))
+        Ja[m] = t * (rn / tn)
+    JJ = Ja @ Ja.T
+    rho = 10.0 * scale / max(np.linalg.eigvalsh(JJ)[0], 1e-12)
+    HL += Ja.T @ (rho * Ja)
+    Kr = np.empty((n, n))
+    for i in range(n):
+        for j in range(n):
+            Kr[i, j] = HL[n - 1 - i, n - 1 - j]
+    diag = np.empty(n)
+    for i in range(n):
+        diag[i] = Kr[i, i]
+    R = np.empty((ma + 1, n))
+    for j in range(ma):
+        for i in range(n):
+            R[1 + j, i] = Ja[j, n - 1 - i]
+    return Kr, diag, scale, Ja, ga, R
+
+
+@_jit
+def step_bounds(x, p, B, h_keep, dc_max):
+    """(min h, t_max) of ``newton.newton_sqp``: the fraction to the boundary h + t·dh ≥ h_keep·h
+    on the grid and the cap |Δc| ≤ dc_max, for the step p from x.
+
+    Returns
+    -------
+    tuple
+        (min h, t_max).
+    """
+    nc = B.shape[1]
+    h = B @ x[:nc]
+    dh = B @ p[:nc]
+    tmax = 1.0
+    for i in range(h.size):
+        if dh[i] < 0:
+            tmax = min(tmax, (1 - h_keep) * h[i] / -dh[i])
+    dcmax = np.max(np.abs(B @ p[2 * nc :]))
+    if dcmax > dc_max:
+        tmax = min(tmax, dc_max / dcmax)
+    return h.min(), tmax

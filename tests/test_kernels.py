@@ -1,0 +1,120 @@
+"""The compiled kernels (core/kernels.py) against the NumPy functions they replace.
+
+Both paths compute the same sums in another order (and the Gram matrices by a DFT product
+instead of the FFT), so they agree to round-off: an entry that is a sum of Nx = 128 terms
+differs by ≲ Nx·ulp·Σ|terms| ≈ 1.5e-14 of the largest entry, and RTOL = 1e-12 leaves a
+factor ~100 while a wrong or missing term is off by O(1).  The NumPy path itself is checked
+against finite differences (tests/test_derivatives.py) — and, through ``Problem``, so is the
+kernel path there.
+"""
+
+import numpy as np
+import pytest
+
+import loopsweep.core.newton as nw
+from loopsweep.core import kernels
+from loopsweep.core.params import Params
+from loopsweep.core.problem import Problem
+from loopsweep.core.seeds import seed
+from loopsweep.core.stability import shift_generator
+
+pytestmark = pytest.mark.skipif(not kernels.AVAILABLE, reason="numba is not installed")
+
+RTOL = 1e-12
+
+CASES = [
+    Params(alpha=1024.0, C=0.43, convention="table", nmode=32, nx=128),  # the Table point
+    Params(alpha=64, C=0.43, nmode=4, nx=16),
+    Params(alpha=1024, C=0.3, eps=0.05, kappa0=-3, nmode=8, nx=40, convention="table"),  # aliased (nx < 4N)
+    Params(alpha=5, C=0.6, eps=0.15, kappa0=2, beta=3, nmode=16, nx=64, closure=False),
+    Params(alpha=256, C=0.55, nmode=12, nx=33, m=2),  # odd nx
+]
+IDS = [f"N{p.nmode}-nx{p.nx}-{p.convention}-closure{p.closure}" for p in CASES]
+
+
+def rel(a, b):
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    return float(np.max(np.abs(a - b)) / max(float(np.max(np.abs(b))), 1e-300))
+
+
+def pair(p, monkeypatch):
+    """(kernel Problem, NumPy Problem) for p."""
+    monkeypatch.setattr(kernels, "ENABLED", True)
+    pk = Problem(p)
+    monkeypatch.setattr(kernels, "ENABLED", False)
+    pn = Problem(p)
+    monkeypatch.setattr(kernels, "ENABLED", True)
+    assert pk._kern is not None and pn._kern is None
+    return pk, pn
+
+
+def state(p, rng):
+    """A seed with a random perturbation (h > 0 kept)."""
+    x = seed("acorn", p)
+    return x + 0.01 * rng.standard_normal(x.size)
+
+
+@pytest.mark.parametrize("p", CASES, ids=IDS)
+def test_evaluations_agree(p, monkeypatch):
+    pk, pn = pair(p, monkeypatch)
+    rng = np.random.default_rng(p.nmode)
+    x = state(p, rng)
+    lam = rng.standard_normal(p.n_constraints)
+    Ek, gk = pk.energy_grad(x)
+    En, gn = pn.energy_grad(x)
+    assert Ek == pytest.approx(En, rel=RTOL) and rel(gk, gn) < RTOL
+    assert rel(pk.constraints(x), pn.constraints(x)) < RTOL
+    assert rel(pk.jacobian(x), pn.jacobian(x)) < RTOL
+    assert rel(pk.lagrangian_hess(x, lam), pn.lagrangian_hess(x, lam)) < RTOL
+    assert pk.min_h(x) == pytest.approx(pn.min_h(x), rel=RTOL)
+    J = pn.jacobian(x)
+    t = shift_generator(x, pn)
+    lk, kk, sk = pk.kkt(x, gn, J, t)
+    ln, kn, sn = pn.kkt(x, gn, J, t)
+    # the KKT residual is a difference of O(‖∇E‖) terms: compare on that scale
+    scale = float(np.max(np.abs(gn)))
+    assert rel(lk, ln) < RTOL and abs(kk - kn) < RTOL * scale and abs(sk - sn) < RTOL * scale
+    # the augmented system and the step bounds
+    HL = pn.lagrangian_hess(x, lam)
+    g = pn.constraints(x)
+    for pin in (True, False):
+        a = pk.augment(HL.copy(), J, g, t, x, pin)
+        b = nw._augment(HL.copy(), J, g, t, x, pin)
+        assert a is not None
+        for u, v in zip(a[:5], b[:5], strict=True):
+            assert np.shape(u) == np.shape(v) and rel(u, v) < RTOL
+        assert rel(a[5][1:], b[5][1:]) < RTOL  # the rows of Jaᵀ (row 0 is the caller's)
+    step = 0.05 * rng.standard_normal(x.size)
+    hk, tk = pk.step_bounds(x, step, nw.H_KEEP, nw.DC_MAX)
+    hn, tn = nw._step_bounds(pn, x, step)
+    assert hk == pytest.approx(hn, rel=RTOL) and tk == pytest.approx(tn, rel=RTOL)
+
+
+@pytest.mark.parametrize("p", CASES, ids=IDS)
+def test_chord_projection_takes_the_same_steps(p, monkeypatch):
+    pk, pn = pair(p, monkeypatch)
+    rng = np.random.default_rng(10 + p.nmode)
+    x = state(p, rng)
+    J = pn.jacobian(x)
+    for J0, Jp in ((None, None), (J, None), (J, nw._pinv_t(J))):
+        pk.ncev = pn.ncev = 0
+        xk, gk, okk = nw._project(pk, x, J0, Jp=Jp)
+        xn, gn, okn = nw._project(pn, x, J0, Jp=Jp)
+        assert okk and okn
+        assert pk.ncev == pn.ncev  # the same chord steps and halvings
+        # both end at ‖g‖∞ ≤ CTOL; the states agree to the round-off of the steps taken
+        assert rel(xk, xn) < 1e-10 and np.max(np.abs(gk)) <= nw.CTOL
+
+
+@pytest.mark.parametrize("name", ["acorn", "peanut"])
+def test_a_solve_is_the_same_with_and_without_kernels(name, monkeypatch):
+    p = CASES[0]
+    monkeypatch.setattr(kernels, "ENABLED", True)
+    a = nw.newton_sqp(Problem(p), seed(name, p))
+    monkeypatch.setattr(kernels, "ENABLED", False)
+    b = nw.newton_sqp(Problem(p), seed(name, p))
+    assert a.status == b.status == "converged" and a.nit == b.nit
+    # a strict minimum (smallest reduced eigenvalue O(1) here) converged to KKT ≤ 1e-8: E to
+    # ~r² and the state to ~r/λ_min, far inside these bounds
+    assert a.energies["E"] == pytest.approx(b.energies["E"], rel=1e-12)
+    assert rel(a.x, b.x) < 1e-7
