@@ -10,8 +10,10 @@ N with the smallest distance modulo shift and reversal (``core.distance``); a ma
     python benchmarks/census_diff.py A.parquet B.parquet [--etol 1e-9] [--dtol 1e-5]
 
 Prints: branches in each, matched, bit-identical, matched as another copy (shifted or
-reversed), unmatched in either (with point, N, E), max |ΔE| relative and max distance
-over matches, and ground-state changes.  Exit status 1 when any branch is unmatched, 2 when
+reversed), unmatched in either (with point, N, E, min_eig; for a branch of A, its nearest
+branch of B with the same N and the bound √n·KKT/min_eig on how far two converged solves of
+one minimum can lie apart along its softest mode), max |ΔE| relative and max distance over
+matches, and ground-state changes.  Exit status 1 when any branch is unmatched, 2 when
 the two files are not the same grid.
 
 Default tolerances: two converged solves of the same minimum differ in the state by about
@@ -44,7 +46,8 @@ def _branches(path: str):
         x = np.concatenate([r.coef_h, r.coef_k, r.coef_c]).astype(float)
         N = -1 if pd.isna(r.N) else int(r.N)
         key = (int(r.i), int(r.j))
-        out.setdefault(key, []).append({"N": N, "E": float(r.E), "x": x, "nc": len(r.coef_h)})
+        row = {"N": N, "E": float(r.E), "x": x, "nc": len(r.coef_h), "min_eig": float(r.min_eig), "kkt": float(r.kkt)}
+        out.setdefault(key, []).append(row)
         where[key] = (float(r.x_value), float(r.y_value))
     return out, where
 
@@ -92,14 +95,14 @@ def main() -> int:
                 if best is None or m.distance < best[1].distance:
                     best = (ib, m, xa, xb)
             if best is None:
-                unmatched_a.append((key, ra))
+                unmatched_a.append((key, ra, None))
                 continue
             ib, m, xa, xb = best
             rb = cand[ib]
             de = abs(ra["E"] - rb["E"]) / max(1.0, abs(ra["E"]))
             dd = m.distance / max(1.0, float(np.linalg.norm(ra["x"])))
             if not (de <= a.etol and dd <= a.dtol):  # (NaN is no match)
-                unmatched_a.append((key, ra))
+                unmatched_a.append((key, ra, (de, dd, rb)))
                 continue
             used_b.add((key, ib))
             matched += 1
@@ -109,7 +112,7 @@ def main() -> int:
             elif float(np.linalg.norm(xa - xb)) > 10 * m.distance + 1e-12:
                 copies += 1  # nearer as a shifted or reversed image than as stored
     unmatched_b = [
-        (key, rb) for key, rows in sorted(B.items()) for ib, rb in enumerate(rows) if (key, ib) not in used_b
+        (key, rb, None) for key, rows in sorted(B.items()) for ib, rb in enumerate(rows) if (key, ib) not in used_b
     ]
 
     def ground(T):
@@ -122,8 +125,16 @@ def main() -> int:
     print(f"max over matches   |ΔE|/max(1,|E|) {max_de:.2e}, distance/max(1,‖x‖) {max_d:.2e}")
     for label, lst in (("only in A", unmatched_a), ("only in B", unmatched_b)):
         print(f"{label:<18} {len(lst)}")
-        for (i, j), r in lst:
-            print(f"    point ({i}, {j})  N = {r['N']}  E = {r['E']:.10g}")
+        for (i, j), r, near in lst:
+            print(f"    point ({i}, {j})  N = {r['N']}  E = {r['E']:.10g}  min_eig {r['min_eig']:.2g}")
+            if near is not None:  # the nearest branch of the same N in B, outside the tolerances
+                de, dd, rb = near
+                # a converged state is fixed only to ~‖r‖₂/min_eig ≤ √n·KKT/min_eig along its softest mode
+                soft = np.sqrt(r["x"].size) * max(r["kkt"], rb["kkt"]) / max(min(r["min_eig"], rb["min_eig"]), 1e-300)
+                print(
+                    f"        nearest in B: |ΔE|/max(1,|E|) {de:.1e}, distance/max(1,‖x‖) {dd:.1e} "
+                    f"(√n·KKT/min_eig = {soft / max(1.0, float(np.linalg.norm(r['x']))):.1e})"
+                )
     print(f"ground-state N changed at {len(gchange)} point(s)" + (f": {gchange}" if gchange else ""))
     return 1 if unmatched_a or unmatched_b else 0
 
