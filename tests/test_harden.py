@@ -235,6 +235,14 @@ def started():
                 os.kill(q, signal.SIGKILL)
 
 
+def _default_sigint():
+    """In the child: SIGINT back to its default disposition.  A shell starts a background job
+    (`cmd &` without job control, e.g. `nohup bash -c '.ci/run' &`) with SIGINT ignored, every
+    descendant inherits that, and Python then installs no KeyboardInterrupt handler — so the run
+    would ignore the test's SIGINT (as a background job should ignore Ctrl-C) and finish with 0."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _start_grid(tmp_path, started, jobs=2):
     (tmp_path / "t.toml").write_text(TINY)
     p = subprocess.Popen(
@@ -244,6 +252,7 @@ def _start_grid(tmp_path, started, jobs=2):
         stderr=subprocess.PIPE,
         text=True,
         start_new_session=True,
+        preexec_fn=_default_sigint,
     )
     started.append(p)
     return p
