@@ -32,8 +32,12 @@ TWO_PI = 2.0 * np.pi
 
 
 def _jit(f):
-    """numba.njit(cache=True) when numba is there, else the plain function (never called then)."""
-    return numba.njit(cache=True, nogil=True)(f) if AVAILABLE else f
+    """numba.njit when numba is there, else the plain function (never called then).
+
+    error_model="numpy": a division by zero gives inf/nan as in NumPy (numba's default raises
+    ZeroDivisionError), so a state with h = 0 somewhere evaluates to non-finite values and gets
+    the same status on both paths."""
+    return numba.njit(cache=True, nogil=True, error_model="numpy")(f) if AVAILABLE else f
 
 
 @_jit
@@ -328,9 +332,8 @@ def augment(HL, J, g, t, x, pin):
         (K reversed, its diagonal, scale, Ja, ga, R).
     """
     n = HL.shape[0]
-    scale = 1.0
-    for i in range(n):
-        scale = max(scale, abs(HL[i, i]))
+    dmax = np.max(np.abs(np.diag(HL)))  # NaN if the diagonal holds one, as np.max
+    scale = dmax if dmax > 1.0 else 1.0  # max(1.0, dmax) in Python: 1.0 when dmax is NaN
     m = J.shape[0]
     tn = np.sqrt(t @ t)
     pinned = pin and tn > 1e-8 * max(1.0, np.sqrt(x @ x))

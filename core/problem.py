@@ -72,7 +72,7 @@ class Problem:
         self.nfev += 1
         if self._kern is not None:
             kp = self._kern
-            return _k.energy_grad(np.ascontiguousarray(x, dtype=float), kp.pars, kp.B, kp.D)
+            return _k.energy_grad(_f64(x), kp.pars, kp.B, kp.D)
         return _en.energy_grad(x, self.p)
 
     # -- constraints ---------------------------------------------------------------
@@ -92,7 +92,7 @@ class Problem:
         self.ncev += 1
         if self._kern is not None:
             kp = self._kern
-            return _k.constraints(np.ascontiguousarray(x, dtype=float), kp.pars, kp.B, kp.A, self.p.closure)
+            return _k.constraints(_f64(x), kp.pars, kp.B, kp.A, self.p.closure)
         return _cons._values(on_grid(x, self.o), self.p, self.o)
 
     def jacobian(self, x: np.ndarray) -> np.ndarray:
@@ -111,7 +111,7 @@ class Problem:
         self.njev += 1
         if self._kern is not None:
             kp = self._kern
-            return _k.jacobian(np.ascontiguousarray(x, dtype=float), kp.pars, kp.B, kp.A, self.p.closure)
+            return _k.jacobian(_f64(x), kp.pars, kp.B, kp.A, self.p.closure)
         g = on_grid(x, self.o)
         # θ only: the Jacobian needs no dθ/dx (Qh, Qk are built by the Hessian, _geom)
         cl = _cons._closure_geom(g, self.o, False) if self.p.closure else None
@@ -144,8 +144,8 @@ class Problem:
             return None
         kp = self._kern
         has_J, has_Jp = J is not None, J is not None and Jp is not None
-        Jz = np.ascontiguousarray(J, dtype=float) if J is not None else np.zeros((self.m, self.n))
-        Jpz = np.ascontiguousarray(Jp, dtype=float) if has_Jp else np.zeros((self.n, self.m))
+        Jz = _f64(J) if J is not None else np.zeros((self.m, self.n))
+        Jpz = _f64(Jp) if has_Jp else np.zeros((self.n, self.m))
         x, g, ok, ncev, njev = _k.project(
             x, Jz, Jpz, has_J, has_Jp, int(max_iter), float(ctol), kp.pars, kp.B, kp.A, self.p.closure
         )
@@ -208,8 +208,8 @@ class Problem:
         if self._kern is not None:
             kp = self._kern
             return _k.lagrangian_hess(
-                np.ascontiguousarray(x, dtype=float),
-                lam,
+                _f64(x),
+                _f64(lam),
                 kp.pars,
                 kp.B,
                 kp.D,
@@ -254,10 +254,7 @@ class Problem:
         """
         if self._kern is None:
             return None
-        c = np.ascontiguousarray
-        return _k.augment(
-            c(HL, dtype=float), c(J, dtype=float), c(g, dtype=float), c(t, dtype=float), c(x, dtype=float), bool(pin)
-        )
+        return _k.augment(_f64(HL), _f64(J), _f64(g), _f64(t), _f64(x), bool(pin))
 
     def step_bounds(self, x: np.ndarray, p: np.ndarray, h_keep: float, dc_max: float) -> tuple[float, float] | None:
         """``newton._step_bounds`` in one compiled call (``core.kernels.step_bounds``), or None.
@@ -276,9 +273,7 @@ class Problem:
         """
         if self._kern is None:
             return None
-        hmin, tmax = _k.step_bounds(
-            np.ascontiguousarray(x, dtype=float), np.ascontiguousarray(p, dtype=float), self._kern.B, h_keep, dc_max
-        )
+        hmin, tmax = _k.step_bounds(_f64(x), _f64(p), self._kern.B, h_keep, dc_max)
         return float(hmin), float(tmax)
 
     def multipliers(self, grad: np.ndarray, J: np.ndarray) -> np.ndarray:
@@ -334,9 +329,8 @@ class Problem:
         if t is None:
             t = np.concatenate([self.o.Dc @ blk for blk in x.reshape(3, self.o.nc)])
         if self._kern is not None:
-            c = np.ascontiguousarray
             try:
-                lam, k, ks = _k.kkt(c(x, dtype=float), c(grad, dtype=float), c(J, dtype=float), c(t, dtype=float))
+                lam, k, ks = _k.kkt(_f64(x), _f64(grad), _f64(J), _f64(t))
                 return lam, float(k), float(ks)
             except np.linalg.LinAlgError:  # JJᵀ singular: the least-squares λ below
                 pass
@@ -364,7 +358,7 @@ class Problem:
         float
         """
         if self._kern is not None:
-            return float(_k.min_h(np.ascontiguousarray(x, dtype=float), self._kern.B))
+            return float(_k.min_h(_f64(x), self._kern.B))
         return float(np.min(self.o.B @ x[: self.o.nc]))
 
     def counts(self) -> dict[str, int]:
@@ -376,6 +370,13 @@ class Problem:
             nfev, ncev, njev, nhev.
         """
         return {"nfev": self.nfev, "ncev": self.ncev, "njev": self.njev, "nhev": self.nhev}
+
+
+def _f64(a) -> np.ndarray:
+    """a as a writable, C-contiguous float64 array: the one array type the kernels are compiled
+    for (a read-only or strided argument would compile another specialisation mid-run, ~5 s)."""
+    a = np.ascontiguousarray(a, dtype=float)
+    return a if a.flags.writeable else a.copy()
 
 
 class _KernelOperands(NamedTuple):

@@ -25,7 +25,7 @@ RTOL = 1e-12
 CASES = [
     Params(alpha=1024.0, C=0.43, convention="table", nmode=32, nx=128),  # the Table point
     Params(alpha=64, C=0.43, nmode=4, nx=16),
-    Params(alpha=1024, C=0.3, eps=0.05, kappa0=-3, nmode=8, nx=40, convention="table"),  # aliased (nx < 4N)
+    Params(alpha=1024, C=0.3, eps=0.05, kappa0=-3, nmode=8, nx=24, convention="table"),  # aliased (nx < 4N)
     Params(alpha=5, C=0.6, eps=0.15, kappa0=2, beta=3, nmode=16, nx=64, closure=False),
     Params(alpha=256, C=0.55, nmode=12, nx=33, m=2),  # odd nx
 ]
@@ -94,16 +94,23 @@ def test_evaluations_agree(p, monkeypatch):
 def test_chord_projection_takes_the_same_steps(p, monkeypatch):
     pk, pn = pair(p, monkeypatch)
     rng = np.random.default_rng(10 + p.nmode)
-    x = state(p, rng)
-    J = pn.jacobian(x)
-    for J0, Jp in ((None, None), (J, None), (J, nw._pinv_t(J))):
-        pk.ncev = pn.ncev = 0
-        xk, gk, okk = nw._project(pk, x, J0, Jp=Jp)
-        xn, gn, okn = nw._project(pn, x, J0, Jp=Jp)
-        assert okk and okn
-        assert pk.ncev == pn.ncev  # the same chord steps and halvings
-        # both end at ‖g‖∞ ≤ CTOL; the states agree to the round-off of the steps taken
-        assert rel(xk, xn) < 1e-10 and np.max(np.abs(gk)) <= nw.CTOL
+    x0 = seed("acorn", p)
+    J0 = pn.jacobian(x0)  # stale for the perturbed starts: the chord stalls and J is refreshed
+    refreshed = failed = 0
+    for amp in (0.01, 0.3, 1.0):
+        x = x0 + amp * rng.standard_normal(x0.size)
+        for J, Jp in ((None, None), (J0, None), (J0, nw._pinv_t(J0))):
+            for max_iter in (3, 30):
+                pk.ncev = pn.ncev = pk.njev = pn.njev = 0
+                xk, gk, okk = nw._project(pk, x, J, max_iter, Jp=Jp)
+                xn, gn, okn = nw._project(pn, x, J, max_iter, Jp=Jp)
+                # the same chord steps, halvings, Jacobian refreshes and verdict
+                assert (okk, pk.ncev, pk.njev) == (okn, pn.ncev, pn.njev)
+                # the states agree to the round-off of the steps taken (a state of norm ~1-10)
+                assert rel(xk, xn) < 1e-8
+                refreshed += pn.njev > (J is None)
+                failed += not okn
+    assert refreshed > 0  # the refresh path ran (the test can tell a kernel that never refreshes)
 
 
 @pytest.mark.parametrize("name", ["acorn", "peanut"])
@@ -118,3 +125,25 @@ def test_a_solve_is_the_same_with_and_without_kernels(name, monkeypatch):
     # ~r² and the state to ~r/λ_min, far inside these bounds
     assert a.energies["E"] == pytest.approx(b.energies["E"], rel=1e-12)
     assert rel(a.x, b.x) < 1e-7
+
+
+def test_a_zero_of_h_gives_the_same_non_finite_values(monkeypatch):
+    """h = 1 + cos σ vanishes at the grid point σ = π: the energy's p²/h and the Hessian's 1/h³
+    are inf or nan there on both paths (the compiled one raised ZeroDivisionError before
+    error_model="numpy")."""
+    p = Params(alpha=4.0, C=0.4, nmode=8, nx=32)
+    pk, pn = pair(p, monkeypatch)
+    nc = 2 * p.nmode + 1
+    x = np.zeros(3 * nc)
+    x[0], x[1] = 1.0, 1.0  # h = 1 + cos σ
+    x[nc] = 1.0  # κ = 1
+    x[2 * nc], x[2 * nc + 2] = p.C, 0.1  # c with a gradient, so p²/h is 0/0 or x/0
+    lam = np.ones(p.n_constraints)
+    with np.errstate(divide="ignore", invalid="ignore"):  # the NumPy path warns, as it should
+        (Ek, gk), (En, gn) = pk.energy_grad(x), pn.energy_grad(x)
+        Hk, Hn = pk.lagrangian_hess(x, lam), pn.lagrangian_hess(x, lam)
+    # non-finite on both paths (which entries are inf and which nan differs: the FFT and the
+    # DFT product mix the inf into other entries differently — any non-finite value ends a solve)
+    assert not np.isfinite(En) and not np.isfinite(Ek)
+    assert not np.all(np.isfinite(gn)) and not np.all(np.isfinite(gk))
+    assert not np.all(np.isfinite(Hn)) and not np.all(np.isfinite(Hk))
