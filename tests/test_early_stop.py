@@ -1,12 +1,14 @@
 """Early duplicate detection (issue 14): a warm start stops once it is in a known branch's basin,
 and the census does not change."""
 
+import importlib
+
 import numpy as np
 import pandas as pd
 import pytest
 
-from loopsweep.core.distance import NEAR_RTOL, NearKnown, reverse, shift
-from loopsweep.core.newton import newton_sqp
+from loopsweep.core.distance import NEAR_RTOL, NearKnown, distance, reverse, shift
+from loopsweep.core.newton import EnergyBelow, newton_sqp
 from loopsweep.core.params import Params
 from loopsweep.core.problem import Problem
 from loopsweep.core.result import Status
@@ -134,31 +136,36 @@ def test_a_journaled_duplicate_of_a_branch_not_held_is_solved_in_full():
     assert np.isfinite(added.row["E_error"])
 
 
-def test_escape_second_side_stopped_below_the_first_gives_the_same_result(monkeypatch):
-    """At α = 64, C = 0.43 the polygon seed converges to a saddle; of the two pushed sides the
-    second runs ~70 steps into a deeper basin, which the first side's minimum already rules out."""
-    import importlib
+def _with_and_without(monkeypatch, name, stop, p):
+    """The polygon seed solved at p twice: with core.solve's early-stop class ``name`` (a subclass
+    of ``stop``) counting when it fires, then never firing — the solve before that stop existed.
 
-    from loopsweep.core.newton import EnergyBelow
-
+    Returns (with, without, list of fired flags)."""
     S = importlib.import_module("loopsweep.core.solve")
-    p = Params(alpha=64.0, C=0.43, convention="table", nmode=32, nx=128)
     fired = []
 
-    class Counting(EnergyBelow):
-        def __call__(self, x, E, pure):
-            why = super().__call__(x, E, pure)
+    class Counting(stop):
+        def __call__(self, *args):
+            why = super().__call__(*args)
             fired.append(why is not None)
             return why
 
-    class Never(EnergyBelow):  # the full second side, as before the early stop
-        def __call__(self, x, E, pure):
+    class Never(stop):
+        def __call__(self, *args):
             return None
 
-    monkeypatch.setattr(S, "EnergyBelow", Counting)
+    monkeypatch.setattr(S, name, Counting)
     a = S.solve(p, "polygon", estimate_error=False)
-    monkeypatch.setattr(S, "EnergyBelow", Never)
+    monkeypatch.setattr(S, name, Never)
     b = S.solve(p, "polygon", estimate_error=False)
+    return a, b, fired
+
+
+def test_escape_second_side_stopped_below_the_first_gives_the_same_result(monkeypatch):
+    """At α = 64, C = 0.43 the polygon seed converges to a saddle; of the two pushed sides the
+    second runs ~70 steps into a deeper basin, which the first side's minimum already rules out."""
+    p = Params(alpha=64.0, C=0.43, convention="table", nmode=32, nx=128)
+    a, b, fired = _with_and_without(monkeypatch, "EnergyBelow", EnergyBelow, p)
     assert a.escapes == b.escapes == 1 and any(fired)  # the stop fired (the test can fail)
     assert a.result.nhev < b.result.nhev  # and saved work
     # the chosen side is the same, bit for bit
@@ -169,29 +176,8 @@ def test_escape_second_side_stopped_at_the_first_sides_minimum(monkeypatch):
     """At α = 8, C = 0.2387 the polygon seed's saddle has two escape sides that end on the same
     minimum modulo O(2); the second is stopped once it is within NEAR_RTOL of the first's, and
     the result is that minimum — as when the second side runs to convergence."""
-    import importlib
-
-    from loopsweep.core.distance import NearKnown as Near
-    from loopsweep.core.distance import distance
-
-    S = importlib.import_module("loopsweep.core.solve")
     p = Params(alpha=8.0, C=0.238732, convention="table", nmode=32, nx=128)
-    fired = []
-
-    class Counting(Near):
-        def __call__(self, x, E=float("nan"), pure=True):
-            why = super().__call__(x, E, pure)
-            fired.append(why is not None)
-            return why
-
-    class Never(Near):  # the full second side, as before this stop
-        def __call__(self, x, E=float("nan"), pure=True):
-            return None
-
-    monkeypatch.setattr(S, "NearKnown", Counting)
-    a = S.solve(p, "polygon", estimate_error=False)
-    monkeypatch.setattr(S, "NearKnown", Never)
-    b = S.solve(p, "polygon", estimate_error=False)
+    a, b, fired = _with_and_without(monkeypatch, "NearKnown", NearKnown, p)
     assert a.escapes == b.escapes == 1 and any(fired)  # the stop fired (the test can fail)
     assert a.result.nhev < b.result.nhev  # and saved work
     assert a.stable and b.stable and a.info["N"] == b.info["N"]
