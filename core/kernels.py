@@ -9,10 +9,10 @@ run in another order, and the Gram matrices of the energy come from a real DFT w
 product (F = (w d/2)·[cos kσ, −sin kσ], 8×128·128×65) where ``Ops.gram`` calls the FFT, so the
 two paths agree to round-off, not bit for bit (tests/test_kernels.py).
 
-``Problem`` uses them when numba imports (``AVAILABLE``) and ``ENABLED`` is true; otherwise the
-NumPy functions run.  The first call of each kernel compiles it (~17 s for all of them, once per
-machine and source change: ``cache=True`` keeps the machine code next to this file, in
-``__pycache__``; a process then loads them in ~0.7 s).
+``Problem`` uses them when numba imports and ``NUMBA_DISABLE_JIT`` is not set (``AVAILABLE``)
+and ``ENABLED`` is true; otherwise the NumPy functions run.  The first call of each kernel
+compiles it (~17 s for all of them, once per machine and source change: ``cache=True`` keeps
+the machine code next to this file, in ``__pycache__``; a process then loads them in ~0.7 s).
 """
 
 from __future__ import annotations
@@ -22,7 +22,9 @@ import numpy as np
 try:
     import numba
 
-    AVAILABLE = True
+    # NUMBA_DISABLE_JIT=1 would run these loops as plain Python (~100x slower than NumPy): it
+    # selects the NumPy path instead (no compilation, ~0.7 s less start-up per process)
+    AVAILABLE = not numba.config.DISABLE_JIT
 except ImportError:
     AVAILABLE = False
 

@@ -8,6 +8,10 @@ against finite differences (tests/test_derivatives.py) — and, through ``Proble
 kernel path there.
 """
 
+import os
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -147,3 +151,18 @@ def test_a_zero_of_h_gives_the_same_non_finite_values(monkeypatch):
     assert not np.isfinite(En) and not np.isfinite(Ek)
     assert not np.all(np.isfinite(gn)) and not np.all(np.isfinite(gk))
     assert not np.all(np.isfinite(Hn)) and not np.all(np.isfinite(Hk))
+
+
+def test_numba_disable_jit_selects_the_numpy_path():
+    """NUMBA_DISABLE_JIT=1 would run the kernels' loops as plain Python: the NumPy path runs instead."""
+    code = (
+        "from loopsweep.core import kernels\n"
+        "from loopsweep.core.params import Params\n"
+        "from loopsweep.core.problem import Problem\n"
+        "from loopsweep.core.solve import solve\n"
+        "p = Params(alpha=4.0, C=0.4, nmode=8, nx=32)\n"
+        "print(kernels.AVAILABLE, Problem(p)._kern is None, solve(p, 'acorn').status)\n"
+    )
+    env = {**os.environ, "NUMBA_DISABLE_JIT": "1"}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["False", "True", "converged"]
