@@ -24,7 +24,7 @@ try:
 
     # NUMBA_DISABLE_JIT=1 would run these loops as plain Python (~100x slower than NumPy): it
     # selects the NumPy path instead (no compilation, ~0.7 s less start-up per process)
-    AVAILABLE = not numba.config.DISABLE_JIT
+    AVAILABLE = not getattr(numba.config, "DISABLE_JIT", 0)
 except ImportError:
     AVAILABLE = False
 
