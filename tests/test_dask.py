@@ -148,3 +148,27 @@ def test_the_scheduler_address_option_wins_over_the_environment(monkeypatch):
     monkeypatch.delenv("DASK_SCHEDULER_ADDRESS")
     ex = make_executor("dask", 3)
     assert isinstance(ex, DaskExecutor) and ex.scheduler is None and ex.jobs == 3
+
+
+def test_boundaries_on_a_local_cluster_give_the_loky_rows(loky_run, tmp_path, monkeypatch):
+    """`loopsweep boundaries --backend dask`: the same rows as loky (the segment tasks are the
+    same pure functions of the census, wherever they run)."""
+    monkeypatch.delenv("DASK_SCHEDULER_ADDRESS", raising=False)
+    batches = []
+    real_map = DaskExecutor.map
+
+    def counted(self, *args, **kwargs):  # the dask run must go through the dask executor
+        for out in real_map(self, *args, **kwargs):
+            batches.append(len(out))
+            yield out
+
+    monkeypatch.setattr(DaskExecutor, "map", counted)
+    rows = {}
+    for backend in ("loky", "dask"):
+        out = tmp_path / f"{backend}.boundaries.parquet"
+        code, _, se = run(["boundaries", str(loky_run), "-q", "--jobs", "2", "--backend", backend, "-o", str(out)])
+        assert code == 0, se
+        rows[backend] = pd.read_parquet(out).drop(columns=["wall_s"])
+    assert sum(batches) == len(rows["dask"])  # every segment task ran on the cluster
+    assert (rows["loky"]["kind"] == "crossing").sum() == 2  # the plane has boundaries to locate
+    pd.testing.assert_frame_equal(rows["dask"], rows["loky"])
