@@ -48,7 +48,7 @@ def best_of(f, repeat: int, number: int = 1) -> float:
 
 
 def floor_parts(prob: Problem, x: np.ndarray, repeat: int) -> dict[str, float]:
-    """Seconds per call of the unavoidable dense algebra, on arrays shaped as at x."""
+    """Seconds per call of the unavoidable dense algebra, on arrays shaped as prob's and x."""
     o = prob.o
     rng = np.random.default_rng(0)
     nx, nc, n = o.nx, o.nc, prob.n
@@ -88,13 +88,13 @@ def main():
     a = ap.parse_args()
     p = Params(alpha=1024.0, C=0.43, convention="table", nmode=32, nx=128)
     print(f"# Table point, N_mode {p.nmode}, Nx {p.nx}, one BLAS thread; best of {a.repeat}")
+    f = floor_parts(Problem(p), seed("acorn", p), a.repeat)  # depends on the shapes only: timed once
     for name in ("acorn", "peanut"):
         x0 = seed(name, p)
         prob = Problem(p)
         r = newton_sqp(prob, x0)
         counts = prob.counts()
         t_solve = best_of(lambda: newton_sqp(Problem(p), x0), a.repeat)  # noqa: B023
-        f = floor_parts(prob, r.x, a.repeat)
         t_floor = (
             counts["nhev"] * f["hessian"]
             + counts["nfev"] * f["energy"]

@@ -100,7 +100,7 @@ def test_chord_projection_takes_the_same_steps(p, monkeypatch):
     rng = np.random.default_rng(10 + p.nmode)
     x0 = seed("acorn", p)
     J0 = pn.jacobian(x0)  # stale for the perturbed starts: the chord stalls and J is refreshed
-    refreshed = failed = 0
+    refreshed = 0
     for amp in (0.01, 0.3, 1.0):
         x = x0 + amp * rng.standard_normal(x0.size)
         for J, Jp in ((None, None), (J0, None), (J0, nw._pinv_t(J0))):
@@ -113,7 +113,6 @@ def test_chord_projection_takes_the_same_steps(p, monkeypatch):
                 # the states agree to the round-off of the steps taken (a state of norm ~1-10)
                 assert rel(xk, xn) < 1e-8
                 refreshed += pn.njev > (J is None)
-                failed += not okn
     assert refreshed > 0  # the refresh path ran (the test can tell a kernel that never refreshes)
 
 
