@@ -387,3 +387,163 @@ def step_bounds(x, p, B, h_keep, dc_max):
     if dcmax > dc_max:
         tmax = min(tmax, dc_max / dcmax)
     return h.min(), tmax
+
+
+# -- the whole Newton iteration ------------------------------------------------------------
+# LAPACK's dpotrf and dpotrs, the same routines scipy.linalg.lapack calls, bound by name: the
+# address SciPy exports for each is registered with LLVM as a symbol at import, and the compiled
+# code calls the symbol, so it is resolved again whenever the cached machine code is loaded (a
+# ctypes pointer would be baked into the code, and numba refuses to cache that).  Fortran
+# convention: every argument by address.  Without the binding ITERATE is false and newton_sqp
+# runs its iteration in Python around the kernels above.
+ITERATE = False
+if AVAILABLE:
+    try:
+        import llvmlite.binding as _llvm
+        from numba.core.extending import get_cython_function_address
+
+        def _lapack(name: str, nargs: int):
+            _llvm.add_symbol("loopsweep_" + name, get_cython_function_address("scipy.linalg.cython_lapack", name))
+            return numba.types.ExternalFunction("loopsweep_" + name, numba.types.void(*[numba.types.voidptr] * nargs))
+
+        _dpotrf = _lapack("dpotrf", 5)  # (uplo, n, a, lda, info)
+        _dpotrs = _lapack("dpotrs", 8)  # (uplo, n, nrhs, a, lda, b, ldb, info)
+        ITERATE = True
+    except Exception:  # pragma: no cover - an unusual SciPy or numba
+        ITERATE = False
+
+# the outcomes of sqp_iteration (newton.newton_sqp turns them into a Status and a message)
+STEP, CONVERGED, NAN, SINGULAR, H_COLLAPSE, NO_DECREASE = 0, 1, 2, 3, 4, 5
+
+
+@_jit
+def _potrf(K, ints):
+    """dpotrf on the Fortran view of the C-ordered K, lower (K's upper triangle), in place:
+    LAPACK's info (0, or the first column whose leading minor is not positive).  ints: an int32
+    work array of 4."""
+    ints[0] = ord("L")
+    ints[1] = K.shape[0]
+    _dpotrf(ints[0:].ctypes, ints[1:].ctypes, K.ctypes, ints[1:].ctypes, ints[3:].ctypes)
+    return ints[3]
+
+
+@_jit
+def _potrs(K, R, ints):
+    """dpotrs with _potrf's factor: K⁻¹ applied to every row of R (C-ordered rows are the
+    columns of its Fortran view), returned as a new array of rows."""
+    Y = R.copy()
+    ints[0] = ord("L")
+    ints[1] = K.shape[0]
+    ints[2] = R.shape[0]
+    n = ints[1:].ctypes
+    _dpotrs(ints[0:].ctypes, n, ints[2:].ctypes, K.ctypes, n, Y.ctypes, n, ints[3:].ctypes)
+    return Y
+
+
+@_jit
+def sqp_iteration(
+    x, E, grad, g, hscale, delta, last_delta, tol, pin, consts, pars, B, D, A, Cm, Sm, g0, g1, dperm, dscale, Dc, cl
+):
+    """One iteration of ``newton.newton_sqp`` without deflation, from the feasible x (E, ∇E, g
+    at x), step for step as its Python loop takes it: J, the shift generator t, λ and the KKT
+    test; ∇²L, the augmented K, the inertia-corrected Cholesky trials (with the leading-block
+    bound), the step [p, ν] from K⁻¹[∇E, Jaᵀ]; the step bounds; the backtracking Armijo search
+    with each trial projected by ``project``.
+
+    hscale is the last iteration's scale (NaN for none); consts = (CTOL, KKT_ULPS·ulp,
+    δ_min, DELTA_DECAY, DELTA_GROW, skip-zero (1/0), ZERO_RETRY, LEAD_MAX, LEAD_MARGIN, H_KEEP,
+    DC_MAX, H_COLLAPSE); cl: the closure pair is a constraint.  A singular JJᵀ or a non-finite
+    small system raises LinAlgError: the caller then takes the Python iteration, which handles it.
+
+    Returns
+    -------
+    tuple
+        (outcome, x, E, ∇E, g, λ, KKT, shift component, tolerance, scale, δ, last δ, v,
+        [energies, constraints, Jacobians, Hessians, Cholesky factorisations]); x, E, ∇E, g are the new
+        iterate for STEP, the given ones otherwise; v is the step length taken for STEP and
+        min h for H_COLLAPSE.
+    """
+    ctol, ulps, dmin, decay, grow = consts[0], consts[1], consts[2], consts[3], consts[4]
+    skip, zretry, lead_max, lmargin = consts[5], consts[6], consts[7], consts[8]
+    hkeep, dcmax, hcoll = consts[9], consts[10], consts[11]
+    counts = np.zeros(5, np.int64)
+    n = x.size
+    nc = B.shape[1]
+    closure = cl
+    J = jacobian(x, pars, B, A, closure)
+    counts[2] += 1
+    t = np.empty(n)  # the σ-shift generator, stability.shift_generator
+    for b in range(3):
+        t[b * nc : (b + 1) * nc] = Dc @ x[b * nc : (b + 1) * nc]
+    lam, kk, ks = kkt(x, grad, J, t)
+    ktest = kk if pin else max(kk, ks)
+    tol_eff = tol  # newton.kkt_tol
+    if np.isfinite(hscale):
+        tol_eff = max(tol, ulps * hscale * max(1.0, np.max(np.abs(x))))
+    if not (np.isfinite(E) and np.isfinite(kk)):
+        return NAN, x, E, grad, g, lam, kk, ks, tol_eff, hscale, delta, last_delta, 0.0, counts
+    if ktest <= tol_eff and np.max(np.abs(g)) <= ctol:
+        return CONVERGED, x, E, grad, g, lam, kk, ks, tol_eff, hscale, delta, last_delta, 0.0, counts
+    HL = lagrangian_hess(x, lam, pars, B, D, A, Cm, Sm, g0, g1, dperm, dscale, closure)
+    counts[3] += 1
+    Kr, diag, scale, Ja, ga, R = augment(HL, J, g, t, x, pin)
+    # inertia correction, as newton_sqp: δ = 0 first (unless skipped), then from the last δ/16
+    # grown ×4; trials below the leading-block bound are skipped
+    K = np.empty((n, n))
+    ints = np.zeros(4, np.int32)
+    first = 1 if (skip > 0 and last_delta > zretry * scale) else 0
+    d_fail, fails, ok = -np.inf, 0, False
+    d_try = 0.0
+    for trial in range(first, 60):
+        if trial == 0:
+            d_try = 0.0
+        elif trial == 1:
+            d_try = max(dmin * scale * 100, delta / decay)
+        else:
+            d_try *= grow
+        if d_try > 1e6 * scale:
+            break
+        if d_try < d_fail:
+            continue
+        K[:, :] = Kr
+        for i in range(n):
+            K[i, i] = diag[i] + d_try
+        info = _potrf(K, ints)
+        counts[4] += 1
+        if info == 0:
+            ok = True
+            break
+        if info < 0:
+            raise ValueError("dpotrf: illegal argument")
+        fails += 1
+        if fails == 2 and info <= lead_max:
+            lead = np.ascontiguousarray(Kr[:info, :info].T)  # the triangle dpotrf reads
+            d_fail = -np.linalg.eigvalsh(lead)[0] - lmargin * np.linalg.norm(lead)
+    if not ok:
+        return SINGULAR, x, E, grad, g, lam, kk, ks, tol_eff, scale, delta, last_delta, 0.0, counts
+    if d_try > 0:
+        delta = d_try
+    last_delta = d_try
+    R[0] = grad[::-1]
+    Y = _potrs(K, R, ints)  # K⁻¹[∇E, Jaᵀ], rows reversed
+    u = np.ascontiguousarray(Y[0, ::-1])
+    V = np.ascontiguousarray(Y[1:, ::-1].T)
+    nu = np.linalg.solve(Ja @ V, ga - Ja @ u)
+    p = -u - V @ nu
+    hmin, tmax = step_bounds(x, p, B, hkeep, dcmax)
+    if hmin < hcoll:
+        return H_COLLAPSE, x, E, grad, g, lam, kk, ks, tol_eff, scale, delta, last_delta, hmin, counts
+    slope = grad @ p
+    Jp = np.ascontiguousarray(np.linalg.solve(J @ J.T, J).T)  # newton._pinv_t
+    tt = tmax
+    while tt > 1e-10:
+        xt, gc, okp, ncev, njev = project(x + tt * p, J, Jp, True, True, 30, ctol, pars, B, A, closure)
+        counts[1] += ncev
+        counts[2] += njev
+        if okp and min_h(xt, B) > 0:
+            Et, gt = energy_grad(xt, pars, B, D)
+            counts[0] += 1
+            if np.isfinite(Et) and Et <= E + 1e-4 * tt * min(slope, 0.0) + 1e-13 * abs(E):
+                return STEP, xt, Et, gt, gc, lam, kk, ks, tol_eff, scale, delta, last_delta, tt, counts
+        tt *= 0.5
+    return NO_DECREASE, x, E, grad, g, lam, kk, ks, tol_eff, scale, delta, last_delta, 0.0, counts

@@ -34,6 +34,7 @@ from typing import Protocol
 import numpy as np
 from scipy.linalg.lapack import dpotrf, dpotrs
 
+from . import kernels as _k
 from .problem import Problem
 from .result import Result, Status
 from .solvers import SolverDef, register
@@ -72,6 +73,16 @@ KKT_ULPS = 64.0
 # δ = 0 trial is the common case and needs none).  Deeper failures are tried as before.
 LEAD_MAX = 64
 LEAD_MARGIN = 1e-8
+DELTA_MIN = 1e-12  # the inertia correction's first δ > 0 is at least 100·DELTA_MIN·scale
+
+
+def _kernel_consts() -> np.ndarray:
+    """The constants above in the order ``core.kernels.sqp_iteration`` reads them (built at each
+    solve from the module's values, so the two iterations always use the same ones)."""
+    return np.array(
+        [CTOL, KKT_ULPS * np.finfo(float).eps, DELTA_MIN, DELTA_DECAY, DELTA_GROW, float(SKIP_ZERO), ZERO_RETRY]
+        + [LEAD_MAX, LEAD_MARGIN, H_KEEP, DC_MAX, H_COLLAPSE]
+    )
 
 
 def _lead_bound(lead: np.ndarray) -> float:
@@ -386,7 +397,7 @@ def newton_sqp(
         return Result.failed(
             x, Status.INFEASIBLE, "could not project the start onto the constraints with h > 0", prob, t0
         )
-    delta_min = 1e-12
+    delta_min = DELTA_MIN
     delta = 0.0
     last_delta = 0.0
     nit = 0
@@ -396,12 +407,45 @@ def newton_sqp(
     hscale = None  # max|diag ∇²L| of the last Hessian (the KKT tolerance's scale)
     g = None  # g(x), carried over from the line search's projection
     pure = False  # the last step was a pure Newton step (t = 1, δ = 0)
+    # the plain iteration (no deflation) runs as one compiled call when the kernels are there
+    compiled = deflation is None and prob.sqp_compiled
+    consts = _kernel_consts()
     for nit in range(1, max_iter + 1):
         if stop is not None and nit > 1:
             why = stop(x, E, pure)
             if why is not None:
                 status, message = Status.DUPLICATE, why
                 nit -= 1
+                break
+        if compiled:
+            if g is None:
+                g = prob.constraints(x)
+            state = (np.nan if hscale is None else hscale, delta, last_delta)
+            try:
+                out = prob.sqp_iteration(x, E, grad, g, state, tol, pin_shift, consts)
+            except np.linalg.LinAlgError:  # a singular small system: the Python iteration handles it
+                out = None
+            if out is not None:
+                code, xn, En, gn, gcn, lam, kkt, kkt_shift, tol_eff, hscale, delta, last_delta, v = out
+                kkt_test = kkt if pin_shift else max(kkt, kkt_shift)
+                if code == _k.STEP:
+                    x, E, grad, g = xn, float(En), gn, gcn
+                    pure = v == 1.0 and last_delta == 0.0
+                    continue
+                if code == _k.CONVERGED:
+                    status, message = Status.CONVERGED, f"KKT residual {kkt_test:.2e} <= {tol_eff:.3g}"
+                    nit -= 1
+                    evals = (E, grad, g, lam, kkt, kkt_shift)
+                elif code == _k.NAN:
+                    status, message = Status.NAN, "energy or gradient is not finite"
+                elif code == _k.SINGULAR:
+                    status, message = Status.SINGULAR, "inertia correction failed"
+                elif code == _k.H_COLLAPSE:
+                    status = Status.H_COLLAPSE
+                    message = f"min h = {v:.2e} < {H_COLLAPSE:g}: the filament pinches"
+                else:
+                    status = Status.LINE_SEARCH_FAILED
+                    message = f"no decrease along the Newton direction (KKT {kkt_test:.2e} > {tol_eff:.3g})"
                 break
         J = prob.jacobian(x)
         if g is None:
@@ -451,6 +495,7 @@ def newton_sqp(
             # LAPACK directly (no cho_factor wrapper or copies): K.T is Fortran-ordered, so it
             # is factorised in place (its lower triangle = K's upper; K is symmetric to round-off)
             c, info = dpotrf(K.T, lower=1, clean=0, overwrite_a=1)
+            prob.nchol += 1
             if info == 0:
                 cf = c
                 break

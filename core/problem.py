@@ -37,8 +37,11 @@ class Problem:
         self.ncev = 0  # constraint evaluations
         self.njev = 0  # constraint Jacobians
         self.nhev = 0  # Hessians
+        self.nchol = 0  # Cholesky factorisations (newton_sqp's inertia-correction trials)
         # the compiled evaluations (core.kernels) and their operands, when numba is there
         self._kern = _kernel_operands(p) if _k.ENABLED else None
+        # newton_sqp's whole iteration as one compiled call (core.kernels.sqp_iteration)
+        self.sqp_compiled = self._kern is not None and _k.ITERATE
 
     # -- objective -----------------------------------------------------------------
     def energy(self, x: np.ndarray) -> float:
@@ -256,6 +259,56 @@ class Problem:
             return None
         return _k.augment(_f64(HL), _f64(J), _f64(g), _f64(t), _f64(x), bool(pin))
 
+    def sqp_iteration(
+        self,
+        x: np.ndarray,
+        E: float,
+        grad: np.ndarray,
+        g: np.ndarray,
+        state: tuple[float, float, float],
+        tol: float,
+        pin: bool,
+        consts: np.ndarray,
+    ) -> tuple | None:
+        """One plain ``newton.newton_sqp`` iteration in one compiled call
+        (``core.kernels.sqp_iteration``), or None without it; the evaluations are counted.
+
+        Parameters
+        ----------
+        x, grad, g : ndarray
+            The feasible iterate, ∇E and g there.
+        E : float
+            E(x).
+        state : tuple
+            (scale of the last Hessian or NaN, δ, last δ) carried between iterations.
+        tol : float
+            The requested KKT tolerance.
+        pin : bool
+            Pin the step's phase (tᵀp = 0) and leave the shift out of the KKT test.
+        consts : ndarray
+            The solver's constants, in the order ``sqp_iteration`` reads them.
+
+        Returns
+        -------
+        tuple or None
+            ``kernels.sqp_iteration``'s tuple without its counts.
+        """
+        kp = self._kern
+        if kp is None or not self.sqp_compiled:
+            return None
+        out = _k.sqp_iteration(
+            _f64(x), float(E), _f64(grad), _f64(g), float(state[0]), float(state[1]), float(state[2]),
+            float(tol), bool(pin), consts, kp.pars, kp.B, kp.D, kp.A, kp.Cm, kp.Sm, kp.g0, kp.g1,
+            kp.dperm, kp.dscale, kp.Dc, self.p.closure,
+        )  # fmt: skip
+        nf, nce, nje, nhe, nch = (int(v) for v in out[-1])
+        self.nfev += nf
+        self.ncev += nce
+        self.njev += nje
+        self.nhev += nhe
+        self.nchol += nch
+        return out[:-1]
+
     def step_bounds(self, x: np.ndarray, p: np.ndarray, h_keep: float, dc_max: float) -> tuple[float, float] | None:
         """``newton._step_bounds`` in one compiled call (``core.kernels.step_bounds``), or None.
 
@@ -367,9 +420,9 @@ class Problem:
         Returns
         -------
         dict
-            nfev, ncev, njev, nhev.
+            nfev, ncev, njev, nhev, nchol.
         """
-        return {"nfev": self.nfev, "ncev": self.ncev, "njev": self.njev, "nhev": self.nhev}
+        return {"nfev": self.nfev, "ncev": self.ncev, "njev": self.njev, "nhev": self.nhev, "nchol": self.nchol}
 
 
 def _f64(a) -> np.ndarray:
@@ -392,6 +445,7 @@ class _KernelOperands(NamedTuple):
     g1: np.ndarray
     dperm: np.ndarray
     dscale: np.ndarray
+    Dc: np.ndarray  # the coefficient-space derivative (the σ-shift generator, stability.shift_generator)
 
 
 @lru_cache(maxsize=32)
@@ -409,6 +463,7 @@ def _grid_operands(nmode: int, nx: int) -> tuple:
         c(o.gidx[1]),
         c(o.dperm),
         c(o.dscale),
+        c(o.Dc),
     )
 
 

@@ -165,3 +165,60 @@ def test_numba_disable_jit_selects_the_numpy_path():
     env = {**os.environ, "NUMBA_DISABLE_JIT": "1"}
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["False", "True", "converged"]
+
+
+def _both_iterations(monkeypatch, p, x0, **kw):
+    """newton_sqp from x0 with the compiled iteration and with the Python one (both over the
+    kernels), with their Problems."""
+    if not kernels.ITERATE:
+        pytest.skip("numba's LAPACK binding is not there")
+    out = []
+    for it in (True, False):
+        monkeypatch.setattr(kernels, "ITERATE", it)
+        prob = Problem(p)
+        assert prob.sqp_compiled == it
+        out += [nw.newton_sqp(prob, x0, **kw), prob]
+    monkeypatch.setattr(kernels, "ITERATE", True)
+    return out
+
+
+@pytest.mark.parametrize("amp", [0.01, 0.05])  # 0.05: steps backtrack (more energies than iterations)
+@pytest.mark.parametrize("pin", [True, False])
+@pytest.mark.parametrize("p", CASES, ids=IDS)
+def test_the_compiled_iteration_takes_the_python_iterations_steps(p, pin, amp, monkeypatch):
+    """kernels.sqp_iteration against newton_sqp's Python loop, iterate by iterate: after k
+    iterations from the same perturbed seed (k = 1..4, and to the end) both hold the same
+    iterate — the same δ sequence and line search, so the same evaluations and Cholesky trials.
+    The arithmetic differs only where the kernels sum in another order than NumPy (the σ-shift
+    generator, KKT tolerance) and where dpotrs meets the same factor: round-off, ≲ 1e-13 of the
+    state after 4 iterations here; 1e-10 allows for its growth through a few ill-conditioned
+    steps while a wrong δ, step length or stop would move the state by ≥ 1e-4.  At the end
+    (k = 200: converged, or the same 200 iterations) the states are both KKT points to 1e-8
+    and may differ along a soft mode (the unpinned shift) by ~KKT/λ_min: 1e-7, as in the
+    whole-solve test above."""
+    rng = np.random.default_rng(7)
+    x = seed("acorn", p)
+    x0 = x + amp * rng.standard_normal(x.size)
+    for k in (1, 2, 3, 4, 200):
+        a, pa, b, pb = _both_iterations(monkeypatch, p, x0, max_iter=k, pin_shift=pin)
+        assert a.status == b.status and a.nit == b.nit, (k, a.message, b.message)
+        assert pa.counts() == pb.counts(), k
+        assert rel(a.x, b.x) < (1e-10 if k < 200 else 1e-7), k
+
+
+@pytest.mark.parametrize(
+    "const, value, status",
+    [
+        ("DELTA_MIN", 1e5, "singular"),  # the first δ > 0 is above 1e6·scale: no trial left
+        ("DC_MAX", 1e-14, "line_search_failed"),  # no step length above 1e-10 is allowed
+        ("H_COLLAPSE", 10.0, "h_collapse"),  # every h is "pinched"
+    ],
+)
+def test_the_compiled_iteration_fails_as_the_python_one(const, value, status, monkeypatch):
+    # a cold start at the Table point (its first K is indefinite, so δ = 0 fails)
+    p = CASES[0]
+    monkeypatch.setattr(nw, const, value)
+    a, _, b, _ = _both_iterations(monkeypatch, p, seed("acorn", p))
+    assert a.status == b.status == status
+    assert a.message == b.message and a.nit == b.nit
+    assert np.array_equal(a.x, b.x)  # both stop at the projected start

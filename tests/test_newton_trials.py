@@ -6,6 +6,7 @@ import pytest
 from scipy.linalg.lapack import dpotrf
 
 import loopsweep.core.newton as nw
+from loopsweep.core import kernels
 from loopsweep.core.params import Params
 from loopsweep.core.problem import Problem
 from loopsweep.core.seeds import seed
@@ -30,24 +31,39 @@ def test_lead_bound_is_below_the_first_delta_that_factorises():
         assert -lmin - d < 1e-6 * np.linalg.norm(A)
 
 
+@pytest.mark.parametrize("compiled", [False, True])
 @pytest.mark.parametrize("name", ["acorn", "peanut"])
-def test_skipping_trials_keeps_the_iterates_bit_for_bit(monkeypatch, name):
-    # the Table point, where a cold start's first iteration fails ~15 trials in the c block
+def test_skipping_trials_keeps_the_iterates_bit_for_bit(monkeypatch, name, compiled):
+    # the Table point, where a cold start's first iteration fails ~15 trials in the c block;
+    # both iterations: the Python loop and the compiled one (kernels.sqp_iteration)
+    if compiled and not kernels.ITERATE:
+        pytest.skip("the compiled iteration needs numba")
+    monkeypatch.setattr(kernels, "ITERATE", compiled and kernels.ITERATE)
+    p = Params(alpha=1024.0, C=0.43, convention="table", nmode=16)
+    prob = Problem(p)
+    assert prob.sqp_compiled == compiled
+    skip = nw.newton_sqp(prob, seed(name, p))
+    n_skip = prob.nchol
+    monkeypatch.setattr(nw, "LEAD_MAX", 0)  # never bound: the full trial sequence
+    prob = Problem(p)
+    full = nw.newton_sqp(prob, seed(name, p))
+    assert skip.status == full.status == "converged"
+    assert skip.nit == full.nit and np.array_equal(skip.x, full.x)
+    assert n_skip < prob.nchol  # and trials were skipped
+
+
+def test_cholesky_count_is_every_factorisation(monkeypatch):
+    # the counter the test above reads counts what LAPACK was asked (the Python path's calls)
+    monkeypatch.setattr(kernels, "ITERATE", False)
     p = Params(alpha=1024.0, C=0.43, convention="table", nmode=16)
     calls = []
     real = nw.dpotrf
 
     def counted(a, **kw):
-        c, info = real(a, **kw)
-        calls.append(info)
-        return c, info
+        calls.append(1)
+        return real(a, **kw)
 
     monkeypatch.setattr(nw, "dpotrf", counted)
-    skip = nw.newton_sqp(Problem(p), seed(name, p))
-    n_skip = len(calls)
-    calls.clear()
-    monkeypatch.setattr(nw, "LEAD_MAX", 0)  # never bound: the full trial sequence
-    full = nw.newton_sqp(Problem(p), seed(name, p))
-    assert skip.status == full.status == "converged"
-    assert skip.nit == full.nit and np.array_equal(skip.x, full.x)
-    assert n_skip < len(calls)  # and trials were skipped
+    prob = Problem(p)
+    nw.newton_sqp(prob, seed("acorn", p))
+    assert prob.nchol == len(calls) > prob.nhev  # failed trials included
