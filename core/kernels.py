@@ -28,8 +28,6 @@ try:
 except ImportError:
     AVAILABLE = False
 
-ENABLED = AVAILABLE  # tests switch it off to compare the two paths
-
 TWO_PI = 2.0 * np.pi
 
 
@@ -40,6 +38,33 @@ def _jit(f):
     ZeroDivisionError), so a state with h = 0 somewhere evaluates to non-finite values and gets
     the same status on both paths."""
     return numba.njit(cache=True, nogil=True, error_model="numpy")(f) if AVAILABLE else f
+
+
+# -- LAPACK and BLAS, bound by name ----------------------------------------------------------
+# dpotrf, dpotrs and dsyrk, the routines scipy.linalg.lapack / .blas call: the address SciPy
+# exports for each is registered with LLVM as a symbol at import, and the compiled code calls the
+# symbol, so it is resolved again whenever the cached machine code is loaded (a ctypes pointer
+# would be baked into the code, and numba refuses to cache that).  Fortran convention: every
+# argument by address.  Without the binding (an unusual SciPy or numba) no kernel is used.
+if AVAILABLE:
+    try:
+        import llvmlite.binding as _llvm
+        from numba.core.extending import get_cython_function_address
+
+        def _fortran(module: str, name: str, nargs: int):
+            _llvm.add_symbol("loopsweep_" + name, get_cython_function_address(module, name))
+            return numba.types.ExternalFunction("loopsweep_" + name, numba.types.void(*[numba.types.voidptr] * nargs))
+
+        _dpotrf = _fortran("scipy.linalg.cython_lapack", "dpotrf", 5)  # (uplo, n, a, lda, info)
+        _dpotrs = _fortran("scipy.linalg.cython_lapack", "dpotrs", 8)  # (uplo, n, nrhs, a, lda, b, ldb, info)
+        _dsyrk = _fortran("scipy.linalg.cython_blas", "dsyrk", 10)  # (uplo, trans, n, k, α, a, lda, β, c, ldc)
+    except Exception:  # pragma: no cover - an unusual SciPy or numba
+        AVAILABLE = False
+
+ENABLED = AVAILABLE  # tests switch it off to compare the two paths
+# newton_sqp's whole iteration in one call (sqp_iteration); tests switch it off to compare it
+# with the Python iteration over the other kernels
+ITERATE = AVAILABLE
 
 
 @_jit
@@ -145,6 +170,17 @@ def jacobian(x, pars, B, A, closure):
 
 
 @_jit
+def _syrk(Q, alpha, beta, C):
+    """C ← α·QᵀQ + β·C on the upper triangle of the C-ordered square C (dsyrk on the Fortran
+    views, lower: Q's Fortran view is Qᵀ), the strict lower triangle left as it was."""
+    ints = np.empty(4, np.int32)
+    ints[0], ints[1], ints[2], ints[3] = ord("L"), ord("N"), C.shape[0], Q.shape[0]
+    ab = np.array([alpha, beta])
+    n = ints[2:].ctypes
+    _dsyrk(ints[0:].ctypes, ints[1:].ctypes, n, ints[3:].ctypes, ab[0:].ctypes, Q.ctypes, n, ab[1:].ctypes, C.ctypes, n)
+
+
+@_jit
 def lagrangian_hess(x, lam, pars, B, D, A, Cm, Sm, g0, g1, dperm, dscale, closure):
     """∇²E − Σ λ_j ∇²g_j: ``Problem.lagrangian_hess`` (``energy._hess_grid`` with the Gram
     coefficients of ``constraints.gram_coeffs``, then ``constraints.add_closure_dense``).
@@ -225,21 +261,41 @@ def lagrangian_hess(x, lam, pars, B, D, A, Cm, Sm, g0, g1, dperm, dscale, closur
                 KB[i, j] = k[i] * B[i, j]
                 KB[i, nc + j] = h[i] * B[i, j]
         Q = A @ KB
-        aQ = np.empty_like(Q)
-        bQ = np.empty_like(Q)
+        m2 = 2 * nc
+        # T1 = dθᵀ diag(w h ψ'') dθ, subtracted: + Qᵀ diag(a) Q with a = w h ψ (ψ'' = −ψ), as
+        # two rank-k updates (dsyrk: half the flops of the GEMM), the rows of Q with a > 0 scaled
+        # by √a, those with a ≤ 0 by √−a and subtracted; T1's upper triangle
+        a = w * h * psi
+        npos = 0
         for i in range(nx):
-            ai = w * h[i] * psi[i]  # −(w h ψ''), ψ'' = −ψ, subtracted: + w h ψ
+            npos += a[i] > 0
+        Qp = np.empty((npos, m2))
+        Qm = np.empty((nx - npos, m2))
+        ip, im = 0, 0
+        for i in range(nx):
+            if a[i] > 0:
+                Qp[ip] = np.sqrt(a[i]) * Q[i]
+                ip += 1
+            else:
+                Qm[im] = np.sqrt(-a[i]) * Q[i]
+                im += 1
+        T1 = np.empty((m2, m2))
+        _syrk(Qp, 1.0, 0.0, T1)
+        _syrk(Qm, -1.0, 1.0, T1)
+        # T2 = 2 dh·diag(w ψ')·dθ = (diag(−w ψ') B)ᵀ Q, both triangles
+        bB = np.empty((nx, nc))
+        for i in range(nx):
             bi = -w * dpsi[i]
-            for j in range(2 * nc):
-                aQ[i, j] = ai * Q[i, j]
-                bQ[i, j] = bi * Q[i, j]
-        T1 = Q.T @ aQ  # dθᵀ diag(w h ψ'') dθ
-        T2 = B.T @ bQ  # 2 dh·diag(w ψ')·dθ, both triangles
-        for i in range(2 * nc):
-            for j in range(2 * nc):
+            for j in range(nc):
+                bB[i, j] = bi * B[i, j]
+        T2 = bB.T @ Q
+        for i in range(m2):
+            H[i, i] += T1[i, i]
+            for j in range(i + 1, m2):
                 H[i, j] += T1[i, j]
+                H[j, i] += T1[i, j]
         for i in range(nc):
-            for j in range(2 * nc):
+            for j in range(m2):
                 H[i, j] += T2[i, j]
                 H[j, i] += T2[i, j]
     return H
@@ -320,7 +376,7 @@ def kkt(x, grad, J, t):
 
 @_jit
 def augment(HL, J, g, t, x, pin):
-    """The augmented system of ``newton.newton_sqp``, from ∇²L (overwritten):
+    """The augmented system of ``newton.newton_sqp``, from ∇²L (left as it is):
 
         scale = max(1, max|diag ∇²L|),  Ja = [J; t·(max_j ‖J_j‖/‖t‖)] (the phase pin, if ``pin``
         and t ≠ 0),  ρ = 10·scale / max(λ_min(Ja Jaᵀ), 1e-12),  K = ∇²L + ρ JaᵀJa,
@@ -351,18 +407,26 @@ def augment(HL, J, g, t, x, pin):
         Ja[m] = t * (rn / tn)
     JJ = Ja @ Ja.T
     rho = 10.0 * scale / max(np.linalg.eigvalsh(JJ)[0], 1e-12)
-    HL += Ja.T @ (rho * Ja)
-    Kr = np.empty((n, n))
-    for i in range(n):
-        for j in range(n):
-            Kr[i, j] = HL[n - 1 - i, n - 1 - j]
-    diag = np.empty(n)
-    for i in range(n):
-        diag[i] = Kr[i, i]
     R = np.empty((ma + 1, n))
     for j in range(ma):
         for i in range(n):
             R[1 + j, i] = Ja[j, n - 1 - i]
+    # Kr = (∇²L + ρ JaᵀJa) reversed in both indices, row by row: HL's row read backwards plus
+    # ρ·Ja_ri·(row r of Ja, reversed) = R[1 + r] for each constraint row r
+    Kr = np.empty((n, n))
+    for i in range(n):
+        src = HL[n - 1 - i]
+        dst = Kr[i]
+        for j in range(n):
+            dst[j] = src[n - 1 - j]
+        for r in range(ma):
+            c = rho * R[1 + r, i]
+            Rr = R[1 + r]
+            for j in range(n):
+                dst[j] += c * Rr[j]
+    diag = np.empty(n)
+    for i in range(n):
+        diag[i] = Kr[i, i]
     return Kr, diag, scale, Ja, ga, R
 
 
@@ -388,29 +452,6 @@ def step_bounds(x, p, B, h_keep, dc_max):
         tmax = min(tmax, dc_max / dcmax)
     return h.min(), tmax
 
-
-# -- the whole Newton iteration ------------------------------------------------------------
-# LAPACK's dpotrf and dpotrs, the same routines scipy.linalg.lapack calls, bound by name: the
-# address SciPy exports for each is registered with LLVM as a symbol at import, and the compiled
-# code calls the symbol, so it is resolved again whenever the cached machine code is loaded (a
-# ctypes pointer would be baked into the code, and numba refuses to cache that).  Fortran
-# convention: every argument by address.  Without the binding ITERATE is false and newton_sqp
-# runs its iteration in Python around the kernels above.
-ITERATE = False
-if AVAILABLE:
-    try:
-        import llvmlite.binding as _llvm
-        from numba.core.extending import get_cython_function_address
-
-        def _lapack(name: str, nargs: int):
-            _llvm.add_symbol("loopsweep_" + name, get_cython_function_address("scipy.linalg.cython_lapack", name))
-            return numba.types.ExternalFunction("loopsweep_" + name, numba.types.void(*[numba.types.voidptr] * nargs))
-
-        _dpotrf = _lapack("dpotrf", 5)  # (uplo, n, a, lda, info)
-        _dpotrs = _lapack("dpotrs", 8)  # (uplo, n, nrhs, a, lda, b, ldb, info)
-        ITERATE = True
-    except Exception:  # pragma: no cover - an unusual SciPy or numba
-        ITERATE = False
 
 # the outcomes of sqp_iteration (newton.newton_sqp turns them into a Status and a message)
 STEP, CONVERGED, NAN, SINGULAR, H_COLLAPSE, NO_DECREASE = 0, 1, 2, 3, 4, 5

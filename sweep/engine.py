@@ -7,6 +7,8 @@
                       every finished batch journaled at once
             merge     the strategy takes the pass's rows (journaled or new) into the census
             write     after every census pass the branch table is rewritten
+            compact   the pass's journal parts merged into one file, on a thread while the
+                      next pass runs
 
 Passes are Jacobi-style — every task of pass k sees the census at the end of pass k−1 —
 and every random draw is seeded by the task's key, so the census does not depend on the
@@ -20,6 +22,7 @@ from __future__ import annotations
 import time
 from collections import Counter
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from typing import Protocol
 
 from .census import Census, Summary
@@ -144,7 +147,13 @@ class Sweep:
         # summary's counts, without holding every row
         all_rows: dict[str, tuple] = {}
         k = 0  # the pass number, counted over every strategy
-        with self.executor as ex:
+        # a pass's journal parts are merged into one file (Store.compact) on a thread while the
+        # next pass runs: the merge reads the parts back and writes and syncs one file, 0.3–0.7 s
+        # after each large pass of the paper's census during which the workers would wait.  One
+        # merge at a time, each awaited before the next is queued and before the run returns, so
+        # an error in one still ends the run (the merge is crash-safe at every step on its own)
+        merging = None
+        with self.executor as ex, ThreadPoolExecutor(1, thread_name_prefix="loopsweep-compact") as bg:
             summ.complete = True
             for strat in self.strategies:
                 steps, finished = 0, False
@@ -154,7 +163,9 @@ class Sweep:
                         finished = True
                         break
                     self._pass(ex, strat, tasks, k, journal, all_rows, summ)
-                    self.store.compact(k)  # the pass's parts as one file
+                    if merging is not None:
+                        merging.result()
+                    merging = bg.submit(self.store.compact, k)  # the pass's parts as one file
                     steps += 1
                     k += 1
                     if strat.census_pass:
@@ -162,6 +173,8 @@ class Sweep:
                 if not finished:
                     summ.complete = False
                     break
+            if merging is not None:
+                merging.result()
         for strat in self.strategies:
             strat.summarise(summ)
         for status, stable, escapes in all_rows.values():
