@@ -34,10 +34,10 @@ import numpy as np
 
 from ..core.auto import LADDER, solve_auto
 from ..core.distance import NearKnown
-from ..core.errorest import error_estimate
+from ..core.errorest import error_estimate, prolong
 from ..core.params import Params
 from ..core.seeds import comply
-from ..core.solve import solve
+from ..core.solve import Solution, solve
 from ..core.state import resample
 
 # the statuses of a solved state: "rtol_not_met" (--nmode auto) is a converged, certified
@@ -46,6 +46,61 @@ SOLVED = ("converged", "rtol_not_met")
 # a warm start stopped early in the basin of a branch its point already holds (issue 14):
 # neither a failure nor a saddle, and never a new branch
 DUPLICATE = "duplicate"
+
+
+# -- a coarse start for the slowest seed (issue 14) -------------------------------------------
+# The polygon seed (N = 6, a 3-fold c modulation) starts farthest from every equilibrium: on the
+# paper's (α, C) census its cold solves take a median 58 ms against 10–12 ms for the other seeds,
+# most of it in saddle escapes.  Solved first at half the N_mode (and half the quadrature points:
+# the same de-aliasing), certified and escaped there, then from that minimum prolonged to the
+# task's N_mode, it ended in the same state at all 220 points of that plane (the same N and
+# stability, E within 1e-9) in 30 % less time (16.2 s -> 11.4 s on one core).  The acorn and
+# peanut seeds gain nothing that way, and the acorn ends on another branch at 7 of the 220 points,
+# so only the polygon starts coarse.  The coarse level must still resolve the interfaces:
+# ε·N_mode/2 ≥ COARSE_RESOLVED (ε = 0.05 at N_mode 16, the coarsest level measured).  The
+# coarse path is trusted only where it leads to a clean minimum at the task's N_mode
+# (converged, stable, not marginal); otherwise the seed is solved at the task's N_mode as
+# without it (in the census the coarse path once ended on a marginal N = 6 state, min_eig
+# −2e-7 after two escapes, where the direct solve reaches the N = 4 minimum).
+COARSE_SEEDS = ("polygon",)
+COARSE_RESOLVED = 0.8
+
+
+def solve_seed(p: Params, name: str, kw: dict) -> Solution:
+    """``core.solve.solve`` from the seed ``name`` at p, through a coarse start where it pays
+    (COARSE_SEEDS, the comment above); no E_error.
+
+    Parameters
+    ----------
+    p : Params
+        The task's parameters.
+    name : str
+        The seed.
+    kw : dict
+        ``solve`` keywords (solver, tol, max_escapes).
+
+    Returns
+    -------
+    Solution
+        Its wall time includes the coarse solve; a coarse start that was used says so at the end
+        of the result's message.
+    """
+    nc = p.nmode // 2
+    if name not in COARSE_SEEDS or p.nmode % 2 or p.nx % 2 or p.eps * nc < COARSE_RESOLVED:
+        return solve(p, name, estimate_error=False, **kw)
+    q = p.with_(nmode=nc, nx=p.nx // 2)  # nx/N_mode kept, so q is de-aliased where p is
+    c = solve(q, name, estimate_error=False, **kw)
+    spent = c.wall_s
+    if c.result.success and c.stable:
+        sol = solve(p, prolong(c.x, q, p.nmode, p.nx)[0], estimate_error=False, **kw)
+        if sol.result.success and sol.stable and not sol.info.get("marginal"):
+            sol.wall_s += spent
+            sol.result.message += f" (from the seed's minimum at N_mode {nc}, {c.result.nit} iterations there)"
+            return sol
+        spent += sol.wall_s
+    sol = solve(p, name, estimate_error=False, **kw)
+    sol.wall_s += spent
+    return sol
 
 
 def is_known(N, E, known: list, e_tol: float) -> bool:
@@ -220,7 +275,10 @@ def run_task(task: dict, settings: dict) -> dict:
             if known and task["start"] in ("neighbour", "deflation"):
                 stop = NearKnown([k[3] for k in known], [k[0] for k in known], p.n_coef)
             # E_error only for a solve that can become a branch (below), not inside solve
-            sol = solve(p, start, deflate=deflate, stop=stop, kick=kick, estimate_error=False, **kw)
+            if task["start"].startswith("seed:"):
+                sol = solve_seed(p, start, kw)
+            else:
+                sol = solve(p, start, deflate=deflate, stop=stop, kick=kick, estimate_error=False, **kw)
             res = sol.result
             if (
                 res.success

@@ -1,0 +1,56 @@
+"""The polygon seed's coarse start (sweep.tasks.solve_seed, issue 14): solved first at half the
+N_mode and polished at the task's, it must end where the direct solve from the seed ends — the
+direct solve is the independent reference here."""
+
+import pytest
+
+from loopsweep.core.params import Params
+from loopsweep.core.solve import solve
+from loopsweep.sweep import tasks
+
+KW = {"solver": "newton", "tol": 1e-8, "max_escapes": 2}  # the sweep's defaults (sweep.grid)
+
+
+def paper(alpha, C, eps=0.05):
+    """A point of the paper's (α, C) plane (grids/alphaC_eps005.toml), or another ε."""
+    return Params(alpha=alpha, C=C, eps=eps, beta=20, kappa0=3, m=1, nmode=32, nx=128, convention="table")
+
+
+@pytest.mark.parametrize("alpha, C", [(1024.0, 0.4297183463), (64.0, 0.1909859317), (8.0, 0.8594366927)])
+def test_the_coarse_start_ends_where_the_direct_solve_ends(alpha, C):
+    p = paper(alpha, C)
+    a = tasks.solve_seed(p, "polygon", KW)
+    b = solve(p, "polygon", estimate_error=False, **KW)
+    assert "from the seed's minimum at N_mode 16" in a.result.message  # the coarse path was taken
+    assert a.status == b.status == "converged" and a.stable and b.stable
+    assert a.info["N"] == b.info["N"]
+    # both are KKT points (residual ≤ 1e-8) of one strict minimum: E agrees to ~r²/λ_min,
+    # far below 1e-9 — another minimum of this plane differs by ≥ 1e-3 relative
+    assert a.E == pytest.approx(b.E, rel=1e-9)
+
+
+def test_a_marginal_end_of_the_coarse_path_falls_back_to_the_direct_solve():
+    # α = 4, C = 0.525: the coarse path ends on a marginal N = 6 state (min_eig ≈ −2e-7), the
+    # direct solve on the N = 4 minimum (E = 2.16776); the task must give the direct result
+    p = paper(4.0, 0.5252113122)
+    a = tasks.solve_seed(p, "polygon", KW)
+    b = solve(p, "polygon", estimate_error=False, **KW)
+    assert "from the seed's minimum" not in a.result.message
+    assert a.info["N"] == b.info["N"] == 4 and not a.info["marginal"]
+    assert a.E == pytest.approx(b.E, rel=1e-12)  # the same computation (1e-12: summation order only)
+
+
+@pytest.mark.parametrize(
+    "p, name",
+    [
+        (paper(64.0, 0.43), "acorn"),  # not a coarse seed
+        (paper(64.0, 0.43, eps=0.02), "polygon"),  # ε·N_mode/2 = 0.32 < 0.8: 16 modes do not resolve ε
+        (paper(64.0, 0.43).with_(nmode=15, nx=60), "polygon"),  # odd N_mode
+    ],
+)
+def test_no_coarse_start_where_it_is_not_measured(p, name):
+    a = tasks.solve_seed(p, name, KW)
+    b = solve(p, name, estimate_error=False, **KW)
+    assert "from the seed's minimum" not in a.result.message
+    assert a.status == b.status and a.info["N"] == b.info["N"]
+    assert a.E == pytest.approx(b.E, rel=1e-12)
