@@ -1,17 +1,19 @@
 """Compiled kernels (numba) for the Newton iteration: E and ∇E, g, ∂g/∂x, ∇²L, the chord
-projection, the KKT residual, the augmented system and the step bounds.
+projection, the KKT residual, the augmented system, the step bounds, and ``sqp_iteration``, a
+whole iteration of ``newton.newton_sqp`` built from them.
 
 Each kernel computes what the NumPy function it names computes, with the same formulas and the
 same steps, in one compiled call instead of 20–100 NumPy calls: at N_mode = 32 (195 unknowns)
-an iteration is otherwise two thirds call overhead (``benchmarks/iteration_floor.py``: 1.56 ms
-against a 0.51 ms floor of its dense algebra).  The dense products stay BLAS calls; the sums
-run in another order, and the Gram matrices of the energy come from a real DFT written as a
-product (F = (w d/2)·[cos kσ, −sin kσ], 8×128·128×65) where ``Ops.gram`` calls the FFT, so the
-two paths agree to round-off, not bit for bit (tests/test_kernels.py).
+an iteration was otherwise two thirds call overhead (``benchmarks/iteration_floor.py``: 1.56 ms
+against a 0.51 ms floor of its dense algebra; 0.83 ms against 0.52 ms with ``sqp_iteration``).
+The dense products stay BLAS calls; the sums run in another order, and the Gram matrices of
+the energy come from a real DFT written as a product (F = (w d/2)·[cos kσ, −sin kσ],
+8×128·128×65) where ``Ops.gram`` calls the FFT, so the two paths agree to round-off, not bit
+for bit (tests/test_kernels.py).
 
 ``Problem`` uses them when numba imports and ``NUMBA_DISABLE_JIT`` is not set (``AVAILABLE``)
 and ``ENABLED`` is true; otherwise the NumPy functions run.  The first call of each kernel
-compiles it (~17 s for all of them, once per machine and source change: ``cache=True`` keeps
+compiles it (~30 s for all of them, once per machine and source change: ``cache=True`` keeps
 the machine code next to this file, in ``__pycache__``; a process then loads them in ~0.7 s).
 """
 
