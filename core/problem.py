@@ -234,7 +234,7 @@ class Problem:
     def augment(
         self, HL: np.ndarray, J: np.ndarray, g: np.ndarray, t: np.ndarray, x: np.ndarray, pin: bool
     ) -> tuple | None:
-        """``newton._augment`` in one compiled call (``core.kernels.augment``; HL is overwritten),
+        """``newton._augment`` in one compiled call (``core.kernels.augment``, which leaves HL as it is),
         or None without the kernels.
 
         Parameters

@@ -29,6 +29,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import time
 
 import numpy as np
 
@@ -82,24 +83,40 @@ def solve_seed(p: Params, name: str, kw: dict) -> Solution:
     Returns
     -------
     Solution
-        Its wall time includes the coarse solve; a coarse start that was used says so at the end
-        of the result's message.
+        The solve at p.  Its wall time and saddle escapes include those of the coarse stage
+        (and of a polish that was rejected); its iterations are those of its last minimisation
+        at p, as for any solve; the end of its message says how the coarse start went.
     """
     nc = p.nmode // 2
     if name not in COARSE_SEEDS or p.nmode % 2 or p.nx % 2 or p.eps * nc < COARSE_RESOLVED:
         return solve(p, name, estimate_error=False, **kw)
     q = p.with_(nmode=nc, nx=p.nx // 2)  # nx/N_mode kept, so q is de-aliased where p is
-    c = solve(q, name, estimate_error=False, **kw)
-    spent = c.wall_s
-    if c.result.success and c.stable:
-        sol = solve(p, prolong(c.x, q, p.nmode, p.nx)[0], estimate_error=False, **kw)
-        if sol.result.success and sol.stable and not sol.info.get("marginal"):
-            sol.wall_s += spent
-            sol.result.message += f" (from the seed's minimum at N_mode {nc}, {c.result.nit} iterations there)"
-            return sol
-        spent += sol.wall_s
+    t0 = time.perf_counter()
+    escapes, why = 0, ""
+    try:
+        c = solve(q, name, estimate_error=False, **kw)
+        escapes += c.escapes
+        if not (c.result.success and c.stable):
+            why = f"the coarse solve ended {c.status}" if not c.result.success else "the coarse solve ended on a saddle"
+        else:
+            sol = solve(p, prolong(c.x, q, p.nmode, p.nx)[0], estimate_error=False, **kw)
+            escapes += sol.escapes
+            if sol.result.success and sol.stable and not sol.info.get("marginal"):
+                sol.wall_s = time.perf_counter() - t0
+                sol.escapes = escapes
+                sol.result.message += (
+                    f" (from the seed's minimum at N_mode {nc}: {c.result.nit} iterations, {c.escapes} escapes there)"
+                )
+                return sol
+            why = "its polished state is " + (
+                "marginal" if sol.info.get("marginal") else f"{sol.status}, not a minimum"
+            )
+    except Exception as e:  # the coarse start is an optimisation: any failure of it falls back
+        why = f"{type(e).__name__}: {e}"[:80]
     sol = solve(p, name, estimate_error=False, **kw)
-    sol.wall_s += spent
+    sol.wall_s = time.perf_counter() - t0
+    sol.escapes += escapes
+    sol.result.message += f" (a start from the seed's minimum at N_mode {nc} was rejected: {why})"
     return sol
 
 

@@ -22,6 +22,7 @@ def test_the_coarse_start_ends_where_the_direct_solve_ends(alpha, C):
     a = tasks.solve_seed(p, "polygon", KW)
     b = solve(p, "polygon", estimate_error=False, **KW)
     assert "from the seed's minimum at N_mode 16" in a.result.message  # the coarse path was taken
+    assert a.escapes >= 0 and a.wall_s > 0
     assert a.status == b.status == "converged" and a.stable and b.stable
     assert a.info["N"] == b.info["N"]
     # both are KKT points (residual ≤ 1e-8) of one strict minimum: E agrees to ~r²/λ_min,
@@ -29,15 +30,34 @@ def test_the_coarse_start_ends_where_the_direct_solve_ends(alpha, C):
     assert a.E == pytest.approx(b.E, rel=1e-9)
 
 
-def test_a_marginal_end_of_the_coarse_path_falls_back_to_the_direct_solve():
-    # α = 4, C = 0.525: the coarse path ends on a marginal N = 6 state (min_eig ≈ −2e-7), the
-    # direct solve on the N = 4 minimum (E = 2.16776); the task must give the direct result
-    p = paper(4.0, 0.5252113122)
+@pytest.mark.parametrize("failure", ["marginal", "raises"])
+def test_a_rejected_coarse_path_falls_back_to_the_direct_solve(monkeypatch, failure):
+    # the polish at the task's N_mode (the solve from an array) made marginal, or raising: the
+    # task must give exactly the direct solve's result, and say that the coarse start was rejected
+    # (in the census this happened at α = 4, C = 0.525: a marginal N = 6 state after two
+    # escapes, min_eig −2e-7, where the direct solve reaches the N = 4 minimum)
+    real = tasks.solve
+
+    def polish_fails(p, start, **kw):
+        if isinstance(start, str):
+            return real(p, start, **kw)
+        if failure == "raises":
+            raise FloatingPointError("forced")
+        sol = real(p, start, **kw)
+        sol.info["marginal"] = True
+        return sol
+
+    p = paper(64.0, 0.1909859317)
+    monkeypatch.setattr(tasks, "solve", polish_fails)
     a = tasks.solve_seed(p, "polygon", KW)
+    monkeypatch.setattr(tasks, "solve", real)
     b = solve(p, "polygon", estimate_error=False, **KW)
-    assert "from the seed's minimum" not in a.result.message
-    assert a.info["N"] == b.info["N"] == 4 and not a.info["marginal"]
-    assert a.E == pytest.approx(b.E, rel=1e-12)  # the same computation (1e-12: summation order only)
+    assert (
+        "was rejected" in a.result.message and ("marginal" if failure == "marginal" else "forced") in a.result.message
+    )
+    assert a.info["N"] == b.info["N"] and a.stable == b.stable
+    assert a.E == b.E and a.result.nit == b.result.nit  # the same computation, bit for bit
+    assert a.escapes >= b.escapes  # the coarse stage's escapes are counted too
 
 
 @pytest.mark.parametrize(
@@ -53,4 +73,4 @@ def test_no_coarse_start_where_it_is_not_measured(p, name):
     b = solve(p, name, estimate_error=False, **KW)
     assert "from the seed's minimum" not in a.result.message
     assert a.status == b.status and a.info["N"] == b.info["N"]
-    assert a.E == pytest.approx(b.E, rel=1e-12)
+    assert a.E == b.E  # the same computation, bit for bit

@@ -167,17 +167,44 @@ def test_numba_disable_jit_selects_the_numpy_path():
     assert out.stdout.split() == ["False", "True", "converged"]
 
 
+def compiled_calls(monkeypatch) -> list:
+    """Record every call of kernels.sqp_iteration as "ok" or the exception it raised: newton_sqp
+    falls back to its Python iteration when the kernel raises, so a test of the compiled
+    iteration must see that it ran (and never fell back), not only that the result is right."""
+    real, calls = kernels.sqp_iteration, []
+
+    def counted(*a):
+        try:
+            out = real(*a)
+        except Exception as e:
+            calls.append(type(e).__name__)
+            raise
+        calls.append("ok")
+        return out
+
+    monkeypatch.setattr(kernels, "sqp_iteration", counted)
+    return calls
+
+
 def _both_iterations(monkeypatch, p, x0, **kw):
     """newton_sqp from x0 with the compiled iteration and with the Python one (both over the
-    kernels), with their Problems."""
+    kernels), with their Problems; the compiled run is checked to have taken every iteration
+    in the kernel (one call per iteration, and one more for the final test unless it stopped)."""
     if not kernels.ITERATE:
         pytest.skip("numba's LAPACK binding is not there")
     out = []
     for it in (True, False):
         monkeypatch.setattr(kernels, "ITERATE", it)
+        calls = compiled_calls(monkeypatch)
         prob = Problem(p)
         assert prob.sqp_compiled == it
-        out += [nw.newton_sqp(prob, x0, **kw), prob]
+        r = nw.newton_sqp(prob, x0, **kw)
+        if it:
+            assert calls and set(calls) == {"ok"}, calls  # no fall-back to the Python iteration
+            assert r.nit <= len(calls) <= r.nit + 1
+        else:
+            assert not calls
+        out += [r, prob]
     monkeypatch.setattr(kernels, "ITERATE", True)
     return out
 

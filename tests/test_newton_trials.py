@@ -4,6 +4,7 @@ bound is a true bound, and skipping the trials below it leaves every iterate unc
 import numpy as np
 import pytest
 from scipy.linalg.lapack import dpotrf
+from test_kernels import compiled_calls
 
 import loopsweep.core.newton as nw
 from loopsweep.core import kernels
@@ -40,13 +41,16 @@ def test_skipping_trials_keeps_the_iterates_bit_for_bit(monkeypatch, name, compi
         pytest.skip("the compiled iteration needs numba")
     monkeypatch.setattr(kernels, "ITERATE", compiled and kernels.ITERATE)
     p = Params(alpha=1024.0, C=0.43, convention="table", nmode=16)
+    calls = compiled_calls(monkeypatch)  # the compiled iteration must really run (no fall-back)
     prob = Problem(p)
     assert prob.sqp_compiled == compiled
     skip = nw.newton_sqp(prob, seed(name, p))
     n_skip = prob.nchol
+    assert (set(calls) == {"ok"} and len(calls) >= skip.nit) if compiled else not calls
     monkeypatch.setattr(nw, "LEAD_MAX", 0)  # never bound: the full trial sequence
     prob = Problem(p)
     full = nw.newton_sqp(prob, seed(name, p))
+    assert set(calls) == ({"ok"} if compiled else set())
     assert skip.status == full.status == "converged"
     assert skip.nit == full.nit and np.array_equal(skip.x, full.x)
     assert n_skip < prob.nchol  # and trials were skipped

@@ -5,6 +5,8 @@ import json
 import os
 import re
 import shutil
+import sys
+import threading
 from pathlib import Path
 
 import pandas as pd
@@ -204,6 +206,32 @@ def test_written_files_honour_the_umask(tmp_path, mask):
         os.umask(old)
     for name in ("a.txt", "a.parquet"):
         assert (tmp_path / name).stat().st_mode & 0o777 == 0o666 & ~mask
+
+
+def test_reading_the_umask_from_two_threads_leaves_it_as_it_was():
+    """The journal merge writes on a thread beside the main one (sweep.engine): the umask's
+    set-and-restore read must not interleave (unlocked, two threads returned 0o077 and left it
+    set at a switch interval of 1e-6 s)."""
+    old = os.umask(0o022)
+    interval = sys.getswitchinterval()
+    seen: set[int] = set()
+
+    def hammer():
+        for _ in range(20000):
+            seen.add(atomic.current_umask())
+
+    try:
+        sys.setswitchinterval(1e-6)  # switch threads as often as possible
+        threads = [threading.Thread(target=hammer) for _ in range(2)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+        left = os.umask(0o022)
+    finally:
+        sys.setswitchinterval(interval)
+        os.umask(old)
+    assert seen == {0o022} and left == 0o022
 
 
 def test_store_files_are_readable_by_the_group_under_umask_022(tmp_path):

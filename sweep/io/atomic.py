@@ -13,21 +13,28 @@ from __future__ import annotations
 import os
 import re
 import tempfile
+import threading
 from pathlib import Path
 
 import pyarrow.parquet as pq
 
+# the umask is read by setting and restoring it (there is no getter); the sweep writes from two
+# threads (a pass's journal merge runs beside the next pass, sweep.engine), and two interleaved
+# set/restore pairs would return 0o077 or leave it set for the whole process
+_UMASK_LOCK = threading.Lock()
+
 
 def current_umask() -> int:
-    """The process umask (read by setting and restoring it: there is no getter).
+    """The process umask (read by setting and restoring it under a lock: there is no getter).
 
     Returns
     -------
     int
         The umask bits, e.g. 0o022.
     """
-    mask = os.umask(0o077)
-    os.umask(mask)
+    with _UMASK_LOCK:
+        mask = os.umask(0o077)
+        os.umask(mask)
     return mask
 
 
