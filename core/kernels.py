@@ -485,7 +485,7 @@ def _potrs(K, R, ints):
 
 @_jit
 def sqp_iteration(
-    x, E, grad, g, hscale, delta, last_delta, tol, pin, consts, pars, B, D, A, Cm, Sm, g0, g1, dperm, dscale, Dc, cl
+    x, E, grad, g, hscale, delta, last_delta, tol, pin, consts, pars, B, D, A, Cm, Sm, g0, g1, dperm, dscale, closure
 ):
     """One iteration of ``newton.newton_sqp`` without deflation, from the feasible x (E, ∇E, g
     at x), step for step as its Python loop takes it: J, the shift generator t, λ and the KKT
@@ -495,7 +495,7 @@ def sqp_iteration(
 
     hscale is the last iteration's scale (NaN for none); consts = (CTOL, KKT_ULPS·ulp,
     δ_min, DELTA_DECAY, DELTA_GROW, skip-zero (1/0), ZERO_RETRY, LEAD_MAX, LEAD_MARGIN, H_KEEP,
-    DC_MAX, H_COLLAPSE); cl: the closure pair is a constraint.  A singular JJᵀ or a non-finite
+    DC_MAX, H_COLLAPSE).  A singular JJᵀ or a non-finite
     small system raises LinAlgError: the caller then takes the Python iteration, which handles it.
 
     Returns
@@ -512,12 +512,15 @@ def sqp_iteration(
     counts = np.zeros(5, np.int64)
     n = x.size
     nc = B.shape[1]
-    closure = cl
     J = jacobian(x, pars, B, A, closure)
     counts[2] += 1
-    t = np.empty(n)  # the σ-shift generator, stability.shift_generator
+    # the σ-shift generator t = Dc·(each block of x) (stability.shift_generator); Dc is the
+    # signed permutation with M·Dc = M[:, dperm]·dscale and Dcᵀ = −Dc, so Dc·v = −v[dperm]·dscale
+    t = np.empty(n)
     for b in range(3):
-        t[b * nc : (b + 1) * nc] = Dc @ x[b * nc : (b + 1) * nc]
+        v = x[b * nc : (b + 1) * nc]
+        for i in range(nc):
+            t[b * nc + i] = -v[dperm[i]] * dscale[i]
     lam, kk, ks = kkt(x, grad, J, t)
     ktest = kk if pin else max(kk, ks)
     tol_eff = tol  # newton.kkt_tol

@@ -397,7 +397,6 @@ def newton_sqp(
         return Result.failed(
             x, Status.INFEASIBLE, "could not project the start onto the constraints with h > 0", prob, t0
         )
-    delta_min = DELTA_MIN
     delta = 0.0
     last_delta = 0.0
     nit = 0
@@ -483,7 +482,7 @@ def newton_sqp(
             if trial == 0:
                 d_try = 0.0
             elif trial == 1:
-                d_try = max(delta_min * scale * 100, delta / DELTA_DECAY)
+                d_try = max(DELTA_MIN * scale * 100, delta / DELTA_DECAY)
             else:
                 d_try *= DELTA_GROW
             if d_try > 1e6 * scale:

@@ -299,7 +299,7 @@ class Problem:
         out = _k.sqp_iteration(
             _f64(x), float(E), _f64(grad), _f64(g), float(state[0]), float(state[1]), float(state[2]),
             float(tol), bool(pin), consts, kp.pars, kp.B, kp.D, kp.A, kp.Cm, kp.Sm, kp.g0, kp.g1,
-            kp.dperm, kp.dscale, kp.Dc, self.p.closure,
+            kp.dperm, kp.dscale, self.p.closure,
         )  # fmt: skip
         nf, nce, nje, nhe, nch = (int(v) for v in out[-1])
         self.nfev += nf
@@ -445,7 +445,6 @@ class _KernelOperands(NamedTuple):
     g1: np.ndarray
     dperm: np.ndarray
     dscale: np.ndarray
-    Dc: np.ndarray  # the coefficient-space derivative (the σ-shift generator, stability.shift_generator)
 
 
 @lru_cache(maxsize=32)
@@ -463,7 +462,6 @@ def _grid_operands(nmode: int, nx: int) -> tuple:
         c(o.gidx[1]),
         c(o.dperm),
         c(o.dscale),
-        c(o.Dc),
     )
 
 
