@@ -139,8 +139,14 @@ class LokyExecutor:
 
     def __exit__(self, *exc) -> bool:
         if self._par is not None:
-            self._par.__exit__(*exc)
-            self._par = None
+            par, self._par = self._par, None
+            try:
+                par.__exit__(*exc)
+            except Exception as e:
+                # unwinding an interrupt: a pool caught half-way through its start-up may fail
+                # to shut down (see ``map``); the interrupt, not that failure, is what happened
+                if _interrupt_behind(e) is None and not isinstance(exc[1], KeyboardInterrupt):
+                    raise
         return False
 
     def map(self, chunks: list[list[dict]], settings: dict, fn: ChunkFn = run_chunk) -> Iterator[list[dict]]:
@@ -157,11 +163,20 @@ class LokyExecutor:
             # not `yield from`: that would close gen itself, outside the filter below
             for rows in gen:  # noqa: UP028
                 yield rows
-        except TerminatedWorkerError:
-            raise RunError(
-                "a worker process died (killed by a signal, e.g. the out-of-memory killer); every batch "
-                "finished before it is journalled: rerun the same command to resume"
-            ) from None
+        except Exception as e:
+            # A Ctrl-C or SIGTERM that lands while loky starts its manager thread interrupts
+            # Thread.start(); joblib then aborts the pool, whose shutdown joins the thread that
+            # never started and raises RuntimeError over the KeyboardInterrupt.  The run was
+            # interrupted: re-raise the interrupt (Terminated for SIGTERM) for the CLI to report
+            interrupt = _interrupt_behind(e)
+            if interrupt is not None:
+                raise interrupt from None
+            if isinstance(e, TerminatedWorkerError):
+                raise RunError(
+                    "a worker process died (killed by a signal, e.g. the out-of-memory killer); every "
+                    "batch finished before it is journalled: rerun the same command to resume"
+                ) from None
+            raise
         finally:
             # closed early (Ctrl-C, SIGTERM, an error): joblib warns that finished or running
             # tasks were dropped; they are not lost (unjournalled work is redone on resume)
@@ -169,6 +184,16 @@ class LokyExecutor:
                 with warnings.catch_warnings(), contextlib.suppress(TerminatedWorkerError):
                     warnings.simplefilter("ignore", UserWarning)
                     gen.close()
+
+
+def _interrupt_behind(e: BaseException) -> KeyboardInterrupt | None:
+    """The KeyboardInterrupt (or ``Terminated``) during whose handling ``e`` was raised, if any."""
+    seen = e.__context__
+    while seen is not None:
+        if isinstance(seen, KeyboardInterrupt):
+            return seen
+        seen = seen.__context__
+    return None
 
 
 def _watch_parent(parent: int) -> None:

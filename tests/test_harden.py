@@ -16,6 +16,7 @@ import pytest
 from clirun import LOOPSWEEP, run, wait_for
 
 from loopsweep.cli import grid_cmd, options
+from loopsweep.cli.app import Terminated
 from loopsweep.cli.plots import branch_census, energy_cuts
 from loopsweep.core.params import Params
 from loopsweep.errors import GridError, ParamError, RunError
@@ -281,6 +282,47 @@ def test_sigterm_and_sigint_stop_cleanly_with_a_resume_hint(tmp_path, started, s
     assert (
         subprocess.run([*LOOPSWEEP, "grid", "--grid", "t.toml", "-o", "S.parquet", "-q"], cwd=tmp_path).returncode == 0
     )
+
+
+class _StartUpInterrupted:
+    """A stand-in for joblib's Parallel caught as loky starts its manager thread: the interrupt
+    lands in Thread.start(), and the pool's shutdown then raises RuntimeError over it (the
+    race a SIGINT right after the workers spawn hit in CI)."""
+
+    def __init__(self, interrupt):
+        self.interrupt = interrupt
+
+    def _fail(self):
+        if self.interrupt is None:
+            raise RuntimeError("a pool that fails on its own")
+        try:
+            raise self.interrupt
+        except KeyboardInterrupt:
+            raise RuntimeError("cannot join thread before it is started") from None
+
+    def __call__(self, tasks):
+        self._fail()
+
+    def __exit__(self, *exc):
+        self._fail()
+
+
+@pytest.mark.parametrize("interrupt", [KeyboardInterrupt(), Terminated()], ids=["SIGINT", "SIGTERM"])
+def test_an_interrupt_during_pool_start_up_stays_an_interrupt(interrupt):
+    from loopsweep.sweep.executors import LokyExecutor
+
+    ex = LokyExecutor(2)
+    ex._par = _StartUpInterrupted(interrupt)
+    with pytest.raises(KeyboardInterrupt) as caught:
+        list(ex.map([[{}]], {}))
+    assert caught.value is interrupt  # the same object: Terminated stays Terminated (exit 143)
+    assert ex.__exit__(KeyboardInterrupt, interrupt, None) is False  # no RuntimeError over it
+    # a failure with no interrupt behind it is not hidden
+    ex._par = _StartUpInterrupted(None)
+    with pytest.raises(RuntimeError, match="on its own"):
+        list(ex.map([[{}]], {}))
+    with pytest.raises(RuntimeError, match="on its own"):
+        ex.__exit__(None, None, None)
 
 
 def test_kill_9_of_the_main_process_only_takes_the_workers_with_it(tmp_path, started):
