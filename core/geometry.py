@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import kernels as _k
 from .params import Params
 from .spectral import _antiderivative, ops
 
@@ -132,6 +133,8 @@ def self_intersects(X: np.ndarray, Y: np.ndarray) -> bool:
     -------
     bool
     """
+    if _k.AVAILABLE and _k.ENABLED:  # the same test pair by pair, compiled (kernels.self_intersects)
+        return bool(_k.self_intersects(np.ascontiguousarray(X, float), np.ascontiguousarray(Y, float)))
     P = np.stack([X, Y], 1)
     if not np.all(np.isfinite(P)):
         return False

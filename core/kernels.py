@@ -593,3 +593,35 @@ def sqp_iteration(
                 return STEP, xt, Et, gt, gc, lam, kk, ks, tol_eff, scale, delta, last_delta, tt, counts
         tt *= 0.5
     return NO_DECREASE, x, E, grad, g, lam, kk, ks, tol_eff, scale, delta, last_delta, 0.0, counts
+
+
+@_jit
+def self_intersects(X, Y):
+    """``geometry.self_intersects``: True if two non-adjacent segments of the closed polyline
+    (X, Y) cross; False for non-finite vertices.  The same bounding-box test and the same
+    orientation signs, o = (q − p) × (r − p), evaluated pair by pair with the same operations
+    (no fused multiply-add: numba does not contract without fastmath), so both paths agree bit
+    for bit; the loop ends at the first crossing instead of building the n×n candidate mask."""
+    n = X.shape[0]
+    for i in range(n):
+        if not (np.isfinite(X[i]) and np.isfinite(Y[i])):
+            return False
+    for i in range(n):
+        i1 = i + 1 if i + 1 < n else 0
+        ax, ay, bx, by = X[i], Y[i], X[i1], Y[i1]
+        lox, hix = min(ax, bx), max(ax, bx)
+        loy, hiy = min(ay, by), max(ay, by)
+        for j in range(i + 2, n):
+            if i == 0 and j == n - 1:  # the first and last segments share a vertex
+                continue
+            j1 = j + 1 if j + 1 < n else 0
+            cx, cy, dx, dy = X[j], Y[j], X[j1], Y[j1]
+            if not (lox <= max(cx, dx) and min(cx, dx) <= hix and loy <= max(cy, dy) and min(cy, dy) <= hiy):
+                continue
+            o1 = np.sign((bx - ax) * (cy - ay) - (by - ay) * (cx - ax))
+            o2 = np.sign((bx - ax) * (dy - ay) - (by - ay) * (dx - ax))
+            o3 = np.sign((dx - cx) * (ay - cy) - (dy - cy) * (ax - cx))
+            o4 = np.sign((dx - cx) * (by - cy) - (dy - cy) * (bx - cx))
+            if o1 * o2 < 0 and o3 * o4 < 0:
+                return True
+    return False

@@ -1,8 +1,9 @@
 """Geometry and classification against constructed shapes."""
 
 import numpy as np
+import pytest
 
-from loopsweep.core import Params
+from loopsweep.core import Params, kernels
 from loopsweep.core.geometry import count_interfaces, embedding, self_intersects
 from loopsweep.core.spectral import ops
 
@@ -16,6 +17,44 @@ def test_self_intersection_of_known_curves():
     # limaçon with an inner loop: r = 0.5 + cos t crosses itself at the origin
     r = 0.5 + np.cos(t)
     assert self_intersects(r * np.cos(t), r * np.sin(t))
+
+
+def _polylines():
+    """Closed polylines, simple and crossing, for the compiled test against the NumPy one:
+    random stars (simple), random walks closed up (mostly crossing), limaçons either side of
+    their cusp, figure 8s with noise, 3- and 4-gons, a NaN vertex."""
+    rng = np.random.default_rng(14)
+    t = np.linspace(0, 2 * np.pi, 256, endpoint=False)
+    out = []
+    for _ in range(40):
+        r = 1 + 0.4 * rng.uniform(-1, 1) * np.cos(rng.integers(2, 9) * t + rng.uniform(0, 6))
+        out.append((r * np.cos(t), r * np.sin(t)))
+    for n in (3, 4, 7, 30, 100):
+        for _ in range(8):
+            w = np.cumsum(rng.standard_normal((n, 2)), 0)
+            w -= np.linspace(0, 1, n)[:, None] * w[-1]  # closed up: the last vertex meets the first
+            out.append((w[:, 0], w[:, 1]))
+    for b in (0.9, 0.99, 1.0, 1.01, 1.1):  # limaçon r = b + cos t: an inner loop for b < 1
+        r = b + np.cos(t)
+        out.append((r * np.cos(t), r * np.sin(t)))
+    for _ in range(8):
+        out.append((np.sin(t) + 1e-3 * rng.standard_normal(256), np.sin(t) * np.cos(t)))
+    X = np.cos(t)
+    X[17] = np.nan
+    out.append((X, np.sin(t)))
+    return out
+
+
+@pytest.mark.skipif(not kernels.AVAILABLE, reason="numba not available")
+def test_compiled_self_intersection_matches_numpy(monkeypatch):
+    found = []
+    for X, Y in _polylines():
+        monkeypatch.setattr(kernels, "ENABLED", False)
+        ref = self_intersects(X, Y)
+        monkeypatch.setattr(kernels, "ENABLED", True)
+        assert self_intersects(X, Y) is ref
+        found.append(ref)
+    assert 10 < sum(found) < len(found) - 10  # both verdicts are well represented
 
 
 def test_interface_count_hysteresis():
