@@ -601,7 +601,12 @@ def self_intersects(X, Y):
     (X, Y) cross; False for non-finite vertices.  The same bounding-box test and the same
     orientation signs, o = (q − p) × (r − p), evaluated pair by pair with the same operations
     (no fused multiply-add: numba does not contract without fastmath), so both paths agree bit
-    for bit; the loop ends at the first crossing instead of building the n×n candidate mask."""
+    for bit; the loop ends at the first crossing instead of building the n×n candidate mask.
+
+    Returns
+    -------
+    bool
+    """
     n = X.shape[0]
     for i in range(n):
         if not (np.isfinite(X[i]) and np.isfinite(Y[i])):
@@ -625,3 +630,81 @@ def self_intersects(X, Y):
             if o1 * o2 < 0 and o3 * o4 < 0:
                 return True
     return False
+
+
+# Lanczos steps at which lowest_eig_spd tests its Ritz pair (each test: a small eigh and a
+# product with H); between them it only extends the basis
+_RITZ_AT = (4, 6, 8, 10, 12, 15, 18, 22, 26, 31, 36, 42, 48)
+
+
+@_jit
+def lowest_eig_spd(H, start, max_steps, rtol, margin):
+    """The smallest eigenpair of a symmetric H that is positive definite, without the full
+    eigendecomposition: Lanczos on H⁻¹ (its largest eigenvalue is 1/λ₁) through a Cholesky
+    factor, with full reorthogonalisation, from ``start``.
+
+    The Ritz vector v is accepted once ‖Hv − θv‖ ≤ rtol, θ = vᵀHv; an eigenvalue of H then lies
+    within ‖Hv − θv‖ of θ (and θ is within ‖Hv − θv‖²/gap of it).  That it is the smallest is
+    then proved, not assumed: H − sI is factorised with s = θ − ‖Hv − θv‖ − margin, and its
+    Cholesky succeeds only if every eigenvalue exceeds s (to the factorisation's backward error,
+    ~n·ulp·‖H‖, which ``margin`` must exceed).  So λ₁ ∈ (s, θ + ‖Hv − θv‖].
+
+    Returns
+    -------
+    (code, θ, s, v, steps)
+        code 0: proved (and s > 0); 1: H is not positive definite (its Cholesky fails);
+        2: no Ritz pair within rtol in ``max_steps`` steps; 3: H − sI is not positive definite
+        (an eigenvalue below s was missed); 4: s ≤ 0 (θ too close to 0 to prove it positive).
+    """
+    m = H.shape[0]
+    ints = np.zeros(4, np.int32)
+    L = H.copy()
+    v = start / np.sqrt(start @ start)
+    if _potrf(L, ints) != 0:
+        return 1, np.nan, np.nan, v, 0
+    steps = min(max_steps, m)
+    Q = np.zeros((steps + 1, m))
+    al = np.zeros(steps)
+    be = np.zeros(steps)
+    Q[0] = v
+    theta, rn = np.nan, np.inf
+    nxt = 0
+    for j in range(steps):
+        w = _potrs(L, Q[j : j + 1], ints)[0]  # H⁻¹ q_j
+        al[j] = w @ Q[j]
+        for _ in range(2):  # full reorthogonalisation: classical Gram–Schmidt, twice
+            w -= (Q[: j + 1] @ w) @ Q[: j + 1]
+        b = np.sqrt(w @ w)
+        be[j] = b
+        last = j == steps - 1 or b <= 1e-14 * abs(al[j])  # the end, or an invariant subspace
+        while nxt < len(_RITZ_AT) and _RITZ_AT[nxt] < j + 1:
+            nxt += 1
+        if last or (nxt < len(_RITZ_AT) and _RITZ_AT[nxt] == j + 1):
+            k = j + 1
+            T = np.zeros((k, k))  # the Lanczos tridiagonal T_k = Q_kᵀ H⁻¹ Q_k
+            for i in range(k):
+                T[i, i] = al[i]
+                if i + 1 < k:
+                    T[i, i + 1] = be[i]
+                    T[i + 1, i] = be[i]
+            _, S = np.linalg.eigh(T)
+            v = S[:, k - 1] @ Q[:k]  # the Ritz vector of the largest Ritz value of H⁻¹
+            v /= np.sqrt(v @ v)
+            Hv = H @ v
+            theta = v @ Hv  # its Rayleigh quotient in H
+            r = Hv - theta * v
+            rn = np.sqrt(r @ r)
+            if rn <= rtol:
+                s = theta - rn - margin
+                if s <= 0:
+                    return 4, theta, s, v, k
+                K = H.copy()
+                for i in range(m):
+                    K[i, i] -= s
+                if _potrf(K, ints) != 0:
+                    return 3, theta, s, v, k
+                return 0, theta, s, v, k
+        if last:
+            break
+        Q[j + 1] = w / b
+    return 2, theta, np.nan, v, steps
