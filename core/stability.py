@@ -17,6 +17,7 @@ from typing import NamedTuple
 import numpy as np
 import scipy.linalg as sla
 
+from . import kernels as _k
 from .problem import Problem
 from .symmetry import ShiftMeasure, shift_measure
 
@@ -39,6 +40,52 @@ EIG_TOL = 1e-6  # the old absolute tolerance, kept for callers that print it
 EIG_FLOOR = 1e-13
 
 
+# the lowest eigenpair of a positive definite reduced Hessian by Lanczos (kernels.lowest_eig_spd)
+# instead of LAPACK's eigh, whose tridiagonalisation alone is 1.1 ms at n = 190 (N_mode 32).
+# Lanczos on H⁻¹ converges to 1/λ₁ in 8–15 steps at the acorn and peanut (λ₂/λ₁ ≈ 2 and 1.3);
+# a close second eigenvalue (the circle's, 0.6 % above its degenerate pair) needs more than
+# LANCZOS_STEPS, and the state takes the dense path instead, as do all that are not provably
+# positive definite
+LANCZOS_STEPS = 32
+_STARTS: dict[int, np.ndarray] = {}
+
+
+def _lanczos_start(m: int) -> np.ndarray:
+    """A fixed start vector per size (seeded): the certificate is the same on every run."""
+    if m not in _STARTS:
+        _STARTS[m] = np.random.default_rng(20261216).standard_normal(m)
+    return _STARTS[m]
+
+
+def lowest_spd(Hr: np.ndarray, tol: float) -> tuple[float, np.ndarray] | None:
+    """The smallest eigenvalue and unit eigenvector of Hr, proved positive; None if not proved.
+
+    ``kernels.lowest_eig_spd`` with residual tolerance ``tol`` and margin ``tol``: the value is
+    then the Rayleigh quotient θ of a vector with ‖Hr v − θv‖ ≤ tol, and λ₁ ∈ (θ − 2 tol, θ + tol]
+    is proved by a Cholesky factorisation of Hr − (θ − ‖Hr v − θv‖ − tol) I.  In practice θ is
+    λ₁ to ‖Hr v − θv‖²/gap, round-off (tests/test_stability_lanczos.py: within 1e-12 of eigh).
+    None (the caller takes the dense eigh) without the kernels, for a matrix that is not
+    positive definite, a Ritz pair not converged in LANCZOS_STEPS, or a bound not proved.
+
+    Parameters
+    ----------
+    Hr : ndarray
+        Symmetric, C-ordered.
+    tol : float
+        The certificate's eigenvalue tolerance (``eig_tol``).
+
+    Returns
+    -------
+    (float, ndarray) or None
+    """
+    if not (_k.AVAILABLE and _k.ENABLED) or Hr.shape[0] < 2:
+        return None
+    code, theta, _, v, _ = _k.lowest_eig_spd(
+        np.ascontiguousarray(Hr), _lanczos_start(Hr.shape[0]), LANCZOS_STEPS, tol, tol
+    )
+    return (float(theta), v) if code == 0 else None
+
+
 def eig_tol(HL: np.ndarray) -> float:
     """Eigenvalue tolerance of the stability test for the Lagrangian Hessian HL.
 
@@ -59,7 +106,7 @@ class Certificate(NamedTuple):
     """The verdict of ``certificate``: smallest reduced eigenvalues, stability, lowest mode."""
 
     min_eig: float
-    eigs: np.ndarray  # a few smallest eigenvalues, ascending
+    eigs: np.ndarray  # a few smallest eigenvalues, ascending (the lowest alone from lowest_spd)
     stable: bool
     direction: np.ndarray  # unit vector in x-space along the lowest mode
     tol: float = EIG_TOL  # the eigenvalue tolerance used (eig_tol)
@@ -99,7 +146,8 @@ def certificate(prob: Problem, x: np.ndarray, lam: np.ndarray | None = None, k: 
     lam : ndarray, optional
         Its multipliers (least-squares ones if omitted).
     k : int
-        Number of smallest eigenvalues to return.
+        Number of smallest eigenvalues to return when the dense eigh runs (a provably positive
+        definite reduced Hessian returns its lowest one alone, ``lowest_spd``).
 
     Returns
     -------
@@ -131,10 +179,15 @@ def certificate(prob: Problem, x: np.ndarray, lam: np.ndarray | None = None, k: 
     M = sla.lapack.dormqr("R", "N", qr, tau, M, n)[0]
     Hr = M[k0:, k0:]
     Hr = 0.5 * (Hr + Hr.T)
-    k = min(k, Hr.shape[0])
-    vals, vecs = sla.eigh(Hr, subset_by_index=[0, k - 1], check_finite=False)
+    fast = lowest_spd(Hr, tol)
     v = np.zeros((n, 1))
-    v[k0:, 0] = vecs[:, 0]
+    if fast is not None:  # positive definite, λ₁ proved to within tol: the lowest pair only
+        vals = np.array([fast[0]])
+        v[k0:, 0] = fast[1]
+    else:
+        k = min(k, Hr.shape[0])
+        vals, vecs = sla.eigh(Hr, subset_by_index=[0, k - 1], check_finite=False)
+        v[k0:, 0] = vecs[:, 0]
     d = sla.lapack.dormqr("L", "N", qr, tau, v, 1)[0][:, 0]
     return Certificate(
         float(vals[0]),
