@@ -195,6 +195,14 @@ def lagrangian_hess(x, lam, pars, B, D, A, Cm, Sm, g0, g1, dperm, dscale, closur
     ndarray
         (3nc, 3nc), symmetric.
     """
+    return _lagrangian_hess(x, lam, pars, B, D, A, Cm, Sm, g0, g1, dperm, dscale, closure, False)
+
+
+@_jit
+def _lagrangian_hess(x, lam, pars, B, D, A, Cm, Sm, g0, g1, dperm, dscale, closure, rev):
+    """``lagrangian_hess``; with ``rev`` written in reversed index order, H[n−1−i, n−1−j] = ∇²L_ij
+    (the order the Newton step factorises in, so ``augment_reversed`` needs no reversed copy);
+    every entry is computed as without it, bit for bit."""
     fb, fm, al, k0, a2, w = pars[0], pars[1], pars[2], pars[3], pars[4], pars[5]
     nx, nc = B.shape
     L = Cm.shape[1]
@@ -242,19 +250,24 @@ def lagrangian_hess(x, lam, pars, B, D, A, Cm, Sm, g0, g1, dperm, dscale, closur
     S = Sf.reshape((8, nc, nc))
     n = 3 * nc
     H = np.empty((n, n))
+    # index a of ∇²L is stored at o + sg·a: a itself, or n − 1 − a with rev
+    o = n - 1 if rev else 0
+    sg = -1 if rev else 1
     for i in range(nc):
+        hi, ki, ci = o + sg * i, o + sg * (nc + i), o + sg * (2 * nc + i)
         for j in range(nc):
-            H[i, j] = S[0, i, j]
-            H[i, nc + j] = S[1, i, j]
-            H[nc + i, j] = S[1, j, i]
-            H[nc + i, nc + j] = S[3, i, j]
-            H[nc + i, 2 * nc + j] = S[4, i, j]
-            H[2 * nc + i, nc + j] = S[4, j, i]
+            hj, kj, cj = o + sg * j, o + sg * (nc + j), o + sg * (2 * nc + j)
+            H[hi, hj] = S[0, i, j]
+            H[hi, kj] = S[1, i, j]
+            H[ki, hj] = S[1, j, i]
+            H[ki, kj] = S[3, i, j]
+            H[ki, cj] = S[4, i, j]
+            H[ci, kj] = S[4, j, i]
             # Bᵀ diag(·) D = S Dc and Dᵀ diag(·) D = Dcᵀ S Dc (Dc a signed permutation)
             hc = S[2, i, j] + S[6, i, dperm[j]] * dscale[j]
-            H[i, 2 * nc + j] = hc
-            H[2 * nc + j, i] = hc
-            H[2 * nc + i, 2 * nc + j] = S[5, i, j] + dscale[i] * S[7, dperm[i], dperm[j]] * dscale[j]
+            H[hi, cj] = hc
+            H[cj, hi] = hc
+            H[ci, cj] = S[5, i, j] + dscale[i] * S[7, dperm[i], dperm[j]] * dscale[j]
     if closure:
         # Q = dθ/d(ĥ, κ̂) = A [diag(κ) B, diag(h) B]
         KB = np.empty((nx, 2 * nc))
@@ -292,14 +305,18 @@ def lagrangian_hess(x, lam, pars, B, D, A, Cm, Sm, g0, g1, dperm, dscale, closur
                 bB[i, j] = bi * B[i, j]
         T2 = bB.T @ Q
         for i in range(m2):
-            H[i, i] += T1[i, i]
+            ri = o + sg * i
+            H[ri, ri] += T1[i, i]
             for j in range(i + 1, m2):
-                H[i, j] += T1[i, j]
-                H[j, i] += T1[i, j]
+                rj = o + sg * j
+                H[ri, rj] += T1[i, j]
+                H[rj, ri] += T1[i, j]
         for i in range(nc):
+            ri = o + sg * i
             for j in range(m2):
-                H[i, j] += T2[i, j]
-                H[j, i] += T2[i, j]
+                rj = o + sg * j
+                H[ri, rj] += T2[i, j]
+                H[rj, ri] += T2[i, j]
     return H
 
 
@@ -392,7 +409,27 @@ def augment(HL, J, g, t, x, pin):
         (K reversed, its diagonal, scale, Ja, ga, R).
     """
     n = HL.shape[0]
-    dmax = np.max(np.abs(np.diag(HL)))  # NaN if the diagonal holds one, as np.max
+    Kr = np.empty((n, n))
+    for i in range(n):  # HL reversed in both indices
+        src = HL[n - 1 - i]
+        dst = Kr[i]
+        for j in range(n):
+            dst[j] = src[n - 1 - j]
+    return augment_reversed(Kr, J, g, t, x, pin)
+
+
+@_jit
+def augment_reversed(Kr, J, g, t, x, pin):
+    """``augment`` from ∇²L already in reversed index order (``_lagrangian_hess`` with rev),
+    adding ρ JaᵀJa to it in place: the same K, bit for bit, without the reversed copy.
+
+    Returns
+    -------
+    tuple
+        (K reversed (Kr itself), its diagonal, scale, Ja, ga, R).
+    """
+    n = Kr.shape[0]
+    dmax = np.max(np.abs(np.diag(Kr)))  # NaN if the diagonal holds one, as np.max
     scale = dmax if dmax > 1.0 else 1.0  # max(1.0, dmax) in Python: 1.0 when dmax is NaN
     m = J.shape[0]
     tn = np.sqrt(t @ t)
@@ -413,14 +450,10 @@ def augment(HL, J, g, t, x, pin):
     for j in range(ma):
         for i in range(n):
             R[1 + j, i] = Ja[j, n - 1 - i]
-    # Kr = (∇²L + ρ JaᵀJa) reversed in both indices, row by row: HL's row read backwards plus
+    # Kr = (∇²L + ρ JaᵀJa) reversed in both indices, row by row: the reversed row of ∇²L plus
     # ρ·Ja_ri·(row r of Ja, reversed) = R[1 + r] for each constraint row r
-    Kr = np.empty((n, n))
     for i in range(n):
-        src = HL[n - 1 - i]
         dst = Kr[i]
-        for j in range(n):
-            dst[j] = src[n - 1 - j]
         for r in range(ma):
             c = rho * R[1 + r, i]
             Rr = R[1 + r]
@@ -530,9 +563,9 @@ def sqp_iteration(
         return NAN, x, E, grad, g, lam, kk, ks, tol_eff, hscale, delta, last_delta, 0.0, counts
     if ktest <= tol_eff and np.max(np.abs(g)) <= ctol:
         return CONVERGED, x, E, grad, g, lam, kk, ks, tol_eff, hscale, delta, last_delta, 0.0, counts
-    HL = lagrangian_hess(x, lam, pars, B, D, A, Cm, Sm, g0, g1, dperm, dscale, closure)
+    HLr = _lagrangian_hess(x, lam, pars, B, D, A, Cm, Sm, g0, g1, dperm, dscale, closure, True)
     counts[3] += 1
-    Kr, diag, scale, Ja, ga, R = augment(HL, J, g, t, x, pin)
+    Kr, diag, scale, Ja, ga, R = augment_reversed(HLr, J, g, t, x, pin)
     # inertia correction, as newton_sqp: δ = 0 first (unless skipped), then from the last δ/16
     # grown ×4; trials below the leading-block bound are skipped
     K = np.empty((n, n))
@@ -708,3 +741,20 @@ def lowest_eig_spd(H, start, max_steps, rtol, margin):
             break
         Q[j + 1] = w / b
     return 2, theta, np.nan, v, steps
+
+
+@_jit
+def symmetric_part(M, k0):
+    """½(Mₖₖ + Mₖₖᵀ) of the trailing block Mₖₖ = M[k0:, k0:], contiguous: the certificate's
+    reduced Hessian, as NumPy's 0.5 * (H + H.T) computes it, bit for bit, in one pass.
+
+    Returns
+    -------
+    ndarray
+    """
+    m = M.shape[0] - k0
+    H = np.empty((m, m))
+    for i in range(m):
+        for j in range(m):
+            H[i, j] = 0.5 * (M[k0 + i, k0 + j] + M[k0 + j, k0 + i])
+    return H

@@ -177,8 +177,12 @@ def certificate(prob: Problem, x: np.ndarray, lam: np.ndarray | None = None, k: 
     n = HL.shape[0]
     M = sla.lapack.dormqr("L", "T", qr, tau, HL, n)[0]
     M = sla.lapack.dormqr("R", "N", qr, tau, M, n)[0]
-    Hr = M[k0:, k0:]
-    Hr = 0.5 * (Hr + Hr.T)
+    if _k.AVAILABLE and _k.ENABLED:  # the same ½(H + Hᵀ) in one compiled pass
+        # dormqr returns M in Fortran order: Mᵀ is C-ordered, and ½(Hᵀ + H) is ½(H + Hᵀ) bit for bit
+        Hr = _k.symmetric_part(M.T if M.flags.f_contiguous else np.ascontiguousarray(M), k0)
+    else:
+        Hr = M[k0:, k0:]
+        Hr = 0.5 * (Hr + Hr.T)
     fast = lowest_spd(Hr, tol)
     v = np.zeros((n, 1))
     if fast is not None:  # positive definite, λ₁ proved to within tol: the lowest pair only

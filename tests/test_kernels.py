@@ -95,6 +95,34 @@ def test_evaluations_agree(p, monkeypatch):
 
 
 @pytest.mark.parametrize("p", CASES, ids=IDS)
+def test_the_reversed_hessian_and_its_augmentation_are_the_same_numbers(p, monkeypatch):
+    """sqp_iteration assembles ∇²L straight into reversed order and augments it in place; the
+    entries are computed by the same operations, so equality is exact (no tolerance)."""
+    pk, _ = pair(p, monkeypatch)
+    rng = np.random.default_rng(p.nmode + 1)
+    x = state(p, rng)
+    lam = rng.standard_normal(p.n_constraints)
+    kp = pk._kern
+    ops = (kp.pars, kp.B, kp.D, kp.A, kp.Cm, kp.Sm, kp.g0, kp.g1, kp.dperm, kp.dscale, p.closure)
+    HL = kernels.lagrangian_hess(x, lam, *ops)
+    HLr = kernels._lagrangian_hess(x, lam, *ops, True)
+    assert np.array_equal(HLr, HL[::-1, ::-1])
+    J, g, t = pk.jacobian(x), pk.constraints(x), shift_generator(x, pk)
+    for pin in (True, False):
+        a = kernels.augment(HL, J, g, t, x, pin)
+        b = kernels.augment_reversed(HLr.copy(), J, g, t, x, pin)
+        for u, v in zip(a[:5], b[:5], strict=True):
+            assert np.array_equal(u, v)
+        assert np.array_equal(a[5][1:], b[5][1:])
+    # the certificate's symmetric part, read from the C- or the Fortran-ordered matrix
+    M = rng.standard_normal((x.size, x.size))
+    for k0 in (0, 5):
+        ref = 0.5 * (M[k0:, k0:] + M[k0:, k0:].T)
+        assert np.array_equal(kernels.symmetric_part(M, k0), ref)
+        assert np.array_equal(kernels.symmetric_part(np.asfortranarray(M).T, k0), ref.T)
+
+
+@pytest.mark.parametrize("p", CASES, ids=IDS)
 def test_chord_projection_takes_the_same_steps(p, monkeypatch):
     pk, pn = pair(p, monkeypatch)
     rng = np.random.default_rng(10 + p.nmode)
