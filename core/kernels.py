@@ -419,18 +419,10 @@ def augment(HL, J, g, t, x, pin):
 
 
 @_jit
-def augment_reversed(Kr, J, g, t, x, pin):
-    """``augment`` from ∇²L already in reversed index order (``_lagrangian_hess`` with rev),
-    adding ρ JaᵀJa to it in place: the same K, bit for bit, without the reversed copy.
-
-    Returns
-    -------
-    tuple
-        (K reversed (Kr itself), its diagonal, scale, Ja, ga, R).
-    """
-    n = Kr.shape[0]
-    dmax = np.max(np.abs(np.diag(Kr)))  # NaN if the diagonal holds one, as np.max
-    scale = dmax if dmax > 1.0 else 1.0  # max(1.0, dmax) in Python: 1.0 when dmax is NaN
+def _constraint_rows(J, g, t, x, pin):
+    """(Ja, ga, R) of ``augment``: J with the phase-pin row (if ``pin`` and t ≠ 0), g with its
+    0, and R whose rows 1.. are Ja's rows reversed (row 0 is left for the reversed ∇E)."""
+    n = J.shape[1]
     m = J.shape[0]
     tn = np.sqrt(t @ t)
     pinned = pin and tn > 1e-8 * max(1.0, np.sqrt(x @ x))
@@ -444,12 +436,30 @@ def augment_reversed(Kr, J, g, t, x, pin):
         for j in range(m):
             rn = max(rn, np.sqrt(J[j] @ J[j]))
         Ja[m] = t * (rn / tn)
-    JJ = Ja @ Ja.T
-    rho = 10.0 * scale / max(np.linalg.eigvalsh(JJ)[0], 1e-12)
     R = np.empty((ma + 1, n))
     for j in range(ma):
         for i in range(n):
             R[1 + j, i] = Ja[j, n - 1 - i]
+    return Ja, ga, R
+
+
+@_jit
+def augment_reversed(Kr, J, g, t, x, pin):
+    """``augment`` from ∇²L already in reversed index order (``_lagrangian_hess`` with rev),
+    adding ρ JaᵀJa to it in place: the same K, bit for bit, without the reversed copy.
+
+    Returns
+    -------
+    tuple
+        (K reversed (Kr itself), its diagonal, scale, Ja, ga, R).
+    """
+    n = Kr.shape[0]
+    dmax = np.max(np.abs(np.diag(Kr)))  # NaN if the diagonal holds one, as np.max
+    scale = dmax if dmax > 1.0 else 1.0  # max(1.0, dmax) in Python: 1.0 when dmax is NaN
+    Ja, ga, R = _constraint_rows(J, g, t, x, pin)
+    ma = Ja.shape[0]
+    JJ = Ja @ Ja.T
+    rho = 10.0 * scale / max(np.linalg.eigvalsh(JJ)[0], 1e-12)
     # Kr = (∇²L + ρ JaᵀJa) reversed in both indices, row by row: the reversed row of ∇²L plus
     # ρ·Ja_ri·(row r of Ja, reversed) = R[1 + r] for each constraint row r
     for i in range(n):
@@ -518,30 +528,37 @@ def _potrs(K, R, ints):
 
 @_jit
 def sqp_iteration(
-    x, E, grad, g, hscale, delta, last_delta, tol, pin, consts, pars, B, D, A, Cm, Sm, g0, g1, dperm, dscale, closure
-):
+    x, E, grad, g, hscale, delta, last_delta, Kf, kkt_prev, chord_ok, tol, pin, consts,
+    pars, B, D, A, Cm, Sm, g0, g1, dperm, dscale, closure,
+):  # fmt: skip
     """One iteration of ``newton.newton_sqp`` without deflation, from the feasible x (E, ∇E, g
     at x), step for step as its Python loop takes it: J, the shift generator t, λ and the KKT
     test; ∇²L, the augmented K, the inertia-corrected Cholesky trials (with the leading-block
     bound), the step [p, ν] from K⁻¹[∇E, Jaᵀ]; the step bounds; the backtracking Armijo search
     with each trial projected by ``project``.
 
+    A chord step instead (``newton.CHORD_RATIO``): when ``chord_ok`` (the step to x was pure and
+    Kf is the factor it used) and the KKT residual at x is ≤ CHORD_RATIO·``kkt_prev`` (the one
+    before that step), Kf is used again for the step — no ∇²L, no Cholesky — and the iteration
+    is redone with a new K if that step collapses h or finds no decrease.
+
     hscale is the last iteration's scale (NaN for none); consts = (CTOL, KKT_ULPS·ulp,
     δ_min, DELTA_DECAY, DELTA_GROW, skip-zero (1/0), ZERO_RETRY, LEAD_MAX, LEAD_MARGIN, H_KEEP,
-    DC_MAX, H_COLLAPSE).  A singular JJᵀ or a non-finite
+    DC_MAX, H_COLLAPSE, CHORD_RATIO).  A singular JJᵀ or a non-finite
     small system raises LinAlgError: the caller then takes the Python iteration, which handles it.
 
     Returns
     -------
     tuple
-        (outcome, x, E, ∇E, g, λ, KKT, shift component, tolerance, scale, δ, last δ, v,
+        (outcome, x, E, ∇E, g, λ, KKT, shift component, tolerance, scale, δ, last δ, v, the factor
+        of K the step used, chord (it was Kf),
         [energies, constraints, Jacobians, Hessians, Cholesky factorisations]); x, E, ∇E, g are the new
         iterate for STEP, the given ones otherwise; v is the step length taken for STEP and
         min h for H_COLLAPSE.
     """
     ctol, ulps, dmin, decay, grow = consts[0], consts[1], consts[2], consts[3], consts[4]
     skip, zretry, lead_max, lmargin = consts[5], consts[6], consts[7], consts[8]
-    hkeep, dcmax, hcoll = consts[9], consts[10], consts[11]
+    hkeep, dcmax, hcoll, cratio = consts[9], consts[10], consts[11], consts[12]
     counts = np.zeros(5, np.int64)
     n = x.size
     nc = B.shape[1]
@@ -560,72 +577,92 @@ def sqp_iteration(
     if np.isfinite(hscale):
         tol_eff = max(tol, ulps * hscale * max(1.0, np.max(np.abs(x))))
     if not (np.isfinite(E) and np.isfinite(kk)):
-        return NAN, x, E, grad, g, lam, kk, ks, tol_eff, hscale, delta, last_delta, 0.0, counts
+        return NAN, x, E, grad, g, lam, kk, ks, tol_eff, hscale, delta, last_delta, 0.0, Kf, False, counts
     if ktest <= tol_eff and np.max(np.abs(g)) <= ctol:
-        return CONVERGED, x, E, grad, g, lam, kk, ks, tol_eff, hscale, delta, last_delta, 0.0, counts
-    HLr = _lagrangian_hess(x, lam, pars, B, D, A, Cm, Sm, g0, g1, dperm, dscale, closure, True)
-    counts[3] += 1
-    Kr, diag, scale, Ja, ga, R = augment_reversed(HLr, J, g, t, x, pin)
-    # inertia correction, as newton_sqp: δ = 0 first (unless skipped), then from the last δ/16
-    # grown ×4; trials below the leading-block bound are skipped
-    K = np.empty((n, n))
+        return CONVERGED, x, E, grad, g, lam, kk, ks, tol_eff, hscale, delta, last_delta, 0.0, Kf, False, counts
+    # a chord step (newton.CHORD_RATIO): after a pure step that cut the KKT residual by
+    # CHORD_RATIO or more, the last factor of K is used again instead of a new ∇²L and Cholesky;
+    # should its step fail (h collapse, no decrease), the iteration is redone with a new one
+    chord = chord_ok and Kf.shape[0] == n and ktest <= cratio * kkt_prev
     ints = np.zeros(4, np.int32)
-    first = 1 if (skip > 0 and last_delta > zretry * scale) else 0
-    d_fail, fails, ok = -np.inf, 0, False
-    d_try = 0.0
-    for trial in range(first, 60):
-        if trial == 0:
-            d_try = 0.0
-        elif trial == 1:
-            d_try = max(dmin * scale * 100, delta / decay)
+    K = Kf
+    d_used = last_delta
+    for _attempt in range(2):
+        if chord:
+            Ja, ga, R = _constraint_rows(J, g, t, x, pin)
+            K = Kf
+            scale = hscale
+            d_used = 0.0
         else:
-            d_try *= grow
-        if d_try > 1e6 * scale:
-            break
-        if d_try < d_fail:
+            HLr = _lagrangian_hess(x, lam, pars, B, D, A, Cm, Sm, g0, g1, dperm, dscale, closure, True)
+            counts[3] += 1
+            Kr, diag, scale, Ja, ga, R = augment_reversed(HLr, J, g, t, x, pin)
+            # inertia correction, as newton_sqp: δ = 0 first (unless skipped), then from the last
+            # δ/16 grown ×4; trials below the leading-block bound are skipped
+            K = np.empty((n, n))
+            first = 1 if (skip > 0 and last_delta > zretry * scale) else 0
+            d_fail, fails, ok = -np.inf, 0, False
+            d_try = 0.0
+            for trial in range(first, 60):
+                if trial == 0:
+                    d_try = 0.0
+                elif trial == 1:
+                    d_try = max(dmin * scale * 100, delta / decay)
+                else:
+                    d_try *= grow
+                if d_try > 1e6 * scale:
+                    break
+                if d_try < d_fail:
+                    continue
+                K[:, :] = Kr
+                for i in range(n):
+                    K[i, i] = diag[i] + d_try
+                info = _potrf(K, ints)
+                counts[4] += 1
+                if info == 0:
+                    ok = True
+                    break
+                if info < 0:
+                    raise ValueError("dpotrf: illegal argument")
+                fails += 1
+                if fails == 2 and info <= lead_max:
+                    lead = np.ascontiguousarray(Kr[:info, :info].T)  # the triangle dpotrf reads
+                    d_fail = -np.linalg.eigvalsh(lead)[0] - lmargin * np.linalg.norm(lead)
+            if not ok:
+                return SINGULAR, x, E, grad, g, lam, kk, ks, tol_eff, scale, delta, last_delta, 0.0, K, False, counts
+            if d_try > 0:
+                delta = d_try
+            d_used = d_try
+        R[0] = grad[::-1]
+        Y = _potrs(K, R, ints)  # K⁻¹[∇E, Jaᵀ], rows reversed
+        u = np.ascontiguousarray(Y[0, ::-1])
+        V = np.ascontiguousarray(Y[1:, ::-1].T)
+        nu = np.linalg.solve(Ja @ V, ga - Ja @ u)
+        p = -u - V @ nu
+        hmin, tmax = step_bounds(x, p, B, hkeep, dcmax)
+        if hmin < hcoll:
+            if chord:
+                chord = False
+                continue
+            return H_COLLAPSE, x, E, grad, g, lam, kk, ks, tol_eff, scale, delta, d_used, hmin, K, False, counts
+        slope = grad @ p
+        Jp = np.ascontiguousarray(np.linalg.solve(J @ J.T, J).T)  # newton._pinv_t
+        tt = tmax
+        while tt > 1e-10:
+            xt, gc, okp, ncev, njev = project(x + tt * p, J, Jp, True, True, 30, ctol, pars, B, A, closure)
+            counts[1] += ncev
+            counts[2] += njev
+            if okp and min_h(xt, B) > 0:
+                Et, gt = energy_grad(xt, pars, B, D)
+                counts[0] += 1
+                if np.isfinite(Et) and Et <= E + 1e-4 * tt * min(slope, 0.0) + 1e-13 * abs(E):
+                    return STEP, xt, Et, gt, gc, lam, kk, ks, tol_eff, scale, delta, d_used, tt, K, chord, counts
+            tt *= 0.5
+        if chord:
+            chord = False
             continue
-        K[:, :] = Kr
-        for i in range(n):
-            K[i, i] = diag[i] + d_try
-        info = _potrf(K, ints)
-        counts[4] += 1
-        if info == 0:
-            ok = True
-            break
-        if info < 0:
-            raise ValueError("dpotrf: illegal argument")
-        fails += 1
-        if fails == 2 and info <= lead_max:
-            lead = np.ascontiguousarray(Kr[:info, :info].T)  # the triangle dpotrf reads
-            d_fail = -np.linalg.eigvalsh(lead)[0] - lmargin * np.linalg.norm(lead)
-    if not ok:
-        return SINGULAR, x, E, grad, g, lam, kk, ks, tol_eff, scale, delta, last_delta, 0.0, counts
-    if d_try > 0:
-        delta = d_try
-    last_delta = d_try
-    R[0] = grad[::-1]
-    Y = _potrs(K, R, ints)  # K⁻¹[∇E, Jaᵀ], rows reversed
-    u = np.ascontiguousarray(Y[0, ::-1])
-    V = np.ascontiguousarray(Y[1:, ::-1].T)
-    nu = np.linalg.solve(Ja @ V, ga - Ja @ u)
-    p = -u - V @ nu
-    hmin, tmax = step_bounds(x, p, B, hkeep, dcmax)
-    if hmin < hcoll:
-        return H_COLLAPSE, x, E, grad, g, lam, kk, ks, tol_eff, scale, delta, last_delta, hmin, counts
-    slope = grad @ p
-    Jp = np.ascontiguousarray(np.linalg.solve(J @ J.T, J).T)  # newton._pinv_t
-    tt = tmax
-    while tt > 1e-10:
-        xt, gc, okp, ncev, njev = project(x + tt * p, J, Jp, True, True, 30, ctol, pars, B, A, closure)
-        counts[1] += ncev
-        counts[2] += njev
-        if okp and min_h(xt, B) > 0:
-            Et, gt = energy_grad(xt, pars, B, D)
-            counts[0] += 1
-            if np.isfinite(Et) and Et <= E + 1e-4 * tt * min(slope, 0.0) + 1e-13 * abs(E):
-                return STEP, xt, Et, gt, gc, lam, kk, ks, tol_eff, scale, delta, last_delta, tt, counts
-        tt *= 0.5
-    return NO_DECREASE, x, E, grad, g, lam, kk, ks, tol_eff, scale, delta, last_delta, 0.0, counts
+        return NO_DECREASE, x, E, grad, g, lam, kk, ks, tol_eff, scale, delta, d_used, 0.0, K, False, counts
+    return NO_DECREASE, x, E, grad, g, lam, kk, ks, tol_eff, scale, delta, last_delta, 0.0, K, False, counts
 
 
 @_jit

@@ -74,6 +74,18 @@ KKT_ULPS = 64.0
 LEAD_MAX = 64
 LEAD_MARGIN = 1e-8
 DELTA_MIN = 1e-12  # the inertia correction's first δ > 0 is at least 100·DELTA_MIN·scale
+# -- chord steps (issue 14) --------------------------------------------------------------
+# Once a pure Newton step (t = 1, δ = 0) has cut the KKT residual by CHORD_RATIO or more, the
+# iteration is deep in the quadratic regime, and the next step is taken with the factor of K
+# the last one used (a chord, or simplified-Newton, step: no ∇²L, no Cholesky, ~0.5 ms less at
+# N_mode 32).  Its contraction is ~‖ΔK‖/λ_min, of the size of the last step, so the ratio is
+# tested again at every step and a new K is taken as soon as it fails; a chord step that
+# collapses h or finds no decrease is redone with a new K.  The point it converges to
+# satisfies the same KKT test.  Measured from the acorn seed at the Table point: the
+# residuals 1.7e-3 → 4.0e-6 (Newton) → 6.3e-9 (chord, within tol: converged), where Newton
+# took a new ∇²L for 2.6e-12; from a step that cut it by only 0.015 the chord needs 7 steps
+# to Newton's 2 (hence 1e-2).  0 turns chord steps off.
+CHORD_RATIO = 1e-2
 
 
 def _kernel_consts() -> np.ndarray:
@@ -81,7 +93,7 @@ def _kernel_consts() -> np.ndarray:
     solve from the module's values, so the two iterations always use the same ones)."""
     return np.array(
         [CTOL, KKT_ULPS * np.finfo(float).eps, DELTA_MIN, DELTA_DECAY, DELTA_GROW, float(SKIP_ZERO), ZERO_RETRY]
-        + [LEAD_MAX, LEAD_MARGIN, H_KEEP, DC_MAX, H_COLLAPSE]
+        + [LEAD_MAX, LEAD_MARGIN, H_KEEP, DC_MAX, H_COLLAPSE, CHORD_RATIO]
     )
 
 
@@ -89,6 +101,9 @@ def _lead_bound(lead: np.ndarray) -> float:
     """The δ below which lead + δI (a leading block of K) is certainly indefinite (LEAD_MAX)."""
     lmin = float(np.linalg.eigvalsh(lead, UPLO="U")[0])  # the triangle dpotrf reads (K.T lower)
     return -lmin - LEAD_MARGIN * float(np.linalg.norm(lead))
+
+
+_NO_FACTOR = np.empty((0, 0))  # newton_sqp's chord state before any factorisation
 
 
 def kkt_tol(tol: float, hscale: float | None, x: np.ndarray) -> float:
@@ -292,6 +307,83 @@ def _augment(
     return Kr, np.diag(Kr).copy(), scale, Ja, ga, R
 
 
+def _constraint_rows(
+    J: np.ndarray, g: np.ndarray, t: np.ndarray, x: np.ndarray, pin: bool
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(Ja, ga, R) of ``_augment`` without K: what a chord step needs (``kernels._constraint_rows``)."""
+    Ja, ga = J, g
+    tn = float(np.linalg.norm(t))
+    if pin and tn > 1e-8 * max(1.0, float(np.linalg.norm(x))):
+        rn = float(np.max(np.linalg.norm(J, axis=1)))
+        Ja = np.vstack([J, t * (rn / tn)])
+        ga = np.concatenate([g, [0.0]])
+    R = np.empty((Ja.shape[0] + 1, J.shape[1]))
+    R[1:] = Ja[:, ::-1]
+    return Ja, ga, R
+
+
+def _factorised_k(
+    prob: Problem,
+    x: np.ndarray,
+    lam: np.ndarray,
+    J: np.ndarray,
+    g: np.ndarray,
+    t_shift: np.ndarray,
+    pin_shift: bool,
+    delta: float,
+    last_delta: float,
+) -> tuple | None:
+    """∇²L at x, the augmented K and its inertia-corrected Cholesky factor (``newton_sqp``).
+
+    Returns
+    -------
+    tuple or None
+        (factor, Fortran-ordered as dpotrf leaves it; scale; Ja; ga; R; the δ accepted), or
+        None if no δ up to 1e6·scale gives a factorisation.
+    """
+    n = prob.n
+    HL = prob.lagrangian_hess(x, lam)
+    # the σ-shift orbit is an exact zero mode of the reduced Hessian: pin the step's phase
+    # with the extra linear condition tᵀp = 0 (t the shift generator), or round-off
+    # drives the step along the orbit once δ is small; K = ∇²L + ρ JaᵀJa (_augment)
+    Kr, diag, scale, Ja, ga, R = prob.augment(HL, J, g, t_shift, x, pin_shift) or _augment(
+        HL, J, g, t_shift, x, pin_shift
+    )
+    # inertia correction (after IPOPT): δ = 0 first; if K is not SPD, restart from
+    # the last δ that worked / 16 (or δ_min) and grow ×4 until the Cholesky succeeds.
+    # After a step that needed δ > 0, skip the δ = 0 trial while δ is still sizeable:
+    # it nearly always fails there and a failed Cholesky costs as much as a solve
+    skip_zero = SKIP_ZERO and last_delta > ZERO_RETRY * scale
+    K = np.empty((n, n))  # factorised in place (K.T, Fortran order)
+    d_fail, fails = -np.inf, 0  # every δ below d_fail provably fails (the leading-block bound)
+    d_try = 0.0
+    for trial in range(int(skip_zero), 60):
+        if trial == 0:
+            d_try = 0.0
+        elif trial == 1:
+            d_try = max(DELTA_MIN * scale * 100, delta / DELTA_DECAY)
+        else:
+            d_try *= DELTA_GROW
+        if d_try > 1e6 * scale:
+            break
+        if d_try < d_fail:  # the same δ sequence, without the factorisations bound to fail
+            continue
+        np.copyto(K, Kr)  # (again after a failed, partial factorisation)
+        K.flat[:: n + 1] = diag + d_try  # K + δI without an identity temporary
+        # LAPACK directly (no cho_factor wrapper or copies): K.T is Fortran-ordered, so it
+        # is factorised in place (its lower triangle = K's upper; K is symmetric to round-off)
+        c, info = dpotrf(K.T, lower=1, clean=0, overwrite_a=1)
+        prob.nchol += 1
+        if info == 0:
+            return c, scale, Ja, ga, R, d_try
+        if info < 0:
+            raise ValueError(f"dpotrf: illegal argument {-info}")
+        fails += 1
+        if fails == 2 and info <= LEAD_MAX:  # δ is growing: bound it once (LEAD_MAX)
+            d_fail = _lead_bound(Kr[:info, :info])
+    return None
+
+
 def _step_bounds(prob: Problem, x: np.ndarray, p: np.ndarray) -> tuple[float, float]:
     """(min h on the grid, the largest step length t ≤ 1 along p) (``core.kernels.step_bounds``).
 
@@ -406,6 +498,9 @@ def newton_sqp(
     hscale = None  # max|diag ∇²L| of the last Hessian (the KKT tolerance's scale)
     g = None  # g(x), carried over from the line search's projection
     pure = False  # the last step was a pure Newton step (t = 1, δ = 0)
+    # chord steps: the factor of K the last step used (C-ordered, 0×0 for none), the KKT
+    # residual before it, and whether the next iteration may use it again (the step was pure)
+    Kf, kkt_prev, chord_ok = _NO_FACTOR, np.nan, False
     # the plain iteration (no deflation) runs as one compiled call when the kernels are there
     compiled = deflation is None and prob.sqp_compiled
     consts = _kernel_consts()
@@ -419,17 +514,18 @@ def newton_sqp(
         if compiled:
             if g is None:
                 g = prob.constraints(x)
-            state = (np.nan if hscale is None else hscale, delta, last_delta)
+            state = (np.nan if hscale is None else hscale, delta, last_delta, Kf, kkt_prev, chord_ok)
             try:
                 out = prob.sqp_iteration(x, E, grad, g, state, tol, pin_shift, consts)
             except np.linalg.LinAlgError:  # a singular small system: the Python iteration handles it
                 out = None
             if out is not None:
-                code, xn, En, gn, gcn, lam, kkt, kkt_shift, tol_eff, hscale, delta, last_delta, v = out
+                code, xn, En, gn, gcn, lam, kkt, kkt_shift, tol_eff, hscale, delta, last_delta, v, Kn, _ = out
                 kkt_test = kkt if pin_shift else max(kkt, kkt_shift)
                 if code == _k.STEP:
                     x, E, grad, g = xn, float(En), gn, gcn
                     pure = v == 1.0 and last_delta == 0.0
+                    Kf, kkt_prev, chord_ok = Kn, kkt_test, pure
                     continue
                 if code == _k.CONVERGED:
                     status, message = Status.CONVERGED, f"KKT residual {kkt_test:.2e} <= {tol_eff:.3g}"
@@ -462,95 +558,81 @@ def newton_sqp(
             # E, ∇E, g, J and λ at this x are final: Result.finish need not recompute them
             evals = (E, grad, g, lam, kkt, kkt_shift)
             break
-        HL = prob.lagrangian_hess(x, lam)
-        # the σ-shift orbit is an exact zero mode of the reduced Hessian: pin the step's phase
-        # with the extra linear condition tᵀp = 0 (t the shift generator), or round-off
-        # drives the step along the orbit once δ is small; K = ∇²L + ρ JaᵀJa (_augment)
-        Kr, diag, scale, Ja, ga, R = prob.augment(HL, J, g, t_shift, x, pin_shift) or _augment(
-            HL, J, g, t_shift, x, pin_shift
+        # a chord step (CHORD_RATIO): the last factor of K again, after a pure step that cut
+        # the KKT residual by CHORD_RATIO or more (never with deflation)
+        chord = (
+            deflation is None and chord_ok and Kf.shape[0] == n and kkt_test <= CHORD_RATIO * kkt_prev
         )
-        hscale = scale
-        # inertia correction (after IPOPT): δ = 0 first; if K is not SPD, restart from
-        # the last δ that worked / 16 (or δ_min) and grow ×4 until the Cholesky succeeds
-        cf = None
-        # after a step that needed δ > 0, skip the δ = 0 trial while δ is still sizeable:
-        # it nearly always fails there and a failed Cholesky costs as much as a solve
-        skip_zero = SKIP_ZERO and last_delta > ZERO_RETRY * scale
-        K = np.empty((n, n))  # factorised in place (K.T, Fortran order)
-        d_fail, fails = -np.inf, 0  # every δ below d_fail provably fails (the leading-block bound)
-        for trial in range(int(skip_zero), 60):
-            if trial == 0:
-                d_try = 0.0
-            elif trial == 1:
-                d_try = max(DELTA_MIN * scale * 100, delta / DELTA_DECAY)
+        failure = None
+        for _attempt in range(2):
+            failure = None
+            if chord:
+                Ja, ga, R = _constraint_rows(J, g, t_shift, x, pin_shift)
+                cf = Kf.T  # the factor, Fortran-ordered, as dpotrf left it
+                d_used = 0.0
             else:
-                d_try *= DELTA_GROW
-            if d_try > 1e6 * scale:
+                got = _factorised_k(prob, x, lam, J, g, t_shift, pin_shift, delta, last_delta)
+                if got is None:
+                    failure = (Status.SINGULAR, "inertia correction failed")
+                    break
+                cf, hscale, Ja, ga, R, d_try = got
+                delta = d_try if d_try > 0 else delta
+                d_used = d_try
+            R[0] = grad[::-1]
+            UV = dpotrs(cf, R.T, lower=1)[0][::-1]  # K⁻¹[∇E, Jaᵀ] (R: their rows, reversed)
+            u, V = UV[:, 0], UV[:, 1:]
+            nu = np.linalg.solve(Ja @ V, ga - Ja @ u)
+            p = -u - V @ nu
+            # -- deflation hook (core/deflation.py): the deflated step is τ·p, and the line search
+            # asks for a decrease of the deflated residual M·‖P r‖∞ instead of E --
+            merit0 = 0.0
+            if deflation is not None:
+                p = deflation.factor(x, p) * p
+                merit0 = deflation.log_m(x) + float(np.log(max(kkt, 1e-300)))
+            # fraction to the boundary h = 0 and the |Δc| cap (_step_bounds)
+            hmin, tmax = prob.step_bounds(x, p, H_KEEP, DC_MAX) or _step_bounds(prob, x, p)
+            if hmin < H_COLLAPSE:
+                failure = (Status.H_COLLAPSE, f"min h = {hmin:.2e} < {H_COLLAPSE:g}: the filament pinches")
+                if chord:  # a new K at the same x
+                    chord = False
+                    continue
                 break
-            if d_try < d_fail:  # the same δ sequence, without the factorisations bound to fail
-                continue
-            np.copyto(K, Kr)  # (again after a failed, partial factorisation)
-            K.flat[:: n + 1] = diag + d_try  # K + δI without an identity temporary
-            # LAPACK directly (no cho_factor wrapper or copies): K.T is Fortran-ordered, so it
-            # is factorised in place (its lower triangle = K's upper; K is symmetric to round-off)
-            c, info = dpotrf(K.T, lower=1, clean=0, overwrite_a=1)
-            prob.nchol += 1
-            if info == 0:
-                cf = c
-                break
-            if info < 0:
-                raise ValueError(f"dpotrf: illegal argument {-info}")
-            fails += 1
-            if fails == 2 and info <= LEAD_MAX:  # δ is growing: bound it once (LEAD_MAX)
-                d_fail = _lead_bound(Kr[:info, :info])
-        if cf is not None:
-            delta = d_try if d_try > 0 else delta
-            last_delta = d_try
-        if cf is None:
-            status, message = Status.SINGULAR, "inertia correction failed"
-            break
-        R[0] = grad[::-1]
-        UV = dpotrs(cf, R.T, lower=1)[0][::-1]  # K⁻¹[∇E, Jaᵀ] (R: their rows, reversed)
-        u, V = UV[:, 0], UV[:, 1:]
-        nu = np.linalg.solve(Ja @ V, ga - Ja @ u)
-        p = -u - V @ nu
-        # -- deflation hook (core/deflation.py): the deflated step is τ·p, and the line search
-        # asks for a decrease of the deflated residual M·‖P r‖∞ instead of E --
-        merit0 = 0.0
-        if deflation is not None:
-            p = deflation.factor(x, p) * p
-            merit0 = deflation.log_m(x) + float(np.log(max(kkt, 1e-300)))
-        # fraction to the boundary h = 0 and the |Δc| cap (_step_bounds)
-        hmin, tmax = prob.step_bounds(x, p, H_KEEP, DC_MAX) or _step_bounds(prob, x, p)
-        if hmin < H_COLLAPSE:
-            status, message = Status.H_COLLAPSE, f"min h = {hmin:.2e} < {H_COLLAPSE:g}: the filament pinches"
-            break
-        if deflation is not None:  # the deflation's own limits (an h floor, a trust radius)
-            tmax = min(tmax, deflation.max_step(prob, x, p))
-        slope = float(grad @ p)
-        t = tmax
-        accepted = False
-        Jp = _pinv_t(J)  # the chord operator at x, shared by every trial point
-        while t > 1e-10:
-            xt, gc, okp = _project(prob, x + t * p, J, Jp=Jp)
-            if okp and prob.min_h(xt) > 0:
-                Et, gt = prob.energy_grad(xt)
-                if deflation is not None:
-                    if np.isfinite(Et) and _deflated_merit(prob, deflation, xt, gt) <= merit0 + np.log1p(-1e-4 * t):
+            if deflation is not None:  # the deflation's own limits (an h floor, a trust radius)
+                tmax = min(tmax, deflation.max_step(prob, x, p))
+            slope = float(grad @ p)
+            t = tmax
+            accepted = False
+            Jp = _pinv_t(J)  # the chord operator at x, shared by every trial point
+            while t > 1e-10:
+                xt, gc, okp = _project(prob, x + t * p, J, Jp=Jp)
+                if okp and prob.min_h(xt) > 0:
+                    Et, gt = prob.energy_grad(xt)
+                    if deflation is not None:
+                        if np.isfinite(Et) and _deflated_merit(prob, deflation, xt, gt) <= merit0 + np.log1p(-1e-4 * t):
+                            accepted = True
+                            break
+                    elif np.isfinite(Et) and Et <= E + 1e-4 * t * min(slope, 0.0) + 1e-13 * abs(E):
                         accepted = True
                         break
-                elif np.isfinite(Et) and Et <= E + 1e-4 * t * min(slope, 0.0) + 1e-13 * abs(E):
-                    accepted = True
-                    break
-            t *= 0.5
-        if not accepted:
+                t *= 0.5
+            if accepted:
+                break
             # never "converged" above tol: a stall is a recorded failure (it did not occur in
             # the 3738 solves of the paper's (α, C) census)
-            status = Status.LINE_SEARCH_FAILED
-            message = f"no decrease along the Newton direction (KKT {kkt_test:.2e} > {tol_eff:.3g})"
+            failure = (
+                Status.LINE_SEARCH_FAILED,
+                f"no decrease along the Newton direction (KKT {kkt_test:.2e} > {tol_eff:.3g})",
+            )
+            if not chord:
+                break
+            chord = False  # a new K at the same x
+        if failure is not None:
+            status, message = failure
             break
+        last_delta = d_used
         x, E, grad, g = xt, Et, gt, gc
         pure = t == 1.0 and last_delta == 0.0
+        Kf, kkt_prev, chord_ok = np.ascontiguousarray(cf.T), kkt_test, pure
         if deflation is not None and deflation.leave(x):
             status, message = Status.MAX_ITER, f"left the deflation region after {nit} iterations"
             break

@@ -265,7 +265,7 @@ class Problem:
         E: float,
         grad: np.ndarray,
         g: np.ndarray,
-        state: tuple[float, float, float],
+        state: tuple,
         tol: float,
         pin: bool,
         consts: np.ndarray,
@@ -280,7 +280,9 @@ class Problem:
         E : float
             E(x).
         state : tuple
-            (scale of the last Hessian or NaN, δ, last δ) carried between iterations.
+            (scale of the last Hessian or NaN, δ, last δ, the factor of K the last step used
+            (0×0 for none), the KKT residual before that step (NaN for none), chord allowed)
+            carried between iterations.
         tol : float
             The requested KKT tolerance.
         pin : bool
@@ -298,6 +300,7 @@ class Problem:
             return None
         out = _k.sqp_iteration(
             _f64(x), float(E), _f64(grad), _f64(g), float(state[0]), float(state[1]), float(state[2]),
+            state[3], float(state[4]), bool(state[5]),
             float(tol), bool(pin), consts, kp.pars, kp.B, kp.D, kp.A, kp.Cm, kp.Sm, kp.g0, kp.g1,
             kp.dperm, kp.dscale, self.p.closure,
         )  # fmt: skip
