@@ -1,11 +1,13 @@
 """Compiled kernels (numba) for the Newton iteration: E and ∇E, g, ∂g/∂x, ∇²L, the chord
 projection, the KKT residual, the augmented system, the step bounds, and ``sqp_iteration``, a
-whole iteration of ``newton.newton_sqp`` built from them.
+whole iteration of ``newton.newton_sqp`` built from them; for the certificate,
+``symmetric_part`` and ``lowest_eig_spd`` (Lanczos with a Cholesky proof); for the
+classification, ``self_intersects``.
 
 Each kernel computes what the NumPy function it names computes, with the same formulas and the
 same steps, in one compiled call instead of 20–100 NumPy calls: at N_mode = 32 (195 unknowns)
 an iteration was otherwise two thirds call overhead (``benchmarks/iteration_floor.py``: 1.56 ms
-against a 0.51 ms floor of its dense algebra; 0.83 ms against 0.52 ms with ``sqp_iteration``).
+against a 0.51 ms floor of its dense algebra; 0.70–0.82 ms against 0.46–0.50 ms now).
 The dense products stay BLAS calls; the sums run in another order, and the Gram matrices of
 the energy come from a real DFT written as a product (F = (w d/2)·[cos kσ, −sin kσ],
 8×128·128×65) where ``Ops.gram`` calls the FFT, so the two paths agree to round-off, not bit

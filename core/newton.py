@@ -560,9 +560,7 @@ def newton_sqp(
             break
         # a chord step (CHORD_RATIO): the last factor of K again, after a pure step that cut
         # the KKT residual by CHORD_RATIO or more (never with deflation)
-        chord = (
-            deflation is None and chord_ok and Kf.shape[0] == n and kkt_test <= CHORD_RATIO * kkt_prev
-        )
+        chord = deflation is None and chord_ok and Kf.shape[0] == n and kkt_test <= CHORD_RATIO * kkt_prev
         failure = None
         for _attempt in range(2):
             failure = None
