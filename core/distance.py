@@ -225,8 +225,9 @@ class NearKnown:
     def __call__(self, x: np.ndarray, E: float = float("nan"), pure: bool = True) -> str | None:
         """The reason to stop (which state x is near, and how near), or None.
 
-        Asked by the Newton iteration after every step; it answers only after a pure Newton
-        step (t = 1, δ = 0), where the iteration is in the quadratic regime.
+        Asked by the Newton iteration after every step; it answers only after a pure step
+        (t = 1, δ = 0: a Newton step, or a chord step, which follows only a pure step that cut
+        the KKT residual a hundredfold), where the iteration is in the quadratic regime.
 
         Parameters
         ----------

@@ -542,7 +542,7 @@ def sqp_iteration(
     A chord step instead (``newton.CHORD_RATIO``): when ``chord_ok`` (the step to x was pure and
     Kf is the factor it used) and the KKT residual at x is ≤ CHORD_RATIO·``kkt_prev`` (the one
     before that step), Kf is used again for the step — no ∇²L, no Cholesky — and the iteration
-    is redone with a new K if that step collapses h or finds no decrease.
+    is redone with a new K if that step finds no decrease.
 
     hscale is the last iteration's scale (NaN for none); consts = (CTOL, KKT_ULPS·ulp,
     δ_min, DELTA_DECAY, DELTA_GROW, skip-zero (1/0), ZERO_RETRY, LEAD_MAX, LEAD_MARGIN, H_KEEP,
@@ -584,7 +584,7 @@ def sqp_iteration(
         return CONVERGED, x, E, grad, g, lam, kk, ks, tol_eff, hscale, delta, last_delta, 0.0, Kf, False, counts
     # a chord step (newton.CHORD_RATIO): after a pure step that cut the KKT residual by
     # CHORD_RATIO or more, the last factor of K is used again instead of a new ∇²L and Cholesky;
-    # should its step fail (h collapse, no decrease), the iteration is redone with a new one
+    # should its line search find no decrease, the iteration is redone with a new one
     chord = chord_ok and Kf.shape[0] == n and ktest <= cratio * kkt_prev
     ints = np.zeros(4, np.int32)
     K = Kf
@@ -642,10 +642,7 @@ def sqp_iteration(
         nu = np.linalg.solve(Ja @ V, ga - Ja @ u)
         p = -u - V @ nu
         hmin, tmax = step_bounds(x, p, B, hkeep, dcmax)
-        if hmin < hcoll:
-            if chord:
-                chord = False
-                continue
+        if hmin < hcoll:  # min h at x itself: the same verdict with any K
             return H_COLLAPSE, x, E, grad, g, lam, kk, ks, tol_eff, scale, delta, d_used, hmin, K, False, counts
         slope = grad @ p
         Jp = np.ascontiguousarray(np.linalg.solve(J @ J.T, J).T)  # newton._pinv_t
@@ -719,7 +716,7 @@ def lowest_eig_spd(H, start, max_steps, rtol, margin):
     within ‖Hv − θv‖ of θ (and θ is within ‖Hv − θv‖²/gap of it).  That it is the smallest is
     then proved, not assumed: H − sI is factorised with s = θ − ‖Hv − θv‖ − margin, and its
     Cholesky succeeds only if every eigenvalue exceeds s (to the factorisation's backward error,
-    ~n·ulp·‖H‖, which ``margin`` must exceed).  So λ₁ ∈ (s, θ + ‖Hv − θv‖].
+    ~n·ulp·‖H‖, which ``margin`` must exceed).  θ, a Rayleigh quotient, is ≥ λ₁: so λ₁ ∈ (s, θ].
 
     Returns
     -------

@@ -79,9 +79,11 @@ DELTA_MIN = 1e-12  # the inertia correction's first δ > 0 is at least 100·DELT
 # iteration is deep in the quadratic regime, and the next step is taken with the factor of K
 # the last one used (a chord, or simplified-Newton, step: no ∇²L, no Cholesky, ~0.5 ms less at
 # N_mode 32).  Its contraction is ~‖ΔK‖/λ_min, of the size of the last step, so the ratio is
-# tested again at every step and a new K is taken as soon as it fails; a chord step that
-# collapses h or finds no decrease is redone with a new K.  The point it converges to
-# satisfies the same KKT test.  Measured from the acorn seed at the Table point: the
+# tested again at every step and a new K is taken as soon as it fails; a chord step whose line
+# search finds no decrease is redone with a new K.  The point it converges to satisfies the
+# same KKT test.  It must be < 1: a chain continues only while every step cuts the residual by
+# that factor (at 1 a chord step that barely helps would keep the old K: from the acorn seed
+# ratio 1 took 106 iterations, and 1e6 ran to max_iter).  Measured from the acorn seed at the Table point: the
 # residuals 1.7e-3 → 4.0e-6 (Newton) → 6.3e-9 (chord, within tol: converged), where Newton
 # took a new ∇²L for 2.6e-12; from a step that cut it by only 0.015 the chord needs 7 steps
 # to Newton's 2 (hence 1e-2).  0 turns chord steps off.
@@ -91,6 +93,8 @@ CHORD_RATIO = 1e-2
 def _kernel_consts() -> np.ndarray:
     """The constants above in the order ``core.kernels.sqp_iteration`` reads them (built at each
     solve from the module's values, so the two iterations always use the same ones)."""
+    if not 0.0 <= CHORD_RATIO < 1.0:
+        raise ValueError(f"CHORD_RATIO must be in [0, 1), not {CHORD_RATIO}")
     return np.array(
         [CTOL, KKT_ULPS * np.finfo(float).eps, DELTA_MIN, DELTA_DECAY, DELTA_GROW, float(SKIP_ZERO), ZERO_RETRY]
         + [LEAD_MAX, LEAD_MARGIN, H_KEEP, DC_MAX, H_COLLAPSE, CHORD_RATIO]
@@ -589,11 +593,8 @@ def newton_sqp(
                 merit0 = deflation.log_m(x) + float(np.log(max(kkt, 1e-300)))
             # fraction to the boundary h = 0 and the |Δc| cap (_step_bounds)
             hmin, tmax = prob.step_bounds(x, p, H_KEEP, DC_MAX) or _step_bounds(prob, x, p)
-            if hmin < H_COLLAPSE:
+            if hmin < H_COLLAPSE:  # min h at x itself: the same verdict with any K
                 failure = (Status.H_COLLAPSE, f"min h = {hmin:.2e} < {H_COLLAPSE:g}: the filament pinches")
-                if chord:  # a new K at the same x
-                    chord = False
-                    continue
                 break
             if deflation is not None:  # the deflation's own limits (an h floor, a trust radius)
                 tmax = min(tmax, deflation.max_step(prob, x, p))

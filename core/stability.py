@@ -42,10 +42,10 @@ EIG_FLOOR = 1e-13
 
 # the lowest eigenpair of a positive definite reduced Hessian by Lanczos (kernels.lowest_eig_spd)
 # instead of LAPACK's eigh, whose tridiagonalisation alone is 1.1 ms at n = 190 (N_mode 32).
-# Lanczos on H⁻¹ converges to 1/λ₁ in 8–15 steps at the acorn and peanut (λ₂/λ₁ ≈ 2 and 1.3);
-# a close second eigenvalue (the circle's, 0.6 % above its degenerate pair) needs more than
-# LANCZOS_STEPS, and the state takes the dense path instead, as do all that are not provably
-# positive definite
+# Lanczos on H⁻¹ converges to 1/λ₁ in 12 steps at the acorn and peanut (λ₂/λ₁ ≈ 2 and 1.3) and
+# 6 at the N = 6 polygon; the circle's lowest eigenvalue, a degenerate pair 0.6 % below the
+# next, takes 26 (0.99 ms, against eigh's 0.94).  A spectrum that needs more than LANCZOS_STEPS
+# takes the dense path, as does every matrix not provably positive definite
 LANCZOS_STEPS = 32
 _STARTS: dict[int, np.ndarray] = {}
 
@@ -61,8 +61,8 @@ def lowest_spd(Hr: np.ndarray, tol: float) -> tuple[float, np.ndarray] | None:
     """The smallest eigenvalue and unit eigenvector of Hr, proved positive; None if not proved.
 
     ``kernels.lowest_eig_spd`` with residual tolerance ``tol`` and margin ``tol``: the value is
-    then the Rayleigh quotient θ of a vector with ‖Hr v − θv‖ ≤ tol, and λ₁ ∈ (θ − 2 tol, θ + tol]
-    is proved by a Cholesky factorisation of Hr − (θ − ‖Hr v − θv‖ − tol) I.  In practice θ is
+    then the Rayleigh quotient θ of a vector with ‖Hr v − θv‖ ≤ tol, so λ₁ ≤ θ, and λ₁ > θ −
+    ‖Hr v − θv‖ − tol ≥ θ − 2 tol is proved by a Cholesky factorisation of that shift.  In practice θ is
     λ₁ to ‖Hr v − θv‖²/gap, round-off (tests/test_stability_lanczos.py: within 1e-12 of eigh).
     None (the caller takes the dense eigh) without the kernels, for a matrix that is not
     positive definite, a Ritz pair not converged in LANCZOS_STEPS, or a bound not proved.

@@ -143,10 +143,15 @@ class LokyExecutor:
             try:
                 par.__exit__(*exc)
             except Exception as e:
-                # unwinding an interrupt: a pool caught half-way through its start-up may fail
-                # to shut down (see ``map``); the interrupt, not that failure, is what happened
-                if _interrupt_behind(e) is None and not isinstance(exc[1], KeyboardInterrupt):
-                    raise
+                # a pool caught half-way through its start-up by an interrupt may fail to shut
+                # down (see ``map``): the interrupt, not that failure, is what happened — the one
+                # being unwound (exc) propagates as it is, one behind the failure is raised
+                if isinstance(exc[1], KeyboardInterrupt):
+                    return False
+                interrupt = _interrupt_behind(e)
+                if interrupt is not None:
+                    raise interrupt from None
+                raise
         return False
 
     def map(self, chunks: list[list[dict]], settings: dict, fn: ChunkFn = run_chunk) -> Iterator[list[dict]]:

@@ -62,6 +62,24 @@ def test_the_compiled_iteration_takes_the_python_chord_steps(monkeypatch):
             assert np.max(np.abs(a - b)) <= 1e-9 * max(1.0, float(np.max(np.abs(b))))
 
 
+@pytest.mark.skipif(not kernels.AVAILABLE, reason="numba is not installed")
+def test_the_compiled_iteration_redoes_a_failed_chord_step(monkeypatch):
+    """A chord step with an absurd factor (K = 1e-12·I: a step ~1e12 times too long, which the
+    line search cannot shorten to a decrease) must be redone with a new K: the outcome is then
+    the plain iteration's, bit for bit."""
+    prob = Problem(TABLE)
+    x, _ = nw.project(prob, seed("acorn", TABLE))
+    E, grad = prob.energy_grad(x)
+    g = prob.constraints(x)
+    consts = nw._kernel_consts()
+    plain = prob.sqp_iteration(x, E, grad, g, (np.nan, 0.0, 0.0, nw._NO_FACTOR, np.nan, False), 1e-8, True, consts)
+    bogus = np.ascontiguousarray(1e-6 * np.eye(prob.n))  # the Cholesky factor of 1e-12·I
+    redone = prob.sqp_iteration(x, E, grad, g, (1e4, 0.0, 0.0, bogus, 1e300, True), 1e-8, True, consts)
+    assert plain[0] == redone[0] == kernels.STEP and redone[14] is False  # not a chord step
+    for a, b in zip(plain[1:5], redone[1:5], strict=True):
+        assert np.array_equal(a, b)
+
+
 def test_a_failed_chord_step_is_redone_with_a_new_factor(monkeypatch):
     """On the Python iteration: every projection fails while a chord step is being tried, so
     each chord attempt finds no decrease and the iteration must take a new K at the same x."""

@@ -317,6 +317,11 @@ def test_an_interrupt_during_pool_start_up_stays_an_interrupt(interrupt):
         list(ex.map([[{}]], {}))
     assert caught.value is interrupt  # the same object: Terminated stays Terminated (exit 143)
     assert ex.__exit__(KeyboardInterrupt, interrupt, None) is False  # no RuntimeError over it
+    # an interrupt behind a failed shutdown on a normal exit is raised, not lost
+    ex._par = _StartUpInterrupted(interrupt)
+    with pytest.raises(KeyboardInterrupt) as caught:
+        ex.__exit__(None, None, None)
+    assert caught.value is interrupt
     # a failure with no interrupt behind it is not hidden
     ex._par = _StartUpInterrupted(None)
     with pytest.raises(RuntimeError, match="on its own"):

@@ -56,9 +56,10 @@ def test_refusals():
     start[0] = 0.0
     code, theta, s, _, _ = _run(H, tol, start)
     assert code == 3 and theta == pytest.approx(3.0) and s > 1.0
-    # a lowest pair 1e-4 apart (relative) among eigenvalues up to 1e4: not separated in 32 steps
-    H, _ = _spd(np.concatenate([[1.0, 1.0001], np.linspace(1.0002, 1e4, 98)]))
-    assert _run(H, 1e-12)[0] == 2
+    # 60 eigenvalues within 6 % above the lowest (of H⁻¹: a cluster at its top): no Ritz vector
+    # within the realistic tolerance (1e-9 of the scale 1e4) in 32 steps
+    H, _ = _spd(np.concatenate([1 + 1e-3 * np.arange(60), np.linspace(2, 1e4, 40)]))
+    assert _run(H, tol)[0] == 2
     # λ₁ = 1e-6 with a margin of 1e-5: positive, but not provably so
     H, _ = _spd(np.concatenate([[1e-6], np.linspace(1, 1e4, 99)]))
     assert _run(H, tol)[0] == 4
