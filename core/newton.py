@@ -296,18 +296,11 @@ def _augment(
         the reversed ∇E: the right-hand sides of K⁻¹[∇E, Jaᵀ]).
     """
     scale = max(1.0, float(np.max(np.abs(np.diag(HL)))))
-    Ja, ga = J, g
-    tn = float(np.linalg.norm(t))
-    if pin and tn > 1e-8 * max(1.0, float(np.linalg.norm(x))):
-        rn = float(np.max(np.linalg.norm(J, axis=1)))
-        Ja = np.vstack([J, t * (rn / tn)])
-        ga = np.concatenate([g, [0.0]])
+    Ja, ga, R = _constraint_rows(J, g, t, x, pin)
     JJ = Ja @ Ja.T
     rho = 10.0 * scale / max(float(np.min(np.linalg.eigvalsh(JJ))), 1e-12)
     HL += Ja.T @ (rho * Ja)
     Kr = HL[::-1, ::-1]
-    R = np.empty((Ja.shape[0] + 1, HL.shape[0]))
-    R[1:] = Ja[:, ::-1]
     return Kr, np.diag(Kr).copy(), scale, Ja, ga, R
 
 

@@ -84,19 +84,24 @@ def test_a_failed_chord_step_is_redone_with_a_new_factor(monkeypatch):
     """On the Python iteration: every projection fails while a chord step is being tried, so
     each chord attempt finds no decrease and the iteration must take a new K at the same x."""
     seen = {"chord": 0, "redone": 0}
-    trying = [False]
+    trying, factorising = [False], [False]
     rows, factorise, project = nw._constraint_rows, nw._factorised_k, nw._project
 
     def chord_rows(*a):
-        seen["chord"] += 1
-        trying[0] = True
+        if not factorising[0]:  # a chord step's rows (the NumPy _augment builds its own too)
+            seen["chord"] += 1
+            trying[0] = True
         return rows(*a)
 
     def new_factor(*a):
         if trying[0]:
             seen["redone"] += 1
         trying[0] = False
-        return factorise(*a)
+        factorising[0] = True
+        try:
+            return factorise(*a)
+        finally:
+            factorising[0] = False
 
     def failing_project(prob, x, J=None, max_iter=30, Jp=None):
         if trying[0]:
