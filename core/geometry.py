@@ -135,7 +135,7 @@ def self_intersects(X: np.ndarray, Y: np.ndarray) -> bool:
     """
     if np.shape(X) != np.shape(Y) or np.ndim(X) != 1:
         raise ValueError(f"X and Y must be 1-d and of one length, not {np.shape(X)} and {np.shape(Y)}")
-    if _k.AVAILABLE and _k.ENABLED:  # the same test pair by pair, compiled (kernels.self_intersects)
+    if _k.active():  # the same test pair by pair, compiled (kernels.self_intersects)
         return bool(_k.self_intersects(np.ascontiguousarray(X, float), np.ascontiguousarray(Y, float)))
     P = np.stack([X, Y], 1)
     if not np.all(np.isfinite(P)):

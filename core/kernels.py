@@ -71,6 +71,16 @@ ENABLED = AVAILABLE  # tests switch it off to compare the two paths
 ITERATE = AVAILABLE
 
 
+def active() -> bool:
+    """True when the kernels are compiled and switched on (``AVAILABLE`` and ``ENABLED``).
+
+    Returns
+    -------
+    bool
+    """
+    return AVAILABLE and ENABLED
+
+
 @_jit
 def energy_grad(x, pars, B, D):
     """(E, ∂E/∂x): ``energy.energy_grad`` (the densities of ``energy._energy_grid`` and
@@ -590,9 +600,8 @@ def sqp_iteration(
     K = Kf
     d_used = last_delta
     for _attempt in range(2):
-        if chord:
+        if chord:  # K is Kf
             Ja, ga, R = _constraint_rows(J, g, t, x, pin)
-            K = Kf
             scale = hscale
             d_used = 0.0
         else:
@@ -661,6 +670,7 @@ def sqp_iteration(
             chord = False
             continue
         return NO_DECREASE, x, E, grad, g, lam, kk, ks, tol_eff, scale, delta, d_used, 0.0, K, False, counts
+    # not reached (the second attempt is never a chord step): for the compiler, which needs it
     return NO_DECREASE, x, E, grad, g, lam, kk, ks, tol_eff, scale, delta, last_delta, 0.0, K, False, counts
 
 

@@ -110,6 +110,22 @@ def _lead_bound(lead: np.ndarray) -> float:
 _NO_FACTOR = np.empty((0, 0))  # newton_sqp's chord state before any factorisation
 
 
+def _outcome(code: int, kkt_test: float, tol_eff: float, hmin: float = float("nan")) -> tuple[Status, str]:
+    """The status and message of an iteration that ends the solve, on either iteration: ``code``
+    one of ``kernels.CONVERGED, NAN, SINGULAR, H_COLLAPSE, NO_DECREASE`` (hmin for H_COLLAPSE)."""
+    if code == _k.CONVERGED:
+        return Status.CONVERGED, f"KKT residual {kkt_test:.2e} <= {tol_eff:.3g}"
+    if code == _k.NAN:
+        return Status.NAN, "energy or gradient is not finite"
+    if code == _k.SINGULAR:
+        return Status.SINGULAR, "inertia correction failed"
+    if code == _k.H_COLLAPSE:
+        return Status.H_COLLAPSE, f"min h = {hmin:.2e} < {H_COLLAPSE:g}: the filament pinches"
+    # never "converged" above tol: a stall is a recorded failure (it did not occur in the 3738
+    # solves of the paper's (α, C) census)
+    return Status.LINE_SEARCH_FAILED, f"no decrease along the Newton direction (KKT {kkt_test:.2e} > {tol_eff:.3g})"
+
+
 def kkt_tol(tol: float, hscale: float | None, x: np.ndarray) -> float:
     """The KKT stopping tolerance relative to the problem's scale (comment on KKT_ULPS).
 
@@ -524,20 +540,10 @@ def newton_sqp(
                     pure = v == 1.0 and last_delta == 0.0
                     Kf, kkt_prev, chord_ok = Kn, kkt_test, pure
                     continue
+                status, message = _outcome(code, kkt_test, tol_eff, v)
                 if code == _k.CONVERGED:
-                    status, message = Status.CONVERGED, f"KKT residual {kkt_test:.2e} <= {tol_eff:.3g}"
                     nit -= 1
                     evals = (E, grad, g, lam, kkt, kkt_shift)
-                elif code == _k.NAN:
-                    status, message = Status.NAN, "energy or gradient is not finite"
-                elif code == _k.SINGULAR:
-                    status, message = Status.SINGULAR, "inertia correction failed"
-                elif code == _k.H_COLLAPSE:
-                    status = Status.H_COLLAPSE
-                    message = f"min h = {v:.2e} < {H_COLLAPSE:g}: the filament pinches"
-                else:
-                    status = Status.LINE_SEARCH_FAILED
-                    message = f"no decrease along the Newton direction (KKT {kkt_test:.2e} > {tol_eff:.3g})"
                 break
         J = prob.jacobian(x)
         if g is None:
@@ -545,12 +551,12 @@ def newton_sqp(
         t_shift = shift_generator(x, prob)  # for the KKT split and the step's phase pin
         lam, kkt, kkt_shift = prob.kkt(x, grad, J, t_shift)
         if not (np.isfinite(E) and np.isfinite(kkt)):
-            status, message = Status.NAN, "energy or gradient is not finite"
+            status, message = _outcome(_k.NAN, kkt, np.nan)
             break
         kkt_test = kkt if pin_shift else max(kkt, kkt_shift)  # the shift kept when unpinned
         tol_eff = kkt_tol(tol, hscale, x)  # relative to the Hessian scale (kkt_tol)
         if kkt_test <= tol_eff and np.max(np.abs(g)) <= CTOL:
-            status, message = Status.CONVERGED, f"KKT residual {kkt_test:.2e} <= {tol_eff:.3g}"
+            status, message = _outcome(_k.CONVERGED, kkt_test, tol_eff)
             nit -= 1
             # E, ∇E, g, J and λ at this x are final: Result.finish need not recompute them
             evals = (E, grad, g, lam, kkt, kkt_shift)
@@ -568,7 +574,7 @@ def newton_sqp(
             else:
                 got = _factorised_k(prob, x, lam, J, g, t_shift, pin_shift, delta, last_delta)
                 if got is None:
-                    failure = (Status.SINGULAR, "inertia correction failed")
+                    failure = _outcome(_k.SINGULAR, kkt_test, tol_eff)
                     break
                 cf, hscale, Ja, ga, R, d_try = got
                 delta = d_try if d_try > 0 else delta
@@ -587,7 +593,7 @@ def newton_sqp(
             # fraction to the boundary h = 0 and the |Δc| cap (_step_bounds)
             hmin, tmax = prob.step_bounds(x, p, H_KEEP, DC_MAX) or _step_bounds(prob, x, p)
             if hmin < H_COLLAPSE:  # min h at x itself: the same verdict with any K
-                failure = (Status.H_COLLAPSE, f"min h = {hmin:.2e} < {H_COLLAPSE:g}: the filament pinches")
+                failure = _outcome(_k.H_COLLAPSE, kkt_test, tol_eff, hmin)
                 break
             if deflation is not None:  # the deflation's own limits (an h floor, a trust radius)
                 tmax = min(tmax, deflation.max_step(prob, x, p))
@@ -609,12 +615,7 @@ def newton_sqp(
                 t *= 0.5
             if accepted:
                 break
-            # never "converged" above tol: a stall is a recorded failure (it did not occur in
-            # the 3738 solves of the paper's (α, C) census)
-            failure = (
-                Status.LINE_SEARCH_FAILED,
-                f"no decrease along the Newton direction (KKT {kkt_test:.2e} > {tol_eff:.3g})",
-            )
+            failure = _outcome(_k.NO_DECREASE, kkt_test, tol_eff)
             if not chord:
                 break
             chord = False  # a new K at the same x

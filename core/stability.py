@@ -78,7 +78,7 @@ def lowest_spd(Hr: np.ndarray, tol: float) -> tuple[float, np.ndarray] | None:
     -------
     (float, ndarray) or None
     """
-    if not (_k.AVAILABLE and _k.ENABLED) or Hr.shape[0] < 2:
+    if not _k.active() or Hr.shape[0] < 2:
         return None
     code, theta, _, v, _ = _k.lowest_eig_spd(
         np.ascontiguousarray(Hr), _lanczos_start(Hr.shape[0]), LANCZOS_STEPS, tol, tol
@@ -177,7 +177,7 @@ def certificate(prob: Problem, x: np.ndarray, lam: np.ndarray | None = None, k: 
     n = HL.shape[0]
     M = sla.lapack.dormqr("L", "T", qr, tau, HL, n)[0]
     M = sla.lapack.dormqr("R", "N", qr, tau, M, n)[0]
-    if _k.AVAILABLE and _k.ENABLED:  # the same ½(H + Hᵀ) in one compiled pass
+    if _k.active():  # the same ½(H + Hᵀ) in one compiled pass
         # dormqr returns M in Fortran order: Mᵀ is C-ordered, and ½(Hᵀ + H) is ½(H + Hᵀ) bit for bit
         Hr = _k.symmetric_part(M.T if M.flags.f_contiguous else np.ascontiguousarray(M), k0)
     else:
