@@ -1,20 +1,34 @@
-"""The frozen parameters object: model parameters, resolution and energy convention.
+"""The parameter table and the frozen parameters object built from it.
 
-Everything that defines one minimisation problem lives here and nowhere else, so that a
-result can carry the exact object that produced it (``Params.to_dict``) and a store can
-hash it.  Validation happens once, on construction, with a message naming the bad value
-(``loopsweep.errors.ParamError``, a ``ValueError``); the CLI turns that into a one-line error and exit status 2.
+``PARAMETERS`` is the one declaration of every parameter of a minimisation problem: its name,
+TeX symbol, words for ``--help``, default, domain (the only validator), whether it is a model
+parameter or a discretisation choice, whether it can be a grid axis (and on which scale), which
+energy convention scales it, the paper's values along an axis, and how the envelope theorem
+obtains dE/dp.  ``Params`` (a frozen dataclass, one typed field per row) validates itself by
+the table on construction, with a message naming the bad value
+(``loopsweep.errors.ParamError``, a ``ValueError``); the CLI's options, the grid axes and grid-file
+keys, the store's columns, the figures' labels and ``boundaries`` all read the table.
 
 Energy convention (SPEC §2): ``equations`` uses the paper's formulas
-E_bend = ½∫(κ−κ0 c)² h dσ and E_metric = β/2 ∫(h−1)² dσ; ``table`` drops both ½ factors,
+E_bend = ½∫b(c)(κ−κ0 c)² h dσ and E_metric = β/2 ∫(h−1)² dσ; ``table`` drops both ½ factors,
 which is what the paper's Table 1 fits.  The two are related by
 E_table(α) = 2·E_equations(α/2), so they place the same shapes at α a factor 2 apart.
+
+Two parameters extend the paper's model (Sohn, Tseng, Li, Voigt & Lowengrub, "Dynamics of
+multicomponent vesicles in a viscous fluid", J. Comput. Phys. 229 (2010); the paper's outlook):
+``dbend`` = Δb, a composition-dependent bending modulus b(c) = 1 + Δb·c (0: the paper's model),
+and ``area`` = A/π, a prescribed enclosed area relative to the rest-length circle's π (None: no
+area constraint).  Both are *absent* at their defaults: ``Params.to_dict`` leaves them out, so
+every content hash (point ids, task keys, grid configurations) of the paper's model is the one
+it was before they existed, and stores written then resume.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, fields, replace
+from collections.abc import Callable
+from dataclasses import dataclass, fields, replace
+from typing import Any
 
 import numpy as np
 
@@ -30,6 +44,14 @@ CONVENTIONS = ("equations", "table")
 # (tests/test_hardcases.py); up to 1e10, h − 1 stays six orders above h's round-off.
 MAX_MAGNITUDE = 1e6
 MAX_BETA = 1e10
+# Δb: b(c) = 1 + Δb·c must stay positive on c ∈ [0, 1] (Δb > −1); above 1e3 the c-rich phase is
+# a thousand times stiffer than the c-poor one and its bending energy dominates every other term
+MAX_DBEND = 1e3
+# area = A/π: a closed curve of length L encloses at most L²/4π, and h ≈ 1 gives L ≈ 2π, so the
+# rest-length circle's A/π = 1 is the natural top; up to 4 allows a stretched (h ≈ 2) circle.
+# Below 0.05 the curve must fold to a sliver far beyond the metric's reach.
+AREA_RANGE = (0.05, 4.0)
+LARGE_NMODE = 1024  # above this a single Hessian is > 7·10⁷ entries (cli.options.check_grid_size)
 
 
 def default_nx(nmode: int) -> int:
@@ -49,95 +71,248 @@ def default_nx(nmode: int) -> int:
     return 4 * int(nmode)
 
 
-@dataclass(frozen=True)
-class Params:
-    """Nondimensional model parameters plus discretisation.
+# ---- domains: each returns the canonical value or raises ParamError naming the problem ----------
+def _real(name: str, v: Any) -> float:
+    if not isinstance(v, (int, float, np.integer, np.floating)) or isinstance(v, (bool, np.bool_)):
+        raise ParamError(f"{name} must be a finite number, got {v!r}")
+    v = float(v)
+    if not math.isfinite(v):
+        raise ParamError(f"{name} must be a finite number, got {v!r}")
+    return v
 
-    alpha   mixing strength α (> 0)
-    beta    stretching stiffness β (> 0)
-    eps     interface width ε (> 0)
-    kappa0  spontaneous-curvature coupling κ0 (any real)
-    m       turning number (non-zero integer)
-    C       total coverage, (1/2π)∫ c h dσ, in (0, 1)
-    nmode   Fourier modes per field, N_mode ≥ 3
-    nx      quadrature points, ≥ 2·N_mode + 2 (so every retained mode is resolved); None (the
-            default) means 4·N_mode (``default_nx``), so N_mode = 32 gives the paper's 128
-    convention  'equations' (default) or 'table'
-    closure     impose the closure pair (True) or only turning + mass (False)
+
+def _positive(top: float) -> Callable[[str, Any], float]:
+    def check(name: str, v: Any) -> float:
+        v = _real(name, v)
+        if v <= 0:
+            raise ParamError(f"{name} must be > 0, got {v:g}")
+        if v > top:
+            raise ParamError(
+                f"{name}={v:g} is beyond the supported range |{name}| <= {top:g} "
+                "(the energy's terms would differ by more than double precision resolves)"
+            )
+        return v
+
+    return check
+
+
+def _any_real(top: float) -> Callable[[str, Any], float]:
+    def check(name: str, v: Any) -> float:
+        v = _real(name, v)
+        if abs(v) > top:
+            raise ParamError(
+                f"{name}={v:g} is beyond the supported range |{name}| <= {top:g} "
+                "(the energy's terms would differ by more than double precision resolves)"
+            )
+        return v
+
+    return check
+
+
+def _coverage(name: str, v: Any) -> float:
+    v = _real(name, v)
+    if not 0.0 < v < 1.0:
+        raise ParamError(f"{name} must lie in (0, 1), got {v:g}")
+    return v
+
+
+def _dbend(name: str, v: Any) -> float:
+    v = _real(name, v)
+    if not -1.0 < v <= MAX_DBEND:
+        raise ParamError(
+            f"{name} must lie in (-1, {MAX_DBEND:g}] (the bending modulus 1 + {name}·c must stay positive), got {v:g}"
+        )
+    return v
+
+
+def _area(name: str, v: Any) -> float | None:
+    if v is None:
+        return None
+    v = _real(name, v)
+    lo, hi = AREA_RANGE
+    if not lo <= v <= hi:
+        raise ParamError(f"{name} (enclosed area / π) must lie in [{lo:g}, {hi:g}], got {v:g}")
+    return v
+
+
+def _integer(name: str, v: Any, lo: int | None = None, nonzero: bool = False, what: str = "an integer") -> int:
+    ok = isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_))
+    ok = ok and math.isfinite(float(v)) and int(v) == v
+    if ok and lo is not None:
+        ok = int(v) >= lo
+    if ok and nonzero:
+        ok = int(v) != 0
+    if not ok:
+        raise ParamError(f"{name} must be {what}, got {v!r}")
+    return int(v)
+
+
+def _turning(name: str, v: Any) -> int:
+    return _integer(name, v, nonzero=True, what="a non-zero integer (turning number)")
+
+
+def _nmode(name: str, v: Any) -> int:
+    return _integer(name, v, lo=3, what="an integer >= 3")
+
+
+def _convention(name: str, v: Any) -> str:
+    if not isinstance(v, str) or v not in CONVENTIONS:
+        raise ParamError(f"{name} must be one of {', '.join(CONVENTIONS)}, got {v!r}")
+    return v
+
+
+def _flag(name: str, v: Any) -> bool:
+    if not isinstance(v, (bool, np.bool_)):
+        raise ParamError(f"{name} must be true or false, got {v!r}")
+    return bool(v)
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One row of the parameter table.
+
+    name        the ``Params`` field, CLI option (``--name``), grid-file key and store column
+    symbol      TeX, for figure labels
+    text        words for ``--help`` and error messages
+    default     the value when none is given
+    check       the domain: ``check(name, value)`` returns the canonical value or raises ParamError
+    kind        'real', 'int', 'str', 'bool' or 'real?' (a real or None): the store column's type
+    model       a parameter of the model (False: a discretisation or formulation choice)
+    axis        can be a grid axis
+    log         a log-scaled axis by default (and in figures)
+    integer     an integer axis (never log-spaced: 'm' would be meaningless between integers)
+    scaled      the convention multiplies its term ('table' drops a ½): β and the bending prefactor
+    paper       the paper's values along an axis (None: none given in the paper)
+    envelope    how dE/dp is obtained along a branch (``core.envelope``): 'exact' (an analytic
+                partial derivative of L at fixed state), 'multiplier' (minus the multiplier of the
+                constraint it fixes) or None (not continuous: no boundary tracing along it)
+    absent      a default that means "not in the model": left out of ``Params.to_dict`` (and so of
+                every content hash) while it holds
     """
 
-    alpha: float = 64.0
-    beta: float = 20.0
-    eps: float = 0.05
-    kappa0: float = 3.0
-    m: int = 1
-    C: float = 0.43
-    nmode: int = 32
-    # None -> default_nx(nmode) on construction, so an instance always holds an int
+    name: str
+    symbol: str
+    text: str
+    default: Any
+    check: Callable[[str, Any], Any]
+    kind: str = "real"
+    model: bool = True
+    axis: bool = True
+    log: bool = False
+    integer: bool = False
+    scaled: bool = False
+    paper: tuple | None = None
+    envelope: str | None = "exact"
+    absent: bool = False
+
+
+def _paper_C() -> tuple:
+    # C = C_total/2π with C_total = 0.3, 0.6, …, 6.0 (SPEC §8)
+    return tuple(round(0.3 * k, 10) / (2 * math.pi) for k in range(1, 21))
+
+
+PARAMETERS: tuple[Parameter, ...] = (
+    Parameter(
+        "alpha", r"\alpha", "mixing strength α", 64.0, _positive(MAX_MAGNITUDE),
+        log=True, paper=tuple(2.0**k for k in range(11)),
+    ),
+    Parameter(
+        "beta", r"\beta", "stretching stiffness β", 20.0, _positive(MAX_BETA),
+        scaled=True, paper=(5.0, 10.0, 20.0, 40.0, 80.0),
+    ),
+    Parameter(
+        "eps", r"\varepsilon", "interface width ε (> 0)", 0.05, _positive(math.inf),
+        paper=(0.02, 0.05, 0.1, 0.15, 0.2),
+    ),
+    Parameter(
+        "kappa0", r"\kappa_0", "spontaneous-curvature coupling κ0", 3.0, _any_real(MAX_MAGNITUDE),
+        paper=tuple(float(k) for k in range(-6, 7)),
+    ),
+    Parameter(
+        "m", "m", "turning number (non-zero integer)", 1, _turning,
+        kind="int", integer=True, paper=(1.0, 2.0), envelope=None,
+    ),
+    Parameter(
+        "C", "C", "total coverage C = (1/2π)∫c h dσ, in (0, 1)", 0.43, _coverage,
+        paper=_paper_C(), envelope="multiplier",
+    ),
+    Parameter(
+        "dbend", r"\Delta b", "bending-modulus contrast Δb: b(c) = 1 + Δb·c (> -1; 0: the paper's model)",
+        0.0, _dbend, absent=True, paper=None,
+    ),
+    Parameter(
+        "area", "A/\\pi", "prescribed enclosed area A/π (rest-length circle: 1); unset: no area constraint",
+        None, _area, kind="real?", absent=True, envelope="multiplier",
+    ),
+    Parameter(
+        "nmode", "N_{mode}", "Fourier modes per field (N_mode)", 32, _nmode,
+        kind="int", model=False, axis=False, envelope=None,
+    ),
+    Parameter(
+        "nx", "N_x", "quadrature points (≥ 2·nmode + 2; default 4·nmode)", None, _nmode,
+        kind="int", model=False, axis=False, envelope=None,
+    ),
+    Parameter(
+        "convention", "", "energy convention: 'equations' (the paper's formulas) or 'table' (its Table 1)",
+        "equations", _convention, kind="str", model=False, axis=False, envelope=None,
+    ),
+    Parameter(
+        "closure", "", "impose the closure pair (true) or only turning + mass (false)", True, _flag,
+        kind="bool", model=False, axis=False, envelope=None,
+    ),
+)  # fmt: skip
+PARAM = {q.name: q for q in PARAMETERS}
+AXES = tuple(q.name for q in PARAMETERS if q.axis)  # every parameter that can be a grid axis
+MODEL = tuple(q.name for q in PARAMETERS if q.model)  # the model's parameters (no discretisation)
+
+
+@dataclass(frozen=True)
+class Params:
+    """Nondimensional model parameters plus discretisation: one typed field per row of
+    ``PARAMETERS`` (whose ``text`` says what each is), validated by the table on construction.
+
+    nx = None (the default) means 4·N_mode (``default_nx``), so an instance always holds an int.
+    """
+
+    alpha: float = PARAM["alpha"].default
+    beta: float = PARAM["beta"].default
+    eps: float = PARAM["eps"].default
+    kappa0: float = PARAM["kappa0"].default
+    m: int = PARAM["m"].default
+    C: float = PARAM["C"].default
+    dbend: float = PARAM["dbend"].default
+    area: float | None = PARAM["area"].default
+    nmode: int = PARAM["nmode"].default
     nx: int = None  # type: ignore[assignment]
-    convention: str = "equations"
-    closure: bool = True
+    convention: str = PARAM["convention"].default
+    closure: bool = PARAM["closure"].default
 
     def __post_init__(self) -> None:
-        def bad(msg: str) -> None:
-            raise ParamError(msg)
-
-        if not isinstance(self.convention, str):
-            bad(f"convention must be one of {', '.join(CONVENTIONS)}, got {self.convention!r}")
-        for name in ("alpha", "beta", "eps", "kappa0", "C"):
-            v = getattr(self, name)
-            if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v):
-                bad(f"{name} must be a finite number, got {v!r}")
-            object.__setattr__(self, name, float(v))
-        for name in ("alpha", "beta", "kappa0"):
-            v = getattr(self, name)
-            top = MAX_BETA if name == "beta" else MAX_MAGNITUDE
-            if abs(v) > top:
-                bad(
-                    f"{name}={v:g} is beyond the supported range |{name}| <= {top:g} "
-                    "(the energy's terms would differ by more than double precision resolves)"
-                )
-        if self.eps <= 0:
-            bad(f"eps must be > 0, got {self.eps:g}")
-        if not 0.0 < self.C < 1.0:
-            bad(f"C must lie in (0, 1), got {self.C:g}")
-        # α = 0 leaves c free wherever κ can follow it, β = 0 leaves the parametrisation free:
-        # both make every state degenerate (a continuum of minima), not a problem to solve
-        if self.alpha <= 0:
-            bad(f"alpha must be > 0, got {self.alpha:g}")
-        if self.beta <= 0:
-            bad(f"beta must be > 0, got {self.beta:g}")
-        if isinstance(self.m, bool) or not isinstance(self.m, (int, float)) or int(self.m) != self.m or self.m == 0:
-            bad(f"m (turning number) must be a non-zero integer, got {self.m!r}")
-        object.__setattr__(self, "m", int(self.m))
-        if (
-            isinstance(self.nmode, bool)
-            or not isinstance(self.nmode, (int, float))
-            or int(self.nmode) != self.nmode
-            or self.nmode < 3
-        ):
-            bad(f"nmode must be an integer >= 3, got {self.nmode!r}")
-        object.__setattr__(self, "nmode", int(self.nmode))
+        # convention first: a bad one is named before any number is looked at
+        order = ["convention"] + [q.name for q in PARAMETERS if q.name not in ("convention", "nx")]
+        for name in order:
+            object.__setattr__(self, name, PARAM[name].check(name, getattr(self, name)))
         if self.nx is None:
             object.__setattr__(self, "nx", default_nx(self.nmode))
-        if (
-            isinstance(self.nx, bool)
-            or not isinstance(self.nx, (int, float))
-            or int(self.nx) != self.nx
-            or self.nx < 2 * self.nmode + 2
-        ):
-            bad(f"nx must be an integer >= 2*nmode+2 = {2 * self.nmode + 2} for nmode={self.nmode}, got {self.nx!r}")
-        object.__setattr__(self, "nx", int(self.nx))
-        if self.convention not in CONVENTIONS:
-            bad(f"convention must be one of {', '.join(CONVENTIONS)}, got {self.convention!r}")
-        if not isinstance(self.closure, (bool, np.bool_)):
-            bad(f"closure must be true or false, got {self.closure!r}")
-        object.__setattr__(self, "closure", bool(self.closure))
+        nx = self.nx
+        ok = isinstance(nx, (int, float, np.integer)) and not isinstance(nx, (bool, np.bool_))
+        if not ok or int(nx) != nx or nx < 2 * self.nmode + 2:
+            raise ParamError(
+                f"nx must be an integer >= 2*nmode+2 = {2 * self.nmode + 2} for nmode={self.nmode}, got {nx!r}"
+            )
+        object.__setattr__(self, "nx", int(nx))
+        if self.area is not None:
+            # the shoelace area of a curve that is not closed, or that winds m ≠ 1 times, is not
+            # an enclosed area
+            if not self.closure:
+                raise ParamError("area needs the closure constraint (an open curve encloses no area)")
+            if self.m != 1:
+                raise ParamError(f"area needs turning number m = 1 (m = {self.m} winds the curve over itself)")
 
     # -- derived -------------------------------------------------------------------
     @property
     def bend_factor(self) -> float:
-        """Prefactor f_b of ∫(κ−κ0c)²h dσ: ½ ('equations', eq. bend) or 1 ('table')."""
+        """Prefactor f_b of ∫b(c)(κ−κ0c)²h dσ: ½ ('equations', eq. bend) or 1 ('table')."""
         return 0.5 if self.convention == "equations" else 1.0
 
     @property
@@ -153,9 +328,21 @@ class Params:
         return self.nx >= 3 * self.nmode
 
     @property
+    def constraint_names(self) -> tuple[str, ...]:
+        """The equality constraints, in the order of g: turning, mass, then with closure the
+        closure pair, then with ``area`` the enclosed area."""
+        names = ("turning", "mass")
+        if self.closure:
+            names += ("closure_x", "closure_y")
+        if self.area is not None:
+            names += ("area",)
+        return names
+
+    @property
     def n_constraints(self) -> int:
-        """Number of equality constraints: 4 with closure, 2 without."""
-        return 4 if self.closure else 2
+        """Number of equality constraints (``constraint_names``): 4 with closure, 2 without, one
+        more with ``area``."""
+        return len(self.constraint_names)
 
     @property
     def n_coef(self) -> int:
@@ -177,17 +364,24 @@ class Params:
         return replace(self, **changes)
 
     def to_dict(self) -> dict:
-        """All fields as a plain dict (``from_dict`` inverts it).
+        """The fields as a plain dict (``from_dict`` inverts it), without the parameters that are
+        absent at their default (``Parameter.absent``): the dict — and every hash of it — of a
+        paper-model point is the one it was before those parameters existed.
 
         Returns
         -------
         dict
         """
-        return asdict(self)
+        d = {f.name: getattr(self, f.name) for f in fields(self)}
+        for q in PARAMETERS:
+            if q.absent and d[q.name] == q.default:
+                del d[q.name]
+        return d
 
     @classmethod
     def from_dict(cls, d: dict) -> Params:
-        """Params from a dict of fields; unknown keys raise ``ParamError``.
+        """Params from a dict of fields (a missing one takes its default); unknown keys raise
+        ``ParamError``.
 
         Parameters
         ----------
@@ -198,8 +392,17 @@ class Params:
         -------
         Params
         """
-        names = {f.name for f in fields(cls)}
-        unknown = set(d) - names
+        unknown = set(d) - set(PARAM)
         if unknown:
             raise ParamError(f"unknown parameter(s): {', '.join(sorted(unknown))}")
         return cls(**d)
+
+
+def _check_table() -> None:
+    """The table and the dataclass name the same parameters in the same order."""
+    names = tuple(f.name for f in fields(Params))
+    if names != tuple(PARAM):
+        raise RuntimeError(f"Params fields {names} differ from PARAMETERS {tuple(PARAM)}")  # pragma: no cover
+
+
+_check_table()
