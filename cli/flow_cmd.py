@@ -20,7 +20,7 @@ from click.core import ParameterSource
 from ..core import flow as core_flow  # module-qualified: tests replace run_flow
 from ..core.auto import solve_auto
 from ..core.flow import FlowSettings, start_state
-from ..core.params import Params
+from ..core.params import PARAMETERS, Params, from_row
 from ..core.seeds import PROFILES, seed_help
 from ..core.state import resample
 from ..errors import GridValueError, OutputError, ParamError, StoreError
@@ -33,7 +33,8 @@ from .app import cli
 from .options import FLOW_DEFAULTS as FS
 from .options import model_options, resolution_auto
 
-PARAM_NAMES = ("alpha", "beta", "eps", "kappa0", "m", "C", "nmode", "nx")
+# the numeric parameters a row is matched on (--at) and read by (every numeric row of the table)
+PARAM_NAMES = tuple(q.name for q in PARAMETERS if q.kind not in ("str", "bool"))
 
 
 @cli.command()
@@ -389,12 +390,12 @@ def _from_results(path: str, spec: str, branch, N):
     not name 0.4775);
     --branch-index picks the store's branch index (0 = lowest E at the point), --branch N the
     lowest-energy branch with N interfaces."""
-    cols = list(PARAM_NAMES) + ["convention", "closure", "branch", "N", "E", "coef_h", "coef_k", "coef_c"]
-    df, _ = read_results(path, columns=cols)
-    sub = df[rows_at(df, spec, PARAM_NAMES)]  # the same matching as `loopsweep show --at`
+    df, _ = read_results(path)
+    match = [k for k in PARAM_NAMES if k in df.columns]  # a store written before dbend/area lacks them
+    sub = df[rows_at(df, spec, match)]  # the same matching as `loopsweep show --at`
     if sub.empty:
         raise GridValueError(f"{path}: no branch at {spec}")
-    keys = list(PARAM_NAMES) + ["convention", "closure"]
+    keys = match + ["convention", "closure"]
     points = sub[keys].drop_duplicates()
     if len(points) > 1:
         free = [k for k in keys if sub[k].nunique() > 1]
@@ -412,15 +413,8 @@ def _from_results(path: str, spec: str, branch, N):
                 f"{path}: no branch with N={N} at {spec} (N present: {sorted(set(sub['N'].tolist()))})"
             )
     row = pick.iloc[0]
-    d = {k: row[k] for k in keys}
-    for k in ("m", "nmode", "nx"):
-        d[k] = int(d[k])
-    for k in ("alpha", "beta", "eps", "kappa0", "C"):
-        d[k] = float(d[k])
-    d["closure"] = bool(d["closure"])
-    d["convention"] = str(d["convention"])
     try:
-        p = Params(**d)
+        p = from_row(row)
     except ParamError as e:
         raise StoreError(f"{path}: bad parameters in the chosen row ({e})") from None
     x = np.concatenate([np.asarray(row[c], float) for c in ("coef_h", "coef_k", "coef_c")])

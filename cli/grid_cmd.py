@@ -5,24 +5,60 @@ from __future__ import annotations
 import click
 from tqdm import tqdm
 
+from ..core.params import AXES, PARAM
 from ..errors import GridError
 from ..sweep.boundaries import DEFAULT_STEPS, DEFAULT_TOL
 from ..sweep.engine import Sweep
 from ..sweep.executors import make_executor
-from ..sweep.grid import AXES, compare_configs, make_grid, parse_axis, read_grid_file, resolve_grid_path
+from ..sweep.grid import compare_configs, make_grid, parse_axis, read_grid_file, resolve_grid_path
 from ..sweep.io.store import Store
 from .app import Terminated, cli
 from .boundaries_cmd import run_boundaries
-from .options import NMODE_AUTO_HELP, RTOL_HELP, NModeType, allow_large_option, check_grid_size, executor_options
+from .options import NMODE_AUTO_HELP, POINT, RTOL_HELP, NModeType, allow_large_option, check_grid_size, executor_options
 from .options import PARAM_DEFAULTS as P
 from .options import SWEEP_DEFAULTS as S
 
-AXIS_OPTS = ("alpha", "C", "kappa0", "eps", "beta")
-FIXED_DEFAULTS = {k: P[k] for k in ("eps", "beta", "kappa0")}
+AXIS_OPTS = AXES  # every parameter that can be an axis (core.params.PARAMETERS) has an option
+# α and C name the point: never defaulted in a grid (as in `solve`), the others take Params' default
+REQUIRED = POINT
 
 
-def _axis_option(name, help_):
-    return click.option(f"--{name}", name, type=str, default=None, help=help_)
+def _axis_help(q) -> str:
+    """--NAME's help, from the parameter's row of the table."""
+    ex = "1,2" if q.integer else "1:1024:11:log" if q.log else "0.05:0.95:19"
+    if q.paper is None:
+        default = "no axis default: give the values"
+    elif q.name == "C":
+        default = "axis default C_total/2π, C_total = 0.3..6.0"
+    else:
+        default = f"axis default {min(q.paper):g}..{max(q.paper):g}"
+    fixed = (
+        ""
+        if q.name in REQUIRED
+        else f"fixed default {P[q.name]}; "
+        if P[q.name] is not None
+        else "fixed default unset; "
+    )
+    return f"{q.text}: axis values if swept (e.g. {ex}), else its fixed value  [{fixed}{default}]"
+
+
+def _axis_options(f):
+    for q in reversed([PARAM[a] for a in AXIS_OPTS]):
+        f = click.option(f"--{q.name}", q.name, type=str, default=None, help=_axis_help(q))(f)
+    return f
+
+
+def _fixed_value(name: str, val: str):
+    """A non-swept axis option's single value, as its parameter's type."""
+    q = PARAM[name]
+    text = str(val).strip()
+    if q.kind == "real?" and text.lower() in ("none", "off", ""):
+        return None
+    try:
+        return int(text) if q.integer else float(text)
+    except ValueError:
+        kind = "an integer" if q.integer else "a single number"
+        raise GridError(f"--{name} must be {kind} when {name} is not an axis, got {val!r}") from None
 
 
 @cli.command()
@@ -35,17 +71,7 @@ def _axis_option(name, help_):
     metavar="FILE|NAME",
     help="read the grid from a TOML file, or a built-in grid by name (demo, alphaC_eps005, ...)",
 )
-@_axis_option(
-    "alpha", "α: axis values if swept (e.g. 1:1024:11:log, or 1,4,16), else its fixed value [axis default 2^0..2^10]"
-)
-@_axis_option(
-    "C",
-    "C: axis values if swept (e.g. 0.05:0.95:19), else its fixed value [axis default C_total/2π, C_total = 0.3..6.0]",
-)
-@_axis_option("kappa0", f"κ0: axis values if swept, else fixed  [fixed default {P['kappa0']:g}; axis default -6..6]")
-@_axis_option("eps", f"ε: axis values if swept, else fixed  [fixed default {P['eps']:g}]")
-@_axis_option("beta", f"β: axis values if swept, else fixed  [fixed default {P['beta']:g}]")
-@click.option("--m", "m", type=int, default=None, help=f"turning number  [default: {P['m']}]")
+@_axis_options
 @click.option("--nmode", type=NModeType(), default=None, help=f"{NMODE_AUTO_HELP}  [default: {P['nmode']}]")
 @click.option("--rtol", type=float, default=None, help=RTOL_HELP)
 @click.option("--nx", type=int, default=None, help=f"quadrature points  [default: {P['nx']}]")
@@ -101,7 +127,7 @@ def _axis_option(name, help_):
 def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, allow_large, backend, scheduler, refine, **opts):
     """Map every metastable branch over a plane of two parameters X, Y.
 
-    X and Y are two of alpha, C, kappa0, eps, beta.  Every point starts from the default
+    X and Y are two of alpha, beta, eps, kappa0, m, C, dbend, area.  Every point starts from the default
     seeds; then passes of warm starts from every branch at every 3×3 neighbour (made
     constraint-compliant, perturbed) run until a pass finds no new branch.  Every
     certified minimum is stored in OUTPUT (Parquet, one row per point and branch); every
@@ -141,8 +167,7 @@ def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, allow_large, backe
     if x_axis == y_axis:
         raise GridError(f"the two axes must differ, got {x_axis} twice")
     axes = dict(file_spec["axes"])
-    params = {k: v for k, v in FIXED_DEFAULTS.items()}
-    params.update(file_spec["params"])
+    params = dict(file_spec["params"])
     for name in AXIS_OPTS:
         val = opts.get(name)
         if val is None:
@@ -150,16 +175,13 @@ def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, allow_large, backe
         if name in (x_axis, y_axis):
             axes[name] = parse_axis(name, val)
         else:
-            try:
-                params[name] = float(val)
-            except ValueError:
-                raise GridError(f"--{name} must be a single number when {name} is not an axis, got {val!r}") from None
+            params[name] = _fixed_value(name, val)
     for name in (x_axis, y_axis):
         params.pop(name, None)
-    for a in AXIS_OPTS:
+    for a in REQUIRED:
         if a not in (x_axis, y_axis) and a not in params:
             raise GridError(f"{a} is not an axis: give its value with --{a}")
-    for name in ("m", "nmode", "nx", "convention"):
+    for name in ("nmode", "nx", "convention"):
         if opts.get(name) is not None:
             params[name] = opts[name]
     if opts.get("nmode") == "auto" and opts.get("nx") is None:

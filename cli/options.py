@@ -9,7 +9,7 @@ import click
 
 from ..core.auto import LADDER
 from ..core.flow import FlowSettings
-from ..core.params import CONVENTIONS, Params
+from ..core.params import CONVENTIONS, PARAMETERS, Params
 from ..errors import GridError, ParamError
 from ..sweep.grid import DEFAULT_RTOL, SweepSettings
 
@@ -18,16 +18,7 @@ PARAM_DEFAULTS = {f.name: f.default for f in fields(Params)}
 FLOW_DEFAULTS = {f.name: f.default for f in fields(FlowSettings)}
 SWEEP_DEFAULTS = {f.name: f.default for f in fields(SweepSettings)}
 
-PARAM_HELP = {
-    "alpha": "mixing strength α",
-    "beta": "stretching stiffness β",
-    "eps": "interface width ε (> 0)",
-    "kappa0": "spontaneous-curvature coupling κ0",
-    "m": "turning number",
-    "C": "total coverage C = (1/2π)∫c h dσ, in (0, 1)",
-    "nmode": "Fourier modes per field (N_mode)",
-    "nx": "quadrature points (≥ 2·nmode + 2; default 4·nmode)",
-}
+PARAM_HELP = {q.name: q.text for q in PARAMETERS}  # the parameter table's words
 POINT = ("alpha", "C")  # the parameter point is always named: no CLI default
 
 
@@ -77,15 +68,17 @@ def resolution_auto(kw: dict) -> float | None:
 
 
 def model_options(required=POINT, skip=(), auto=False):
-    """Decorator adding --alpha --beta --eps --kappa0 --m --C --nmode --nx --convention --no-closure
-    (with ``auto``: --nmode also accepts 'auto', and --rtol is added)."""
+    """Decorator adding one option per numeric row of the parameter table (--alpha --beta --eps
+    --kappa0 --m --C --dbend --area --nmode --nx), then --convention and --no-closure (with
+    ``auto``: --nmode also accepts 'auto', and --rtol is added)."""
 
     def deco(f):
         opts = []
-        for name in ("alpha", "beta", "eps", "kappa0", "m", "C", "nmode", "nx"):
-            if name in skip:
+        for q in PARAMETERS:
+            name = q.name
+            if name in skip or q.kind in ("str", "bool"):
                 continue
-            typ = int if name == "nx" else type(PARAM_DEFAULTS[name])  # nx's default None: 4·nmode
+            typ = {"int": int, "real": float, "real?": float}[q.kind]
             hlp = PARAM_HELP[name]
             if auto and name == "nmode":
                 typ, hlp = NModeType(), NMODE_AUTO_HELP

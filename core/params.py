@@ -398,6 +398,46 @@ class Params:
         return cls(**d)
 
 
+def _is_null(v: Any) -> bool:
+    return v is None or (isinstance(v, (float, np.floating)) and math.isnan(v))
+
+
+def from_row(row: Any) -> Params:
+    """The ``Params`` of a stored row (a branch-table or journal row, a mapping or a pandas Series).
+
+    Every row of the table is read by its ``kind``; a parameter the row lacks, or holds as null,
+    takes its default when it is ``absent`` at that default (a store written before ``dbend`` and
+    ``area`` existed has no such columns), and is an error otherwise.
+
+    Parameters
+    ----------
+    row : mapping
+        Column values.
+
+    Returns
+    -------
+    Params
+        ParamError names a missing or bad value.
+    """
+    d: dict[str, Any] = {}
+    for q in PARAMETERS:
+        v = row[q.name] if q.name in row else None
+        if _is_null(v):
+            if q.absent or q.name == "nx":
+                continue
+            raise ParamError(f"{q.name} is missing")
+        if q.kind == "int":
+            v = _integer(q.name, v)
+        elif q.kind in ("real", "real?"):
+            v = _real(q.name, v)
+        elif q.kind == "str":
+            v = str(v)
+        elif q.kind == "bool":
+            v = _flag(q.name, v)
+        d[q.name] = v
+    return Params(**d)
+
+
 def _check_table() -> None:
     """The table and the dataclass name the same parameters in the same order."""
     names = tuple(f.name for f in fields(Params))

@@ -11,6 +11,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..errors import ParamError
 from . import constraints as _cons
 from . import energy as _en
 from . import kernels as _k
@@ -29,6 +30,8 @@ class Problem:
     """
 
     def __init__(self, p: Params):
+        if p.dbend != 0 or p.area is not None:  # until their energy term and constraint land
+            raise ParamError("dbend and area are declared but not yet part of the energy and constraints")
         self.p = p
         self.o = ops(p.nmode, p.nx)
         self.n = 3 * self.o.nc

@@ -4,15 +4,16 @@ Axis values are written as
     "1:1024:11:log"     11 log-spaced values from 1 to 1024 (both ends included, > 0)
     "0.05:0.95:19"      19 evenly spaced values (":lin" may be added)
     "1,2,4,8"           an explicit list (or a TOML array)
+An integer parameter (the turning number m) takes integer values only, and never a log range.
 A grid file (TOML):
 
     [grid]                      # required
-    x = "alpha"                 # the two swept axes, out of alpha, C, kappa0, eps, beta
-    y = "C"
+    x = "alpha"                 # the two swept axes: any parameter of core.params.PARAMETERS
+    y = "C"                     # that can be an axis (alpha, beta, eps, kappa0, m, C, dbend, area)
     [axes]                      # optional: values per swept axis (default: the paper's)
     alpha = "1:1024:11:log"
     [params]                    # optional: fixed parameters (defaults: the paper's)
-    eps = 0.05                  # beta, eps, kappa0, m, C, alpha, nmode, nx, convention, closure
+    eps = 0.05                  # any row of core.params.PARAMETERS (nmode, nx, convention, closure too)
     nmode = 32                  # or "auto": per task the smallest rung of core.auto.LADDER whose
                                 # E_error <= [sweep] rtol (default 1e-6); nx is then 4·nmode
     [sweep]                     # optional: algorithm settings
@@ -35,19 +36,23 @@ import numpy as np
 
 from .. import __version__
 from ..core.auto import LADDER
-from ..core.params import Params
+from ..core.params import AXES, PARAM, PARAMETERS, Params
 from ..core.seeds import SEED_NAMES
 from ..core.solve import SOLVERS
 from ..errors import GridError
 from .io.store import config_diff, hash_config
 
-AXES = ("alpha", "C", "kappa0", "eps", "beta")
 DEFAULT_RTOL = 1e-6  # nmode = "auto" without rtol
-LOG_AXES = ("alpha",)
+LOG_AXES = tuple(q.name for q in PARAMETERS if q.axis and q.log)
+INTEGER_AXES = tuple(q.name for q in PARAMETERS if q.axis and q.integer)
+
+
+def _unknown_axis(axis: str) -> GridError:
+    return GridError(f"unknown axis {axis!r}; choose from {', '.join(AXES)}")
 
 
 def paper_default(axis: str) -> list[float]:
-    """The paper's values of one axis (SPEC §8).
+    """The paper's values of one axis (``Parameter.paper`` in ``core.params.PARAMETERS``).
 
     Parameters
     ----------
@@ -57,20 +62,16 @@ def paper_default(axis: str) -> list[float]:
     Returns
     -------
     list of float
-        α = 2⁰…2¹⁰; C = C_total/2π with C_total = 0.3, 0.6, …, 6.0; κ0 = −6…6; ε and β their
-        paper values.
+        α = 2⁰…2¹⁰; C = C_total/2π with C_total = 0.3, 0.6, …, 6.0; κ0 = −6…6; ε, β and m their
+        paper values.  A parameter the paper never swept (dbend, area) has none: its values
+        must be given.
     """
-    if axis == "alpha":
-        return [2.0**k for k in range(11)]
-    if axis == "C":
-        return [round(0.3 * k, 10) / (2 * math.pi) for k in range(1, 21)]
-    if axis == "kappa0":
-        return [float(k) for k in range(-6, 7)]
-    if axis == "eps":
-        return [0.02, 0.05, 0.1, 0.15, 0.2]
-    if axis == "beta":
-        return [5.0, 10.0, 20.0, 40.0, 80.0]
-    raise GridError(f"unknown axis {axis!r}; choose from {', '.join(AXES)}")
+    if axis not in AXES:
+        raise _unknown_axis(axis)
+    vals = PARAM[axis].paper
+    if vals is None:
+        raise GridError(f"axis {axis} has no default values (the paper never swept it): give them, e.g. --{axis} A:B:N")
+    return [float(v) for v in vals]
 
 
 def parse_axis(axis: str, spec) -> list[float]:
@@ -89,12 +90,12 @@ def parse_axis(axis: str, spec) -> list[float]:
         The values, snapped to 12 significant digits, finite, distinct and sorted.
     """
     if axis not in AXES:
-        raise GridError(f"unknown axis {axis!r}; choose from {', '.join(AXES)}")
+        raise _unknown_axis(axis)
+    integer = axis in INTEGER_AXES
     if isinstance(spec, (list, tuple)):
-        try:
-            vals = [float(v) for v in spec]
-        except (TypeError, ValueError):
-            raise GridError(f"axis {axis}: values must be numbers, got {spec!r}") from None
+        if any(isinstance(v, (bool, str)) or not isinstance(v, (int, float)) for v in spec):
+            raise GridError(f"axis {axis}: values must be numbers, got {spec!r}")
+        vals = [float(v) for v in spec]
     elif isinstance(spec, (int, float)) and not isinstance(spec, bool):
         vals = [float(spec)]
     elif isinstance(spec, str):
@@ -115,6 +116,11 @@ def parse_axis(axis: str, spec) -> list[float]:
             if not (math.isfinite(a) and math.isfinite(b)):  # before linspace, which would warn on inf
                 raise GridError(f"axis {axis}: values must be finite")
             if kind == "log":
+                if integer:
+                    raise GridError(
+                        f"axis {axis}: an integer parameter takes no log range (its values between integers mean "
+                        f"nothing); give START:STOP:COUNT with integer steps or a list, e.g. 1,2"
+                    )
                 if a <= 0 or b <= 0:
                     raise GridError(f"axis {axis}: a log range needs START, STOP > 0, got {spec!r}")
                 vals = list(np.geomspace(a, b, n)) if n > 1 else [a]
@@ -136,6 +142,10 @@ def parse_axis(axis: str, spec) -> list[float]:
         raise GridError(f"axis {axis}: values must be finite")
     if len(set(vals)) != len(vals):
         raise GridError(f"axis {axis}: repeated values")
+    if integer:
+        bad = [v for v in vals if v != int(v)]
+        if bad:
+            raise GridError(f"axis {axis} is an integer parameter: {bad[0]:g} is not an integer")
     return sorted(vals)
 
 
@@ -218,7 +228,7 @@ class Grid:
     def __post_init__(self):
         for a in (self.x_axis, self.y_axis):
             if a not in AXES:
-                raise GridError(f"unknown axis {a!r}; choose from {', '.join(AXES)}")
+                raise _unknown_axis(a)
         if self.x_axis == self.y_axis:
             raise GridError(f"the two axes must differ, got {self.x_axis} twice")
         # validate every point up front: a bad value fails before anything runs
@@ -234,7 +244,9 @@ class Grid:
         return len(self.x_values), len(self.y_values)
 
     def params_at_values(self, xv: float, yv: float) -> Params:
-        return replace(self.base, **{self.x_axis: float(xv), self.y_axis: float(yv)})
+        return replace(
+            self.base, **{self.x_axis: _axis_value(self.x_axis, xv), self.y_axis: _axis_value(self.y_axis, yv)}
+        )
 
     def params(self, i: int, j: int) -> Params:
         return self.params_at_values(self.x_values[i], self.y_values[j])
@@ -245,10 +257,15 @@ class Grid:
                 yield i, j
 
     def neighbours(self, i: int, j: int):
-        """The 3×3 neighbourhood of (i, j) on the grid, without (i, j) itself."""
+        """The 3×3 neighbourhood of (i, j) on the grid, without (i, j) itself.  Along an integer
+        axis (the turning number m) there is none: a state of one m is no continuation of a
+        state of another (the turning constraint ∮κ ds = 2πm cannot be reached by projection),
+        so each value of m is its own line of 1-D continuation along the other axis."""
         nx, ny = self.shape
-        for di in (-1, 0, 1):
-            for dj in (-1, 0, 1):
+        steps_x = (0,) if self.x_axis in INTEGER_AXES else (-1, 0, 1)
+        steps_y = (0,) if self.y_axis in INTEGER_AXES else (-1, 0, 1)
+        for di in steps_x:
+            for dj in steps_y:
                 if (di or dj) and 0 <= i + di < nx and 0 <= j + dj < ny:
                     yield i + di, j + dj
 
@@ -256,7 +273,7 @@ class Grid:
         """Everything that determines the census (not the number of workers)."""
         base = self.base.to_dict()
         for a in (self.x_axis, self.y_axis):
-            base.pop(a)
+            base.pop(a, None)  # an absent parameter (dbend = 0 placeholder) is not in the dict
         sweep = _sweep_config(self.settings)
         if self.settings.rtol is not None:
             base.update(nmode="auto", nx=None)  # the rung is per task, not configuration
@@ -354,7 +371,12 @@ def _sweep_config(s: SweepSettings) -> dict:
     return d
 
 
-PARAM_KEYS = ("alpha", "beta", "eps", "kappa0", "m", "C", "nmode", "nx", "convention", "closure")
+def _axis_value(axis: str, v: float) -> float | int:
+    """An axis value as its parameter's type (the turning number m is an int)."""
+    return int(v) if axis in INTEGER_AXES else float(v)
+
+
+PARAM_KEYS = tuple(PARAM)  # every row of the parameter table is a grid-file [params] key
 SWEEP_KEYS = (
     "seeds",
     "perturbation",
@@ -485,7 +507,7 @@ def make_grid(
     """
     for a in (x, y):
         if a not in AXES:
-            raise GridError(f"unknown axis {a!r}; choose from {', '.join(AXES)}")
+            raise _unknown_axis(a)
     if x == y:
         raise GridError(f"the two axes must differ, got {x} twice")
     axes = axes or {}
@@ -506,7 +528,7 @@ def make_grid(
     elif sweep.get("rtol") is not None:
         raise GridError("rtol needs nmode = 'auto' (a fixed nmode has no error target)")
     for a in (x, y):  # placeholders, overwritten per point
-        params[a] = {"x": xv, "y": yv}["x" if a == x else "y"][0]
+        params[a] = _axis_value(a, {"x": xv, "y": yv}["x" if a == x else "y"][0])
     try:
         base = Params(**params)
     except TypeError as e:

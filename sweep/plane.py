@@ -17,11 +17,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..core.params import Params
+from ..core.params import PARAMETERS, Params
 from ..core.sharp import boundary_C, boundary_C_stretched, energy_sharp
 from ..errors import FigureError, ParamError
 
-LOG2_AXES = ("alpha",)
+LOG2_AXES = tuple(q.name for q in PARAMETERS if q.axis and q.log)  # drawn as log₂ (the table's log axes)
 DEFAULT_ALPHA_CUTS = (128.0, 256.0, 512.0, 1024.0)
 COEF_COLUMNS = ("coef_h", "coef_k", "coef_c")
 ENERGY_COLUMNS = ("E", "E_bend", "E_well", "E_interface", "E_metric")

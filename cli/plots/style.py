@@ -14,9 +14,11 @@ import math
 import numpy as np
 
 from ...core.geometry import morphology
+from ...core.params import PARAMETERS
 from ...sweep.plane import GROUND_KINDS, LOG2_AXES, Located, Plane, Segment
 
-AXIS_TEX = {"alpha": r"\alpha", "C": "C", "kappa0": r"\kappa_0", "eps": r"\varepsilon", "beta": r"\beta", "m": "m"}
+AXIS_TEX = {q.name: q.symbol for q in PARAMETERS if q.model}  # the parameter table's TeX symbols
+MODEL_ORDER = tuple(q.name for q in PARAMETERS if q.model)
 # Okabe & Ito's colour-blind-safe palette
 OI = {
     "orange": "#E69F00",
@@ -196,7 +198,13 @@ def param_tex(name: str, v) -> str:
 
 def fixed_text(pl: Plane) -> str:
     f = pl.fixed
-    order = [k for k in ("alpha", "beta", "eps", "kappa0", "m", "C") if k in f and k not in (pl.x_axis, pl.y_axis)]
+    # the model's parameters in the table's order; an absent one (dbend 0, no area) is not shown
+    absent = {q.name: q.default for q in PARAMETERS if q.absent}
+    order = [
+        k
+        for k in MODEL_ORDER
+        if k in f and k not in (pl.x_axis, pl.y_axis) and not (k in absent and _same(f[k], absent[k]))
+    ]
     first = ", ".join(param_tex(k, f[k]) for k in order)
     second = ", ".join(s for s in (param_tex(k, f[k]) for k in ("nmode", "nx", "convention", "closure") if k in f) if s)
     txt = first + ("; " + second if second else "")
@@ -336,9 +344,16 @@ def math_num(v: float) -> str:
     return rf"{mant}\times10^{{{int(exp)}}}"
 
 
-def params_text(p, keys=("alpha", "C", "beta", "eps", "kappa0", "m")) -> str:
-    d = p.to_dict()
-    first = ", ".join(param_tex(k, d[k]) for k in keys)
+def _same(v, default) -> bool:
+    """A stored value equal to an absent parameter's default (None and NaN read as None)."""
+    if v is None or (isinstance(v, float) and np.isnan(v)):
+        return default is None
+    return v == default
+
+
+def params_text(p, keys=("alpha", "C", "beta", "eps", "kappa0", "m", "dbend", "area")) -> str:
+    d = p.to_dict()  # without the parameters absent at their default
+    first = ", ".join(param_tex(k, d[k]) for k in keys if k in d)
     second = ", ".join(s for s in (param_tex(k, d[k]) for k in ("nmode", "nx", "convention", "closure")) if s)
     return first + "\n" + second
 
