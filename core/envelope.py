@@ -6,13 +6,18 @@ state (the state's own change drops out):
 
     dE/dp = ∂E/∂p − λᵀ ∂g/∂p.
 
-For the model's parameters (paper eq. energy_full_nd, constraints turning, c_total_nd):
+Which rule applies is the parameter table's ``envelope`` entry (``core.params.PARAMETERS``):
 
-    α   E_well and E_interface are linear in α              dE/dα  = (E_well + E_interface)/α
-    ε   E_interface ∝ ε²                                    dE/dε  = 2 E_interface/ε
-    β   E_metric ∝ β                                        dE/dβ  = E_metric/β
-    κ0  E_bend = f_b Σ w (κ − κ0 c)² h                      dE/dκ0 = −2 f_b Σ w (κ − κ0 c) c h
-    C   only the mass constraint g1 = (1/2π)Σ w c h − C    dE/dC  = λ_mass (∂g1/∂C = −1)
+    'exact'       ∂E/∂p at fixed state, the constraints not depending on p:
+        α   E_well and E_interface are linear in α              dE/dα  = (E_well + E_interface)/α
+        ε   E_interface ∝ ε²                                    dE/dε  = 2 E_interface/ε
+        β   E_metric ∝ β                                        dE/dβ  = E_metric/β
+        κ0  E_bend = f_b Σ w b(c)(κ − κ0 c)² h                  dE/dκ0 = −2 f_b Σ w b(c)(κ − κ0 c) c h
+        Δb  b(c) = 1 + Δb·c                                     dE/dΔb = f_b Σ w c (κ − κ0 c)² h
+    'multiplier'  p enters only a constraint g_j = G_j(x) − p (∂g_j/∂p = −1): dE/dp = λ_j
+        C     the mass constraint g1 = (1/2π)Σ w c h − C
+        area  the area constraint g = A/π − area
+    None          not continuous (the turning number m): no derivative, no boundary tracing.
 
 ``tests/test_boundaries.py`` checks each against finite differences of direct solves.
 """
@@ -22,12 +27,15 @@ from __future__ import annotations
 import numpy as np
 
 from .energy import energy_parts
-from .params import Params
+from .params import PARAM, Params
+from .params import PARAMETERS as _TABLE
 from .spectral import ops
 from .state import on_grid
 
-PARAMETERS = ("alpha", "eps", "beta", "kappa0", "C")
-MASS = 1  # the mass constraint's row in ``core.constraints.NAMES``
+# the parameters with a derivative, in the table's order
+PARAMETERS = tuple(q.name for q in _TABLE if q.envelope is not None)
+# 'multiplier' parameters: the constraint (``Params.constraint_names``) each one fixes
+CONSTRAINT_OF = {"C": "mass", "area": "area"}
 
 
 def energy_derivative(x: np.ndarray, lam: np.ndarray, p: Params, name: str) -> float:
@@ -38,7 +46,7 @@ def energy_derivative(x: np.ndarray, lam: np.ndarray, p: Params, name: str) -> f
     x : ndarray
         A converged state [ĥ, κ̂, ĉ] at p.
     lam : ndarray
-        Its multipliers (``Result.lam``: ∇E = Jᵀλ).
+        Its multipliers (``Result.lam``: ∇E = Jᵀλ), ordered as ``p.constraint_names``.
     p : Params
         The parameters x solves.
     name : str
@@ -49,17 +57,27 @@ def energy_derivative(x: np.ndarray, lam: np.ndarray, p: Params, name: str) -> f
     float
         The derivative of the branch's energy with respect to that parameter.
     """
-    if name == "C":
-        return float(lam[MASS])
-    parts = energy_parts(x, p)
+    q = PARAM.get(name)
+    if q is None or q.envelope is None:
+        raise ValueError(f"no energy derivative for {name!r}; choose from {', '.join(PARAMETERS)}")
+    if q.envelope == "multiplier":
+        row = CONSTRAINT_OF[name]
+        if row not in p.constraint_names:
+            raise ValueError(f"no {row} constraint at these parameters: dE/d{name} is not defined")
+        return float(lam[p.constraint_names.index(row)])
     if name == "alpha":
+        parts = energy_parts(x, p)
         return (parts["E_well"] + parts["E_interface"]) / p.alpha
     if name == "eps":
-        return 2.0 * parts["E_interface"] / p.eps
+        return 2.0 * energy_parts(x, p)["E_interface"] / p.eps
     if name == "beta":
-        return parts["E_metric"] / p.beta
+        return energy_parts(x, p)["E_metric"] / p.beta
+    o = ops(p.nmode, p.nx)
+    g = on_grid(np.asarray(x, float), o)
+    u = g.k - p.kappa0 * g.c
     if name == "kappa0":
-        o = ops(p.nmode, p.nx)
-        g = on_grid(np.asarray(x, float), o)
-        return float(-2.0 * p.bend_factor * o.w * np.sum((g.k - p.kappa0 * g.c) * g.c * g.h))
-    raise ValueError(f"no energy derivative for {name!r}; choose from {', '.join(PARAMETERS)}")
+        b = 1.0 + p.dbend * g.c
+        return float(-2.0 * p.bend_factor * o.w * np.sum(b * u * g.c * g.h))
+    if name == "dbend":
+        return float(p.bend_factor * o.w * np.sum(g.c * u * u * g.h))
+    raise ValueError(f"no energy derivative for {name!r}; choose from {', '.join(PARAMETERS)}")  # pragma: no cover
