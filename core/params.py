@@ -331,7 +331,7 @@ class Params:
     def constraint_names(self) -> tuple[str, ...]:
         """The equality constraints, in the order of g: turning, mass, then with closure the
         closure pair, then with ``area`` the enclosed area."""
-        names = ("turning", "mass")
+        names: tuple[str, ...] = ("turning", "mass")
         if self.closure:
             names += ("closure_x", "closure_y")
         if self.area is not None:
