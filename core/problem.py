@@ -38,8 +38,14 @@ class Problem:
         self.njev = 0  # constraint Jacobians
         self.nhev = 0  # Hessians
         self.nchol = 0  # Cholesky factorisations (newton_sqp's inertia-correction trials)
-        # the compiled evaluations (core.kernels) and their operands, when numba is there
-        self._kern = _kernel_operands(p) if _k.ENABLED else None
+        # the constraint objects (core.constraints), built once from p.constraint_names
+        self.cs = _cons.active(p)
+        # the compiled evaluations (core.kernels) and their operands, when numba is there and the
+        # constraint set is one the kernels implement (the paper's two, ``COMPILED_SETS``); any
+        # other set (the enclosed area) runs every evaluation on the NumPy path, with no
+        # compiled iteration, projection or KKT solve
+        self.compiled = _k.ENABLED and p.constraint_names in _cons.COMPILED_SETS
+        self._kern = _kernel_operands(p) if self.compiled else None
         # newton_sqp's whole iteration as one compiled call (core.kernels.sqp_iteration)
         self.sqp_compiled = self._kern is not None and _k.ITERATE
 
@@ -96,10 +102,10 @@ class Problem:
         if self._kern is not None:
             kp = self._kern
             return _k.constraints(_f64(x), kp.pars, kp.B, kp.A, self.p.closure)
-        return _cons._values(on_grid(x, self.o), self.p, self.o)
+        return self.cs.values(self.cs.geometry(on_grid(x, self.o)))
 
     def jacobian(self, x: np.ndarray) -> np.ndarray:
-        """∂g/∂x; the closure geometry it builds is kept for a Hessian at the same x.
+        """∂g/∂x; the constraint geometry it builds is kept for a Hessian at the same x.
 
         Parameters
         ----------
@@ -115,11 +121,10 @@ class Problem:
         if self._kern is not None:
             kp = self._kern
             return _k.jacobian(_f64(x), kp.pars, kp.B, kp.A, self.p.closure)
-        g = on_grid(x, self.o)
-        # θ only: the Jacobian needs no dθ/dx (Qh, Qk are built by the Hessian, _geom)
-        cl = _cons._closure_geom(g, self.o, False) if self.p.closure else None
-        self._memo = (np.array(x), g, cl)
-        return _cons._jacobian(g, self.p, self.o, cl)
+        # θ only: the Jacobian needs no dθ/dx (Q is built by the Hessian, _geom)
+        geo = self.cs.geometry(on_grid(x, self.o))
+        self._memo = (np.array(x), geo)
+        return self.cs.jacobian(geo)
 
     def chord_project(
         self, x: np.ndarray, J: np.ndarray | None, Jp: np.ndarray | None, max_iter: int, ctol: float
@@ -157,18 +162,16 @@ class Problem:
         return x, g, bool(ok)
 
     # -- second order ----------------------------------------------------------------
-    def _geom(self, x: np.ndarray):
-        """Grid values and closure geometry with dθ/dx at x (reusing the Jacobian's)."""
+    def _geom(self, x: np.ndarray) -> _cons.Geometry:
+        """The constraints' geometry with dθ/dx at x (reusing the Jacobian's grid values and θ)."""
         memo = getattr(self, "_memo", None)
         if memo is not None and np.array_equal(memo[0], x):
-            g, cl = memo[1], memo[2]
-            if cl is not None and cl.Qh is None:
-                cl = _cons._closure_geom(g, self.o, True)
-                self._memo = (memo[0], g, cl)
-        else:
-            g = on_grid(x, self.o)
-            cl = _cons._closure_geom(g, self.o, True) if self.p.closure else None
-        return g, cl
+            geo = memo[1]
+            if geo.theta is not None and geo.Q is None:
+                geo = self.cs.geometry(geo.g, True)
+                self._memo = (memo[0], geo)
+            return geo
+        return self.cs.geometry(on_grid(x, self.o), True)
 
     def constraint_hess(self, x: np.ndarray, lam: np.ndarray) -> np.ndarray:
         """Σ λ_j ∇²g_j.
@@ -185,14 +188,13 @@ class Problem:
         ndarray
             (3nc, 3nc).
         """
-        g, cl = self._geom(x)
-        return _cons.lagrangian_hess(g, np.asarray(lam, float), self.p, self.o, cl)
+        return self.cs.hessian(self._geom(x), np.asarray(lam, float))
 
     def lagrangian_hess(self, x: np.ndarray, lam: np.ndarray) -> np.ndarray:
         """∇²E − Σ λ_j ∇²g_j, assembled in one matrix.
 
-        The Gram-type constraint terms join the energy's batched Gram product, the dense closure
-        terms are subtracted in place.
+        The Gram-type constraint terms join the energy's batched Gram product, the dense ones
+        (closure, area) are subtracted in place.
 
         Parameters
         ----------
@@ -225,10 +227,10 @@ class Problem:
                 kp.dscale,
                 self.p.closure,
             )
-        g, cl = self._geom(x)
-        H = _en._hess_grid(g, self.p, self.o, _cons.gram_coeffs(g, lam, self.p, self.o, cl))
-        if self.p.closure:
-            _cons.add_closure_dense(H, g, lam, self.o, cl, -1.0)
+        geo = self._geom(x)
+        terms = self.cs.hess_terms(geo, lam)
+        H = _en._hess_grid(geo.g, self.p, self.o, self.cs.gram_coeffs(geo, terms))
+        self.cs.add_dense(H, geo, terms, -1.0)
         return H
 
     def augment(
@@ -335,7 +337,7 @@ class Problem:
     def multipliers(self, grad: np.ndarray, J: np.ndarray) -> np.ndarray:
         """Least-squares λ with Jᵀλ ≈ ∇E.
 
-        The normal equations (J Jᵀ)λ = J∇E (J has 2–4 well-conditioned rows, so this is as
+        The normal equations (J Jᵀ)λ = J∇E (J has 2–5 well-conditioned rows, so this is as
         accurate as an SVD and 5x cheaper).
 
         Parameters
