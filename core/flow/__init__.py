@@ -75,10 +75,11 @@ from .forces import energy_forces, paper_velocities, stress
 from .grid import DynOps, Fields, dyn, dyn_ops
 from .integrate import ENERGY_SLACK, MAX_REJECT_STREAK, SERIES, FlowResult, run_flow
 from .mobility import RHS, Mobility, rhs
-from .settings import FlowSettings
+from .settings import AREA_REFUSAL, FlowSettings, check_params
 from .stepper import CTOL, NEWTON_TOL
 
 __all__ = [
+    "AREA_REFUSAL",
     "CTOL",
     "DynOps",
     "ENERGY_SLACK",
@@ -94,6 +95,7 @@ __all__ = [
     "RHS",
     "SERIES",
     "START_SEEDS",
+    "check_params",
     "dyn",
     "dyn_ops",
     "energy_forces",

@@ -111,6 +111,8 @@ def run_flow(p: Params, x0: np.ndarray, fs: FlowSettings, callback: Callable[[di
 
     Raises
     ------
+    ParamError
+        If p holds a parameter the flow does not model (``settings.check_params``: an area).
     ValueError
         If x0 cannot be projected onto the constraints.
     """

@@ -5,6 +5,37 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, fields
 
+from ...errors import ParamError
+from ..params import Params
+
+# The kinematics (core.flow package docstring) conserve turning and mass exactly and closure to
+# truncation; the enclosed area is not among them, and the BDF step's constraint rows would
+# enforce it by a pressure the velocity metric knows nothing of: no dynamics is claimed for it.
+AREA_REFUSAL = (
+    "the gradient flow conserves mass and turning but not enclosed area; solve or grid with --area, flow without it"
+)
+
+
+def check_params(p: Params) -> None:
+    """Refuse parameters the flow does not model (a prescribed enclosed area), in one line.
+
+    Parameters
+    ----------
+    p : Params
+        Model parameters.
+
+    Returns
+    -------
+    None
+
+    Raises
+    ------
+    ParamError
+        With ``AREA_REFUSAL`` when ``p.area`` is set.
+    """
+    if p.area is not None:
+        raise ParamError(AREA_REFUSAL)
+
 
 @dataclass(frozen=True)
 class FlowSettings:

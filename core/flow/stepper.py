@@ -18,7 +18,7 @@ from ..params import Params
 from ..problem import Problem
 from ..spectral import ops
 from .mobility import Mobility
-from .settings import FlowSettings
+from .settings import FlowSettings, check_params
 
 NEWTON_TOL = 1e-11  # Newton stops when the update is below this (max-norm on the grid)
 CTOL = 1e-12  # and the constraint residuals are below this (they are O(1) sums; ~1e4 ulp)
@@ -40,6 +40,7 @@ class _Stepper:
     """The BDF step of the package docstring at one (Params, FlowSettings), with work counters."""
 
     def __init__(self, p: Params, fs: FlowSettings):
+        check_params(p)  # the flow's set-up: parameters it does not model are refused here
         self.p, self.fs = p, fs
         self.prob = Problem(p)
         self.o = ops(p.nmode, p.nx)
