@@ -4,12 +4,15 @@ circle   the best uniform state (SPEC §6 / issue): h, κ, c constant with κ = 
          c = C/h (turning and mass), closure automatic; h minimises the 1-D energy
              e(h) = 2π [ f_b (m − κ0 C)²/h + f_m (h − 1)² + α h W(C/h) ].
          At α = 1024, C = 0.43 ('table') the minimiser is h ≈ 0.45, where c = C/h lies
-         outside the spinodal; the naive c ≡ C, h ≡ 1 is spinodal there.
+         outside the spinodal; the naive c ≡ C, h ≡ 1 is spinodal there.  With a prescribed
+         area (m = 1) the uniform circle is fixed by it: h = √area.
 acorn / peanut / polygon
          c = C + a cos kσ, k = 1, 2, 3 (targets N = 2, 4, 6), h ≡ 1 and, for k ≥ 2, the
          sharp-interface optimal curvature κ = m + κ0 (c − C) (paper eq. optimal_kappa)
          unless k divides m (then κ ≡ m, see seed()); every seed satisfies all four
-         constraints exactly, for every turning number m.
+         constraints exactly, for every turning number m.  They enclose A/π = 1 (acorn) or a
+         little less; with a prescribed area the solver's projection onto g = 0 (min-norm
+         Gauss–Newton steps) brings them to it (area ∈ [0.6, 1] tested).
 uniform  (a flow start only) h ≡ 1, κ ≡ m, c ≡ C: the paper's near-uniform start.
 
 Every seed is one ``SeedDef`` registered once in ``REGISTRY``; ``solve``, the sweep grid, the
@@ -171,10 +174,11 @@ def uniform_h(p: Params) -> float:
 
 # -- builders -------------------------------------------------------------------------------------
 def _circle(p: Params, amplitude: float | None = None) -> np.ndarray:
-    """The best uniform state: h = uniform_h(p), κ = m/h, c = C/h."""
+    """The best uniform state: h = uniform_h(p), κ = m/h, c = C/h; with a prescribed area the
+    only uniform closed curve that encloses it, the circle of radius h = √area (A = πh²)."""
     nc = p.n_coef
     x = np.zeros(3 * nc)
-    h = uniform_h(p)
+    h = uniform_h(p) if p.area is None else float(np.sqrt(p.area))
     x[0], x[nc], x[2 * nc] = h, p.m / h, p.C / h
     return x
 
