@@ -22,6 +22,11 @@ from .state import on_grid
 class Problem:
     """min E(x) s.t. g(x) = 0 at one ``Params``, with cached operators and evaluation counters.
 
+    The evaluations run compiled (``core.kernels``) when numba is there and the constraint set is
+    one the kernels implement (``constraints.COMPILED_SETS``: the paper's, with and without
+    closure); any other set — the enclosed area — runs all of them, energy included, on the
+    NumPy path (``constraints.ConstraintSet``), with no compiled iteration (``compiled`` False).
+
     Parameters
     ----------
     p : Params
