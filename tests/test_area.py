@@ -87,6 +87,8 @@ def test_the_pressure_on_the_uniform_circle_is_the_closed_form(area, convention)
     fb, fm, al, k0, C = p.bend_factor, p.metric_factor, p.alpha, p.kappa0, p.C
     c = C / R
     dE = 2 * np.pi * (-fb * (1 - k0 * C) ** 2 / R**2 + 2 * fm * (R - 1) + al * (W(c) - c * dW(c)))
+    # λ from the 5×5 normal equations on O(10) entries of ∇E: round-off ~1e-14, so 1e-11 is far
+    # below any wrong factor (2R, π, the sign) and above round-off
     assert lam[4] == pytest.approx(dE / (2 * R), rel=1e-11, abs=1e-11)
     # (λ_x, λ_y are not 0: off the closure manifold a(x) depends on the origin X(0) = Y(0) = 0 by
     # X0 g_y − Y0 g_x (core.area), so the area row carries a part along the closure rows, and
@@ -113,6 +115,8 @@ def test_at_area_one_with_a_stiff_metric_the_circle_stays_and_gains_a_multiplier
     assert abs(fixed.E - free.E) < 1.0 / p.beta
     fb, al, k0, C = p.bend_factor, p.alpha, p.kappa0, p.C
     dE = 2 * np.pi * (-fb * (1 - k0 * C) ** 2 + al * (W(C) - C * dW(C)))  # E'(1), f_m term 0
+    # the circle seed is this KKT point (0 iterations, KKT 1e-15 measured): λ is the normal
+    # equations' round-off away from the closed form; 1e-9 leaves room for a converged iterate
     assert fixed.result.lam[4] == pytest.approx(dE / 2, rel=1e-9)
     # the other multipliers move by O(1/β) only
     assert np.max(np.abs(fixed.result.lam[:2] - free.result.lam[:2])) < 1e3 / p.beta
@@ -161,6 +165,7 @@ def test_the_seeds_reach_every_area(seed):
         sol = solve(p, seed)
         r = sol.result
         assert r.status == "converged" and r.max_residual <= 1e-10, (seed, area, r.message)
+        # the projection stops at ‖g‖∞ ≤ CTOL = 1e-11, and g_area = A/π − area
         assert cons.enclosed_area(sol.x, p) == pytest.approx(area, abs=1e-10)
 
 
