@@ -251,6 +251,7 @@ def flow(
             start = resample(start, row_params.n_coef, p.nmode)
         start_info.update(kind="results", file=os.path.abspath(results_file), at=at_spec, **info)
 
+    core_flow.check_params(p)  # a prescribed area: refused before any solve or start is built
     if rtol is not None:
         p, start = _auto_nmode(p, start, rtol, quiet)
     try:
@@ -426,8 +427,8 @@ def _from_results(path: str, spec: str, branch, N):
 def _summary(res, meta, output) -> str:
     p, s, st = res.params, res.series, res.stats
     lines = [
-        f"alpha={p.alpha:g} beta={p.beta:g} eps={p.eps:g} kappa0={p.kappa0:g} m={p.m} C={p.C:g} nmode={p.nmode} "
-        f"nx={p.nx} convention={p.convention} closure={'on' if p.closure else 'off'} M={res.settings.M:g}",
+        f"{p.model_text()} nmode={p.nmode} nx={p.nx} convention={p.convention} "
+        f"closure={'on' if p.closure else 'off'} M={res.settings.M:g}",
         f"start: {_start_text(meta['start'])}",
         f"t: 0 -> {s['t'][-1]:.6g} ({res.stop}) in {st['steps']} steps "
         f"({st['rejected_error']} rejected by error, {st['rejected_energy']} by energy, "

@@ -191,11 +191,7 @@ def _j(v):
 
 def _table(p, rows, solver, rtol=None) -> str:
     res = f"nmode={p.nmode} nx={p.nx}" if rtol is None else f"nmode=auto rtol={rtol:g} nx=4·nmode"
-    head = (
-        f"alpha={p.alpha:g} beta={p.beta:g} eps={p.eps:g} kappa0={p.kappa0:g} m={p.m} C={p.C:g} "
-        f"{res} convention={p.convention} closure={'on' if p.closure else 'off'} "
-        f"solver={solver}"
-    )
+    head = f"{p.model_text()} {res} convention={p.convention} closure={'on' if p.closure else 'off'} solver={solver}"
     cols = [
         ("seed", "{:<8}"),
         ("N", "{:>2}"),

@@ -349,6 +349,17 @@ class Params:
         """Coefficients per field, 2·N_mode + 1."""
         return 2 * self.nmode + 1
 
+    def model_text(self) -> str:
+        """The model's parameters as ``name=value`` words in the table's order (an absent one —
+        dbend 0, no area — left out), e.g. ``alpha=64 beta=20 eps=0.05 kappa0=3 m=1 C=0.43``.
+
+        Returns
+        -------
+        str
+        """
+        d = self.to_dict()
+        return " ".join(f"{q.name}={d[q.name]:g}" for q in PARAMETERS if q.model and q.name in d)
+
     def with_(self, **changes) -> Params:
         """A copy with some fields changed (validated again); pass nx=None for 4·nmode.
 

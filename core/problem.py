@@ -35,8 +35,8 @@ class Problem:
     """
 
     def __init__(self, p: Params):
-        if p.dbend != 0 or p.area is not None:  # until their energy term and constraint land
-            raise ParamError("dbend and area are declared but not yet part of the energy and constraints")
+        if p.dbend != 0:  # until its energy term lands
+            raise ParamError("dbend is declared but not yet part of the energy")
         self.p = p
         self.o = ops(p.nmode, p.nx)
         self.n = 3 * self.o.nc
