@@ -12,6 +12,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 from enum import StrEnum
+from typing import TypedDict
 
 import numpy as np
 
@@ -77,6 +78,29 @@ FLOW_STOP_MESSAGES: dict[FlowStop, str] = {
 }
 
 OK_STATUSES = (Status.CONVERGED,)
+
+
+class Info(TypedDict, total=False):
+    """What ``core.solve.solve`` learns about a final state beside the minimisation itself
+    (``Solution.info``): the classification (``core.geometry.classify``), the certificate's
+    flags and the discretisation error.  A key is missing where it was not computed (a duplicate
+    stopped early has only N, morphology and E_error)."""
+
+    N: int | None  # interface count (None: not classified; -1: a non-finite state)
+    morphology: str | None  # named by N alone
+    self_intersect: bool
+    tail_ratio: float  # coefficient-tail ratio
+    under_resolved: bool  # tail_ratio > geometry.TAIL_TOL
+    c_min: float
+    c_max: float
+    h_min: float
+    shift_asymmetry: float  # the certificate's measure of the broken σ-shift symmetry
+    aliased: bool  # below the 3/2 rule, or the shift symmetry measurably broken
+    marginal: bool  # stable, with a negative eigenvalue within the tolerance
+    eig_tol: float  # the certificate's eigenvalue tolerance
+    shift_kept: bool  # the certificate kept the shift direction
+    E_error: float  # relative discretisation error of E (NaN: not estimated)
+    E_error_nmode: int  # the finer N_mode it was estimated at
 
 
 @dataclass

@@ -13,10 +13,11 @@ from __future__ import annotations
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 
-from . import geometry
+from . import geometry, record
 from . import reference as _reference  # noqa: F401  (registers the SciPy reference solvers)
 from .deflation import deflated_newton
 from .distance import NearKnown, match
@@ -24,7 +25,7 @@ from .errorest import error_estimate
 from .newton import EarlyStop, EnergyBelow, FirstOf, kkt_tol, newton_sqp, project
 from .params import Params
 from .problem import Problem
-from .result import Result, Status
+from .result import Info, Result, Status
 from .seeds import comply, seed
 from .solvers import SOLVER_REGISTRY, get_solver
 from .stability import EIG_FLOOR, certificate
@@ -54,7 +55,7 @@ class Solution:
     stable: bool
     min_eig: float
     escapes: int
-    info: dict  # classify(): N, morphology, self_intersect, tail_ratio, under_resolved, ...
+    info: Info  # classify(): N, morphology, self_intersect, tail_ratio, under_resolved, ...; the certificate's flags
     wall_s: float
     solver: str
 
@@ -74,40 +75,15 @@ class Solution:
         return self.result.energies.get("E", float("nan"))
 
     def summary(self) -> dict:
-        """One flat row: N, morphology, E and its parts, certificate, residuals, work, status (plain str).
+        """One flat row: the record's summary fields (``core.record``: the resolution, N,
+        morphology, E and its parts, certificate, residuals, flags, work, status as a plain str),
+        NaN for a number not computed.
 
         Returns
         -------
         dict
         """
-        r = self.result
-        e = r.energies
-        return {
-            "N": self.info.get("N", -1),
-            "morphology": self.info.get("morphology", ""),
-            "E": e.get("E", np.nan),
-            "E_bend": e.get("E_bend", np.nan),
-            "E_well": e.get("E_well", np.nan),
-            "E_interface": e.get("E_interface", np.nan),
-            "E_metric": e.get("E_metric", np.nan),
-            "stable": bool(self.stable),
-            "min_eig": float(self.min_eig),
-            "kkt": float(r.kkt),
-            "max_residual": float(r.max_residual),
-            "iterations": int(r.nit),
-            "wall_s": float(self.wall_s),
-            "status": str(r.status),
-            # resolution and certificate diagnostics
-            "E_error": float(self.info.get("E_error", np.nan)),
-            "nmode": int(self.params.nmode),
-            "nx": int(self.params.nx),
-            "under_resolved": bool(self.info.get("under_resolved", False)),
-            "tail_ratio": float(self.info.get("tail_ratio", np.nan)),
-            "escapes": int(self.escapes),
-            "kkt_shift": float(r.kkt_shift),
-            "aliased": bool(self.info.get("aliased", False)),
-            "marginal": bool(self.info.get("marginal", False)),
-        }
+        return record.values(self, record.SUMMARY)
 
 
 def minimise(
@@ -236,7 +212,7 @@ def solve(
     res = minimise(p, x0, solver, tol, prob, deflate=deflate, stop=stop, kick=kick)
     if res.status == Status.DUPLICATE:  # a known branch's basin: nothing more to learn here
         res.nfev, res.njev, res.nhev = prob.nfev, prob.njev, prob.nhev
-        info: dict = {"N": None, "morphology": None, "E_error": float("nan")}
+        info: Info = {"N": None, "morphology": None, "E_error": float("nan")}
         return Solution(p, res, False, float("nan"), 0, info, time.perf_counter() - t0, solver)
     escapes = 0
     stable, min_eig = False, float("nan")
@@ -266,7 +242,7 @@ def solve(
         if pushed is None:  # neither side leads lower: the saddle is what this start gives
             break
         res = pushed
-    info = geometry.classify(res.x, p) if np.all(np.isfinite(res.x)) else {"N": -1, "morphology": "failed"}
+    info = cast(Info, geometry.classify(res.x, p) if np.all(np.isfinite(res.x)) else {"N": -1, "morphology": "failed"})
     sm = cert.shift if cert is not None else None
     info["shift_asymmetry"] = float(sm.value) if sm is not None else float("nan")
     # aliased: below the 3/2 rule, or the shift symmetry measurably broken at the state
