@@ -21,7 +21,7 @@ from ..sweep.io import boundaries as boundaries_io  # module-qualified, like the
 from ..sweep.io import statefile, store  # module-qualified: tests replace the readers
 from ..sweep.io.sniff import Kind, sniff
 from ..sweep.lookup import cut_indices, grid_point
-from ..sweep.plane import ShowState, admissible_ground, plane, states_at
+from ..sweep.plane import NEEDED_COLUMNS, ShowState, admissible_ground, plane, states_at
 from . import plots
 from .app import cli
 from .plots import flow as flow_figure
@@ -43,36 +43,6 @@ def _save(fig, path: str, dpi: int) -> None:
         plots.save(fig, path, dpi=dpi)
     except OSError as e:
         raise OutputError(f"cannot write {path} ({e.strerror or e})") from None
-
-
-# the columns the figures read; a store lacking one is refused with its name (other columns
-# may come and go between versions without breaking plotting)
-NEEDED_COLUMNS = [
-    "i",
-    "j",
-    "alpha",
-    "beta",
-    "eps",
-    "kappa0",
-    "m",
-    "C",
-    "nmode",
-    "nx",
-    "convention",
-    "closure",
-    "branch",
-    "is_ground_state",
-    "N",
-    "E",
-    "E_bend",
-    "E_well",
-    "E_interface",
-    "E_metric",
-    "self_intersect",
-    "coef_h",
-    "coef_k",
-    "coef_c",
-]
 
 
 def _refuse_existing(paths, force: bool) -> None:

@@ -8,6 +8,7 @@ import os
 
 import click
 
+from ..core import record
 from ..core.auto import solve_auto
 from ..core.multistart import deflated_search
 from ..core.seeds import SEED_NAMES
@@ -23,32 +24,8 @@ from .options import SWEEP_DEFAULTS, allow_large_option, check_nmode, make_param
 # below which `grid`'s resolution check re-solves a branch at twice N_mode (README)
 WEAK_EIG = SWEEP_DEFAULTS["verify_eig"]
 
-JSON_KEYS = (
-    "seed",
-    "N",
-    "morphology",
-    "E",
-    "E_bend",
-    "E_well",
-    "E_interface",
-    "E_metric",
-    "stable",
-    "min_eig",
-    "kkt",
-    "max_residual",
-    "iterations",
-    "wall_s",
-    "status",
-    "E_error",
-    "nmode",
-    "nx",
-    "under_resolved",
-    "tail_ratio",
-    "escapes",
-    "kkt_shift",
-    "aliased",
-    "marginal",
-)
+# the seed, then the record's JSON fields (core.record)
+JSON_KEYS = ("seed", *record.names(record.JSON))
 
 
 @cli.command()
@@ -119,9 +96,9 @@ def solve(seeds, solver, tol, as_json, save, force, allow_large, deflate, **kw):
         row = {"seed": name, **sol.summary()}
         if auto_status is not None:
             row["status"] = auto_status
-        row["self_intersect"] = bool(sol.info.get("self_intersect", False))  # under_resolved, escapes: summary()
         rows.append(row)
-        states.append({"params": sol.params.to_dict(), "seed": name, "x": sol.x, "summary": row})
+        summary = {k: row[k] for k in record.names(record.STATE)}
+        states.append({"params": sol.params.to_dict(), "seed": name, "x": sol.x, "summary": summary})
     if as_json:
         click.echo(json.dumps([{k: _j(r[k]) for k in JSON_KEYS} for r in rows], indent=1))
     else:

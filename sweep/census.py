@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..core import record
 from .grid import Grid
 from .tasks import point_id, task_key
 
@@ -142,7 +143,6 @@ class Census:
                 r = dict(b.row)
                 r.pop("task_key", None)
                 r.pop("message", None)
-                E = r["E"]
                 v = b.verify or {}
                 rows.append(
                     {
@@ -158,10 +158,7 @@ class Census:
                         "verify_N": v.get("N"),
                         "verify_E": v.get("E"),
                         "verify_min_eig": v.get("min_eig"),
-                        **{
-                            f"f_{n}": (r[f"E_{n}"] / E if E and r[f"E_{n}"] is not None else None)
-                            for n in ("bend", "well", "interface", "metric")
-                        },
+                        **record.fractions(r),
                     }
                 )
         return rows

@@ -13,11 +13,13 @@ their ground-state N differ; its kind is the pair (N_low, N_high).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from ..core.params import Params
+from ..core import record
+from ..core.params import PARAMETERS, Params
 from ..core.sharp import boundary_C, boundary_C_stretched, energy_sharp
 from ..errors import FigureError, ParamError
 
@@ -26,6 +28,9 @@ DEFAULT_ALPHA_CUTS = (128.0, 256.0, 512.0, 1024.0)
 COEF_COLUMNS = ("coef_h", "coef_k", "coef_c")
 ENERGY_COLUMNS = ("E", "E_bend", "E_well", "E_interface", "E_metric")
 UNCONFIRMED = ("moved", "saddle", "failed")
+# the columns the figures need: a store lacking one is refused with its name (the record's
+# required columns, core.record; any other column a store lacks reads as null)
+NEEDED_COLUMNS = list(record.required(record.BRANCH))
 
 
 def axis_coord(axis: str, values) -> np.ndarray:
@@ -412,7 +417,8 @@ def state_x(row) -> np.ndarray:
 
 
 def row_params(row) -> Params:
-    """The :class:`Params` of a branch row.
+    """The :class:`Params` of a branch row: one value per row of the parameter table, a null
+    (a column the store predates, or a parameter left unset) meaning its default.
 
     Parameters
     ----------
@@ -423,18 +429,16 @@ def row_params(row) -> Params:
     -------
     Params
     """
-    return Params(
-        alpha=float(row["alpha"]),
-        beta=float(row["beta"]),
-        eps=float(row["eps"]),
-        kappa0=float(row["kappa0"]),
-        m=int(row["m"]),
-        C=float(row["C"]),
-        nmode=int(row["nmode"]),
-        nx=int(row["nx"]),
-        convention=str(row["convention"]),
-        closure=bool(row["closure"]),
-    )
+    d = {}
+    for q in PARAMETERS:
+        v = row.get(q.name)
+        if v is None or (isinstance(v, float) and math.isnan(v)):
+            continue
+        d[q.name] = _PLAIN[q.kind](v)
+    return Params(**d)
+
+
+_PLAIN = {"real": float, "real?": float, "int": int, "str": str, "bool": bool}
 
 
 @dataclass

@@ -28,15 +28,15 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
 import time
 
 import numpy as np
 
+from ..core import record
 from ..core.auto import LADDER, solve_auto
 from ..core.distance import NearKnown
 from ..core.errorest import error_estimate, prolong
-from ..core.params import Params
+from ..core.params import PARAMETERS, Params
 from ..core.seeds import comply
 from ..core.solve import Solution, solve
 from ..core.state import resample
@@ -232,7 +232,7 @@ def run_task(task: dict, settings: dict) -> dict:
         "j": task["j"],
         "x_value": task["x_value"],
         "y_value": task["y_value"],
-        **task["params"],
+        **{q.name: getattr(p, q.name) for q in PARAMETERS},
         "found_by": task["start"],
         "source_i": si,
         "source_j": sj,
@@ -283,8 +283,7 @@ def run_task(task: dict, settings: dict) -> dict:
         if auto:
             # deflation and the N_mode ladder are not combined: a deflated task solves at its rung
             a = solve_auto(p, start, rtol, ladder=ladder, solve_kw={**kw, "deflate": deflate, "kick": kick})
-            sol, status = a.solution, a.status
-            base.update(nmode=int(sol.params.nmode), nx=int(sol.params.nx))  # the rung used
+            sol, status = a.solution, a.status  # the row's nmode, nx: the rung used (sol.params)
         else:
             stop = None
             # neighbour warm starts, and the plain phase of a deflation task (its known
@@ -307,40 +306,10 @@ def run_task(task: dict, settings: dict) -> dict:
                 sol.info["E_error"] = est.E_error
     except Exception as e:  # a failed solve is an outcome, never a crash of the sweep
         return {**base, **_empty(), "status": "error", "message": f"{type(e).__name__}: {e}"[:300]}
-    r = sol.result
-    e = r.energies
-    ok = r.status == "converged"
-    x = r.x if np.all(np.isfinite(r.x)) else np.zeros(0)
-    nc = sol.params.n_coef
-    return {
-        **base,
-        "N": None if sol.info.get("N") is None else int(sol.info["N"]),
-        "morphology": None if sol.info.get("morphology") is None else str(sol.info["morphology"]),
-        "E": _f(e.get("E")),
-        "E_bend": _f(e.get("E_bend")),
-        "E_well": _f(e.get("E_well")),
-        "E_interface": _f(e.get("E_interface")),
-        "E_metric": _f(e.get("E_metric")),
-        "kkt": _f(r.kkt),
-        "kkt_shift": _f(r.kkt_shift),
-        "max_residual": _f(r.max_residual),
-        "min_eig": _f(sol.min_eig),
-        "stable": bool(sol.stable and ok),
-        "self_intersect": bool(sol.info.get("self_intersect", False)),
-        "under_resolved": bool(sol.info.get("under_resolved", False)),
-        "tail_ratio": _f(sol.info.get("tail_ratio")),
-        "E_error": _f(sol.info.get("E_error")),
-        "aliased": bool(sol.info.get("aliased", False)),
-        "marginal": bool(sol.info.get("marginal", False)),
-        "coef_h": x[:nc].tolist() if ok else None,
-        "coef_k": x[nc : 2 * nc].tolist() if ok else None,
-        "coef_c": x[2 * nc :].tolist() if ok else None,
-        "iterations": int(r.nit),
-        "escapes": int(sol.escapes),
-        "wall_s": float(sol.wall_s),
-        "status": status or r.status,
-        "message": r.message[:300],
-    }
+    row = {**base, **record.nulls(record.values(sol, record.JOURNAL)), "message": sol.result.message[:300]}
+    if status is not None:
+        row["status"] = status
+    return row
 
 
 def run_chunk(tasks: list[dict], settings: dict) -> list[dict]:
@@ -359,40 +328,7 @@ def run_chunk(tasks: list[dict], settings: dict) -> list[dict]:
     return [run_task(t, settings) for t in tasks]
 
 
-def _f(v) -> float | None:
-    """A float, or None (a null in the journal) for a value that was not computed."""
-    try:
-        v = float(v)
-    except (TypeError, ValueError):
-        return None
-    return None if math.isnan(v) else v
-
-
 def _empty() -> dict:
-    """The fields of an attempt that raised: nothing was computed, so nulls (not sentinels)."""
-    return {
-        "N": None,
-        "morphology": None,
-        "E": None,
-        "E_bend": None,
-        "E_well": None,
-        "E_interface": None,
-        "E_metric": None,
-        "kkt": None,
-        "kkt_shift": None,
-        "max_residual": None,
-        "min_eig": None,
-        "stable": False,
-        "self_intersect": False,
-        "under_resolved": False,
-        "tail_ratio": None,
-        "E_error": None,
-        "aliased": False,
-        "marginal": False,
-        "coef_h": None,
-        "coef_k": None,
-        "coef_c": None,
-        "iterations": 0,
-        "escapes": 0,
-        "wall_s": 0.0,
-    }
+    """The fields of an attempt that raised: nothing was computed, so nulls (not sentinels),
+    and False/0 for the flags and counters (``core.record.Field.empty``)."""
+    return record.empty(record.JOURNAL)

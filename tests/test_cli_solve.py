@@ -60,7 +60,7 @@ def test_json_has_exactly_the_documented_keys(tmp_path):
     rows = json.loads(out)
     assert [r["seed"] for r in rows] == ["circle", "peanut"]
     for r in rows:
-        assert list(r) == JSON_KEYS
+        assert list(r)[0] == "seed" and sorted(r) == sorted(JSON_KEYS)  # a JSON object's keys: a set
         assert r["status"] == "converged"
     assert rows[1]["N"] == 4 and rows[1]["stable"] is True
     # the state file reads back to the same energies

@@ -13,11 +13,12 @@ from collections import Counter
 from pathlib import Path
 
 import pandas as pd
+import pyarrow.parquet as pq
 
 from ...core.params import Params
 from ..grid import builtin_grids, paper_default, read_grid_file
 from ..tasks import DUPLICATE
-from .store import Store, read_results
+from .store import BRANCH_SCHEMA, Store, read_results
 
 
 def _axis(name: str, values: list) -> dict:
@@ -51,7 +52,9 @@ def store_info(path: str | Path) -> dict:
         branches, points_with_branches, branches_by_N, ground_states_by_N, branches_by_method
         (seed / neighbour / deflation → count), verify``
         (verify_status → count over the branches checked), ``journal`` (None if absent, else
-        ``attempts, minima, saddles, failures, failures_by_status``), ``versions, started,
+        ``attempts, minima, saddles, failures, failures_by_status``), ``format_version``,
+        ``columns_missing`` (the record's columns the file lacks: they read as nulls),
+        ``columns_extra`` (its columns the record does not know: kept), ``versions, started,
         finished``.
 
     Raises
@@ -60,6 +63,7 @@ def store_info(path: str | Path) -> dict:
         The file is missing, not a loopsweep results file, or corrupt; the journal is corrupt.
     """
     df, meta = read_results(path)
+    written = set(pq.read_schema(path).names)
     cfg = meta.get("config") or {}
     xa, ya = cfg.get("x_axis", meta.get("x_axis")), cfg.get("y_axis", meta.get("y_axis"))
     xv, yv = cfg.get("x_values", meta.get("x_values", [])), cfg.get("y_values", meta.get("y_values", []))
@@ -96,6 +100,11 @@ def store_info(path: str | Path) -> dict:
         "branches_by_method": _methods(df),
         "verify": _counts(df["verify_status"]),
         "journal": journal,
+        "format_version": meta.get("version"),
+        # the record's columns this file was written without (read as nulls), and its columns
+        # the record does not know (kept)
+        "columns_missing": [c for c in BRANCH_SCHEMA.names if c not in written],
+        "columns_extra": [c for c in df.columns if c not in BRANCH_SCHEMA.names],
         "versions": meta.get("versions", {}),
         "started": meta.get("started", ""),
         "finished": meta.get("finished", ""),

@@ -6,7 +6,8 @@ Format (JSON, UTF-8):
     {"format": "loopsweep-state", "version": 1, "loopsweep": "<version>",
      "states": [{"params": {<Params fields>}, "seed": "peanut",
                  "x": [3·(2·N_mode+1) Fourier coefficients: ĥ, κ̂, ĉ, each [a0, a1..aN, b1..bN]],
-                 "summary": {N, morphology, E, E_bend, ..., stable, min_eig, status}}, ...]}
+                 "summary": {the record's STATE fields (core.record): nmode, nx, N, morphology,
+                             E and its parts, ..., stable, min_eig, status}}, ...]}
 
 Written atomically (temporary file, fsync, then ``os.replace``).
 """
@@ -18,6 +19,7 @@ import json
 import numpy as np
 
 from ... import __version__
+from ...core import record
 from ...core.params import Params
 from ...errors import StateFileError
 from .atomic import write_text
@@ -28,7 +30,10 @@ VERSION = 1
 # order 1-100 (h ≈ 1, κ ≈ m plus O(κ0·N) modes, c in [0, 1]); 1e6 leaves four orders of margin
 # and keeps every energy integral (squares and products of the fields) far from overflow.
 MAX_COEF = 1e6
-SUMMARY_NUMBERS = ("E", "E_bend", "E_well", "E_interface", "E_metric", "min_eig", "kkt", "max_residual", "wall_s")
+# a state's summary: the record's STATE fields (core.record), each checked by its kind; a key
+# the record does not know (a later loopsweep's, or the seed an earlier one repeated there) is
+# kept as it is, and one it lacks is simply absent
+SUMMARY_FIELDS = record.fields(record.STATE)
 
 
 def write_states(path: str, states: list[dict]) -> None:
@@ -131,25 +136,15 @@ def _kind(v) -> str:
 
 
 def _check_summary(path: str, i: int, summary) -> None:
-    """A state's summary: an object whose N is an integer and whose energies are numbers."""
+    """A state's summary: an object whose record fields (``SUMMARY_FIELDS``) hold values of
+    their kinds (a null allowed)."""
     if not isinstance(summary, dict):
         raise StateFileError(f"{path}: state {i}: 'summary' must be an object, got {_kind(summary)}")
-    if "N" in summary:
-        n = summary["N"]
-        if isinstance(n, bool) or not isinstance(n, (int, float)) or not float(n).is_integer():
-            raise StateFileError(f"{path}: state {i}: summary N must be an integer, got {_kind(n)}")
-    for k in SUMMARY_NUMBERS:
-        v = summary.get(k)
-        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))):
-            raise StateFileError(f"{path}: state {i}: summary {k} must be a number, got {_kind(v)}")
-    for k in ("stable", "self_intersect", "under_resolved"):
-        v = summary.get(k)
-        if v is not None and not isinstance(v, bool):
-            raise StateFileError(f"{path}: state {i}: summary {k} must be true or false, got {_kind(v)}")
-    for k in ("status", "morphology"):
-        v = summary.get(k)
-        if v is not None and not isinstance(v, str):
-            raise StateFileError(f"{path}: state {i}: summary {k} must be a string, got {_kind(v)}")
+    for f in SUMMARY_FIELDS:
+        v = summary.get(f.name)
+        what = record.check_value(f, v)
+        if what is not None:
+            raise StateFileError(f"{path}: state {i}: summary {f.name} must be {what}, got {_kind(v)}")
 
 
 def _plain(d: dict) -> dict:

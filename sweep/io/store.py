@@ -7,7 +7,10 @@ For ``-o results.parquet`` loopsweep writes
                               every pass; file metadata key ``loopsweep`` holds JSON provenance
                               (format, version, the run's configuration and its hash, the
                               versions of loopsweep/numpy/scipy, start/end times, passes,
-                              complete).  Columns: see BRANCH_SCHEMA and README.
+                              complete).  Columns: the result record (core.record),
+                              BRANCH_SCHEMA; a reader takes any file whose columns differ
+                              (``conform``: a column it lacks reads as null, one the record
+                              does not know is kept).
     results.parquet.journal/  every solve attempt, one Parquet part file per finished batch
                               (written atomically); ``_config.json`` holds the configuration.
                               This is the source of truth for resuming: a rerun replays it and
@@ -40,6 +43,7 @@ import pyarrow.parquet as pq
 import scipy
 
 from ... import __version__
+from ...core import record
 from ...errors import StoreError
 from .atomic import clean_temporaries, write_table, write_text
 
@@ -51,76 +55,36 @@ READABLE_VERSIONS = (1, 2)
 META_KEY = b"loopsweep"
 
 
-_F, _I, _S, _B = pa.float64(), pa.int32(), pa.string(), pa.bool_()
-_L = pa.list_(pa.float64())
+# the Arrow type of each kind of field of the result record (core.record)
+ARROW_TYPES = {
+    "real": pa.float64(),
+    "int": pa.int32(),
+    "str": pa.string(),
+    "bool": pa.bool_(),
+    "reals": pa.list_(pa.float64()),
+}
 
-POINT_FIELDS = [
-    ("point_id", _S),
-    ("i", _I),
-    ("j", _I),
-    ("x_value", _F),
-    ("y_value", _F),
-    ("alpha", _F),
-    ("beta", _F),
-    ("eps", _F),
-    ("kappa0", _F),
-    ("m", _I),
-    ("C", _F),
-    ("nmode", _I),
-    ("nx", _I),
-    ("convention", _S),
-    ("closure", _B),
-]
-STATE_FIELDS = [
-    ("N", _I),
-    ("morphology", _S),
-    ("E", _F),
-    ("E_bend", _F),
-    ("E_well", _F),
-    ("E_interface", _F),
-    ("E_metric", _F),
-    ("kkt", _F),
-    ("kkt_shift", _F),
-    ("max_residual", _F),
-    ("min_eig", _F),
-    ("stable", _B),
-    ("self_intersect", _B),
-    ("under_resolved", _B),
-    ("tail_ratio", _F),
-    # issue 9: the same diagnostics as `solve --json` (core.solve.Solution.summary)
-    ("E_error", _F),
-    ("aliased", _B),
-    ("marginal", _B),
-    ("coef_h", _L),
-    ("coef_k", _L),
-    ("coef_c", _L),
-    ("solver", _S),
-    ("iterations", _I),
-    ("escapes", _I),
-    ("wall_s", _F),
-    ("status", _S),
-]
-ORIGIN_FIELDS = [("found_by", _S), ("source_i", _I), ("source_j", _I), ("source_uid", _S), ("pass", _I)]
 
-BRANCH_SCHEMA = pa.schema(
-    POINT_FIELDS
-    + [
-        ("branch", _I),
-        ("branch_uid", _S),
-        ("is_ground_state", _B),
-        ("stability", _S),
-        ("f_bend", _F),
-        ("f_well", _F),
-        ("f_interface", _F),
-        ("f_metric", _F),
-    ]
-    + STATE_FIELDS
-    + ORIGIN_FIELDS
-    + [("verify_nmode", _I), ("verify_status", _S), ("verify_N", _I), ("verify_E", _F), ("verify_min_eig", _F)]
-)
-ATTEMPT_SCHEMA = pa.schema([("task_key", _S)] + POINT_FIELDS + STATE_FIELDS + ORIGIN_FIELDS + [("message", _S)])
+def arrow_schema(place: str) -> pa.Schema:
+    """The Arrow schema of one table of the result record (``core.record``), in record order.
 
-REQUIRED_COLUMNS = [f.name for f in BRANCH_SCHEMA]
+    Parameters
+    ----------
+    place : str
+        ``record.BRANCH`` or ``record.JOURNAL``.
+
+    Returns
+    -------
+    pyarrow.Schema
+    """
+    return pa.schema([(f.name, ARROW_TYPES[f.kind]) for f in record.fields(place)])
+
+
+BRANCH_SCHEMA = arrow_schema(record.BRANCH)
+ATTEMPT_SCHEMA = arrow_schema(record.JOURNAL)
+# the columns a results file must have (any other column it lacks reads as null)
+REQUIRED_COLUMNS = list(record.required(record.BRANCH))
+JOURNAL_REQUIRED = list(record.required(record.JOURNAL))
 
 
 def _now() -> str:
@@ -256,36 +220,122 @@ def read_meta(path: str | Path) -> dict:
 
 
 def read_results(path: str | Path, columns: list[str] | None = None):
-    """The branch table of a results file.
+    """The branch table of a results file, in the record's columns (``conform``).
 
     Parameters
     ----------
     path : str or Path
         The results file.
     columns : list of str, optional
-        Columns that must be present (default: every column of ``BRANCH_SCHEMA``).
+        Columns the caller needs.  Those of the record are served as any other (a required
+        one missing is refused, any other reads as null); a column the record does not know
+        must be in the file.
 
     Returns
     -------
     (pandas.DataFrame, dict)
-        One row per (grid point, branch), and the provenance (``read_meta``).
+        One row per (grid point, branch): every column of ``BRANCH_SCHEMA`` (nulls where the
+        file lacks one), then the file's columns the record does not know; and the
+        provenance (``read_meta``).
 
     Raises
     ------
     StoreError
-        Naming what is wrong: not a results file, a missing column, a corrupt row.
+        Naming what is wrong: not a results file, a missing required column, a column of the
+        wrong type, a corrupt row.
     """
     meta = read_meta(path)
     try:
-        table = nullify(pq.read_table(path))
+        raw = pq.read_table(path)
     except (pa.ArrowInvalid, OSError) as e:
         raise DamagedStore(f"{path}: unreadable, damaged ({_reason(e)})") from None
-    missing = [c for c in (columns or REQUIRED_COLUMNS) if c not in table.column_names]
-    if missing:
-        raise StoreError(f"{path}: missing column(s) {', '.join(missing)}")
+    need = REQUIRED_COLUMNS + [c for c in (columns or []) if c not in BRANCH_SCHEMA.names]
+    try:
+        table = nullify(conform(raw, BRANCH_SCHEMA, need))
+    except Unconforming as e:
+        raise StoreError(f"{path}: {e}") from None
     df = table.to_pandas()
     _check_rows(df, path)
     return df, meta
+
+
+class Unconforming(ValueError):
+    """A table that is not one of the record's (``conform``): a required column missing, or a
+    column of the wrong type; the message says which."""
+
+
+def _compatible(have: pa.DataType, want: pa.DataType) -> bool:
+    """A column of type ``have`` holds values of the record's type ``want`` (a cast loses
+    nothing but range, which the cast itself checks)."""
+    t = pa.types
+    if have == want or t.is_null(have):
+        return True
+    if t.is_integer(want):
+        return t.is_integer(have)
+    if t.is_floating(want):
+        return t.is_floating(have) or t.is_integer(have)
+    if t.is_string(want):
+        return t.is_string(have) or t.is_large_string(have)
+    if t.is_list(want):
+        return (t.is_list(have) or t.is_large_list(have)) and _compatible(have.value_type, want.value_type)
+    return False
+
+
+def conform(table: pa.Table, schema: pa.Schema, required: list[str]) -> pa.Table:
+    """A table read from a file, in the record's columns: tolerant of what the file lacks and of
+    what it has beyond them.
+
+    Every column of ``schema`` in its order and type (an integer or float column of another
+    width is cast), a null column of the right type where the file lacks it; then the file's
+    columns the schema does not name, unchanged (a file written by a later loopsweep keeps
+    them).  The file's metadata is kept.
+
+    Parameters
+    ----------
+    table : pyarrow.Table
+        As read from a file.
+    schema : pyarrow.Schema
+        ``BRANCH_SCHEMA`` or ``ATTEMPT_SCHEMA``.
+    required : list of str
+        Columns the file must have.
+
+    Returns
+    -------
+    pyarrow.Table
+
+    Raises
+    ------
+    Unconforming
+        A required column missing; a column of ``schema`` whose type holds other values (text
+        where a number belongs, ...) or whose values do not fit it; a column named twice.
+    """
+    have = table.column_names
+    twice = sorted({n for n in have if have.count(n) > 1})
+    if twice:
+        raise Unconforming(f"column {twice[0]} appears twice")
+    missing = [c for c in dict.fromkeys(required) if c not in have]
+    if missing:
+        raise Unconforming(f"missing column(s) {', '.join(missing)}")
+    cols, fields = [], []
+    for f in schema:
+        if f.name in have:
+            col = table.column(f.name)
+            if not _compatible(col.type, f.type):
+                raise Unconforming(f"column {f.name} holds {col.type}, expected {f.type}")
+            if col.type != f.type:
+                try:
+                    col = col.cast(f.type)
+                except (pa.ArrowInvalid, pa.ArrowNotImplementedError) as e:
+                    raise Unconforming(f"column {f.name} does not fit {f.type} ({_reason(e)})") from None
+        else:
+            col = pa.chunked_array([pa.nulls(len(table), f.type)], f.type)
+        cols.append(col)
+        fields.append(f)
+    for n in have:
+        if n not in schema.names:
+            cols.append(table.column(n))
+            fields.append(table.schema.field(n))
+    return pa.Table.from_arrays(cols, schema=pa.schema(fields, metadata=table.schema.metadata))
 
 
 # the sentinels version 1 wrote for "not computed" (read back as nulls)
@@ -339,6 +389,15 @@ def _check_rows(df, path) -> None:
                 if np.any(n != want):
                     k = int(np.argmax(n != want))
                     raise StoreError(f"{path}: corrupt row {k} ({col} has {n[k]} coefficients, expected {want[k]})")
+
+
+def _written_by(meta: dict | None) -> str:
+    """' (written by loopsweep V, results format N; this is loopsweep W)' from a results file's
+    provenance ('' without one): a refusal to resume names the version that wrote the store."""
+    if not meta:
+        return ""
+    v = (meta.get("versions") or {}).get("loopsweep", "?")
+    return f" (written by loopsweep {v}, results format {meta.get('version', '?')}; this is loopsweep {__version__})"
 
 
 def config_diff(a: dict, b: dict, prefix: str = "") -> list[str]:
@@ -679,7 +738,7 @@ class Store:
                 diff = compare(cfg, config)
                 if diff:
                     raise StoreError(
-                        f"{self.path} holds a different configuration ({'; '.join(diff[:3])}"
+                        f"{self.path} holds a different configuration{_written_by(meta)} ({'; '.join(diff[:3])}"
                         f"{'; ...' if len(diff) > 3 else ''}); use -o NEW.parquet, or delete "
                         f"{self.path.name}, {self.journal.name} and {self.config_file.name} to start over"
                     )
@@ -782,14 +841,15 @@ class Store:
 
     # -- the journal ----------------------------------------------------------------------
     def _read_part(self, part: Path, columns: list[str] | None = None) -> pa.Table:
+        """One journal part, in the record's columns (``conform``: nulls where it lacks one,
+        its unknown columns kept) unless only some ``columns`` are asked for."""
         try:
             table = pq.read_table(part, columns=columns)
-            if columns is None and table.schema.names != ATTEMPT_SCHEMA.names:
-                raise ValueError
-            return nullify(table.cast(ATTEMPT_SCHEMA) if columns is None else table)
-        except (pa.ArrowInvalid, OSError, ValueError):
+            return nullify(conform(table, ATTEMPT_SCHEMA, JOURNAL_REQUIRED) if columns is None else table)
+        except (pa.ArrowInvalid, OSError, ValueError) as e:
+            why = f" ({e})" if isinstance(e, Unconforming) else ""
             raise StoreError(
-                f"{part}: corrupt or foreign journal part; delete it and rerun to recompute its solves"
+                f"{part}: corrupt or foreign journal part{why}; delete it and rerun to recompute its solves"
             ) from None
 
     def load_attempts(self) -> Journal:
@@ -807,7 +867,8 @@ class Store:
             A corrupt or foreign part file, naming it.
         """
         tables = [self._read_part(q) for q in self._parts()]
-        return Journal(pa.concat_tables(tables) if tables else None)
+        # parts of different loopsweep versions: the record's columns alike, unknown ones unified
+        return Journal(pa.concat_tables(tables, promote_options="default") if tables else None)
 
     def append(self, pass_no: int, rows: list[dict]) -> None:
         """Journal one finished batch of attempts as a new part file (atomically).
@@ -848,7 +909,7 @@ class Store:
         target = self.journal / f"part-p{pass_no:03d}-all.parquet"
         if len(files) < 2 and (not files or files[0] == target):
             return 0
-        journal = Journal(pa.concat_tables([self._read_part(f) for f in files]))
+        journal = Journal(pa.concat_tables([self._read_part(f) for f in files], promote_options="default"))
         write_table(target, journal.table)
         for f in files:
             if f != target:
