@@ -37,6 +37,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from .energy import PARTS
+from .geometry import embedding
 from .params import PARAMETERS, Params
 from .result import Info, Result
 
@@ -137,6 +138,23 @@ def _param(name: str) -> Callable[[Solved], Any]:
     return lambda s: getattr(s.params, name)
 
 
+def _area_enclosed(s: Solved) -> float:
+    """A/π = (1/2π)∮(x dy − y dx) of the reconstructed curve (``geometry.embedding``), with x′, y′
+    differentiated spectrally: the trapezoid rule of a smooth periodic integrand, so exact to
+    round-off on the fine grid.  NaN for an open curve (no closure) or a non-finite state."""
+    x, p = s.result.x, s.params
+    if not p.closure or not np.all(np.isfinite(x)):
+        return _NAN
+    X, Y = embedding(x, p)
+    m = X.size
+    k = np.fft.rfftfreq(m, 1.0 / m)
+    if m % 2 == 0:
+        k[-1] = 0.0  # the Nyquist mode has no derivative on the grid
+    dX = np.fft.irfft(1j * k * np.fft.rfft(X), m)
+    dY = np.fft.irfft(1j * k * np.fft.rfft(Y), m)
+    return float(np.mean(X * dY - Y * dX))
+
+
 def fraction_name(part: str) -> str:
     """The branch table's column of a part's share of E: ``E_bend`` → ``f_bend``.
 
@@ -225,6 +243,8 @@ FIELDS: tuple[Field, ...] = (
           nullable=False, empty=False, get=_flag("aliased")),
     Field("marginal", "bool", "stable, with a negative eigenvalue within the tolerance", _EVERYWHERE,
           nullable=False, empty=False, get=_flag("marginal")),
+    Field("area_enclosed", "real", "enclosed area / π, ½∮(x dy − y dx)/π of the closed curve (counted with its "
+          "winding; null without closure): compare the parameter area", _EVERYWHERE, get=lambda s: _area_enclosed(s)),
     *(
         Field(f"coef_{v}", "reals", f"Fourier coefficients of {sym} [a0, a1..aN, b1..bN] (converged states)",
               _TABLES, required=True, get=_coef(k))

@@ -32,6 +32,7 @@ JSON_KEYS = [
     "kkt_shift",
     "aliased",
     "marginal",
+    "area_enclosed",
 ]
 
 

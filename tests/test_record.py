@@ -17,6 +17,7 @@ from clirun import run
 from loopsweep.cli.solve_cmd import JSON_KEYS
 from loopsweep.core import record
 from loopsweep.core.energy import PARTS
+from loopsweep.core.geometry import embedding
 from loopsweep.core.params import PARAMETERS, Params
 from loopsweep.core.solve import solve
 from loopsweep.errors import StateFileError, StoreError
@@ -128,6 +129,29 @@ def test_a_journal_row_and_a_raised_attempt_have_the_record_columns():
     assert bad["E"] is None and bad["coef_h"] is None and bad["N"] is None
     assert bad["stable"] is False and bad["aliased"] is False and bad["iterations"] == 0
     pa.Table.from_pylist([bad], schema=ATTEMPT_SCHEMA)
+
+
+def test_area_enclosed_is_the_area_of_the_reconstructed_curve():
+    """The column added through the record alone: on the uniform circle A/π = h0² (a circle of
+    circumference 2πh0); on a peanut the polygon areas of the embedding at 4096 and 8192 points,
+    Richardson-extrapolated (their error is O(n⁻²)), agree; an open curve has none."""
+    p = Params(alpha=16, C=0.1, nmode=16)
+    circle = solve(p, "circle")
+    assert circle.info["N"] == 0 and np.allclose(circle.x[1 : p.n_coef], 0, atol=1e-12)
+    assert circle.summary()["area_enclosed"] == pytest.approx(circle.x[0] ** 2, rel=1e-12)
+    q = Params(alpha=64, C=0.43, nmode=16)
+    peanut = solve(q, "peanut")
+    assert peanut.info["N"] == 4
+
+    def polygon(n):
+        X, Y = embedding(peanut.x, q, n)
+        return 0.5 * np.sum(X * np.roll(Y, -1) - np.roll(X, -1) * Y) / np.pi
+
+    want = (4 * polygon(8192) - polygon(4096)) / 3
+    got = peanut.summary()["area_enclosed"]
+    assert got == pytest.approx(want, rel=1e-10) and 0.3 < got < 0.9  # a peanut encloses less than the circle
+    row = run_task(_task(q.with_(closure=False)), SETTINGS)
+    assert row["status"] == "converged" and row["area_enclosed"] is None
 
 
 def test_row_params_takes_a_null_as_the_default():
@@ -299,6 +323,7 @@ def test_resuming_the_old_store_continues_and_replays_the_same_census(tmp_path):
     b = new[list(old.columns)].sort_values(key).reset_index(drop=True)
     pd.testing.assert_frame_equal(a, b, check_dtype=False)
     assert new["dbend"].isna().all()  # solved before the column existed: null, the default
+    assert new["area_enclosed"].isna().all()  # not computed then: null
     # a different configuration is refused in one line that names the version that wrote it
     code, _, err = run(OLD_GRID[:-2] + ["--kappa0", "2", "-j", "1", "-q", "-o", str(out)])
     _one_line(code, err, "written by loopsweep ")
