@@ -155,6 +155,31 @@ def _area_enclosed(s: Solved) -> float:
     return float(np.mean(X * dY - Y * dX))
 
 
+_PLAIN = {"real": float, "real?": float, "int": int, "str": str, "bool": bool}
+
+
+def params_of(row: Any) -> Params:
+    """The :class:`Params` of a row of either table: one value per row of the parameter table,
+    a null (a column the file predates, or a parameter left unset) meaning its default.
+
+    Parameters
+    ----------
+    row : mapping
+        A branch-table or journal row (a dict, or a pandas row).
+
+    Returns
+    -------
+    Params
+    """
+    d = {}
+    for q in PARAMETERS:
+        v = row.get(q.name)
+        if v is None or (isinstance(v, float) and math.isnan(v)):
+            continue
+        d[q.name] = _PLAIN[q.kind](v)
+    return Params(**d)
+
+
 def fraction_name(part: str) -> str:
     """The branch table's column of a part's share of E: ``E_bend`` → ``f_bend``.
 

@@ -13,13 +13,12 @@ their ground-state N differ; its kind is the pair (N_low, N_high).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..core import record
-from ..core.params import PARAMETERS, Params
+from ..core.params import Params
 from ..core.sharp import boundary_C, boundary_C_stretched, energy_sharp
 from ..errors import FigureError, ParamError
 
@@ -429,16 +428,7 @@ def row_params(row) -> Params:
     -------
     Params
     """
-    d = {}
-    for q in PARAMETERS:
-        v = row.get(q.name)
-        if v is None or (isinstance(v, float) and math.isnan(v)):
-            continue
-        d[q.name] = _PLAIN[q.kind](v)
-    return Params(**d)
-
-
-_PLAIN = {"real": float, "real?": float, "int": int, "str": str, "bool": bool}
+    return record.params_of(row)
 
 
 @dataclass

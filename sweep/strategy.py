@@ -21,16 +21,15 @@ is a new class here with the ``Strategy`` methods, not an edit of the pass loop.
 from __future__ import annotations
 
 import hashlib
-from dataclasses import fields
 from typing import Protocol
 
 import numpy as np
 
+from ..core import record
 from ..core.deflation import KICK_RADIUS, kicks_for
 from ..core.deflation import Deflation as CoreDeflation
 from ..core.distance import distance
 from ..core.errorest import error_estimate
-from ..core.params import Params
 from ..core.seeds import seed
 from ..core.state import resample
 from .census import Branch, Census, Summary
@@ -188,7 +187,7 @@ class NeighbourSeeding:
             if r["E_error"] is None and r["status"] == "converged" and self.early:
                 # skipped by the worker as a duplicate of a branch this run does not hold here
                 # (a grown store's replay): computed now, as the worker would have
-                p = Params(**{f.name: r[f.name] for f in fields(Params)})
+                p = record.params_of(r)
                 xr = np.concatenate([r["coef_h"], r["coef_k"], r["coef_c"]])
                 ee = error_estimate(xr, p, r["E"]).E_error
                 r = {**r, "E_error": None if np.isnan(ee) else float(ee)}

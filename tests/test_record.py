@@ -24,7 +24,7 @@ from loopsweep.errors import StateFileError, StoreError
 from loopsweep.sweep.io import statefile
 from loopsweep.sweep.io.store import ATTEMPT_SCHEMA, BRANCH_SCHEMA, Store, read_results
 from loopsweep.sweep.plane import row_params
-from loopsweep.sweep.tasks import run_task, task_key
+from loopsweep.sweep.tasks import point_id, run_task, task_key
 
 FIXTURES = Path(__file__).parent / "fixtures" / "c2ca47b"
 OLD_STORE = FIXTURES / "small.parquet"
@@ -152,6 +152,17 @@ def test_area_enclosed_is_the_area_of_the_reconstructed_curve():
     assert got == pytest.approx(want, rel=1e-10) and 0.3 < got < 0.9  # a peanut encloses less than the circle
     row = run_task(_task(q.with_(closure=False)), SETTINGS)
     assert row["status"] == "converged" and row["area_enclosed"] is None
+
+
+def test_the_old_journal_rows_give_back_their_points_parameters():
+    """params_of on every attempt c2ca47b journaled (no dbend, no area column): the Params whose
+    content hash is the point_id that run wrote (a verify attempt runs at a finer N_mode)."""
+    rows = list(Store(OLD_STORE).load_attempts().values())
+    assert rows and all(r["dbend"] is None and r["area"] is None for r in rows)
+    plain = [r for r in rows if r["found_by"] != "verify"]
+    assert plain and all(point_id(record.params_of(r)) == r["point_id"] for r in plain)
+    for r in rows:
+        assert record.params_of(r).nmode == r["nmode"]
 
 
 def test_row_params_takes_a_null_as_the_default():
@@ -328,3 +339,20 @@ def test_resuming_the_old_store_continues_and_replays_the_same_census(tmp_path):
     code, _, err = run(OLD_GRID[:-2] + ["--kappa0", "2", "-j", "1", "-q", "-o", str(out)])
     _one_line(code, err, "written by loopsweep ")
     assert "results format 2" in err
+
+
+def test_growing_the_old_store_keeps_its_branches(tmp_path):
+    out = _copy_old_store(tmp_path)
+    grown = ["--alpha", "16,32,64"] + OLD_GRID[5:]
+    code, text, err = run(OLD_GRID[:3] + grown + ["-q", "-o", str(out)])
+    assert code == 0, err
+    new, _ = read_results(out)
+    old = pq.read_table(OLD_STORE).to_pandas()
+    assert sorted(new["alpha"].unique()) == [16, 32, 64]
+    for _, b in old.iterrows():  # every branch of the old census is still there
+        same = new[(new["alpha"] == b["alpha"]) & (new["C"] == b["C"]) & (new["N"] == b["N"])]
+        assert np.isclose(same["E"], b["E"], rtol=1e-5, atol=0).sum() == 1, (b["alpha"], b["C"], b["N"])
+    kept = new[new["branch_uid"].isin(old["branch_uid"])]  # found by the same solve as then
+    assert len(kept) > 0 and kept["dbend"].isna().all()  # solved by c2ca47b: null
+    fresh = new[new["alpha"] == 32]
+    assert len(fresh) > 0 and (fresh["dbend"] == 0.0).all() and fresh["area_enclosed"].notna().all()
