@@ -187,7 +187,9 @@ def test_a_missing_column_reads_as_null_and_an_unknown_one_is_kept(tmp_path):
     extra = pa.array(np.arange(old.num_rows, dtype=float) / 7)
 
     def change(t):
-        return t.drop_columns(["tail_ratio", "verify_E"]).append_column("E_future", extra)
+        t = t.drop_columns(["tail_ratio", "verify_E"]).append_column("E_future", extra)
+        k = t.column_names.index("N")  # as pandas writes an integer column with nulls: float64
+        return t.set_column(k, "N", t.column("N").cast(pa.float64()))
 
     _rewrite(OLD_STORE, tmp_path / "r.parquet", change)
     df, meta = read_results(tmp_path / "r.parquet")
@@ -204,6 +206,16 @@ def test_a_missing_column_reads_as_null_and_an_unknown_one_is_kept(tmp_path):
     d = json.loads(out)
     assert {"tail_ratio", "verify_E", "dbend", "area"} <= set(d["columns_missing"])
     assert d["columns_extra"] == ["E_future"] and d["branches"] == old.num_rows
+    code, _, err = run(["plot", str(tmp_path / "r.parquet"), "-o", str(tmp_path / "figs")])
+    assert code == 0 and len(list((tmp_path / "figs").iterdir())) == 4, err
+    # whole numbers only, in an integer column
+    _rewrite(
+        tmp_path / "r.parquet",
+        tmp_path / "f.parquet",
+        lambda t: t.set_column(t.column_names.index("N"), "N", pa.array(np.arange(t.num_rows) + 0.5)),
+    )
+    with pytest.raises(StoreError, match="column N does not fit int32"):
+        read_results(tmp_path / "f.parquet")
 
 
 def test_a_journal_part_with_a_missing_and_an_unknown_column(tmp_path):

@@ -265,13 +265,13 @@ class Unconforming(ValueError):
 
 
 def _compatible(have: pa.DataType, want: pa.DataType) -> bool:
-    """A column of type ``have`` holds values of the record's type ``want`` (a cast loses
-    nothing but range, which the cast itself checks)."""
+    """A column of type ``have`` can hold values of the record's type ``want``: the same kind of
+    value, maybe of another width (the cast checks range and, float to integer, whole numbers)."""
     t = pa.types
     if have == want or t.is_null(have):
         return True
-    if t.is_integer(want):
-        return t.is_integer(have)
+    if t.is_integer(want):  # a float column of whole numbers (pandas writes an int column with nulls so)
+        return t.is_integer(have) or t.is_floating(have)
     if t.is_floating(want):
         return t.is_floating(have) or t.is_integer(have)
     if t.is_string(want):
