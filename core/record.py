@@ -24,7 +24,10 @@ Each ``Field`` says
 The parameter columns are the rows of ``core.params.PARAMETERS`` and the energy columns (and
 the branch table's fractions ``f_<part>``) the names of ``core.energy.PARTS``, so a new
 parameter or energy term is a new column without a line here; any other new column is one
-``Field`` below (with its ``get``), and every table, key list and reader follows.
+``Field`` below with its ``get`` (``area_enclosed`` is one: its Field and its function), and
+every table, key list, reader and the null row follow.  A store written before a column existed
+reads it as null (``sweep.io.store.conform``); ``params_of`` takes a null parameter as its
+default.  ``describe`` lists the record, one line per field.
 """
 
 from __future__ import annotations
