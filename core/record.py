@@ -283,7 +283,7 @@ FIELDS: tuple[Field, ...] = (
               _TABLES, required=True, get=_coef(k))
         for k, (v, sym) in enumerate((("h", "h"), ("k", "κ"), ("c", "c")))
     ),
-    Field("solver", "str", "the solver's name", _TABLES, get=lambda s: s.solver),
+    Field("solver", "str", "the solver's name", _TABLES),
     Field("iterations", "int", "iterations of the last minimisation", _EVERYWHERE, nullable=False, empty=0,
           get=lambda s: int(s.result.nit)),
     Field("escapes", "int", "saddle escapes", _EVERYWHERE, nullable=False, empty=0, get=lambda s: int(s.escapes)),
@@ -377,7 +377,7 @@ def values(sol: Solved, place: str) -> dict[str, Any]:
 
 def empty(place: str) -> dict[str, Any]:
     """The solve's fields of ``place`` for an attempt that raised: ``Field.empty`` each (the
-    parameters, which the task knows, and ``status`` are left out).
+    parameters, which the task knows, left out).
 
     Parameters
     ----------
@@ -388,11 +388,7 @@ def empty(place: str) -> dict[str, Any]:
     -------
     dict
     """
-    return {
-        f.name: f.empty
-        for f in fields(place)
-        if f.get is not None and f.name not in PARAMETER_NAMES and f.name != "status"
-    }
+    return {f.name: f.empty for f in fields(place) if f.get is not None and f.name not in PARAMETER_NAMES}
 
 
 def nulls(row: dict[str, Any]) -> dict[str, Any]:
