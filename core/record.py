@@ -145,10 +145,10 @@ def _area_enclosed(s: Solved) -> float:
     """A/π = (1/2π)∮(x dy − y dx) of the reconstructed curve, from its tangent (u, v) = h(cos θ,
     sin θ), θ = ∫κh dσ, on the quadrature grid: with x̂ₖ = ûₖ/(ik), A = ∮x v dσ =
     (4π/m²) Σₖ Im(ûₖ v̂ₖ*)/k by Parseval — the trapezoid rule of a smooth periodic integrand
-    (the same value to 1e-15 on 4096 points for the paper's states).  NaN for an open curve (no
-    closure) or a non-finite state."""
+    (the same value to 1e-15 on 4096 points for the paper's states).  NaN, like the coefficients,
+    but for a converged state, and for an open curve (no closure)."""
     x, p = s.result.x, s.params
-    if not p.closure or not np.all(np.isfinite(x)):
+    if not p.closure or not _solved(s):
         return _NAN
     o = ops(p.nmode, p.nx)
     h, k = x[: 2 * o.nc].reshape(2, o.nc) @ o.BT
@@ -276,8 +276,8 @@ FIELDS: tuple[Field, ...] = (
           nullable=False, empty=False, get=_flag("aliased")),
     Field("marginal", "bool", "stable, with a negative eigenvalue within the tolerance", _EVERYWHERE,
           nullable=False, empty=False, get=_flag("marginal")),
-    Field("area_enclosed", "real", "enclosed area / π, ½∮(x dy − y dx)/π of the closed curve (counted with its "
-          "winding; null without closure): compare the parameter area", _EVERYWHERE, get=lambda s: _area_enclosed(s)),
+    Field("area_enclosed", "real", "enclosed area / π, ½∮(x dy − y dx)/π of the closed curve, counted with its "
+          "winding (converged states with closure): compare the parameter area", _EVERYWHERE, get=_area_enclosed),
     *(
         Field(f"coef_{v}", "reals", f"Fourier coefficients of {sym} [a0, a1..aN, b1..bN] (converged states)",
               _TABLES, required=True, get=_coef(k))

@@ -126,7 +126,7 @@ def test_a_journal_row_and_a_raised_attempt_have_the_record_columns():
     # a start that raises: the record's null row (flags False, counters 0), status error
     bad = run_task(_task(p, "seed:no-such-seed"), SETTINGS)
     assert set(bad) == set(ATTEMPT_SCHEMA.names) and bad["status"] == "error" and "no-such-seed" in bad["message"]
-    assert bad["E"] is None and bad["coef_h"] is None and bad["N"] is None
+    assert bad["E"] is None and bad["coef_h"] is None and bad["N"] is None and bad["area_enclosed"] is None
     assert bad["stable"] is False and bad["aliased"] is False and bad["iterations"] == 0
     assert bad["solver"] == row["solver"] == "newton" and bad["alpha"] == 64 and bad["nmode"] == 12
     pa.Table.from_pylist([bad], schema=ATTEMPT_SCHEMA)
