@@ -23,13 +23,8 @@ Both Parquet tables read with pandas, pyarrow or duckdb without loopsweep instal
 from __future__ import annotations
 
 import contextlib
-import datetime as _dt
-import fcntl
-import hashlib
 import json
-import os
-import re
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -41,7 +36,8 @@ import scipy
 
 from ... import __version__
 from ...errors import StoreError
-from .atomic import clean_temporaries, write_table, write_text
+from .atomic import clean_temporaries, write_table
+from .journal import Journal, Lock, Parts, check_paths, hash_config, read_record, write_record
 
 FORMAT = "loopsweep-results"
 # 2: values not computed are nulls (verify_* of unchecked branches, source_* of seeds,
@@ -123,10 +119,6 @@ ATTEMPT_SCHEMA = pa.schema([("task_key", _S)] + POINT_FIELDS + STATE_FIELDS + OR
 REQUIRED_COLUMNS = [f.name for f in BRANCH_SCHEMA]
 
 
-def _now() -> str:
-    return _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
-
-
 def versions() -> dict:
     """The versions recorded in every file loopsweep writes.
 
@@ -136,22 +128,6 @@ def versions() -> dict:
         ``{"loopsweep", "numpy", "scipy", "pyarrow"}`` → version strings.
     """
     return {"loopsweep": __version__, "numpy": np.__version__, "scipy": scipy.__version__, "pyarrow": pa.__version__}
-
-
-def hash_config(config: dict) -> str:
-    """The short content hash of a run configuration (as recorded in the store).
-
-    Parameters
-    ----------
-    config : dict
-        A JSON-serialisable configuration (``Grid.config()``).
-
-    Returns
-    -------
-    str
-        16 hex digits of the SHA-256 of its sorted-key JSON.
-    """
-    return hashlib.sha256(json.dumps(config, sort_keys=True).encode()).hexdigest()[:16]
 
 
 class DamagedStore(StoreError):
@@ -405,59 +381,6 @@ def same_config(stored: dict, config: dict) -> list[str]:
     return config_diff(stored, config)
 
 
-class Journal(Mapping):
-    """The journaled attempts, by task key: one columnar table in memory, rows built on
-    demand (a dict per row only for the rows a pass asks for).
-
-    Parameters
-    ----------
-    table : pyarrow.Table, optional
-        Attempt rows (``ATTEMPT_SCHEMA``); a task key seen twice (a compaction a kill
-        interrupted leaves a pass's rows in two files) keeps its first row.
-    """
-
-    def __init__(self, table: pa.Table | None = None):
-        table = table if table is not None else ATTEMPT_SCHEMA.empty_table()
-        keys = table.column("task_key").to_pylist()
-        index: dict[str, int] = {}
-        for q, key in enumerate(keys):
-            index.setdefault(key, q)
-        if len(index) != len(keys):
-            table = table.take(pa.array(sorted(index.values()), pa.int64()))
-            index = {key: q for q, key in enumerate(table.column("task_key").to_pylist())}
-        self.table = table
-        self._index = index
-
-    def __getitem__(self, key: str) -> dict:
-        return self.table.slice(self._index[key], 1).to_pylist()[0]
-
-    def __contains__(self, key) -> bool:
-        return key in self._index
-
-    def __iter__(self):
-        return iter(self._index)
-
-    def __len__(self) -> int:
-        return len(self._index)
-
-    def take(self, keys: list[str]) -> list[dict]:
-        """The rows of ``keys`` (all journaled), in that order.
-
-        Parameters
-        ----------
-        keys : list of str
-            Task keys.
-
-        Returns
-        -------
-        list of dict
-            Their attempt rows.
-        """
-        if not keys:
-            return []
-        return self.table.take(pa.array([self._index[k] for k in keys], pa.int64())).to_pylist()
-
-
 @dataclass
 class Opened:
     """What ``Store.open`` found, for the run that holds the store.
@@ -495,13 +418,6 @@ class Opened:
     started: str | None = None
 
 
-_PART = re.compile(r"part-p(\d+)-(\d+|all)(?:-\d+)?\.parquet\Z")
-
-
-def _is_part(name: str) -> bool:
-    return name.startswith("part-") and name.endswith(".parquet")
-
-
 LEGACY_CONFIG = "_config.json"  # the journal's configuration inside the journal (until 0.x)
 
 
@@ -520,10 +436,9 @@ class Store:
         self.path = Path(path)
         self.journal = Path(str(self.path) + ".journal")
         self.config_file = Path(str(self.path) + ".journal.json")
-        self.lockfile = Path(str(self.path) + ".lock")
-        self._lock = None
-        self._stamped = False
-        self._seq = 0
+        self._lock = Lock(self.path)
+        self.lockfile = self._lock.path
+        self.parts = Parts(self.path, ATTEMPT_SCHEMA, self._read_part)
 
     @contextlib.contextmanager
     def open(
@@ -573,15 +488,15 @@ class Store:
                     f"{self.path} is a complete census of another configuration and its journal "
                     f"{self.journal.name} is not here: growing a store needs its journal; use -o NEW.parquet"
                 )
-            yield Opened(self, meta, Journal(), finished=True, resuming=True, started=meta.get("started"))
+            yield Opened(self, meta, Journal(ATTEMPT_SCHEMA.empty_table()), True, True, started=meta.get("started"))
             return
-        self._acquire()
+        self._lock.acquire()
         try:
             clean_temporaries(self.path.parent, self.path.name)  # a results rewrite a kill interrupted
             clean_temporaries(self.path.parent, self.config_file.name)
             self.init_journal(config, config_hash or hash_config(config), stored)
             attempts = self.load_attempts()
-            self._stamp()
+            self._lock.stamp()
             resuming = meta is not None or damaged is not None or len(attempts) > 0
             started = (meta or {}).get("started") or (stored or {}).get("created")
             yield Opened(self, meta, attempts, False, resuming, grown, damaged, started)
@@ -617,19 +532,7 @@ class Store:
     def _read_config(self) -> dict | None:
         """The journal's configuration record ({config, config_hash, created}), from
         ``path.journal.json`` or, in a store of an older loopsweep, ``path.journal/_config.json``."""
-        for f in (self.config_file, self.journal / LEGACY_CONFIG):
-            if not f.exists():
-                continue
-            if not f.is_file():
-                raise StoreError(f"{f} exists and is not a file; refusing to touch it")
-            try:
-                rec = json.loads(f.read_text())
-                if not isinstance(rec, dict) or not isinstance(rec.get("config"), dict):
-                    raise ValueError
-            except (OSError, UnicodeDecodeError, ValueError):
-                raise StoreError(f"{f} is corrupt; delete {self.journal} and {f.name} to start over") from None
-            return rec
-        return None
+        return read_record(self.path, self.journal / LEGACY_CONFIG)
 
     def _check(self, config: dict, compare) -> tuple[dict | None, dict | None, str | None]:
         """Refuse a foreign file, a foreign or corrupt journal, an unfinished run without
@@ -638,27 +541,13 @@ class Store:
         Returns (the results file's provenance or None, the journal's configuration record
         or None, why the results file is damaged — then rebuilt — or None).
         """
-        if self.path.exists() and self.path.is_dir():
-            raise StoreError(f"{self.path} is a directory; name a file for the results, e.g. -o results.parquet")
-        if not self.path.parent.exists():
-            raise StoreError(f"{self.path.parent} does not exist")
-        if self.lockfile.exists() and not self.lockfile.is_file():
-            raise StoreError(f"{self.lockfile} exists and is not a lock file; remove it or choose another -o")
-        if self.journal.exists() and not self.journal.is_dir():
-            raise StoreError(f"{self.journal} exists and is not a journal folder; refusing to touch it")
+        check_paths(self.path, (LEGACY_CONFIG,), "-o results.parquet")
         stored = self._read_config()
-        if self.journal.is_dir():
-            names = [q.name for q in self.journal.iterdir()]
-            foreign = [n for n in names if not (_is_part(n) or n.startswith(".tmp-") or n == LEGACY_CONFIG)]
-            if foreign:
-                raise StoreError(
-                    f"{self.journal} exists but is not a loopsweep journal ({foreign[0]} in it); refusing to use it"
-                )
-            if stored is None and any(_is_part(n) for n in names):
-                raise StoreError(
-                    f"{self.journal} holds journal parts but its configuration {self.config_file.name} "
-                    "is missing; refusing to use it"
-                )
+        if stored is None and self._parts():
+            raise StoreError(
+                f"{self.journal} holds journal parts but its configuration {self.config_file.name} "
+                "is missing; refusing to use it"
+            )
         meta, damaged = None, None
         if self.path.exists():
             try:
@@ -686,57 +575,19 @@ class Store:
         return meta, stored, damaged
 
     def lock(self) -> None:
-        """Take the exclusive flock on OUTPUT.lock and write this run's pid into it.
+        """Take the exclusive flock on OUTPUT.lock and write this run's pid into it (``journal.Lock``).
 
         Raises
         ------
         StoreError
             The lock file cannot be opened, or another run holds the lock.
         """
-        self._acquire()
-        self._stamp()
-
-    def _acquire(self) -> None:
-        """The flock alone (the lock file is created if missing, its content untouched).
-        The file itself is never deleted: unlinking it on release would let a second run
-        lock the old inode while a third creates a new one."""
-        try:
-            f = open(self.lockfile, "a+")
-        except OSError as e:
-            raise StoreError(f"cannot open the lock file {self.lockfile} ({e.strerror})") from None
-        try:
-            fcntl.flock(f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            f.seek(0)
-            who = f.read().strip()
-            f.close()
-            raise StoreError(
-                f"{self.path} is in use by another loopsweep run ({who or 'unknown pid'}); "
-                "wait for it to finish or choose another -o"
-            ) from None
-        self._lock = f
-
-    def _stamp(self) -> None:
-        """Write "pid P since T" into the held lock file (what a refused second run reports)."""
-        f = self._lock
-        f.seek(0)
-        f.truncate()
-        f.write(f"pid {os.getpid()} since {_now()}\n")
-        f.flush()
-        self._stamped = True
+        self._lock.acquire()
+        self._lock.stamp()
 
     def unlock(self) -> None:
         """Release the lock (clearing the pid if this run wrote it); a no-op if not held."""
-        if self._lock is not None:
-            try:
-                if self._stamped:
-                    self._lock.seek(0)
-                    self._lock.truncate()
-                fcntl.flock(self._lock.fileno(), fcntl.LOCK_UN)
-            finally:
-                self._lock.close()
-                self._lock = None
-                self._stamped = False
+        self._lock.release()
 
     def init_journal(self, config: dict, config_hash: str, stored: dict | None = None) -> None:
         """Write the configuration record and create the journal (idempotent); clear the
@@ -756,29 +607,15 @@ class Store:
         stored : dict, optional
             The record found by ``check`` (None: a new journal).
         """
-        if self.journal.is_dir():
-            clean_temporaries(self.journal)  # parts a kill interrupted mid-write (never renamed)
+        write_record(self.path, config, config_hash, stored)
         legacy = self.journal / LEGACY_CONFIG
-        if stored is None or stored.get("config") != config or not self.config_file.exists():
-            rec = {"config": config, "config_hash": config_hash, "created": _now()}
-            if stored is not None:
-                rec["created"] = stored.get("created", rec["created"])
-                if stored.get("config") != config:
-                    rec["grown_from"] = list(stored.get("grown_from", [])) + [
-                        stored.get("config_hash") or hash_config(stored["config"])
-                    ]
-                elif "grown_from" in stored:
-                    rec["grown_from"] = stored["grown_from"]
-            write_text(self.config_file, json.dumps(rec, indent=1, sort_keys=True))
         if legacy.exists():
             legacy.unlink()  # moved out (the record above was written first)
-        self.journal.mkdir(exist_ok=True)
-        names = [_PART.match(q.name) for q in self._parts()]
-        self._seq = max((int(m[2]) for m in names if m and m[2] != "all"), default=0)
+        self.parts.open()  # parts a kill interrupted mid-write (never renamed) are removed
 
     def _parts(self) -> list[Path]:
         """Every part file (``part-*.parquet``; one of another name is refused by ``check``)."""
-        return sorted(q for q in self.journal.glob("part-*.parquet")) if self.journal.is_dir() else []
+        return self.parts.files()
 
     # -- the journal ----------------------------------------------------------------------
     def _read_part(self, part: Path, columns: list[str] | None = None) -> pa.Table:
@@ -806,8 +643,7 @@ class Store:
         StoreError
             A corrupt or foreign part file, naming it.
         """
-        tables = [self._read_part(q) for q in self._parts()]
-        return Journal(pa.concat_tables(tables) if tables else None)
+        return self.parts.load()
 
     def append(self, pass_no: int, rows: list[dict]) -> None:
         """Journal one finished batch of attempts as a new part file (atomically).
@@ -819,12 +655,7 @@ class Store:
         rows : list of dict
             Attempt rows (``ATTEMPT_SCHEMA``); nothing is written for none.
         """
-        if not rows:
-            return
-        table = pa.Table.from_pylist(rows, schema=ATTEMPT_SCHEMA)
-        self._seq += 1
-        name = f"part-p{pass_no:03d}-{self._seq:06d}-{os.getpid()}.parquet"
-        write_table(self.journal / name, table)
+        self.parts.append(rows, f"p{pass_no:03d}")
 
     def compact(self, pass_no: int) -> int:
         """Merge the parts of one pass into one file, ``part-pNNN-all.parquet``.
@@ -844,16 +675,7 @@ class Store:
         int
             How many files were merged (0 if the pass has at most one file already).
         """
-        files = [q for q in self._parts() if (m := _PART.match(q.name)) and int(m[1]) == pass_no]
-        target = self.journal / f"part-p{pass_no:03d}-all.parquet"
-        if len(files) < 2 and (not files or files[0] == target):
-            return 0
-        journal = Journal(pa.concat_tables([self._read_part(f) for f in files]))
-        write_table(target, journal.table)
-        for f in files:
-            if f != target:
-                f.unlink()
-        return len(files)
+        return self.parts.compact(f"p{pass_no:03d}")
 
     # -- the branch table -----------------------------------------------------------------
     def write_results(self, rows: list[dict], meta: dict) -> None:
