@@ -4,7 +4,8 @@
         until it asks for no more tasks (its fixed point) or reaches its step limit:
             tasks     the strategy's next pass, from the census so far
             run       the tasks the journal does not hold, on the executor, batch by batch;
-                      every finished batch journaled at once
+                      every finished batch journaled at once (``sweep.runner``: the same
+                      runner, resume rule and journal the boundary location uses)
             merge     the strategy takes the pass's rows (journaled or new) into the census
             write     after every census pass the branch table is rewritten
             compact   the pass's journal parts merged into one file, on a thread while the
@@ -26,9 +27,11 @@ from concurrent.futures import ThreadPoolExecutor
 from typing import Protocol
 
 from .census import Census, Summary
-from .executors import Executor, SerialExecutor, batches
+from .executors import Executor, SerialExecutor
 from .grid import Grid
-from .io.store import Store, _now, versions
+from .io.journal import now as _now
+from .io.store import Store, versions
+from .runner import replay, run_batches
 from .strategy import Strategy, default_strategies, solve_settings
 from .tasks import DUPLICATE, SOLVED
 
@@ -198,8 +201,7 @@ class Sweep:
     ) -> None:
         """Run one pass: journaled tasks reused, the rest solved and journaled batch by
         batch, then the strategy merges every row in task order."""
-        known = [t for t in tasks if t["key"] in journal]
-        todo = [t for t in tasks if t["key"] not in journal]
+        known, todo = replay(tasks, journal)
         keys = [t["key"] for t in known]
         rows = journal.take(keys) if hasattr(journal, "take") else [journal[q] for q in keys]
         done = {t["key"]: _placed(r, t) for t, r in zip(known, rows, strict=True)}
@@ -208,8 +210,7 @@ class Sweep:
         counts = strat.census_pass  # census passes show the branch and failure counts
         nb = self.census.size()
         fails = 0
-        for rows in ex.map(batches(todo, ex.jobs), self.settings):
-            self.store.append(k, rows)
+        for rows in run_batches(ex, todo, self.settings, journal=lambda rows: self.store.append(k, rows)):
             for r in rows:
                 done[r["task_key"]] = r
                 fails += r["status"] not in SOLVED and r["status"] != DUPLICATE
