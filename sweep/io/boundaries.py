@@ -3,7 +3,9 @@
 ``loopsweep boundaries RESULTS [-o OUT]`` writes OUT (default ``default_output(RESULTS)``:
 ``aC.parquet`` -> ``aC.boundaries.parquet``) atomically, and journals every finished
 segment task in ``OUT.journal/`` (one Parquet part per finished batch, rows carrying their
-``task_key``), so that a rerun solves only what the journal lacks.  The Parquet key-value
+``task_key``; ``journal_parts``), so that a rerun solves only what the journal lacks.  The
+lock ``OUT.lock`` and the configuration record ``OUT.journal.json`` are the results store's
+(``sweep.io.journal``); a journal of an earlier loopsweep has no record and is read as it is.  The Parquet key-value
 metadata key ``loopsweep`` holds JSON provenance (``META_KIND``, ``FORMAT``, the results file,
 its ``config_hash``, the grid, ``tol``, the versions).  One row per located point; the
 columns are ``BOUNDARY_SCHEMA`` (the contract in README, section "loopsweep boundaries").
@@ -17,15 +19,14 @@ the one at (i_a, j_a) and ends on the way to (i_b, j_b); "b": the other way roun
 from __future__ import annotations
 
 import json
-import os
-import re
 from pathlib import Path
 
 import pyarrow as pa
 import pyarrow.parquet as pq
 
 from ...errors import StoreError
-from .atomic import clean_temporaries, write_table
+from .atomic import write_table
+from .journal import Parts, journal_dir
 from .store import META_KEY, file_meta, versions
 
 META_KIND = "boundaries"
@@ -101,7 +102,7 @@ def journal_path(out: str | Path) -> Path:
     -------
     Path
     """
-    return Path(str(out) + ".journal")
+    return journal_dir(out)
 
 
 def make_meta(results: str | Path, config_hash: str, x_axis: str, y_axis: str, xv, yv, tol: float, **extra) -> dict:
@@ -205,80 +206,31 @@ def read_boundaries(path: str | Path):
 
 
 # ---- the journal ------------------------------------------------------------------------
-def load_journal(out: str | Path) -> dict[str, list[dict]]:
-    """Every journaled segment task's rows, by task key.
-
-    Parameters
-    ----------
-    out : str or Path
-        The boundaries file (its journal is ``journal_path(out)``).
-
-    Returns
-    -------
-    dict
-        task key -> its rows (a task that located nothing journals one ``not_found`` row).
-
-    Raises
-    ------
-    StoreError
-        The journal path is not a folder, or holds a file that is not one of its parts.
-    """
-    j = journal_path(out)
-    if not j.exists():
-        return {}
-    if not j.is_dir():
-        raise StoreError(f"{j} exists and is not a journal folder; refusing to touch it")
-    out_rows: dict[str, list[dict]] = {}
-    for part in sorted(j.iterdir()):
-        if part.name.startswith(".tmp-"):
-            continue
-        if not (part.name.startswith("part-") and part.name.endswith(".parquet")):
-            raise StoreError(f"{j} is not a loopsweep boundaries journal ({part.name} in it); refusing to use it")
-        try:
-            table = pq.read_table(part)
-            if table.schema.names != JOURNAL_SCHEMA.names:
-                raise ValueError
-            rows = table.cast(JOURNAL_SCHEMA).to_pylist()
-        except (pa.ArrowInvalid, OSError, ValueError):
-            raise StoreError(f"{part}: corrupt or foreign journal part; delete it and rerun") from None
-        seen: dict[str, list[dict]] = {}
-        for r in rows:
-            seen.setdefault(r.pop("task_key"), []).append(r)
-        out_rows.update(seen)  # a key in two parts (never written twice) counts once
-    return out_rows
+def _read_part(part: Path) -> pa.Table:
+    """One journal part, in ``JOURNAL_SCHEMA`` (its columns exactly those)."""
+    try:
+        table = pq.read_table(part)
+        if table.schema.names != JOURNAL_SCHEMA.names:
+            raise ValueError
+        return table.cast(JOURNAL_SCHEMA)
+    except (pa.ArrowInvalid, OSError, ValueError):
+        raise StoreError(f"{part}: corrupt or foreign journal part; delete it and rerun") from None
 
 
-class JournalWriter:
-    """Appends finished segment tasks to ``OUT.journal/`` as atomic Parquet parts.
+def journal_parts(out: str | Path) -> Parts:
+    """The journal of a boundaries file, ``OUT.journal/`` (``sweep.io.journal.Parts``).
+
+    Parts are ``part-SEQ-PID.parquet``, one per finished batch of segment tasks, every row
+    a ``BOUNDARY_SCHEMA`` row with its ``task_key`` (a task that located nothing journals one
+    ``not_found`` row); the layout of every earlier loopsweep, so their journals still resume.
 
     Parameters
     ----------
     out : str or Path
         The boundaries file.
+
+    Returns
+    -------
+    Parts
     """
-
-    def __init__(self, out: str | Path):
-        self.dir = journal_path(out)
-        self._seq = 0
-
-    def open(self) -> None:
-        """Create the folder (idempotent) and remove the temporaries a killed writer left."""
-        self.dir.mkdir(exist_ok=True)
-        clean_temporaries(self.dir)
-        nums = [int(m[1]) for q in self.dir.glob("part-*.parquet") if (m := re.match(r"part-(\d+)-", q.name))]
-        self._seq = max(nums, default=0)
-
-    def append(self, tasks: dict[str, list[dict]]) -> None:
-        """Journal finished tasks (one part file).
-
-        Parameters
-        ----------
-        tasks : dict
-            task key -> its rows.
-        """
-        rows = [{"task_key": k, **{c: r.get(c) for c in COLUMNS}} for k, rs in tasks.items() for r in rs]
-        if not rows:
-            return
-        self._seq += 1
-        name = f"part-{self._seq:06d}-{os.getpid()}.parquet"
-        write_table(self.dir / name, pa.Table.from_pylist(rows, schema=JOURNAL_SCHEMA))
+    return Parts(out, JOURNAL_SCHEMA, _read_part)
