@@ -1,6 +1,7 @@
 """The ``loopsweep`` click group; every command module registers itself on it.
 
-Exit codes and error messages are decided in ``loopsweep.cli.main`` alone.
+Exit statuses and their messages are mapped in ``loopsweep.errors`` alone (``exit_status``),
+printed by ``loopsweep.cli.main``.
 """
 
 from __future__ import annotations
@@ -8,11 +9,9 @@ from __future__ import annotations
 import click
 
 from .. import __version__
+from ..errors import Terminated
 
-
-class Terminated(KeyboardInterrupt):
-    """Raised in the main thread on SIGTERM (``cli.main``), so every command unwinds as on Ctrl-C."""
-
+__all__ = ["CONTEXT", "Terminated", "cli"]
 
 CONTEXT = {"help_option_names": ["-h", "--help"], "show_default": True, "max_content_width": 100}
 

@@ -5,11 +5,11 @@ from __future__ import annotations
 import click
 from tqdm import tqdm
 
-from ..errors import GridError
+from ..errors import OK, GridError, Interrupted
 from ..sweep.boundaries import DEFAULT_STEPS, DEFAULT_TOL, BoundarySummary, locate
 from ..sweep.executors import make_executor
 from ..sweep.io.boundaries import KINDS
-from .app import Terminated, cli
+from .app import cli
 from .options import executor_options
 
 
@@ -71,7 +71,7 @@ def summary_line(s: BoundarySummary) -> str:
 
 
 def run_boundaries(results, output, tol, steps, metastable, jobs, backend, scheduler, quiet) -> int:
-    """Locate, print the summary; the exit status (0, or 130/143 interrupted).
+    """Locate, print the summary; the exit status (``OK``; an interrupt raises ``Interrupted``).
 
     Parameters
     ----------
@@ -95,15 +95,12 @@ def run_boundaries(results, output, tol, steps, metastable, jobs, backend, sched
         s = locate(
             results, output, tol=tol, steps=steps, metastable=metastable, executor=ex, progress=None if quiet else _Bar
         )
-    except KeyboardInterrupt as e:
-        click.echo(
-            f"loopsweep boundaries: {'terminated' if isinstance(e, Terminated) else 'interrupted'}; finished "
-            "segments are journalled — rerun the same command to resume",
-            err=True,
-        )
-        return 143 if isinstance(e, Terminated) else 130
+    except KeyboardInterrupt as e:  # SIGINT, or SIGTERM (cli.main raises Terminated)
+        raise Interrupted(
+            "boundaries", "finished segments are journalled — rerun the same command to resume", e
+        ) from None
     click.echo(summary_line(s))
-    return 0
+    return OK
 
 
 TOL_HELP = (

@@ -5,13 +5,13 @@ from __future__ import annotations
 import click
 from tqdm import tqdm
 
-from ..errors import GridError
+from ..errors import OK, GridError, Interrupted, run_status
 from ..sweep.boundaries import DEFAULT_STEPS, DEFAULT_TOL
 from ..sweep.engine import Sweep
 from ..sweep.executors import make_executor
 from ..sweep.grid import AXES, compare_configs, make_grid, parse_axis, read_grid_file, resolve_grid_path
 from ..sweep.io.store import Store
-from .app import Terminated, cli
+from .app import cli
 from .boundaries_cmd import run_boundaries
 from .options import NMODE_AUTO_HELP, RTOL_HELP, NModeType, allow_large_option, check_grid_size, executor_options
 from .options import PARAM_DEFAULTS as P
@@ -195,7 +195,7 @@ def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, allow_large, backe
                 "(its journal is not here); nothing to do",
                 err=True,
             )
-            return _refine(refine, output, jobs, backend, scheduler, quiet, 0)
+            return _refine(refine, output, jobs, backend, scheduler, quiet, OK)
         nx, ny = g.shape
         if st.rebuilt:
             click.echo(f"loopsweep grid: {output} is damaged ({st.rebuilt}); rebuilding it from the journal", err=True)
@@ -212,21 +212,17 @@ def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, allow_large, backe
                 started=st.started, journal=st.attempts
             )
         except KeyboardInterrupt as e:  # SIGINT, or SIGTERM (cli.main raises Terminated)
-            click.echo(
-                f"loopsweep grid: {'terminated' if isinstance(e, Terminated) else 'interrupted'}; finished "
-                f"solves are kept in {st.store.journal} — rerun the same command to resume",
-                err=True,
-            )
-            return 143 if isinstance(e, Terminated) else 130
+            hint = f"finished solves are kept in {st.store.journal} — rerun the same command to resume"
+            raise Interrupted("grid", hint, e) from None
     click.echo(_summary(summ, output))
-    code = 0 if summ.complete and not summ.failures else 1
+    code = run_status(summ.complete, summ.failures)
     if not summ.complete:
         return code
     return _refine(refine, output, jobs, backend, scheduler, quiet, code)
 
 
 def _refine(refine: bool, output, jobs, backend, scheduler, quiet, code: int) -> int:
-    """``--refine``: the boundaries of the finished census (its exit status wins if not 0)."""
+    """``--refine``: the boundaries of the finished census (its exit status wins if not OK)."""
     if not refine:
         return code
     rc = run_boundaries(output, None, DEFAULT_TOL, DEFAULT_STEPS, True, jobs, backend, scheduler, quiet)

@@ -1,16 +1,10 @@
-"""The ``loopsweep`` entry point; exit codes and error messages are decided here.
-
-Exit status: 0 success; 1 a run that did not fully succeed although its input was fine: a grid
-that finished with failed solves or without a fixed point, a `solve` in which every seed
-failed, or a run stopped by its environment (a worker killed, the disk full: ``RunError``;
-what was journalled is kept and the same command resumes); 2 bad input (one line on stderr
-naming the problem; nothing is written; ``loopsweep --debug ...`` shows the traceback
-instead); 130 interrupted by SIGINT, 143 by SIGTERM (both with one line saying how to resume).
+"""The ``loopsweep`` entry point: runs a command, prints the one line and returns the status
+that ``loopsweep.errors.exit_status`` maps its ending to (the table of statuses is there):
+0 done, 1 a run that did not fully succeed on fine input, 2 bad input, 130 SIGINT, 143 SIGTERM.
 """
 
 from __future__ import annotations
 
-import errno
 import os
 import signal
 import sys
@@ -25,7 +19,7 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import click  # noqa: E402
 
-from ..errors import LoopsweepError  # noqa: E402
+from ..errors import OK, LoopsweepError, Terminated, exit_status  # noqa: E402
 from . import (  # noqa: E402, F401 - each registers its command(s)
     bench_cmd,
     boundaries_cmd,
@@ -36,10 +30,7 @@ from . import (  # noqa: E402, F401 - each registers its command(s)
     plot_cmd,
     solve_cmd,
 )
-from .app import Terminated, cli  # noqa: E402
-
-# a full disk or a file-size limit (`ulimit -f`): the run's own fault, not the input's
-DISK_FULL = {errno.ENOSPC, errno.EFBIG, errno.EDQUOT}
+from .app import cli  # noqa: E402
 
 
 def _debug(args: list[str]) -> bool:
@@ -67,40 +58,22 @@ def _terminate(signum, frame):
 def _main(args: list[str]) -> int:
     try:
         rv = cli.main(args=args, prog_name="loopsweep", standalone_mode=False)
-    except click.UsageError as e:
-        click.echo(f"loopsweep: error: {e.format_message()}", err=True)
-        return 2
-    except click.ClickException as e:
-        click.echo(f"loopsweep: error: {e.format_message()}", err=True)
-        return e.exit_code
-    except LoopsweepError as e:  # every user-facing failure: one line, exit 2
-        if _debug(args):
-            traceback.print_exc(file=sys.stderr)
-        else:
-            click.echo(f"loopsweep: error: {e}", err=True)
-        return getattr(e, "exit_code", 2)
-    except OSError as e:
-        if e.errno not in DISK_FULL or _debug(args):
-            raise
-        where = f" writing {e.filename}" if e.filename else ""
-        click.echo(
-            f"loopsweep: error: {os.strerror(e.errno)}{where}; every finished write is kept (a results "
-            "store's journal included): free some space and rerun the same command",
-            err=True,
-        )
-        return 1
-    except Terminated:
-        click.echo("loopsweep: terminated", err=True)
-        return 143
-    except click.exceptions.Abort as e:  # click turns KeyboardInterrupt into Abort
-        if isinstance(e.__cause__, Terminated):
-            click.echo("loopsweep: terminated", err=True)
-            return 143
-        click.echo("loopsweep: interrupted", err=True)
-        return 130
-    except click.exceptions.Exit as e:
-        return e.exit_code
-    except KeyboardInterrupt:
-        click.echo("loopsweep: interrupted", err=True)
-        return 130
-    return rv if isinstance(rv, int) else 0
+    except click.exceptions.Abort as e:  # click's KeyboardInterrupt (or EOF at a prompt)
+        return _report(e if isinstance(e.__cause__, KeyboardInterrupt) else KeyboardInterrupt(), args)
+    except (Exception, KeyboardInterrupt) as e:
+        return _report(e, args)
+    return rv if isinstance(rv, int) else OK
+
+
+def _report(e: BaseException, args: list[str]) -> int:
+    """The status of ``e`` (``exit_status``) with its one line on stderr; ``--debug`` shows the
+    traceback instead; an exception no status is mapped to (a bug) is raised as it is."""
+    status = exit_status(e)
+    if status is None:
+        raise e
+    code, line = status
+    if _debug(args) and isinstance(e, (LoopsweepError, OSError)):
+        traceback.print_exception(e, file=sys.stderr)
+    elif line:
+        click.echo(line, err=True)
+    return code

@@ -14,7 +14,7 @@ from ..core.seeds import SEED_NAMES
 from ..core.solve import SOLVERS
 from ..core.solve import solve as core_solve
 from ..core.solvers import solver_help
-from ..errors import OutputError, ParamError, StateFileError
+from ..errors import FAILED, OK, OutputError, ParamError, StateFileError
 from ..sweep.io.statefile import read_states, write_states
 from .app import cli
 from .options import SWEEP_DEFAULTS, allow_large_option, check_nmode, make_params, model_options, resolution_auto
@@ -160,8 +160,8 @@ def solve(seeds, solver, tol, as_json, save, force, allow_large, deflate, **kw):
         click.echo(f"saved {len(states)} state(s) to {save}", err=True)
     if not any(r["status"] in ("converged", "rtol_not_met") for r in rows):
         click.echo(f"loopsweep solve: every seed failed ({', '.join(sorted({r['status'] for r in rows}))})", err=True)
-        return 1
-    return 0
+        return FAILED
+    return OK
 
 
 def _check_save_path(path: str, force: bool) -> None:
