@@ -1,0 +1,172 @@
+"""The one journaled runner (sweep.runner, sweep.io.journal) under both runs, and the one
+mapping of outcomes to exit statuses (errors.exit_status)."""
+
+import errno
+import json
+import re
+from pathlib import Path
+
+import click
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+from test_boundaries import _rows, _Stop, coarse  # noqa: F401 - the module's census fixture
+
+from loopsweep.core.params import PARAMETERS
+from loopsweep.errors import (
+    BAD_INPUT,
+    FAILED,
+    INTERRUPTED,
+    OK,
+    TERMINATED,
+    GridError,
+    Interrupted,
+    OutputError,
+    RunError,
+    StoreError,
+    Terminated,
+    exit_status,
+    run_status,
+)
+from loopsweep.sweep.boundaries import TRACEABLE, locate
+from loopsweep.sweep.executors import SerialExecutor
+from loopsweep.sweep.io.journal import Lock, Parts, record_path
+from loopsweep.sweep.runner import replay, run_batches
+
+SCHEMA = pa.schema([("task_key", pa.string()), ("v", pa.int64())])
+
+
+def _parts(tmp_path):
+    out = tmp_path / "o.parquet"
+    p = Parts(out, SCHEMA, lambda q: pq.read_table(q).cast(SCHEMA))
+    p.open()
+    return p
+
+
+# ---- the journal ------------------------------------------------------------------------------
+def test_a_task_in_two_parts_counts_once_with_the_rows_of_the_first(tmp_path):
+    p = _parts(tmp_path)
+    p.append([{"task_key": "a", "v": 1}, {"task_key": "a", "v": 2}, {"task_key": "b", "v": 3}], "p000")
+    p.append([{"task_key": "a", "v": 9}, {"task_key": "c", "v": 4}], "p000")  # 'a' again: ignored
+    j = p.load()
+    assert sorted(j) == ["a", "b", "c"]
+    assert (
+        [r["v"] for r in j.rows("a")] == [1, 2]
+        and j["a"]["v"] == 1
+        and j.take(["c", "b"])
+        == [
+            {"task_key": "c", "v": 4},
+            {"task_key": "b", "v": 3},
+        ]
+    )
+    # compaction merges a tag's parts into one file and keeps what load saw
+    assert p.compact("p000") == 2
+    assert [q.name for q in p.files()] == ["part-p000-all.parquet"]
+    assert [r["v"] for r in p.load().rows("a")] == [1, 2]
+    # a reopened journal numbers its next part after the ones there
+    p.append([{"task_key": "d", "v": 5}])
+    q = _parts(tmp_path)
+    q.append([{"task_key": "e", "v": 6}])
+    assert len(q.files()) == 3 and sorted(q.load()) == list("abcde")
+
+
+def test_replay_and_run_batches_journal_each_batch_before_it_is_seen(tmp_path):
+    tasks = [{"key": k} for k in "abcdef"]
+    known, todo = replay(tasks, {"b": 1, "e": 2})
+    assert [t["key"] for t in known] == ["b", "e"] and [t["key"] for t in todo] == list("acdf")
+    journaled = []
+
+    def fn(chunk, settings):
+        return [{"task_key": t["key"], "v": settings["v"]} for t in chunk]
+
+    for rows in run_batches(SerialExecutor(), todo, {"v": 7}, journal=journaled.append, fn=fn, most=1):
+        assert journaled[-1] is rows  # written before the caller sees it
+    assert [r["task_key"] for b in journaled for r in b] == list("acdf")
+
+
+def test_a_second_lock_is_refused_with_the_holders_pid(tmp_path):
+    out = tmp_path / "o.parquet"
+    with Lock(out):
+        assert "pid" in Path(str(out) + ".lock").read_text()
+        with pytest.raises(StoreError, match="in use by another loopsweep run \\(pid "):
+            Lock(out).acquire()
+    assert Path(str(out) + ".lock").read_text() == ""
+    with Lock(out):  # free again
+        pass
+
+
+# ---- boundaries on it ---------------------------------------------------------------------------
+def test_traceable_axes_are_read_from_the_parameter_table():
+    assert set(TRACEABLE) == {q.name for q in PARAMETERS if q.axis and q.envelope is not None}
+    assert {"alpha", "C"} <= set(TRACEABLE) and "m" not in TRACEABLE
+
+
+def test_a_journal_of_an_earlier_loopsweep_resumes(coarse, tmp_path):  # noqa: F811
+    """An interrupted run's journal without its configuration record (the layout before the
+    record) is read: the rerun reuses it and writes the uninterrupted run's rows."""
+    res, out, _ = coarse
+    new = tmp_path / "b.parquet"
+    with pytest.raises(KeyboardInterrupt):
+        locate(res, new, executor=SerialExecutor(), progress=_Stop)
+    rec = record_path(new)
+    assert json.loads(rec.read_text())["config"]["tol"] == 1e-4
+    rec.unlink()
+    s = locate(res, new, executor=SerialExecutor())
+    assert s.reused >= 1 and s.solved == s.tasks - s.reused and rec.exists()
+    pd.testing.assert_frame_equal(_rows(new), _rows(out))
+
+
+def test_a_journal_of_another_tolerance_is_refused_in_one_line(coarse, tmp_path):  # noqa: F811
+    res, _, _ = coarse
+    new = tmp_path / "t.parquet"
+    with pytest.raises(KeyboardInterrupt):
+        locate(res, new, executor=SerialExecutor(), progress=_Stop)
+    with pytest.raises(OutputError, match="another census or tolerance") as e:
+        locate(res, new, tol=1e-3, executor=SerialExecutor())
+    assert "\n" not in str(e.value)
+
+
+def test_a_held_lock_refuses_a_boundaries_run(coarse, tmp_path):  # noqa: F811
+    res, _, _ = coarse
+    new = tmp_path / "l.parquet"
+    with Lock(new), pytest.raises(StoreError, match="in use by another loopsweep run"):
+        locate(res, new, executor=SerialExecutor())
+    assert not new.exists()
+
+
+# ---- exit statuses ------------------------------------------------------------------------------
+def test_every_outcome_has_one_status_and_one_line():
+    assert exit_status(GridError("bad axis")) == (BAD_INPUT, "loopsweep: error: bad axis")
+    assert exit_status(RunError("a worker died"))[0] == FAILED
+    assert exit_status(KeyboardInterrupt()) == (INTERRUPTED, "loopsweep: interrupted")
+    assert exit_status(Terminated()) == (TERMINATED, "loopsweep: terminated")
+    hint = "finished solves are kept in r.parquet.journal — rerun the same command to resume"
+    assert exit_status(Interrupted("grid", hint, KeyboardInterrupt())) == (
+        INTERRUPTED,
+        f"loopsweep grid: interrupted; {hint}",
+    )
+    assert exit_status(Interrupted("boundaries", "x", Terminated()))[0] == TERMINATED
+    code, line = exit_status(OSError(errno.ENOSPC, "No space left on device", "r.parquet"))
+    assert code == FAILED and "writing r.parquet" in line and "rerun the same command" in line
+    assert exit_status(OSError(errno.EACCES, "denied")) is None  # not an outcome: a traceback
+    assert exit_status(ValueError("a bug")) is None
+    # click's own: a usage error is bad input, an abort is the interrupt it came from
+    assert exit_status(click.UsageError("no such option"))[0] == BAD_INPUT
+    try:
+        try:
+            raise Terminated()
+        except KeyboardInterrupt as e:
+            raise click.exceptions.Abort() from e
+    except click.exceptions.Abort as abort:
+        assert exit_status(abort) == (TERMINATED, "loopsweep: terminated")
+    assert exit_status(click.exceptions.Exit(0)) == (OK, None)
+    assert [run_status(*a) for a in ((True, 0), (True, 3), (False, 0))] == [OK, FAILED, FAILED]
+
+
+def test_no_command_decides_an_exit_status_by_number():
+    """Every status comes from errors: no command module returns or compares a bare number."""
+    cli = Path(__file__).resolve().parents[1] / "cli"
+    for f in sorted(cli.glob("*_cmd.py")) + [cli / "main.py"]:
+        text = f.read_text()
+        assert not re.search(r"\breturn (1|2|130|143)\b|exit_code = \d", text), f.name
