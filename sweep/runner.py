@@ -15,7 +15,6 @@ from __future__ import annotations
 from collections.abc import Callable, Iterator, Mapping
 
 from .executors import ChunkFn, Executor, batches
-from .tasks import run_chunk
 
 
 def replay(tasks: list[dict], journal: Mapping) -> tuple[list[dict], list[dict]]:
@@ -43,7 +42,7 @@ def run_batches(
     todo: list[dict],
     settings: dict,
     journal: Callable[[list[dict]], None],
-    fn: ChunkFn = run_chunk,
+    fn: ChunkFn | None = None,
     most: int = 24,
 ) -> Iterator[list[dict]]:
     """Run tasks on an (entered) executor in batches, journaling each batch as it finishes.
@@ -59,8 +58,10 @@ def run_batches(
     journal : callable
         ``journal(rows)`` writes one finished batch's rows (each with its ``task_key``),
         before the rows are yielded.
-    fn : callable
-        The picklable batch runner, ``fn(chunk, settings)`` → rows.
+    fn : callable, optional
+        The picklable batch runner, ``fn(chunk, settings)`` → rows (default the executor's
+        own, ``sweep.tasks.run_chunk``: the sweep's solves; an executor that runs only those
+        needs no ``fn`` argument).
     most : int
         The largest batch.
 
@@ -69,6 +70,7 @@ def run_batches(
     iterator of list of dict
         Each finished batch's rows, journaled already, in the order the batches finish.
     """
-    for rows in executor.map(batches(todo, executor.jobs, most=most), settings, fn=fn):
+    chunks = batches(todo, executor.jobs, most=most)
+    for rows in executor.map(chunks, settings) if fn is None else executor.map(chunks, settings, fn=fn):
         journal(rows)
         yield rows
