@@ -48,7 +48,6 @@ from ..core.continuation import Node, SegmentPath, Track
 from ..core.params import PARAMETERS, Params
 from ..errors import OutputError, ParamError, StoreError
 from .executors import Executor, SerialExecutor
-from .io.atomic import clean_temporaries
 from .io.boundaries import (
     COLUMNS,
     META_KIND,
@@ -59,7 +58,7 @@ from .io.boundaries import (
     read_boundaries,
     write_boundaries,
 )
-from .io.journal import Lock, check_paths, hash_config, read_record, record_path, write_record
+from .io.journal import Lock, check_paths, hash_config, held, read_record, record_path
 from .io.store import read_results
 from .plane import plane, row_params, state_x
 from .runner import replay, run_batches
@@ -606,15 +605,8 @@ def locate(
         summ.wall_s = time.perf_counter() - t0
         return summ
     config = journal_config(h, float(tol))
-    lock = Lock(out)
-    lock.acquire()
-    try:
-        clean_temporaries(out.parent, out.name)  # a rewrite of OUT a kill interrupted
-        write_record(out, config, hash_config(config), read_record(out))
-        parts = journal_parts(out)
-        parts.open()
-        journal = parts.load()
-        lock.stamp()
+    parts = journal_parts(out)
+    with held(Lock(out), parts, config, hash_config(config), read_record(out)) as journal:
         known, todo = replay(tasks, journal)
         done = {t["key"]: journal.rows(t["key"]) for t in known}
         summ.reused = len(done)
@@ -653,6 +645,4 @@ def locate(
             task_keys=keys,
         )
         write_boundaries(out, rows, md)
-    finally:
-        lock.release()
     return summ

@@ -11,7 +11,9 @@ boundary location (``sweep.boundaries``: ``OUT`` a boundaries file) — keep bes
     OUT.journal.json   the run's configuration and its hash (``read_record``/``write_record``),
                        written atomically before the journal folder is made
 
-and refuse the same paths the same way (``check_paths``).  A part is named
+and refuse the same paths the same way (``check_paths``).  ``held`` opens one for a run in
+the one order that a kill at any instant cannot break: lock, remove the temporaries a kill
+left, write the record, create the journal, load it, and only then write the pid.  A part is named
 ``part-[TAG]SEQ-PID.parquet`` (TAG e.g. ``p003-``, the sweep's pass); ``Parts.compact`` merges
 a tag's parts into ``part-[TAG]all.parquet`` crash-safely.  A task key found in two parts (a
 compaction a kill interrupted) counts once, with the rows of the first part that holds it.
@@ -19,13 +21,14 @@ compaction a kill interrupted) counts once, with the rows of the first part that
 
 from __future__ import annotations
 
+import contextlib
 import datetime as _dt
 import fcntl
 import hashlib
 import json
 import os
 import re
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 
 import pyarrow as pa
@@ -483,3 +486,53 @@ class Parts:
             if f != target:
                 f.unlink()
         return len(files)
+
+
+@contextlib.contextmanager
+def held(
+    lock: Lock, parts: Parts, config: dict, config_hash: str, stored: dict | None, moved: tuple[Path, ...] = ()
+) -> Iterator[Journal]:
+    """Hold a journaled output for one run; the lock is released on leaving.
+
+    In order: take the flock; remove the temporaries of OUT and of its record a kill left
+    (and, in ``Parts.open``, those in the journal); write the record atomically *before* the
+    journal folder is made, so a kill leaves no journal or one with its record; remove the
+    records it replaces (``moved``); create the journal and load every part (a corrupt one is
+    refused before any work); only then write this run's pid into the lock file, so a
+    refusal leaves an existing lock file as it was.
+
+    Parameters
+    ----------
+    lock : Lock
+        OUT's lock (not held).
+    parts : Parts
+        OUT's journal.
+    config : dict
+        This run's configuration.
+    config_hash : str
+        Its hash.
+    stored : dict or None
+        The record found (``read_record``).
+    moved : tuple of Path
+        Older records to delete once the record is written.
+
+    Returns
+    -------
+    context manager of Journal
+        Every journaled row, by task key.
+    """
+    lock.acquire()
+    try:
+        out = lock.out
+        clean_temporaries(out.parent, out.name)  # a rewrite of OUT a kill interrupted
+        clean_temporaries(out.parent, record_path(out).name)
+        write_record(out, config, config_hash, stored)
+        for f in moved:
+            if f.exists():
+                f.unlink()
+        parts.open()
+        journal = parts.load()
+        lock.stamp()
+        yield journal
+    finally:
+        lock.release()

@@ -36,8 +36,8 @@ import scipy
 
 from ... import __version__
 from ...errors import StoreError
-from .atomic import clean_temporaries, write_table
-from .journal import Journal, Lock, Parts, check_paths, hash_config, read_record, write_record
+from .atomic import write_table
+from .journal import Journal, Lock, Parts, check_paths, hash_config, held, read_record
 
 FORMAT = "loopsweep-results"
 # 2: values not computed are nulls (verify_* of unchecked branches, source_* of seeds,
@@ -490,18 +490,12 @@ class Store:
                 )
             yield Opened(self, meta, Journal(ATTEMPT_SCHEMA.empty_table()), True, True, started=meta.get("started"))
             return
-        self._lock.acquire()
-        try:
-            clean_temporaries(self.path.parent, self.path.name)  # a results rewrite a kill interrupted
-            clean_temporaries(self.path.parent, self.config_file.name)
-            self.init_journal(config, config_hash or hash_config(config), stored)
-            attempts = self.load_attempts()
-            self._lock.stamp()
+        h = config_hash or hash_config(config)
+        # the record inside the journal (older stores) is moved out: rewritten beside it first
+        with held(self._lock, self.parts, config, h, stored, moved=(self.journal / LEGACY_CONFIG,)) as attempts:
             resuming = meta is not None or damaged is not None or len(attempts) > 0
             started = (meta or {}).get("started") or (stored or {}).get("created")
             yield Opened(self, meta, attempts, False, resuming, grown, damaged, started)
-        finally:
-            self.unlock()
 
     def check(
         self, config: dict, config_hash: str | None = None, compare: Callable[[dict, dict], list[str]] = same_config
@@ -588,30 +582,6 @@ class Store:
     def unlock(self) -> None:
         """Release the lock (clearing the pid if this run wrote it); a no-op if not held."""
         self._lock.release()
-
-    def init_journal(self, config: dict, config_hash: str, stored: dict | None = None) -> None:
-        """Write the configuration record and create the journal (idempotent); clear the
-        temporary files a kill left in the journal.  Call it holding the lock.
-
-        The record goes to ``path.journal.json`` atomically *before* the journal folder is
-        made, so a kill at any instant leaves either no journal or one with its record.  A
-        record inside the journal (older stores) is moved out; a grown store's record is
-        replaced by this configuration (the earlier hashes kept under ``grown_from``).
-
-        Parameters
-        ----------
-        config : dict
-            The configuration.
-        config_hash : str
-            Its hash.
-        stored : dict, optional
-            The record found by ``check`` (None: a new journal).
-        """
-        write_record(self.path, config, config_hash, stored)
-        legacy = self.journal / LEGACY_CONFIG
-        if legacy.exists():
-            legacy.unlink()  # moved out (the record above was written first)
-        self.parts.open()  # parts a kill interrupted mid-write (never renamed) are removed
 
     def _parts(self) -> list[Path]:
         """Every part file (``part-*.parquet``; one of another name is refused by ``check``)."""
