@@ -11,7 +11,7 @@ import click
 from ..core.params import Params
 from ..core.seeds import SEED_NAMES
 from ..core.solve import SOLVERS
-from ..errors import ParamError
+from ..errors import OK, ParamError
 from ..sweep.bench import NMODES, SCENES, SEEDS, run_bench, speedups
 from .app import cli
 
@@ -112,7 +112,7 @@ def bench(scenes, alpha, C, eps, beta, kappa0, convention, nmodes, solvers, seed
                 {"settings": settings, "rows": [_plain(r) for r in rows], "speedups": [_plain(r) for r in sp]}, indent=1
             )
         )
-        return 0
+        return OK
     click.echo(_table(rows, repeat))
     click.echo("")
     click.echo("# median wall time over the acorn and peanut rows, and the ratio to newton")
@@ -122,7 +122,7 @@ def bench(scenes, alpha, C, eps, beta, kappa0, convention, nmodes, solvers, seed
             f"  ×{r['vs_newton']:.2f}"
         )
     click.echo(f"# load average {' '.join(f'{v:.1f}' for v in os.getloadavg())}")
-    return 0
+    return OK
 
 
 def _plain(r: dict) -> dict:

@@ -23,7 +23,7 @@ from ..core.flow import FlowSettings, start_state
 from ..core.params import PARAMETERS, Params, from_row
 from ..core.seeds import PROFILES, seed_help
 from ..core.state import resample
-from ..errors import GridValueError, OutputError, ParamError, StoreError
+from ..errors import OK, GridValueError, OutputError, ParamError, RunError, StoreError
 from ..sweep.io.flowfile import write_flow
 from ..sweep.io.sniff import Kind, sniff
 from ..sweep.io.statefile import read_states
@@ -278,13 +278,13 @@ def flow(
         try:
             meta = write_flow(output, res, start_info)
             click.echo(_summary(res, meta, output))
-            return 0
+            return OK
         except OSError as e:
             problem = f"cannot write {output} ({e.strerror or e})"
     # nothing computed is lost: the flow goes to a fresh file, and the run reports the problem
     rescue, meta = _write_elsewhere(output, res, start_info)
     click.echo(_summary(res, meta, rescue))
-    raise click.ClickException(f"{problem}; the flow was saved to {rescue} instead")
+    raise RunError(f"{problem}; the flow was saved to {rescue} instead")
 
 
 _KIND_TEXT = {
@@ -338,9 +338,7 @@ def _write_elsewhere(output: str, res, start_info: dict):
                 os.unlink(path)
             except OSError:
                 pass
-    raise click.ClickException(
-        f"cannot write {output} nor a file beside it or in {tempfile.gettempdir()}; the flow is lost"
-    )
+    raise RunError(f"cannot write {output} nor a file beside it or in {tempfile.gettempdir()}; the flow is lost")
 
 
 def _auto_nmode(p: Params, start, rtol: float, quiet: bool):

@@ -6,6 +6,7 @@ import json
 
 import click
 
+from ..errors import OK
 from ..sweep.io.info import builtin_grid_infos
 from .app import cli
 
@@ -18,7 +19,7 @@ def grids(as_json):
     rows = builtin_grid_infos()
     if as_json:
         click.echo(json.dumps(rows, indent=1))
-        return 0
+        return OK
     w = max(len(r["name"]) for r in rows)
     for r in rows:
         axes = f"{r['x']} × {r['y']}"
@@ -26,4 +27,4 @@ def grids(as_json):
         click.echo(
             f"{r['name']:<{w}}  {axes:<11}  {size:<14}  {r['convention']:<9}  nmode {r['nmode']:<3}  {r['description']}"
         )
-    return 0
+    return OK

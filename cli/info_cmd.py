@@ -6,6 +6,7 @@ import json
 
 import click
 
+from ..errors import OK
 from ..sweep.io.info import store_info
 from .app import cli
 
@@ -24,7 +25,7 @@ def info(store, as_json):
     """
     d = store_info(store)
     click.echo(json.dumps(d, indent=1, sort_keys=True) if as_json else "\n".join(format_info(d)))
-    return 0
+    return OK
 
 
 def _g(v) -> str:

@@ -16,7 +16,7 @@ import click
 import numpy as np
 
 from ..core import classify, energy_parts
-from ..errors import FigureError, GridValueError, OutputError, StateFileError, StoreError
+from ..errors import OK, FigureError, GridValueError, OutputError, StateFileError, StoreError
 from ..sweep.io import boundaries as boundaries_io  # module-qualified, like the readers below
 from ..sweep.io import statefile, store  # module-qualified: tests replace the readers
 from ..sweep.io.sniff import Kind, sniff
@@ -205,7 +205,7 @@ def plot(results, outdir, fmt, cuts, only, dpi, force, admissible, boundaries_fi
             raise OutputError(f"{results}: cannot write its figure in {out} ({e.strerror or e})") from None
         for p in paths:
             click.echo(p)
-        return 0
+        return OK
 
     t0 = time.perf_counter()
     df, meta = _read_store(results)
@@ -257,7 +257,7 @@ def plot(results, outdir, fmt, cuts, only, dpi, force, admissible, boundaries_fi
         f"{len(df)} branches, in {time.perf_counter() - t0:.1f} s",
         err=True,
     )
-    return 0
+    return OK
 
 
 @cli.command()
@@ -328,7 +328,7 @@ def show(source, at, branch_n, output, fmt, dpi, force):
             f"E_interface={p['E_interface']:.4g}  E_metric={p['E_metric']:.4g}" + (f"  ({st.note})" if st.note else "")
         )
     click.echo(path)
-    return 0
+    return OK
 
 
 def _keep_branch(states, branch_n, missing: str):
