@@ -1,75 +1,75 @@
-"""The free energy (paper eq. energy_full_nd), its four parts, gradient and exact Hessian.
+"""The free energy (paper eq. energy_full_nd), its parts, gradient and exact Hessian, assembled
+from the terms of ``core.terms``.
 
-With u = κ − κ0 c, W(c) = ¼c²(1−c)², p = ∂σc and the trapezoid rule Σ_j w(·)_j:
+With the pointwise densities e_t(h, κ, c, p; P) of the terms (p = ∂σc) and the trapezoid
+rule Σ_j w(·)_j:
 
-    E_bend      = f_b  Σ w u² h                 f_b = ½ ('equations') or 1 ('table')
-    E_metric    = f_m  Σ w (h − 1)²             f_m = β/2 ('equations') or β ('table')
-    E_well      = α    Σ w W(c) h
-    E_interface = α ε²/2 Σ w p² / h             (= α ∫ (ε²/2)(∂s c)² ds, ∂s = h⁻¹∂σ)
+    E = w Σ_j e(h_j, κ_j, c_j, p_j),   e = Σ_t e_t          (the terms in ``rank`` order)
+    E_t = P[factor_t] · w Σ_j shape_t                        (each part as c2ca47b reported it)
+    ∂E/∂x = Bᵀ(w e_h; w e_κ; w e_c) + [0; 0; Dᵀ(w e_p)]        (D = B·Dc = ∂σ on the grid)
 
-Every term is a pointwise function e(h, κ, c, p) on the grid, so the Hessian in grid
-variables is a 4×4 block per point and the coefficient Hessian is a sum of Gram matrices
-Bᵀ diag(w ∂²e) B (with D = B·Dc for the p-terms).
+Every term is pointwise, so the Hessian in grid variables is a symmetric 4×4 block per point and
+the coefficient Hessian is a sum of Gram matrices S(d) = Bᵀ diag(w d) B of the second
+derivatives d = e_ab: for a, b ∈ {h, κ, c} directly, and through D = B·Dc for the p-couplings,
+
+    (h,c) += S(e_hp) Dc,  (κ,c) += S(e_κp) Dc,  (c,c) += S(e_cp) Dc + (S(e_cp) Dc)ᵀ + Dcᵀ S(e_pp) Dc
+
+(``Ops.gram``).  Only the products some term declares nonzero are formed (``gram_slots``,
+decided once from the terms' declarations).
 """
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
+from . import terms as _t
 from .params import Params
 from .spectral import Ops, ops
 from .state import Grid, on_grid
+from .terms import TERMS, Term, W, d2W, dW  # noqa: F401  (W, dW, d2W: the double well, re-exported)
 
-PARTS = ("E_bend", "E_well", "E_interface", "E_metric")
-
-
-def W(c):
-    """Double well W(c) = ¼c²(1−c)² (paper eq. cahn).
-
-    Parameters
-    ----------
-    c : float or ndarray
-        Coverage.
-
-    Returns
-    -------
-    float or ndarray
-    """
-    return 0.25 * c * c * (1 - c) ** 2
+PARTS = tuple(t.name for t in TERMS)
+# the Gram products of ∇²E in the order they are formed (c2ca47b's eight first); hk and hc are
+# always formed (the constraints' Gram coefficients of ∇²L go there, ``_hess_grid``'s lag)
+GRAM_ORDER = ("hh", "hk", "hc", "kk", "kc", "cc", "hp", "pp", "kp", "cp")
+_ALWAYS = ("hk", "hc")
 
 
-def dW(c):
-    """W'(c) = ½ c(1−c)(1−2c).
+@lru_cache(maxsize=8)
+def gram_slots(terms: tuple[Term, ...] = TERMS) -> tuple[str, ...]:
+    """The second-derivative slots whose Gram products ∇²E needs, in ``GRAM_ORDER``.
 
     Parameters
     ----------
-    c : float or ndarray
-        Coverage.
+    terms : tuple of Term
 
     Returns
     -------
-    float or ndarray
+    tuple of str
+        Every slot some term declares nonzero, and hk, hc.
     """
-    return 0.5 * c * (1 - c) * (1 - 2 * c)
+    used = {s for t in terms for s in t.second} | set(_ALWAYS)
+    return tuple(s for s in GRAM_ORDER if s in used)
 
 
-def d2W(c):
-    """W''(c) = ½(1 − 6c + 6c²); negative on the spinodal interval.
-
-    Parameters
-    ----------
-    c : float or ndarray
-        Coverage.
-
-    Returns
-    -------
-    float or ndarray
-    """
-    return 0.5 * (1 - 6 * c + 6 * c * c)
+def _total(values):
+    """Σ of the values in order (a left fold, the order of a written-out sum), or 0.0 for none."""
+    if not values:
+        return 0.0
+    acc = values[0]
+    for v in values[1:]:
+        acc = acc + v
+    return acc
 
 
-def parts_on_grid(g: Grid, p: Params, w: float) -> dict[str, float]:
-    """The four parts of E from grid values (module docstring; paper eq. energy_full_nd).
+def _args(g: Grid, P: np.ndarray) -> tuple:
+    return g.h, g.k, g.c, g.cp, P
+
+
+def parts_on_grid(g: Grid, p: Params, w: float, terms: tuple[Term, ...] = TERMS) -> dict[str, float]:
+    """The parts of E from grid values: E_t = P[factor]·w·Σ shape_t (module docstring).
 
     Parameters
     ----------
@@ -79,23 +79,22 @@ def parts_on_grid(g: Grid, p: Params, w: float) -> dict[str, float]:
         Model parameters (convention included).
     w : float
         Trapezoid weight 2π/Nx.
+    terms : tuple of Term
+        The energy's terms (``core.terms.TERMS``).
 
     Returns
     -------
     dict
-        E_bend, E_well, E_interface, E_metric.
+        One entry per term, in the terms' order.
     """
-    u = g.k - p.kappa0 * g.c
-    return {
-        "E_bend": p.bend_factor * w * float(np.sum(u * u * g.h)),
-        "E_well": p.alpha * w * float(np.sum(W(g.c) * g.h)),
-        "E_interface": 0.5 * p.alpha * p.eps**2 * w * float(np.sum(g.cp**2 / g.h)),
-        "E_metric": p.metric_factor * w * float(np.sum((g.h - 1) ** 2)),
-    }
+    P = _t.coefficients(p)
+    a = _args(g, P)
+    # E_t = P[factor] w Σ_j shape_t
+    return {t.name: float(P[t.factor]) * w * float(np.sum(t.shape(*a))) for t in terms}
 
 
 def energy_parts(x: np.ndarray, p: Params) -> dict[str, float]:
-    """The four parts of the discrete energy and their sum (paper eq. energy_full_nd).
+    """The parts of the discrete energy and their sum (paper eq. energy_full_nd).
 
     Parameters
     ----------
@@ -107,7 +106,7 @@ def energy_parts(x: np.ndarray, p: Params) -> dict[str, float]:
     Returns
     -------
     dict
-        E_bend, E_well, E_interface, E_metric and E.
+        The parts (``PARTS``) and E.
     """
     o = ops(p.nmode, p.nx)
     d = parts_on_grid(on_grid(x, o), p, o.w)
@@ -133,15 +132,14 @@ def energy(x: np.ndarray, p: Params) -> float:
     return _energy_grid(on_grid(x, o), p, o.w)
 
 
-def _energy_grid(g: Grid, p: Params, w: float) -> float:
-    u = g.k - p.kappa0 * g.c
-    a2 = 0.5 * p.alpha * p.eps**2
-    # e = f_b u² h + f_m (h−1)² + α W(c) h + a2 p²/h
-    e = p.bend_factor * u * u * g.h + p.metric_factor * (g.h - 1) ** 2 + p.alpha * W(g.c) * g.h + a2 * g.cp**2 / g.h
+def _energy_grid(g: Grid, p: Params, w: float, terms: tuple[Term, ...] = TERMS) -> float:
+    a = _args(g, _t.coefficients(p))
+    # e = Σ_t e_t (in rank order);  E = w Σ_j e_j
+    e = _total([t.e(*a) for t in _t.summed(terms)])
     return w * float(np.sum(e))
 
 
-def grid_gradient(g: Grid, p: Params) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def grid_gradient(g: Grid, p: Params, terms: tuple[Term, ...] = TERMS) -> tuple[np.ndarray, ...]:
     """Pointwise ∂e/∂h, ∂e/∂κ, ∂e/∂c, ∂e/∂p of the energy density (without the weight w).
 
     Parameters
@@ -150,20 +148,24 @@ def grid_gradient(g: Grid, p: Params) -> tuple[np.ndarray, np.ndarray, np.ndarra
         Grid values.
     p : Params
         Model parameters.
+    terms : tuple of Term
+        The energy's terms.
 
     Returns
     -------
     tuple of ndarray
         (e_h, e_κ, e_c, e_p), each of length Nx.
     """
-    fb, fm, al, k0 = p.bend_factor, p.metric_factor, p.alpha, p.kappa0
-    a2 = 0.5 * al * p.eps**2
-    u = g.k - k0 * g.c
-    eh = fb * u * u + 2 * fm * (g.h - 1) + al * W(g.c) - a2 * g.cp**2 / g.h**2
-    ek = 2 * fb * u * g.h
-    ec = -2 * fb * k0 * u * g.h + al * dW(g.c) * g.h
-    ep = 2 * a2 * g.cp / g.h
-    return eh, ek, ec, ep
+    a = _args(g, _t.coefficients(p))
+    ts = _t.summed(terms)
+    d1 = [t.d1(*a) for t in ts]
+    nx = g.h.size
+    out = []
+    for i, s in enumerate(_t.FIRST):
+        # e_s = Σ_t (e_t)_s over the terms that declare it
+        v = _total([d[i] for t, d in zip(ts, d1, strict=True) if s in t.first])
+        out.append(np.full(nx, v) if np.ndim(v) == 0 else v)
+    return tuple(out)
 
 
 def energy_grad(x: np.ndarray, p: Params) -> tuple[float, np.ndarray]:
@@ -209,32 +211,66 @@ def energy_hess(x: np.ndarray, p: Params) -> np.ndarray:
     return _hess_grid(on_grid(x, o), p, o)
 
 
-def _hess_grid(g: Grid, p: Params, o: Ops, lag: tuple | None = None) -> np.ndarray:
+def grid_second(g: Grid, p: Params, terms: tuple[Term, ...] = TERMS) -> dict[str, np.ndarray]:
+    """The pointwise second derivatives e_ab of the density that ∇²E needs (``gram_slots``).
+
+    Parameters
+    ----------
+    g : Grid
+        Grid values.
+    p : Params
+        Model parameters.
+    terms : tuple of Term
+        The energy's terms.
+
+    Returns
+    -------
+    dict
+        slot -> array of length Nx (zeros for hk, hc when no term has them).
+    """
+    a = _args(g, _t.coefficients(p))
+    ts = _t.summed(terms)
+    d2 = [t.d2(*a) for t in ts]
+    nx = g.h.size
+    out = {}
+    for s in gram_slots(terms):
+        i = _t.SECOND.index(s)
+        # e_s = Σ_t (e_t)_s over the terms that declare it
+        v = _total([d[i] for t, d in zip(ts, d2, strict=True) if s in t.second])
+        out[s] = np.full(nx, float(v)) if np.ndim(v) == 0 else v
+    return out
+
+
+def _hess_grid(g: Grid, p: Params, o: Ops, lag: tuple | None = None, terms: tuple[Term, ...] = TERMS) -> np.ndarray:
     """∂²E/∂x²; with lag = (d_hκ, d_hc) the Gram matrices S(d) are subtracted from the (h, κ)
-    and (h, c) blocks (the constraint terms of ∇²L, one batched Gram product for both)."""
-    fb, fm, al, k0 = p.bend_factor, p.metric_factor, p.alpha, p.kappa0
-    a2 = 0.5 * al * p.eps**2
-    u = g.k - k0 * g.c
-    h = g.h
-    # pointwise second derivatives of e(h, κ, c, p)
-    ehh = 2 * fm + 2 * a2 * g.cp**2 / h**3
-    ehk = 2 * fb * u
-    ehc = -2 * fb * k0 * u + al * dW(g.c)
-    ekk = 2 * fb * h
-    ekc = -2 * fb * k0 * h
-    ecc = 2 * fb * k0 * k0 * h + al * d2W(g.c) * h
-    ehp = -2 * a2 * g.cp / h**2
-    epp = 2 * a2 / h
+    and (h, c) blocks (the constraint terms of ∇²L, one batched Gram product with the others)."""
+    d = grid_second(g, p, terms)
     if lag is not None:
-        ehk = ehk - lag[0]
-        ehc = ehc - lag[1]
-    S = o.gram(np.stack([ehh, ehk, ehc, ekk, ekc, ecc, ehp, epp]))
+        d["hk"] = d["hk"] - lag[0]
+        d["hc"] = d["hc"] - lag[1]
+    slots = tuple(d)
+    S = dict(zip(slots, o.gram(np.stack([d[s] for s in slots])), strict=True))
     nc = o.nc
-    H = np.empty((3 * nc, 3 * nc))
+    zero = np.zeros((nc, nc))
+
+    def get(s):
+        return S[s] if s in S else zero
+
     # Bᵀ diag(·) D = S Dc and Dᵀ diag(·) D = Dcᵀ S Dc, Dc a signed permutation
-    hc = S[2] + o.times_Dc(S[6])
-    cc = S[5] + o.times_Dc(o.times_Dc(S[7]).T)
-    hh, hk, kk, kc = S[0], S[1], S[3], S[4]
+    hc = get("hc")
+    if "hp" in S:
+        hc = hc + o.times_Dc(S["hp"])
+    kc = get("kc")
+    if "kp" in S:
+        kc = kc + o.times_Dc(S["kp"])
+    cc = get("cc")
+    if "cp" in S:
+        cpD = o.times_Dc(S["cp"])
+        cc = cc + cpD + cpD.T
+    if "pp" in S:
+        cc = cc + o.times_Dc(o.times_Dc(S["pp"]).T)
+    hh, hk, kk = get("hh"), get("hk"), get("kk")
+    H = np.empty((3 * nc, 3 * nc))
     blocks = ((hh, hk, hc), (hk.T, kk, kc), (hc.T, kc.T, cc))
     for i in range(3):
         for j in range(3):

@@ -17,11 +17,20 @@ for bit (tests/test_kernels.py).
 and ``ENABLED`` is true; otherwise the NumPy functions run.  The first call of each kernel
 compiles it (~30 s for all of them, once per machine and source change: ``cache=True`` keeps
 the machine code next to this file, in ``__pycache__``; a process then loads them in ~0.7 s).
+The energy's densities are not written here: the pointwise loops of ``energy_grad`` and
+``_lagrangian_hess`` call the functions of ``core.terms`` (the source the NumPy path runs),
+summed by two small functions generated from ``terms.TERMS``; numba's cache does not see a
+change of core/terms.py, so ``terms_cache_fresh`` guards it with a hash of that file.
 """
 
 from __future__ import annotations
 
+import hashlib
+
 import numpy as np
+
+from . import energy as _energy
+from . import terms as _terms
 
 try:
     import numba
@@ -81,17 +90,103 @@ def active() -> bool:
     return AVAILABLE and ENABLED
 
 
+# -- the energy's density, from the terms of core.terms ----------------------------------------
+# The pointwise loops below call two functions generated here from ``terms.TERMS`` (the terms'
+# own functions, compiled by numba from the source NumPy runs): _pointwise1 returns
+# (e, e_h, e_κ, e_c, e_p) and _pointwise2 the second derivatives of ``energy.gram_slots``, each
+# a sum over the terms in rank order of the slots they declare, as ``energy`` sums them.
+def _pointwise_source(terms: tuple) -> tuple[str, dict]:
+    ts = _terms.summed(terms)
+    env: dict = {}
+    l1 = ["def _pointwise1(h, k, c, p, P):"]
+    l2 = ["def _pointwise2(h, k, c, p, P):"]
+    for j, t in enumerate(ts):
+        env[f"e_{j}"], env[f"d1_{j}"], env[f"d2_{j}"] = t.e, t.d1, t.d2
+        l1.append(f"    t{j} = d1_{j}(h, k, c, p, P)  # {t.name}")
+        l2.append(f"    t{j} = d2_{j}(h, k, c, p, P)  # {t.name}")
+
+    def total(slots, slot, nz):
+        i = slots.index(slot)
+        parts = [f"t{j}[{i}]" for j, t in enumerate(ts) if slot in nz(t)]
+        return " + ".join(parts) if parts else "0.0"
+
+    e = " + ".join(f"e_{j}(h, k, c, p, P)" for j in range(len(ts)))
+    first = [total(_terms.FIRST, s, lambda t: t.first) for s in _terms.FIRST]
+    l1.append(f"    return ({e}, {', '.join(first)})")
+    second = [total(_terms.SECOND, s, lambda t: t.second) for s in _energy.gram_slots(terms)]
+    l2.append(f"    return ({', '.join(second)},)")
+    return "\n".join(l1) + "\n\n" + "\n".join(l2) + "\n", env
+
+
+POINTWISE_SOURCE, _env = _pointwise_source(_terms.TERMS)
+exec(compile(POINTWISE_SOURCE, "<core.kernels: pointwise densities of core.terms>", "exec"), _env)
+_pointwise1 = _terms._jitable(_env["_pointwise1"])
+_pointwise2 = _terms._jitable(_env["_pointwise2"])
+# the Gram rows of _lagrangian_hess (-1: not formed), compile-time constants
+_SLOTS = _energy.gram_slots(_terms.TERMS)
+_NG = len(_SLOTS)
+_HH, _HK, _HC, _KK, _KC, _CC, _HP, _PP, _KP, _CP = (
+    _SLOTS.index(s) if s in _SLOTS else -1 for s in ("hh", "hk", "hc", "kk", "kc", "cc", "hp", "pp", "kp", "cp")
+)
+
+# -- the guard of the on-disk cache against a change of core/terms.py ------------------------
+# numba keys a cached kernel on the source of the file it is defined in (this one), not on the
+# files of the functions it calls: a kernel compiled before core/terms.py changed would be loaded
+# with the old densities.  _terms_stamp returns, from its cached machine code, the hash of
+# core/terms.py it was compiled with; ``terms_cache_fresh`` compares it with the file's hash now
+# and on a mismatch empties the cache of every kernel here (Dispatcher.recompile), so each is
+# compiled again from the current terms at its next call.  It runs before the first kernel
+# operands are built (``core.problem._kernel_operands``), i.e. before any kernel that reads
+# the terms is called in the process.  (A process that imported the old terms and compiles a
+# kernel only after the file changed could still write an old kernel after the check of a newer
+# process: edit core/terms.py with no run in progress.)
+with open(_terms.__file__, "rb") as _f:
+    TERMS_HASH = int(hashlib.sha256(_f.read() + POINTWISE_SOURCE.encode()).hexdigest()[:15], 16)
+_checked = False
+
+
 @_jit
-def energy_grad(x, pars, B, D):
-    """(E, ∂E/∂x): ``energy.energy_grad`` (the densities of ``energy._energy_grid`` and
-    ``energy.grid_gradient``; pars = (f_b, f_m, α, κ0, αε²/2, w, m, C)).
+def _terms_stamp():
+    return TERMS_HASH
+
+
+def terms_cache_fresh() -> bool:
+    """Check once per process that the cached kernels were compiled from the current
+    core/terms.py, and flush every kernel's cache if not (the comment above).
+
+    Returns
+    -------
+    bool
+        True if the cache was fresh (or already checked, or there are no kernels); False if it
+        was flushed.
+    """
+    global _checked
+    if _checked or not AVAILABLE:
+        return True
+    _checked = True
+    if _terms_stamp() == TERMS_HASH:
+        return True
+    for d in _dispatchers():
+        d.recompile()  # no signature in memory: this only empties its cache
+    return False
+
+
+def _dispatchers() -> list:
+    """Every compiled function of this module (the numba dispatchers among its globals)."""
+    return [v for v in globals().values() if isinstance(v, numba.core.registry.CPUDispatcher)]
+
+
+@_jit
+def energy_grad(x, pars, P, B, D):
+    """(E, ∂E/∂x): ``energy.energy_grad`` (the densities of ``core.terms`` at the coefficients
+    P = ``terms.coefficients``; pars = (f_b, f_m, α, κ0, αε²/2, w, m, C)).
 
     Returns
     -------
     tuple
         (E, ∂E/∂x).
     """
-    fb, fm, al, k0, a2, w = pars[0], pars[1], pars[2], pars[3], pars[4], pars[5]
+    w = pars[5]
     nc = B.shape[1]
     nx = B.shape[0]
     h = B @ x[:nc]
@@ -102,15 +197,13 @@ def energy_grad(x, pars, B, D):
     ep = np.empty(nx)
     e = 0.0
     for i in range(nx):
-        hi, ci, pi = h[i], c[i], cp[i]
-        u = k[i] - k0 * ci
-        Wc = 0.25 * ci * ci * (1 - ci) ** 2
-        # e = f_b u² h + f_m (h−1)² + α W(c) h + a2 p²/h
-        e += fb * u * u * hi + fm * (hi - 1) ** 2 + al * Wc * hi + a2 * pi * pi / hi
-        G3[0, i] = w * (fb * u * u + 2 * fm * (hi - 1) + al * Wc - a2 * pi * pi / (hi * hi))
-        G3[1, i] = w * (2 * fb * u * hi)
-        G3[2, i] = w * (-2 * fb * k0 * u * hi + al * (0.5 * ci * (1 - ci) * (1 - 2 * ci)) * hi)
-        ep[i] = w * (2 * a2 * pi / hi)
+        # e = Σ_t e_t and its first derivatives at point i
+        ei, eh, ek, ec, epi = _pointwise1(h[i], k[i], c[i], cp[i], P)
+        e += ei
+        G3[0, i] = w * eh
+        G3[1, i] = w * ek
+        G3[2, i] = w * ec
+        ep[i] = w * epi
     G = G3 @ B  # Bᵀ(w ∂e), (3, nc)
     G[2] += ep @ D  # + Dᵀ(w ∂e/∂p)
     return w * e, G.ravel()
@@ -195,7 +288,7 @@ def _syrk(Q, alpha, beta, C):
 
 
 @_jit
-def lagrangian_hess(x, lam, pars, B, D, A, Cm, Sm, g0, g1, dperm, dscale, closure):
+def lagrangian_hess(x, lam, pars, P, B, D, A, Cm, Sm, g0, g1, dperm, dscale, closure):
     """∇²E − Σ λ_j ∇²g_j: ``Problem.lagrangian_hess`` (``energy._hess_grid`` with the Gram
     coefficients of ``constraints.gram_coeffs``, then ``constraints.add_closure_dense``).
 
@@ -207,15 +300,15 @@ def lagrangian_hess(x, lam, pars, B, D, A, Cm, Sm, g0, g1, dperm, dscale, closur
     ndarray
         (3nc, 3nc), symmetric.
     """
-    return _lagrangian_hess(x, lam, pars, B, D, A, Cm, Sm, g0, g1, dperm, dscale, closure, False)
+    return _lagrangian_hess(x, lam, pars, P, B, D, A, Cm, Sm, g0, g1, dperm, dscale, closure, False)
 
 
 @_jit
-def _lagrangian_hess(x, lam, pars, B, D, A, Cm, Sm, g0, g1, dperm, dscale, closure, rev):
+def _lagrangian_hess(x, lam, pars, P, B, D, A, Cm, Sm, g0, g1, dperm, dscale, closure, rev):
     """``lagrangian_hess``; with ``rev`` written in reversed index order, H[n−1−i, n−1−j] = ∇²L_ij
     (the order the Newton step factorises in, so ``augment_reversed`` needs no reversed copy);
     every entry is computed as without it, bit for bit."""
-    fb, fm, al, k0, a2, w = pars[0], pars[1], pars[2], pars[3], pars[4], pars[5]
+    w = pars[5]
     nx, nc = B.shape
     L = Cm.shape[1]
     h = B @ x[:nc]
@@ -233,33 +326,30 @@ def _lagrangian_hess(x, lam, pars, B, D, A, Cm, Sm, g0, g1, dperm, dscale, closu
         dpsi = -lam[2] * st + lam[3] * ct
         dk = dk + (h * dpsi) @ A
     dc = lam[1] / TWO_PI
-    Wt = np.empty((8, nx))
+    # the Gram weights: the density's second derivatives of energy.gram_slots at each point,
+    # minus the constraints' d_hκ and d_hc
+    Wt = np.empty((_NG, nx))
     for i in range(nx):
-        hi, ci, pi = h[i], c[i], cp[i]
-        u = k[i] - k0 * ci
-        Wt[0, i] = 2 * fm + 2 * a2 * pi * pi / (hi * hi * hi)  # e_hh
-        Wt[1, i] = 2 * fb * u - dk[i]  # e_hκ − d_hκ
-        Wt[2, i] = -2 * fb * k0 * u + al * (0.5 * ci * (1 - ci) * (1 - 2 * ci)) - dc  # e_hc − d_hc
-        Wt[3, i] = 2 * fb * hi  # e_κκ
-        Wt[4, i] = -2 * fb * k0 * hi  # e_κc
-        Wt[5, i] = 2 * fb * k0 * k0 * hi + al * (0.5 * (1 - 6 * ci + 6 * ci * ci)) * hi  # e_cc
-        Wt[6, i] = -2 * a2 * pi / (hi * hi)  # e_hp
-        Wt[7, i] = 2 * a2 / hi  # e_pp
+        d2 = _pointwise2(h[i], k[i], c[i], cp[i], P)
+        for q in range(_NG):
+            Wt[q, i] = d2[q]
+        Wt[_HK, i] = Wt[_HK, i] - dk[i]  # e_hκ − d_hκ
+        Wt[_HC, i] = Wt[_HC, i] - dc  # e_hc − d_hc
     # Gram matrices S(d) = Bᵀ diag(w d) B by Toeplitz-plus-Hankel (Ops.gram), F = DFT of w d/2
     Wh = Wt * (0.5 * w)
     FR = Wh @ Cm
     FI = -(Wh @ Sm)
-    V = np.empty((8, 4 * L))
+    V = np.empty((_NG, 4 * L))
     V[:, :L] = FR
     V[:, L : 2 * L] = FI
     V[:, 2 * L : 3 * L] = -FR
     V[:, 3 * L :] = -FI
-    Sf = np.empty((8, nc * nc))
-    for q in range(8):
+    Sf = np.empty((_NG, nc * nc))
+    for q in range(_NG):
         Vq, Sq = V[q], Sf[q]
         for e in range(nc * nc):
             Sq[e] = Vq[g0[e]] + Vq[g1[e]]
-    S = Sf.reshape((8, nc, nc))
+    S = Sf.reshape((_NG, nc, nc))
     n = 3 * nc
     H = np.empty((n, n))
     # index a of ∇²L is stored at o + sg·a: a itself, or n − 1 − a with rev
@@ -269,17 +359,29 @@ def _lagrangian_hess(x, lam, pars, B, D, A, Cm, Sm, g0, g1, dperm, dscale, closu
         hi, ki, ci = o + sg * i, o + sg * (nc + i), o + sg * (2 * nc + i)
         for j in range(nc):
             hj, kj, cj = o + sg * j, o + sg * (nc + j), o + sg * (2 * nc + j)
-            H[hi, hj] = S[0, i, j]
-            H[hi, kj] = S[1, i, j]
-            H[ki, hj] = S[1, j, i]
-            H[ki, kj] = S[3, i, j]
-            H[ki, cj] = S[4, i, j]
-            H[ci, kj] = S[4, j, i]
+            H[hi, hj] = S[_HH, i, j] if _HH >= 0 else 0.0
+            H[hi, kj] = S[_HK, i, j]
+            H[ki, hj] = S[_HK, j, i]
+            H[ki, kj] = S[_KK, i, j] if _KK >= 0 else 0.0
             # Bᵀ diag(·) D = S Dc and Dᵀ diag(·) D = Dcᵀ S Dc (Dc a signed permutation)
-            hc = S[2, i, j] + S[6, i, dperm[j]] * dscale[j]
+            kc = S[_KC, i, j] if _KC >= 0 else 0.0
+            ck = S[_KC, j, i] if _KC >= 0 else 0.0
+            if _KP >= 0:
+                kc = kc + S[_KP, i, dperm[j]] * dscale[j]
+                ck = ck + S[_KP, j, dperm[i]] * dscale[i]
+            H[ki, cj] = kc
+            H[ci, kj] = ck
+            hc = S[_HC, i, j]
+            if _HP >= 0:
+                hc = hc + S[_HP, i, dperm[j]] * dscale[j]
             H[hi, cj] = hc
             H[cj, hi] = hc
-            H[ci, cj] = S[5, i, j] + dscale[i] * S[7, dperm[i], dperm[j]] * dscale[j]
+            cc = S[_CC, i, j] if _CC >= 0 else 0.0
+            if _CP >= 0:
+                cc = cc + S[_CP, i, dperm[j]] * dscale[j] + S[_CP, j, dperm[i]] * dscale[i]
+            if _PP >= 0:
+                cc = cc + dscale[i] * S[_PP, dperm[i], dperm[j]] * dscale[j]
+            H[ci, cj] = cc
     if closure:
         # Q = dθ/d(ĥ, κ̂) = A [diag(κ) B, diag(h) B]
         KB = np.empty((nx, 2 * nc))
@@ -541,7 +643,7 @@ def _potrs(K, R, ints):
 @_jit
 def sqp_iteration(
     x, E, grad, g, hscale, delta, last_delta, Kf, kkt_prev, chord_ok, tol, pin, consts,
-    pars, B, D, A, Cm, Sm, g0, g1, dperm, dscale, closure,
+    pars, P, B, D, A, Cm, Sm, g0, g1, dperm, dscale, closure,
 ):  # fmt: skip
     """One iteration of ``newton.newton_sqp`` without deflation, from the feasible x (E, ∇E, g
     at x), step for step as its Python loop takes it: J, the shift generator t, λ and the KKT
@@ -605,7 +707,7 @@ def sqp_iteration(
             scale = hscale
             d_used = 0.0
         else:
-            HLr = _lagrangian_hess(x, lam, pars, B, D, A, Cm, Sm, g0, g1, dperm, dscale, closure, True)
+            HLr = _lagrangian_hess(x, lam, pars, P, B, D, A, Cm, Sm, g0, g1, dperm, dscale, closure, True)
             counts[3] += 1
             Kr, diag, scale, Ja, ga, R = augment_reversed(HLr, J, g, t, x, pin)
             # inertia correction, as newton_sqp: δ = 0 first (unless skipped), then from the last
@@ -661,7 +763,7 @@ def sqp_iteration(
             counts[1] += ncev
             counts[2] += njev
             if okp and min_h(xt, B) > 0:
-                Et, gt = energy_grad(xt, pars, B, D)
+                Et, gt = energy_grad(xt, pars, P, B, D)
                 counts[0] += 1
                 if np.isfinite(Et) and Et <= E + 1e-4 * tt * min(slope, 0.0) + 1e-13 * abs(E):
                     return STEP, xt, Et, gt, gc, lam, kk, ks, tol_eff, scale, delta, d_used, tt, K, chord, counts

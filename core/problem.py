@@ -14,6 +14,7 @@ import numpy as np
 from . import constraints as _cons
 from . import energy as _en
 from . import kernels as _k
+from . import terms as _terms
 from .params import Params
 from .spectral import ops
 from .state import on_grid
@@ -75,7 +76,7 @@ class Problem:
         self.nfev += 1
         if self._kern is not None:
             kp = self._kern
-            return _k.energy_grad(_f64(x), kp.pars, kp.B, kp.D)
+            return _k.energy_grad(_f64(x), kp.pars, kp.P, kp.B, kp.D)
         return _en.energy_grad(x, self.p)
 
     # -- constraints ---------------------------------------------------------------
@@ -214,6 +215,7 @@ class Problem:
                 _f64(x),
                 _f64(lam),
                 kp.pars,
+                kp.P,
                 kp.B,
                 kp.D,
                 kp.A,
@@ -301,7 +303,7 @@ class Problem:
         out = _k.sqp_iteration(
             _f64(x), float(E), _f64(grad), _f64(g), float(state[0]), float(state[1]), float(state[2]),
             state[3], float(state[4]), bool(state[5]),
-            float(tol), bool(pin), consts, kp.pars, kp.B, kp.D, kp.A, kp.Cm, kp.Sm, kp.g0, kp.g1,
+            float(tol), bool(pin), consts, kp.pars, kp.P, kp.B, kp.D, kp.A, kp.Cm, kp.Sm, kp.g0, kp.g1,
             kp.dperm, kp.dscale, self.p.closure,
         )  # fmt: skip
         nf, nce, nje, nhe, nch = (int(v) for v in out[-1])
@@ -439,6 +441,7 @@ class _KernelOperands(NamedTuple):
     """The arrays ``core.kernels`` takes, contiguous, for one (Params)."""
 
     pars: np.ndarray  # (f_b, f_m, α, κ0, αε²/2, w, m, C)
+    P: np.ndarray  # the energy terms' coefficients (core.terms.coefficients)
     B: np.ndarray
     D: np.ndarray
     A: np.ndarray
@@ -469,7 +472,8 @@ def _grid_operands(nmode: int, nx: int) -> tuple:
 
 
 def _kernel_operands(p: Params) -> _KernelOperands:
+    _k.terms_cache_fresh()  # before the first kernel that reads the terms runs (core.kernels)
     pars = np.array(
         [p.bend_factor, p.metric_factor, p.alpha, p.kappa0, 0.5 * p.alpha * p.eps**2, 2 * np.pi / p.nx, p.m, p.C]
     )
-    return _KernelOperands(pars, *_grid_operands(p.nmode, p.nx))
+    return _KernelOperands(pars, _terms.coefficients(p), *_grid_operands(p.nmode, p.nx))

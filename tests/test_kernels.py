@@ -103,7 +103,7 @@ def test_the_reversed_hessian_and_its_augmentation_are_the_same_numbers(p, monke
     x = state(p, rng)
     lam = rng.standard_normal(p.n_constraints)
     kp = pk._kern
-    ops = (kp.pars, kp.B, kp.D, kp.A, kp.Cm, kp.Sm, kp.g0, kp.g1, kp.dperm, kp.dscale, p.closure)
+    ops = (kp.pars, kp.P, kp.B, kp.D, kp.A, kp.Cm, kp.Sm, kp.g0, kp.g1, kp.dperm, kp.dscale, p.closure)
     HL = kernels.lagrangian_hess(x, lam, *ops)
     HLr = kernels._lagrangian_hess(x, lam, *ops, True)
     assert np.array_equal(HLr, HL[::-1, ::-1])
