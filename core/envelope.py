@@ -11,7 +11,8 @@ For the model's parameters (paper eq. energy_full_nd, constraints turning, c_tot
     α   E_well and E_interface are linear in α              dE/dα  = (E_well + E_interface)/α
     ε   E_interface ∝ ε²                                    dE/dε  = 2 E_interface/ε
     β   E_metric ∝ β                                        dE/dβ  = E_metric/β
-    κ0  E_bend = f_b Σ w (κ − κ0 c)² h                      dE/dκ0 = −2 f_b Σ w (κ − κ0 c) c h
+    κ0  E_bend = f_b Σ w b(c)(κ − κ0 c)² h                  dE/dκ0 = −2 f_b Σ w b(c)(κ − κ0 c) c h
+    Δb  b(c) = 1 + Δb c                                     dE/dΔb = f_b Σ w c (κ − κ0 c)² h
     C   only the mass constraint g1 = (1/2π)Σ w c h − C    dE/dC  = λ_mass (∂g1/∂C = −1)
 
 ``tests/test_boundaries.py`` checks each against finite differences of direct solves.
@@ -26,7 +27,7 @@ from .params import Params
 from .spectral import ops
 from .state import on_grid
 
-PARAMETERS = ("alpha", "eps", "beta", "kappa0", "C")
+PARAMETERS = ("alpha", "eps", "beta", "kappa0", "C", "dbend")
 MASS = 1  # the mass constraint's row in ``core.constraints.NAMES``
 
 
@@ -58,8 +59,13 @@ def energy_derivative(x: np.ndarray, lam: np.ndarray, p: Params, name: str) -> f
         return 2.0 * parts["E_interface"] / p.eps
     if name == "beta":
         return parts["E_metric"] / p.beta
-    if name == "kappa0":
+    if name in ("kappa0", "dbend"):
         o = ops(p.nmode, p.nx)
         g = on_grid(np.asarray(x, float), o)
-        return float(-2.0 * p.bend_factor * o.w * np.sum((g.k - p.kappa0 * g.c) * g.c * g.h))
+        u = g.k - p.kappa0 * g.c
+        if name == "dbend":
+            # ∂/∂Δb of f_b Σ w (1 + Δb c) u² h = f_b Σ w c u² h
+            return float(p.bend_factor * o.w * np.sum(g.c * u * u * g.h))
+        # ∂/∂κ0 of f_b Σ w b u² h = −2 f_b Σ w b u c h
+        return float(-2.0 * p.bend_factor * o.w * np.sum((1 + p.dbend * g.c) * u * g.c * g.h))
     raise ValueError(f"no energy derivative for {name!r}; choose from {', '.join(PARAMETERS)}")

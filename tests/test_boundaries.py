@@ -146,7 +146,7 @@ def test_envelope_derivatives_match_finite_differences(coarse, name):
     sol = solve(p, x, max_escapes=0, estimate_error=False)
     d = energy_derivative(sol.x, sol.result.lam, p, name)
     v = getattr(p, name)
-    h = 1e-4 * abs(v)
+    h = 1e-4 * (abs(v) or 1.0)  # dbend: v = 0 at the paper model
     e = [solve(p.with_(**{name: v + k * h}), sol.x, max_escapes=0, estimate_error=False).E for k in (1, -1)]
     assert d == pytest.approx((e[0] - e[1]) / (2 * h), rel=1e-6, abs=1e-9)
 
