@@ -25,6 +25,15 @@ As ε → 0 and β → ∞ (SPEC §8; paper Appendix "Formal Sharp Interface Ana
   two roots C*_lo < ½ < C*_hi = 1 − C*_lo, with N = 0 the sharp ground state outside
   [C*_lo, C*_hi] and N = 4 inside; no root (N = 0 everywhere) when ε > 6π/(64√2) ≈ 0.208.
 
+Composition-dependent bending modulus b(c) = 1 + Δb·c (``Params.dbend``; core.terms).  The
+uniform circle has b(C) everywhere: E_bend = f_b L b(C) λ².  The sharp N ≥ 4 state has b = 1
+on its c = 0 domains (length L(1 − C)) and b = 1 + Δb on its c = 1 domains (length LC); with
+the turning constraint the bending f_b Σ b_i ∫ u_i² ds is least for u_i = μ/b_i (2 f_b b_i u_i
+= μ, one multiplier), so E_bend = f_b (Lλ)² / Σ_i (L_i/b_i) = f_b L λ² b_h with the harmonic
+mean b_h = 1/(1 − C Δb/(1 + Δb)) ≤ b(C).  Both are 1 at Δb = 0 (exactly, in floating point).
+The N = 0|4 boundary ``boundary_C`` is that of Δb = 0: with Δb ≠ 0 the bending floors differ by
+f_b L λ²(b(C) − b_h) and the boundary depends on α, κ0 and m as well.
+
 At finite β (``energy_sharp_stretched``, ``boundary_C_stretched``) the same ε → 0 limit keeps the
 stretch: both states then have one uniform stretch h (for N ≥ 4, Σ ℓ_k (h_k − 1)² at fixed total
 length L = 2πh is least for equal h_k), the bending floor becomes f_b 2π λ²/h (λ fixed by the
@@ -95,7 +104,28 @@ def mismatch(kappa0, C, m: int = 1):
     return m - np.asarray(kappa0, float) * np.asarray(C, float)
 
 
-def sharp_parts(N: int, alpha, eps, kappa0, C, m: int = 1, convention: str = "equations") -> dict:
+def bend_moduli(C, dbend=0.0):
+    """The effective bending moduli (b(C), b_h) of the uniform circle and of a sharp N ≥ 4 state
+    (module docstring): b(C) = 1 + Δb C and b_h = 1/(1 − C Δb/(1 + Δb)).
+
+    Parameters
+    ----------
+    C : float or ndarray
+        Coverage.
+    dbend : float or ndarray
+        Δb (> −1).
+
+    Returns
+    -------
+    tuple
+        (b(C), b_h), each exactly 1 at Δb = 0.
+    """
+    C = np.asarray(C, float)
+    db = np.asarray(dbend, float)
+    return 1 + db * C, 1 / (1 - C * db / (1 + db))
+
+
+def sharp_parts(N: int, alpha, eps, kappa0, C, m: int = 1, convention: str = "equations", dbend=0.0) -> dict:
     """The four energy parts and E in the sharp-interface, inextensible limit (eq. energy_sharp).
 
     Parameters
@@ -107,13 +137,15 @@ def sharp_parts(N: int, alpha, eps, kappa0, C, m: int = 1, convention: str = "eq
     m : int
         Turning number.
     convention : str
-        'equations' (E_bend = ½∫(κ−κ0c)²) or 'table' (no ½; core.params).
+        'equations' (E_bend = ½∫b(c)(κ−κ0c)²) or 'table' (no ½; core.params).
+    dbend : float or ndarray
+        Δb of the bending modulus b(c) = 1 + Δb c (``bend_moduli``).
 
     Returns
     -------
     dict
         E_bend, E_well, E_interface, E_metric (0: inextensible) and E.  N = 0: E_bend =
-        f_b L λ², E_well = α L W(C), E_interface = 0.  N ≥ 4: E_bend = f_b L λ², E_well =
+        f_b L b(C) λ², E_well = α L W(C), E_interface = 0.  N ≥ 4: E_bend = f_b L b_h λ², E_well =
         E_interface = γN/2 (equipartition).
 
     Raises
@@ -127,8 +159,10 @@ def sharp_parts(N: int, alpha, eps, kappa0, C, m: int = 1, convention: str = "eq
         raise ParamError(f"the sharp-interface limit gives energies for N = 0 and even N >= 4, not N = {N}")
     lam = mismatch(kappa0, C, m)
     a = np.asarray(alpha, float)
-    zero = np.zeros(np.broadcast(lam, a, np.asarray(eps, float)).shape)
-    bend = fb * L0 * lam**2 + zero
+    b_circle, b_sharp = bend_moduli(C, dbend)
+    zero = np.zeros(np.broadcast(lam, a, np.asarray(eps, float), b_circle).shape)
+    # f_b L b λ², b = b(C) for the circle and b_h for the sharp state (1.0 at Δb = 0)
+    bend = fb * L0 * lam**2 * (b_circle if N == 0 else b_sharp) + zero
     if N == 0:
         well = a * L0 * W(np.asarray(C, float)) + zero
         inter = zero.copy()
@@ -141,7 +175,7 @@ def sharp_parts(N: int, alpha, eps, kappa0, C, m: int = 1, convention: str = "eq
     return out
 
 
-def energy_sharp(N: int, alpha, eps, kappa0, C, m: int = 1, convention: str = "equations"):
+def energy_sharp(N: int, alpha, eps, kappa0, C, m: int = 1, convention: str = "equations", dbend=0.0):
     """E_sharp of the N-interface state (paper eq. energy_sharp; N = 0 from eq. energy_full_nd).
 
     Parameters
@@ -154,13 +188,15 @@ def energy_sharp(N: int, alpha, eps, kappa0, C, m: int = 1, convention: str = "e
         Turning number.
     convention : str
         'equations' or 'table'.
+    dbend : float or ndarray
+        Δb of b(c) = 1 + Δb c.
 
     Returns
     -------
     float or ndarray
-        f_b L λ² + α L W(C) (N = 0) or f_b L λ² + γ N (N ≥ 4), L = 2π.
+        f_b L b(C) λ² + α L W(C) (N = 0) or f_b L b_h λ² + γ N (N ≥ 4), L = 2π.
     """
-    return sharp_parts(N, alpha, eps, kappa0, C, m, convention)["E"]
+    return sharp_parts(N, alpha, eps, kappa0, C, m, convention, dbend)["E"]
 
 
 def energy_sharp_params(N: int, p: Params) -> float:
@@ -177,7 +213,7 @@ def energy_sharp_params(N: int, p: Params) -> float:
     -------
     float
     """
-    return float(energy_sharp(N, p.alpha, p.eps, p.kappa0, p.C, p.m, p.convention))
+    return float(energy_sharp(N, p.alpha, p.eps, p.kappa0, p.C, p.m, p.convention, p.dbend))
 
 
 # ε above which W(C) < 4γ/(αL) for every C (max W = 1/64 at C = ½): no N = 0|4 boundary
@@ -227,10 +263,15 @@ def stretch_sharp(p: Params) -> float:
     return 1.0 + _stretch_excess(p)
 
 
+def _bend_floor(p: Params) -> float:
+    # b_h λ² of the sharp N ≥ 4 state (λ² at Δb = 0: b_h is exactly 1 there)
+    return float(mismatch(p.kappa0, p.C, p.m)) ** 2 * float(bend_moduli(p.C, p.dbend)[1])
+
+
 def _stretch_excess(p: Params) -> float:
     # u = h − 1 solves 2 f_m u (1 + u)² = f_b λ² (no cancellation in h − 1 at large β)
     fb, fm = p.bend_factor, p.metric_factor
-    lam2 = float(mismatch(p.kappa0, p.C, p.m)) ** 2
+    lam2 = _bend_floor(p)
     if lam2 == 0.0:
         return 0.0
     hi = fb * lam2 / (2.0 * fm)
@@ -261,9 +302,14 @@ def energy_sharp_stretched(N: int, p: Params) -> float:
     if N != 0 and (N < 4 or N % 2):
         raise ParamError(f"the sharp-interface limit gives energies for N = 0 and even N >= 4, not N = {N}")
     if N == 0:
+        if p.dbend != 0.0:
+            raise ParamError(
+                "the stretched uniform circle's energy (core.seeds.uniform_energy) is that of b = 1: "
+                f"no finite-β sharp theory for dbend = {p.dbend:g}"
+            )
         return float(uniform_energy(uniform_h(p), p))
     u = _stretch_excess(p)
-    lam2 = float(mismatch(p.kappa0, p.C, p.m)) ** 2
+    lam2 = _bend_floor(p)
     return L0 * (p.bend_factor * lam2 / (1.0 + u) + p.metric_factor * u**2) + N * float(tension(p.alpha, p.eps))
 
 
