@@ -19,6 +19,7 @@ import numpy as np
 
 from ..core.params import Params
 from ..core.sharp import boundary_C, boundary_C_stretched, energy_sharp
+from ..core.terms import W
 from ..errors import FigureError, ParamError
 
 LOG2_AXES = ("alpha",)
@@ -785,7 +786,7 @@ def sharp_boundary(pl: Plane, n: int = 400) -> list[np.ndarray]:
     elif "eps" in axes:
         C = float(_sharp_param(pl, "C"))
         e_is_y = pl.y_axis == "eps"
-        e = 3.0 * np.sqrt(2.0) * np.pi * 0.25 * C * C * (1 - C) ** 2  # W(C) = √2 ε/(6π)
+        e = 3.0 * np.sqrt(2.0) * np.pi * W(C)  # W(C) = √2 ε/(6π)
         e0, e1 = lo_hi["y" if e_is_y else "x"]
         t0, t1 = lo_hi["x" if e_is_y else "y"]
         if e0 <= e <= e1:

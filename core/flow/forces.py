@@ -4,12 +4,18 @@ F_t = h⁻¹[−∂σ E_h + (∂σκ) E_κ/h + ∂σ(c μ)],  F_n = −κ E_h + 
 (the adjoint of the kinematics applied to ∇E; see the package docstring), the chemical
 stress P (eq. P_stress) and ``paper_velocities`` (eqs. vt_vn, chemical_potential_nd), which
 the tests compare with the first.
+
+The forces come from ∇E itself (``energy.energy_grad``), so every term of ``core.terms`` is in
+them as it is in the minimiser, the bending modulus b(c) = 1 + Δb·c included (its c-dependence
+enters μ = E_c/h); the literal formulas have b ≡ 1 and refuse dbend ≠ 0.  The optional stress
+filter acts on P, the Cahn–Hilliard stress alone, as in the paper.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from ...errors import ParamError
 from ..energy import W, dW, energy_grad
 from ..params import Params
 from ..spectral import ops
@@ -98,7 +104,17 @@ def paper_velocities(x: np.ndarray, p: Params, M: float = 1.0, m: int | None = N
     -------
     dict
         sigma, v_t, v_n, mu, J, P on the m points.
+
+    Raises
+    ------
+    ParamError
+        With dbend ≠ 0 (these formulas have b ≡ 1; ``energy_forces`` has b(c)).
     """
+    if p.dbend != 0.0:
+        raise ParamError(
+            f"paper_velocities are the paper's literal formulas for b(c) = 1; with dbend = {p.dbend:g} "
+            "use energy_forces (the flow's own forces, derived from the energy with b(c))"
+        )
     o = ops(p.nmode, p.nx)
     m = m or 4 * p.nx
     Bf = o.fine(m)
