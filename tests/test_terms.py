@@ -420,3 +420,35 @@ def test_cache_guard_recompiles_after_terms_change(tmp_path):
     e2_numpy = float(r.stdout.split()[0])
     assert e2 != e1
     assert e2 == pytest.approx(e2_numpy, rel=1e-13)
+
+
+# -- the flow with b(c) ------------------------------------------------------------------------
+def test_flow_forces_carry_the_bending_modulus():
+    """The flow's forces are the variational derivative of the energy with Δb ≠ 0 (as
+    tests/test_flow.py checks at Δb = 0): δE along a random deformation and flux by a
+    fourth-order central difference of ``energy_parts`` equals ∫(F_t ξ + F_n η) ds + ∫ μ δc ds.
+    Tolerance as there: truncation ~4e-10 relative at s = 1e-4, round-off ~1e-11; a force without
+    b(c) is off by O(Δb·E_bend), far above it.  Then dE/dt = −dissipation (round-off, 1e-10)."""
+    from test_flow import LEFT, random_velocity, smooth_state
+
+    from loopsweep.core.flow import FlowSettings, Mobility, energy_forces, rhs
+
+    p = LEFT.with_(dbend=0.8)
+    x = smooth_state(p)
+    fs = FlowSettings()
+    mob = Mobility(x, p, fs)
+    F = energy_forces(x, p, fs)
+    xi, eta, J = random_velocity(mob, np.random.default_rng(7))
+    dx = mob.rate((xi, eta, J))
+    w, h = F["w"], F["h"]
+    predicted = np.sum(w * h * (F["F_t"] * xi + F["F_n"] * eta)) + np.sum(w * F["dmu"] * J)
+
+    def fd(s, q):
+        e = [en.energy_parts(x + j * s * dx, q)["E"] for j in (-2, -1, 1, 2)]
+        return (e[0] - 8 * e[1] + 8 * e[2] - e[3]) / (12 * s)
+
+    assert abs(fd(1e-4, p) - predicted) <= 1e-8 * abs(predicted)
+    # the same deformation at Δb = 0 changes E by a visibly different amount: the test can fail
+    assert abs(fd(1e-4, p.with_(dbend=0.0)) - predicted) > 1e-4 * abs(predicted)
+    r = rhs(x, p, fs)
+    assert r.dissipation > 1e-3 and abs(r.dEdt + r.dissipation) <= 1e-10 * r.dissipation
