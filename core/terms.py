@@ -78,7 +78,16 @@ def coefficients(p) -> np.ndarray:
 
 # -- helpers: the same source on both paths -----------------------------------------------------
 def scaled_sq(a, x):
-    """a·x²: a·(x·x) in NumPy, (a·x)·x compiled (the orders of c2ca47b's two paths)."""
+    """a·x²: a·(x·x) in NumPy, (a·x)·x compiled (the orders of c2ca47b's two paths).
+
+    Parameters
+    ----------
+    a, x : float or ndarray
+
+    Returns
+    -------
+    float or ndarray
+    """
     return a * x**2
 
 
@@ -94,25 +103,56 @@ if overload is not None:
 
 @_jitable
 def W(c):
-    """Double well W(c) = ¼c²(1−c)² (paper eq. cahn)."""
+    """Double well W(c) = ¼c²(1−c)² (paper eq. cahn).
+
+    Parameters
+    ----------
+    c : float or ndarray
+        Coverage.
+
+    Returns
+    -------
+    float or ndarray
+    """
     return 0.25 * c * c * (1 - c) ** 2
 
 
 @_jitable
 def dW(c):
-    """W'(c) = ½ c(1−c)(1−2c)."""
+    """W'(c) = ½ c(1−c)(1−2c).
+
+    Parameters
+    ----------
+    c : float or ndarray
+        Coverage.
+
+    Returns
+    -------
+    float or ndarray
+    """
     return 0.5 * c * (1 - c) * (1 - 2 * c)
 
 
 @_jitable
 def d2W(c):
-    """W''(c) = ½(1 − 6c + 6c²); negative on the spinodal interval."""
+    """W''(c) = ½(1 − 6c + 6c²); negative on the spinodal interval.
+
+    Parameters
+    ----------
+    c : float or ndarray
+        Coverage.
+
+    Returns
+    -------
+    float or ndarray
+    """
     return 0.5 * (1 - 6 * c + 6 * c * c)
 
 
 # -- E_bend = f_b Σ w b(c) u² h,  u = κ − κ0 c,  b = 1 + Δb c ---------------------------------
 @_jitable
-def bend_e(h, k, c, p, P):
+def _bend_e(h, k, c, p, P):
+    """e = f_b b u² h."""
     u = k - P[K0] * c
     b = 1 + P[DB] * c
     # e = f_b b u² h
@@ -120,7 +160,8 @@ def bend_e(h, k, c, p, P):
 
 
 @_jitable
-def bend_shape(h, k, c, p, P):
+def _bend_shape(h, k, c, p, P):
+    """e / f_b = b u² h."""
     u = k - P[K0] * c
     b = 1 + P[DB] * c
     # e / f_b = b u² h
@@ -128,7 +169,8 @@ def bend_shape(h, k, c, p, P):
 
 
 @_jitable
-def bend_d1(h, k, c, p, P):
+def _bend_d1(h, k, c, p, P):
+    """(e_h, e_κ, e_c, e_p) = (f_b b u², 2 f_b b u h, f_b (Δb u − 2κ0 b) u h, 0)."""
     fb, k0, db = P[FB], P[K0], P[DB]
     u = k - k0 * c
     b = 1 + db * c
@@ -139,7 +181,8 @@ def bend_d1(h, k, c, p, P):
 
 
 @_jitable
-def bend_d2(h, k, c, p, P):
+def _bend_d2(h, k, c, p, P):
+    """The nonzero second derivatives hκ, hc, κκ, κc, cc (each line's comment)."""
     fb, k0, db = P[FB], P[K0], P[DB]
     u = k - k0 * c
     b = 1 + db * c
@@ -153,25 +196,29 @@ def bend_d2(h, k, c, p, P):
 
 # -- E_well = α Σ w W(c) h -------------------------------------------------------------------
 @_jitable
-def well_e(h, k, c, p, P):
+def _well_e(h, k, c, p, P):
+    """e = α W(c) h."""
     # e = α W(c) h
     return P[AL] * W(c) * h
 
 
 @_jitable
-def well_shape(h, k, c, p, P):
+def _well_shape(h, k, c, p, P):
+    """e / α = W(c) h."""
     return W(c) * h
 
 
 @_jitable
-def well_d1(h, k, c, p, P):
+def _well_d1(h, k, c, p, P):
+    """(e_h, e_κ, e_c, e_p) = (α W, 0, α W' h, 0)."""
     al = P[AL]
     # (α W, 0, α W' h, 0)
     return al * W(c), 0.0, al * dW(c) * h, 0.0
 
 
 @_jitable
-def well_d2(h, k, c, p, P):
+def _well_d2(h, k, c, p, P):
+    """hc = α W', cc = α W'' h."""
     al = P[AL]
     # hc = α W', cc = α W'' h
     return 0.0, 0.0, al * dW(c), 0.0, 0.0, 0.0, 0.0, al * d2W(c) * h, 0.0, 0.0
@@ -179,25 +226,29 @@ def well_d2(h, k, c, p, P):
 
 # -- E_interface = (αε²/2) Σ w p²/h ----------------------------------------------------------
 @_jitable
-def interface_e(h, k, c, p, P):
+def _interface_e(h, k, c, p, P):
+    """e = (αε²/2) p²/h."""
     # e = a2 p²/h
     return scaled_sq(P[A2], p) / h
 
 
 @_jitable
-def interface_shape(h, k, c, p, P):
+def _interface_shape(h, k, c, p, P):
+    """e / (αε²/2) = p²/h."""
     return p**2 / h
 
 
 @_jitable
-def interface_d1(h, k, c, p, P):
+def _interface_d1(h, k, c, p, P):
+    """(e_h, e_κ, e_c, e_p) = (−a2 p²/h², 0, 0, 2 a2 p/h), a2 = αε²/2."""
     a2 = P[A2]
     # (−a2 p²/h², 0, 0, 2 a2 p/h)
     return -(scaled_sq(a2, p) / (h * h)), 0.0, 0.0, 2 * a2 * p / h
 
 
 @_jitable
-def interface_d2(h, k, c, p, P):
+def _interface_d2(h, k, c, p, P):
+    """hh = 2 a2 p²/h³, hp = −2 a2 p/h², pp = 2 a2/h."""
     a2 = P[A2]
     ehh = scaled_sq(2 * a2, p) / h**3  # 2 a2 p²/h³
     ehp = -2 * a2 * p / (h * h)  # −2 a2 p/h²
@@ -207,25 +258,28 @@ def interface_d2(h, k, c, p, P):
 
 # -- E_metric = f_m Σ w (h − 1)² ---------------------------------------------------------------
 @_jitable
-def metric_e(h, k, c, p, P):
+def _metric_e(h, k, c, p, P):
+    """e = f_m (h − 1)²."""
     # e = f_m (h − 1)²
     return P[FM] * (h - 1) ** 2
 
 
 @_jitable
-def metric_shape(h, k, c, p, P):
+def _metric_shape(h, k, c, p, P):
+    """e / f_m = (h − 1)²."""
     return (h - 1) ** 2
 
 
 @_jitable
-def metric_d1(h, k, c, p, P):
+def _metric_d1(h, k, c, p, P):
+    """(e_h, e_κ, e_c, e_p) = (2 f_m (h − 1), 0, 0, 0)."""
     # (2 f_m (h − 1), 0, 0, 0)
     return 2 * P[FM] * (h - 1), 0.0, 0.0, 0.0
 
 
 @_jitable
-def metric_d2(h, k, c, p, P):
-    # hh = 2 f_m (a constant: the assembly broadcasts it)
+def _metric_d2(h, k, c, p, P):
+    """hh = 2 f_m (a constant: the assembly broadcasts it)."""
     return 2 * P[FM], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
 
 
@@ -262,20 +316,20 @@ class Term:
 
 TERMS: tuple[Term, ...] = (
     Term(
-        "E_bend", r"E_{\rm bend}", ("convention", "kappa0", "dbend"), bend_e, bend_d1, bend_d2,
-        ("h", "k", "c"), ("hk", "hc", "kk", "kc", "cc"), FB, bend_shape, 0,
+        "E_bend", r"E_{\rm bend}", ("convention", "kappa0", "dbend"), _bend_e, _bend_d1, _bend_d2,
+        ("h", "k", "c"), ("hk", "hc", "kk", "kc", "cc"), FB, _bend_shape, 0,
     ),
     Term(
-        "E_well", r"E_{\rm well}", ("alpha",), well_e, well_d1, well_d2,
-        ("h", "c"), ("hc", "cc"), AL, well_shape, 2,
+        "E_well", r"E_{\rm well}", ("alpha",), _well_e, _well_d1, _well_d2,
+        ("h", "c"), ("hc", "cc"), AL, _well_shape, 2,
     ),
     Term(
-        "E_interface", r"E_{\rm interface}", ("alpha", "eps"), interface_e, interface_d1, interface_d2,
-        ("h", "p"), ("hh", "hp", "pp"), A2, interface_shape, 3,
+        "E_interface", r"E_{\rm interface}", ("alpha", "eps"), _interface_e, _interface_d1, _interface_d2,
+        ("h", "p"), ("hh", "hp", "pp"), A2, _interface_shape, 3,
     ),
     Term(
-        "E_metric", r"E_{\rm metric}", ("beta", "convention"), metric_e, metric_d1, metric_d2,
-        ("h",), ("hh",), FM, metric_shape, 1,
+        "E_metric", r"E_{\rm metric}", ("beta", "convention"), _metric_e, _metric_d1, _metric_d2,
+        ("h",), ("hh",), FM, _metric_shape, 1,
     ),
 )  # fmt: skip
 
