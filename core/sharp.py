@@ -246,6 +246,42 @@ def boundary_C(eps: float) -> tuple[float, ...]:
     return (lo, 1.0 - lo)
 
 
+def boundary_C_bend(p: Params, n: int = 200) -> tuple[float, ...]:
+    """The N = 0|4 boundary in C of the inextensible sharp limit with the bending modulus of
+    ``p`` (module docstring): the roots of E_0 − E_4 = f_b L λ²(b(C) − b_h(C)) + α L W(C) − 4γ.
+
+    At Δb = 0 the bending terms cancel and these are ``boundary_C(p.eps)``; with Δb ≠ 0 (either
+    sign) the separated state's harmonic modulus b_h < b(C) favours it and the roots depend on
+    α, κ0, m and the convention too.
+
+    Parameters
+    ----------
+    p : Params
+        Model parameters (its C is not used).
+    n : int
+        Points of the scan of C ∈ [0.001, 0.999] for sign changes.
+
+    Returns
+    -------
+    tuple of float
+        The roots, increasing (each to 1e-12 by Brent's method).
+    """
+
+    def f(C: float) -> float:
+        q = p.with_(C=float(C))
+        return energy_sharp_params(0, q) - energy_sharp_params(4, q)
+
+    cs = np.linspace(1e-3, 1.0 - 1e-3, int(n))
+    fs = [f(c) for c in cs]
+    out = []
+    for k in range(len(cs) - 1):
+        if fs[k] == 0.0:
+            out.append(float(cs[k]))
+        elif fs[k] * fs[k + 1] < 0:
+            out.append(float(brentq(f, cs[k], cs[k + 1], xtol=1e-12, rtol=1e-12)))
+    return tuple(out)
+
+
 def stretch_sharp(p: Params) -> float:
     """The uniform stretch h of the sharp N ≥ 4 state at finite β: the root of
     −f_b λ²/h² + 2 f_m (h − 1) = 0 (module docstring), in [1, 1 + f_b λ²/(2 f_m)].

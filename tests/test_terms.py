@@ -341,6 +341,22 @@ def test_sharp_bending_floor_is_the_harmonic_modulus():
     assert sharp_parts(4, 64.0, 0.05, 3.0, C, 1, "equations", 0.0)["E_bend"] == fb * 2 * np.pi * lam**2
 
 
+def test_sharp_boundary_with_dbend():
+    """At Δb = 0 the scanned roots are boundary_C's closed form (Brent to 1e-12; 1e-9 leaves room
+    for the scan's bracket); any contrast Δb ≠ 0 lowers the separated state's bending relative
+    to the circle's (b_h, a harmonic mean, is below the arithmetic b(C)), so N = 4 wins on a
+    wider C interval, for either sign of Δb."""
+    from loopsweep.core.sharp import boundary_C, boundary_C_bend
+
+    p = Params(eps=0.05, alpha=64.0, kappa0=3.0)
+    lo, hi = boundary_C(p.eps)
+    r0 = boundary_C_bend(p)
+    assert len(r0) == 2 and r0[0] == pytest.approx(lo, abs=1e-9) and r0[1] == pytest.approx(hi, abs=1e-9)
+    for db in (1.0, -0.5):
+        r1 = boundary_C_bend(p.with_(dbend=db))
+        assert len(r1) == 2 and r1[0] < lo and r1[1] > hi
+
+
 def test_envelope_dbend_against_solves_and_a_certified_minimum():
     """A separated state at Δb = 0.5 converges with a positive-definite reduced Hessian (the
     certificate proves the smallest eigenvalue > 0), and dE/dΔb = f_b Σ w c u² h equals the
