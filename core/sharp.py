@@ -31,8 +31,8 @@ on its c = 0 domains (length L(1 − C)) and b = 1 + Δb on its c = 1 domains (l
 the turning constraint the bending f_b Σ b_i ∫ u_i² ds is least for u_i = μ/b_i (2 f_b b_i u_i
 = μ, one multiplier), so E_bend = f_b (Lλ)² / Σ_i (L_i/b_i) = f_b L λ² b_h with the harmonic
 mean b_h = 1/(1 − C Δb/(1 + Δb)) ≤ b(C).  Both are 1 at Δb = 0 (exactly, in floating point).
-The N = 0|4 boundary ``boundary_C`` is that of Δb = 0: with Δb ≠ 0 the bending floors differ by
-f_b L λ²(b(C) − b_h) and the boundary depends on α, κ0 and m as well.
+The N = 0|4 boundary ``boundary_C`` is that of Δb = 0; with Δb ≠ 0 the bending floors differ by
+f_b L λ²(b(C) − b_h) > 0 and the boundary (``boundary_C_bend``) depends on α, κ0 and m as well.
 
 At finite β (``energy_sharp_stretched``, ``boundary_C_stretched``) the same ε → 0 limit keeps the
 stretch: both states then have one uniform stretch h (for N ≥ 4, Σ ℓ_k (h_k − 1)² at fixed total
