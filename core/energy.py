@@ -54,6 +54,14 @@ def gram_slots(terms: tuple[Term, ...] = TERMS) -> tuple[str, ...]:
     return tuple(s for s in GRAM_ORDER if s in used)
 
 
+_SUMMED = _t.summed(TERMS)
+
+
+def _order(terms: tuple[Term, ...]) -> tuple[Term, ...]:
+    """The terms in summation order (precomputed for the model's own terms)."""
+    return _SUMMED if terms is TERMS else _t.summed(terms)
+
+
 def _total(values):
     """Σ of the values in order (a left fold, the order of a written-out sum), or 0.0 for none."""
     if not values:
@@ -135,7 +143,7 @@ def energy(x: np.ndarray, p: Params) -> float:
 def _energy_grid(g: Grid, p: Params, w: float, terms: tuple[Term, ...] = TERMS) -> float:
     a = _args(g, _t.coefficients(p))
     # e = Σ_t e_t (in rank order);  E = w Σ_j e_j
-    e = _total([t.e(*a) for t in _t.summed(terms)])
+    e = _total([t.e(*a) for t in _order(terms)])
     return w * float(np.sum(e))
 
 
@@ -157,7 +165,7 @@ def grid_gradient(g: Grid, p: Params, terms: tuple[Term, ...] = TERMS) -> tuple[
         (e_h, e_κ, e_c, e_p), each of length Nx.
     """
     a = _args(g, _t.coefficients(p))
-    ts = _t.summed(terms)
+    ts = _order(terms)
     d1 = [t.d1(*a) for t in ts]
     nx = g.h.size
     out = []
@@ -229,7 +237,7 @@ def grid_second(g: Grid, p: Params, terms: tuple[Term, ...] = TERMS) -> dict[str
         slot -> array of length Nx (zeros for hk, hc when no term has them).
     """
     a = _args(g, _t.coefficients(p))
-    ts = _t.summed(terms)
+    ts = _order(terms)
     d2 = [t.d2(*a) for t in ts]
     nx = g.h.size
     out = {}
