@@ -16,6 +16,7 @@ from clirun import LOOPSWEEP, run, wait_for
 from scipy.optimize import brentq
 
 from loopsweep.core import Params
+from loopsweep.core.constraints import enclosed_area
 from loopsweep.core.envelope import PARAMETERS, energy_derivative
 from loopsweep.core.solve import solve
 from loopsweep.errors import StoreError
@@ -136,17 +137,21 @@ def test_a_crossing_is_where_direct_solves_have_equal_energies(coarse):
     assert r.E_b == pytest.approx(energy(pb, xb, nb, r.s), rel=1e-9)
 
 
-@pytest.mark.parametrize("name", [n for n in PARAMETERS if n not in ("dbend", "area")])
+@pytest.mark.parametrize("name", PARAMETERS)
 def test_envelope_derivatives_match_finite_differences(coarse, name):
     """dE/dp of a branch against central differences of direct solves at p ± h (warm-started
     from the branch).  Truncation error ~h²E'''/6 ≈ 1e-8 relative at h = 1e-4·p, and the
-    solves' energy error is quadratic in the KKT residual (≤ 1e-8): far below rtol 1e-6."""
+    solves' energy error is quadratic in the KKT residual (≤ 1e-8): far below rtol 1e-6.
+    For the area, the branch's own enclosed area (to 6 digits) is prescribed, so the branch
+    continues into the constrained problem and dE/d(area) is its area multiplier."""
     cen, _ = read_results(coarse[0])
     p, x, n = _end_state(cen, 0, 1)
+    if name == "area":
+        p = p.with_(area=round(enclosed_area(x, p), 6))
     sol = solve(p, x, max_escapes=0, estimate_error=False)
     d = energy_derivative(sol.x, sol.result.lam, p, name)
     v = getattr(p, name)
-    h = 1e-4 * abs(v)
+    h = 1e-4 * (abs(v) or 1.0)  # dbend: v = 0 at the paper model
     e = [solve(p.with_(**{name: v + k * h}), sol.x, max_escapes=0, estimate_error=False).E for k in (1, -1)]
     assert d == pytest.approx((e[0] - e[1]) / (2 * h), rel=1e-6, abs=1e-9)
 
