@@ -92,8 +92,8 @@ def register(d: SeedDef) -> SeedDef:
 def uniform_energy(h: np.ndarray | float, p: Params) -> np.ndarray:
     """Energy of the uniform state with stretch h.
 
-    e(h) = 2π[f_b(m−κ0C)²/h + f_m(h−1)² + α h W(C/h)] (paper eq. energy_full_nd with h, κ = m/h,
-    c = C/h constant).
+    e(h) = 2π[f_b b(C/h)(m−κ0C)²/h + f_m(h−1)² + α h W(C/h)] (paper eq. energy_full_nd with h,
+    κ = m/h, c = C/h constant; b(c) = 1 + Δb·c).
 
     Parameters
     ----------
@@ -111,12 +111,17 @@ def uniform_energy(h: np.ndarray | float, p: Params) -> np.ndarray:
     return (
         2
         * np.pi
-        * (p.bend_factor * (p.m - p.kappa0 * p.C) ** 2 / h + p.metric_factor * (h - 1) ** 2 + p.alpha * h * W(p.C / h))
+        * (
+            # b(c) = 1 + Δb·C/h: exactly 1 at the paper's Δb = 0
+            p.bend_factor * (p.m - p.kappa0 * p.C) ** 2 * (1 + p.dbend * p.C / h) / h
+            + p.metric_factor * (h - 1) ** 2
+            + p.alpha * h * W(p.C / h)
+        )
     )
 
 
 def uniform_denergy(h: np.ndarray | float, p: Params) -> np.ndarray:
-    """de/dh = 2π[−f_b(m−κ0C)²/h² + 2f_m(h−1) + α(W(c) − c W'(c))], c = C/h.
+    """de/dh = 2π[−f_b(m−κ0C)²(1 + 2ΔbC/h)/h² + 2f_m(h−1) + α(W(c) − c W'(c))], c = C/h.
 
     Parameters
     ----------
@@ -136,7 +141,7 @@ def uniform_denergy(h: np.ndarray | float, p: Params) -> np.ndarray:
         2
         * np.pi
         * (
-            -p.bend_factor * (p.m - p.kappa0 * p.C) ** 2 / h**2
+            -p.bend_factor * (p.m - p.kappa0 * p.C) ** 2 * (1 + 2 * p.dbend * p.C / h) / h**2
             + 2 * p.metric_factor * (h - 1)
             + p.alpha * (W(c) - c * dW(c))
         )

@@ -338,12 +338,7 @@ def energy_sharp_stretched(N: int, p: Params) -> float:
     if N != 0 and (N < 4 or N % 2):
         raise ParamError(f"the sharp-interface limit gives energies for N = 0 and even N >= 4, not N = {N}")
     if N == 0:
-        if p.dbend != 0.0:
-            raise ParamError(
-                "the stretched uniform circle's energy (core.seeds.uniform_energy) is that of b = 1: "
-                f"no finite-β sharp theory for dbend = {p.dbend:g}"
-            )
-        return float(uniform_energy(uniform_h(p), p))
+        return float(uniform_energy(uniform_h(p), p))  # b(C/h) included
     u = _stretch_excess(p)
     lam2 = _bend_floor(p)
     return L0 * (p.bend_factor * lam2 / (1.0 + u) + p.metric_factor * u**2) + N * float(tension(p.alpha, p.eps))

@@ -142,12 +142,13 @@ def test_envelope_derivatives_match_finite_differences(coarse, name):
     """dE/dp of a branch against central differences of direct solves at p ± h (warm-started
     from the branch).  Truncation error ~h²E'''/6 ≈ 1e-8 relative at h = 1e-4·p, and the
     solves' energy error is quadratic in the KKT residual (≤ 1e-8): far below rtol 1e-6.
-    For the area, the branch's own enclosed area (to 6 digits) is prescribed, so the branch
-    continues into the constrained problem and dE/d(area) is its area multiplier."""
+    For the area, 0.05 below the branch's own enclosed area is prescribed: the branch continues
+    into the constrained problem, where dE/d(area) is its area multiplier, of order 1 (at its own
+    area the multiplier is ~0 and the differences' round-off, ~1e-12·E/h, would dominate)."""
     cen, _ = read_results(coarse[0])
     p, x, n = _end_state(cen, 0, 1)
     if name == "area":
-        p = p.with_(area=round(enclosed_area(x, p), 6))
+        p = p.with_(area=round(enclosed_area(x, p) - 0.05, 6))
     sol = solve(p, x, max_escapes=0, estimate_error=False)
     d = energy_derivative(sol.x, sol.result.lam, p, name)
     v = getattr(p, name)

@@ -322,6 +322,25 @@ def test_uniform_circle_energy_closed_form(conv, db):
     assert s["E_bend"] == pytest.approx(d["E_bend"], rel=1e-13)
 
 
+@pytest.mark.parametrize("db", [0.0, 0.9, -0.5])
+def test_stretched_uniform_circle_with_dbend(db):
+    """The stretched uniform circle (h, κ = m/h, c = C/h) that seeds and the finite-β sharp theory
+    use: ``seeds.uniform_energy`` against the declared terms evaluated on that state (the
+    trapezoid rule is exact for constants: rel 1e-13 is round-off), and ``uniform_denergy``
+    against a central difference (step 1e-6: truncation ~1e-12 relative)."""
+    from loopsweep.core.seeds import uniform_denergy, uniform_energy
+
+    p = Params(alpha=32.0, kappa0=2.5, C=0.3, dbend=db, nmode=8)
+    nc = p.n_coef
+    for h in (0.8, 1.0, 1.3):
+        x = np.zeros(3 * nc)
+        x[0], x[nc], x[2 * nc] = h, p.m / h, p.C / h
+        assert float(uniform_energy(h, p)) == pytest.approx(en.energy(x, p), rel=1e-13)
+        d = 1e-6
+        fd = (float(uniform_energy(h + d, p)) - float(uniform_energy(h - d, p))) / (2 * d)
+        assert float(uniform_denergy(h, p)) == pytest.approx(fd, rel=1e-7, abs=1e-7)
+
+
 def test_sharp_bending_floor_is_the_harmonic_modulus():
     """N ≥ 4: b = 1 on the c = 0 arcs (length 2π(1−C)) and 1 + Δb on the c = 1 arcs (2πC); the
     least f_b Σ b_i L_i u_i² with Σ L_i u_i = 2πλ, minimised here numerically over the split of
