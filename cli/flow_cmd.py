@@ -19,6 +19,7 @@ from click.core import ParameterSource
 
 from ..core import flow as core_flow  # module-qualified: tests replace run_flow
 from ..core.auto import solve_auto
+from ..core.energy import PARTS
 from ..core.flow import FlowSettings, start_state
 from ..core.params import PARAMETERS, Params, from_row
 from ..core.seeds import PROFILES, seed_help
@@ -433,9 +434,9 @@ def _summary(res, meta, output) -> str:
         f"{st['rejected_newton']} by Newton), {st['wall_s']:.1f} s",
         f"E: {s['E'][0]:.10g} -> {s['E'][-1]:.10g}   N: {s['N'][0]} -> {s['N'][-1]}   "
         f"max energy rise {st['max_energy_rise']:.2g}",
-        f"final parts: E_bend={s['E_bend'][-1]:.6g} E_well={s['E_well'][-1]:.6g} "
-        f"E_interface={s['E_interface'][-1]:.6g} E_metric={s['E_metric'][-1]:.6g}  dE/dt={s['dEdt'][-1]:.3g} "
-        f"vel={s['vel'][-1]:.3g}",
+        "final parts: "
+        + " ".join(f"{k}={s[k][-1]:.6g}" for k in PARTS if k in s)
+        + f"  dE/dt={s['dEdt'][-1]:.3g} vel={s['vel'][-1]:.3g}",
         f"max residuals: turning {st['max_res_turning']:.2g}, mass {st['max_res_mass']:.2g}, "
         f"closure {st['max_res_closure']:.2g}",
     ]

@@ -16,6 +16,7 @@ import click
 import numpy as np
 
 from ..core import classify, energy_parts
+from ..core.energy import PARTS
 from ..errors import OK, FigureError, GridValueError, OutputError, StateFileError, StoreError
 from ..sweep.io import boundaries as boundaries_io  # module-qualified, like the readers below
 from ..sweep.io import statefile, store  # module-qualified: tests replace the readers
@@ -323,10 +324,8 @@ def show(source, at, branch_n, output, fmt, dpi, force):
     _save(res.fig, path, dpi)
     for st in states:
         p = st.parts
-        click.echo(
-            f"N={st.N:<2} E={p['E']:.6g}  E_bend={p['E_bend']:.4g}  E_well={p['E_well']:.4g}  "
-            f"E_interface={p['E_interface']:.4g}  E_metric={p['E_metric']:.4g}" + (f"  ({st.note})" if st.note else "")
-        )
+        parts = "  ".join(f"{k}={p[k]:.4g}" for k in PARTS if k in p)
+        click.echo(f"N={st.N:<2} E={p['E']:.6g}  {parts}" + (f"  ({st.note})" if st.note else ""))
     click.echo(path)
     return OK
 
@@ -376,10 +375,10 @@ def _states_from_file(source: str, branch_n):
                 f"{x.size}); it cannot be drawn"
             )
         try:
-            parts = {k: float(summ[k]) for k in ("E", "E_bend", "E_well", "E_interface", "E_metric") if k in summ}
+            parts = {k: float(summ[k]) for k in ("E", *PARTS) if k in summ}
         except (TypeError, ValueError):
             raise StateFileError(f"{source}: {where} has a summary energy that is not a number") from None
-        if len(parts) < 5:
+        if len(parts) < 1 + len(PARTS):  # a state file that predates a part: all recomputed
             parts = {k: float(v) for k, v in energy_parts(x, p).items()}
         bad = [k for k, v in parts.items() if not math.isfinite(v)]
         if bad:

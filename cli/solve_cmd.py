@@ -10,6 +10,7 @@ import click
 
 from ..core import record
 from ..core.auto import solve_auto
+from ..core.energy import PARTS
 from ..core.multistart import deflated_search
 from ..core.seeds import SEED_NAMES
 from ..core.solve import SOLVERS
@@ -174,10 +175,7 @@ def _table(p, rows, solver, rtol=None) -> str:
         ("N", "{:>2}"),
         ("morphology", "{:<10}"),
         ("E", "{:>11.5g}"),
-        ("E_bend", "{:>10.4g}"),
-        ("E_well", "{:>10.4g}"),
-        ("E_interface", "{:>11.4g}"),
-        ("E_metric", "{:>10.4g}"),
+        *((k, f"{{:>{max(10, len(k))}.4g}}") for k in PARTS),
         ("stability", "{:<9}"),
         ("min_eig", "{:>10.3g}"),
         ("kkt", "{:>9.2g}"),

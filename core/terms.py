@@ -324,7 +324,7 @@ TERMS: tuple[Term, ...] = (
         ("h", "c"), ("hc", "cc"), AL, _well_shape, 2,
     ),
     Term(
-        "E_interface", r"E_{\rm interface}", ("alpha", "eps"), _interface_e, _interface_d1, _interface_d2,
+        "E_interface", r"E_{\rm int}", ("alpha", "eps"), _interface_e, _interface_d1, _interface_d2,
         ("h", "p"), ("hh", "hp", "pp"), A2, _interface_shape, 3,
     ),
     Term(

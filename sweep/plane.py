@@ -18,15 +18,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core import record
+from ..core.energy import PARTS
 from ..core.params import PARAMETERS, Params
-from ..core.sharp import boundary_C, boundary_C_stretched, energy_sharp
+from ..core.sharp import boundary_C, boundary_C_bend, boundary_C_stretched, energy_sharp
 from ..core.terms import W
 from ..errors import FigureError, ParamError
 
 LOG2_AXES = tuple(q.name for q in PARAMETERS if q.axis and q.log)  # drawn as log₂ (the table's log axes)
 DEFAULT_ALPHA_CUTS = (128.0, 256.0, 512.0, 1024.0)
 COEF_COLUMNS = ("coef_h", "coef_k", "coef_c")
-ENERGY_COLUMNS = ("E", "E_bend", "E_well", "E_interface", "E_metric")
+ENERGY_COLUMNS = ("E", *PARTS)  # E and one part per energy term
 UNCONFIRMED = ("moved", "saddle", "failed")
 # the columns the figures need: a store lacking one is refused with its name (the record's
 # required columns, core.record; any other column a store lacks reads as null)
@@ -756,6 +757,10 @@ def sharp_boundary(pl: Plane, n: int = 400) -> list[np.ndarray]:
         outside it or does not depend on the plane's axes.
     """
     axes = (pl.x_axis, pl.y_axis)
+    if "C" in axes and ("dbend" in axes or _dbend(pl) != 0.0):
+        # with b(c) = 1 + Δb·c the bending terms no longer cancel: the roots depend on α, κ0, m
+        # and the convention as well (``core.sharp.boundary_C_bend``), curves across the plane
+        return _sharp_curves(pl, 60, boundary_C_bend)
     lo_hi = {"x": (pl.xe[0], pl.xe[-1]), "y": (pl.ye[0], pl.ye[-1])}
     lines: list[np.ndarray] = []
     if "C" in axes:
@@ -809,6 +814,18 @@ def sharp_boundary_stretched(pl: Plane, n: int = 24) -> list[np.ndarray]:
     FigureError
         If a model parameter is neither an axis nor fixed, or a value is not a valid parameter.
     """
+    return _sharp_curves(pl, n, boundary_C_stretched)
+
+
+def _dbend(pl: Plane) -> float:
+    """The plane's fixed Δb (0 for a store that predates it, or where it is the paper's)."""
+    v = pl.fixed.get("dbend")
+    return 0.0 if v is None or (isinstance(v, float) and np.isnan(v)) else float(v)
+
+
+def _sharp_curves(pl: Plane, n: int, roots_of) -> list[np.ndarray]:
+    """Polylines of the two roots C(t) = ``roots_of(Params at t)`` across the other axis t of a
+    plane with a C axis (evenly spaced in plot coordinates), clipped to the plane."""
     if "C" not in (pl.x_axis, pl.y_axis):
         return []
     c_is_y = pl.y_axis == "C"
@@ -819,13 +836,20 @@ def sharp_boundary_stretched(pl: Plane, n: int = 24) -> list[np.ndarray]:
     vals = 2.0**t if other in LOG2_AXES and np.all((pl.xv if c_is_y else pl.yv) > 0) else t
     model = ("alpha", "beta", "eps", "kappa0", "m", "convention")
     base = {k: _sharp_param(pl, k) for k in model if k != other}
+    if other != "dbend":
+        base["dbend"] = _dbend(pl)
+    ov = pl.xv if c_is_y else pl.yv
+    vlo, vhi = float(np.min(ov)), float(np.max(ov))
     roots = []
     for v in vals:
         try:
             q = Params(**base, **{other: float(v) if other != "m" else int(round(v))})
         except ParamError as e:
-            raise FigureError(f"--sharp: {e}") from None
-        roots.append(boundary_C_stretched(q))
+            if vlo <= v <= vhi:  # a grid value the model refuses: say so
+                raise FigureError(f"--sharp: {e}") from None
+            roots.append(())  # the half cell beyond the last value leaves the domain (Δb ≤ −1)
+            continue
+        roots.append(roots_of(q))
     lines = []
     for r in (0, 1):
         c = np.array([b[r] if len(b) == 2 else np.nan for b in roots])
@@ -867,11 +891,12 @@ def sharp_cut(pl: Plane, k: int, n: int = 300) -> dict:
     args: dict = {}
     for name in ("alpha", "eps", "kappa0", "C", "m"):
         args[name] = t if name == along else cval if name == across else _sharp_param(pl, name)
+    args["dbend"] = t if along == "dbend" else cval if across == "dbend" else _dbend(pl)
     if np.ndim(args["m"]) != 0:
         raise FigureError("--sharp: the sharp energies are not drawn against m")
     conv = str(pl.fixed.get("convention") or "equations")
     out = {}
     for N in SHARP_N:
-        E = energy_sharp(N, args["alpha"], args["eps"], args["kappa0"], args["C"], int(args["m"]), conv)
+        E = energy_sharp(N, args["alpha"], args["eps"], args["kappa0"], args["C"], int(args["m"]), conv, args["dbend"])
         out[N] = (t, np.broadcast_to(np.asarray(E, float), t.shape).copy())
     return out

@@ -843,3 +843,26 @@ def test_sharp_boundary_on_other_planes():
     # (ε, κ0) at fixed C: the line ε = 3√2π W(C), where W(C) = √2ε/(6π)
     (P,) = SP.sharp_boundary(pl("eps", "kappa0", [0.01, 0.1], [2, 4], {"C": 0.15}))
     assert P[0, 0] == P[1, 0] and boundary_C(P[0, 0])[0] == pytest.approx(0.15, rel=1e-12)
+
+
+def test_sharp_boundary_with_a_bending_contrast():
+    """On a (Δb, C) plane the predicted N = 0|4 boundary is ``boundary_C_bend`` at every Δb
+    drawn (Brent's roots to 1e-12; atol 1e-10), not ``boundary_C(ε)``, which ignores the
+    bending terms (they cancel only at Δb = 0)."""
+    from loopsweep.core.params import Params
+    from loopsweep.core.sharp import boundary_C, boundary_C_bend
+
+    fixed = {"alpha": 1024.0, "beta": 20.0, "eps": 0.05, "kappa0": 3.0, "m": 1, "convention": "table"}
+    plane = SP.Plane(
+        None, {}, "dbend", "C", np.array([0.0, 2.0]), np.array([0.05, 0.95]), fixed, np.zeros((2, 2)), {}, 1
+    )
+    lines = SP.sharp_boundary(plane)
+    assert lines, "a (dbend, C) plane draws the bending-aware prediction"
+    for P in lines:
+        for db, c in P:
+            roots = boundary_C_bend(Params(**fixed, dbend=float(db)))
+            assert min(abs(c - r) for r in roots) <= 1e-10
+    # unlike boundary_C(ε)'s flat lines, the prediction moves with Δb (by ≳ 0.01 in C over 0..2)
+    assert max(float(np.ptp(P[:, 1])) for P in lines) > 1e-2
+    assert all(0.0 < c < 1.0 for P in lines for c in P[:, 1])
+    assert len(boundary_C(0.05)) == 2  # the flat lines exist at this ε: the plane drew others

@@ -21,6 +21,12 @@ class Show:
     data: list  # per column: dict sigma, c, kappa, g, X, Y
 
 
+def _parts_text(p: dict) -> str:
+    """Every energy part the state has (PART_TEX's order, the terms'), two to a line."""
+    items = [rf"${PART_TEX[k]}={math_num(p[k])}$" for k in PART_TEX if k in p]
+    return "\n".join(", ".join(items[i : i + 2]) for i in range(0, len(items), 2))
+
+
 def show_states(states: list[ShowState], title: str = "") -> Show:
     mpl, Figure = _mpl()
     from matplotlib.cm import ScalarMappable
@@ -72,12 +78,7 @@ def show_states(states: list[ShowState], title: str = "") -> Show:
         p = st.parts
         extra = f" — {st.note}" if st.note else ""
         top.set_title(
-            f"$N={st.N}$ ({morph_name(st.N)}){extra}\n$E={math_num(p['E'])}$\n"
-            + rf"${PART_TEX['E_bend']}={math_num(p['E_bend'])}$, "
-            + rf"${PART_TEX['E_well']}={math_num(p['E_well'])}$"
-            + "\n"
-            + rf"${PART_TEX['E_interface']}={math_num(p['E_interface'])}$, "
-            + rf"${PART_TEX['E_metric']}={math_num(p['E_metric'])}$",
+            f"$N={st.N}$ ({morph_name(st.N)}){extra}\n$E={math_num(p['E'])}$\n" + _parts_text(p),
             fontsize=8,
         )
         s = d["sigma"]

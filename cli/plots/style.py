@@ -15,6 +15,7 @@ import numpy as np
 
 from ...core.geometry import morphology
 from ...core.params import PARAMETERS
+from ...core.terms import TERMS
 from ...sweep.plane import GROUND_KINDS, LOG2_AXES, Located, Plane, Segment
 
 AXIS_TEX = {q.name: q.symbol for q in PARAMETERS if q.model}  # the parameter table's TeX symbols
@@ -42,21 +43,14 @@ PAIR_COLORS = {
 }
 EXTRA = [OI["black"], OI["sky"], OI["purple"], OI["orange"]]
 N0_SHADE = OI["yellow"]
-PART_TEX = {
-    "E_bend": r"E_\mathrm{bend}",
-    "E_well": r"E_\mathrm{well}",
-    "E_interface": r"E_\mathrm{int}",
-    "E_metric": r"E_\mathrm{metric}",
-}
+PART_TEX = {t.name: t.tex for t in TERMS}  # each term's own TeX label (core/terms.py)
 
 # the flow figure (paper Fig. PDE_solution) keeps matplotlib's default colours
 FLOW_COLORS = {"c": "#d62728", "k": "#ff7f0e", "g": "#2ca02c"}
-ENERGY_STYLE = [
-    ("E", "E", "k", "-"),
-    ("E_bend", "E_bend", "#ff7f0e", "-"),
-    ("E_well", "E_well", "#1f77b4", "-"),
-    ("E_interface", "E_interface", "#9467bd", "-"),
-    ("E_metric", "E_metric", "#2ca02c", "-"),
+# E, then one line per energy term (matplotlib's default colour cycle after black)
+_PART_COLORS = ("#ff7f0e", "#1f77b4", "#9467bd", "#2ca02c", "#8c564b", "#e377c2", "#7f7f7f")
+ENERGY_STYLE = [("E", "E", "k", "-")] + [
+    (t.name, t.name, _PART_COLORS[i % len(_PART_COLORS)], "-") for i, t in enumerate(TERMS)
 ]
 
 
