@@ -27,8 +27,9 @@ from . import plots
 from .app import cli
 from .plots import flow as flow_figure
 
-FIGURES = ("phase", "fractions", "census", "cuts")
-FILE_NAMES = {"phase": "phase_map", "fractions": "energy_fractions", "census": "branch_census", "cuts": "energy_cuts"}
+FIGURES = tuple(plots.FIGURES)  # every figure --only can name (the registry, cli/plots/__init__.py)
+DEFAULT_FIGURES = ",".join(f.name for f in plots.FIGURES.values() if f.default)
+FILE_NAMES = {f.name: f.file for f in plots.FIGURES.values()}
 FORMATS = ("png", "pdf", "svg")
 
 
@@ -132,9 +133,9 @@ def _boundaries_for(results: str, meta: dict, path: str | None, ignore: bool):
 )
 @click.option(
     "--only",
-    default=",".join(FIGURES),
+    default=DEFAULT_FIGURES,
     show_default=True,
-    help="which figures, comma-separated, out of " + ", ".join(FIGURES),
+    help="which figures, comma-separated, out of " + ", ".join(FIGURES) + " (area: A/π of the ground state)",
 )
 @click.option("--dpi", type=int, default=None, help="resolution of png output  [default: 200; 130 for a flow file]")
 @click.option("--force", is_flag=True, help="replace figure files that already exist")
@@ -192,7 +193,7 @@ def plot(results, outdir, fmt, cuts, only, dpi, force, admissible, boundaries_fi
         raise OutputError(f"{outdir} exists and is not a directory")
 
     if sniff(results) is Kind.FLOW:
-        if cuts or only != ",".join(FIGURES):
+        if cuts or only != DEFAULT_FIGURES:
             raise FigureError(f"{results} is a flow file: --cut and --only apply to results stores only")
         if admissible:
             raise FigureError(f"{results} is a flow file: --admissible applies to results stores only")
@@ -230,18 +231,9 @@ def plot(results, outdir, fmt, cuts, only, dpi, force, admissible, boundaries_fi
     if admissible:
         df = admissible_ground(df)
     _make_dir(out)
-    # without a boundaries file and --sharp every figure is drawn exactly as before
-    bkw = {} if bdf is None else {"bounds": bdf}
-    skw = {"sharp": True} if sharp else {}
-    makers = {
-        "phase": lambda: plots.phase_map(df, meta, **bkw, **skw),
-        "fractions": lambda: plots.energy_fractions(df, meta, **bkw),
-        "census": lambda: plots.branch_census(df, meta, **bkw),
-        "cuts": lambda: plots.energy_cuts(df, meta, idx, **bkw, **skw),
-    }
     written = []
     for w in want:
-        res = _in(results, makers[w])
+        res = _in(results, plots.FIGURES[w].draw, df, meta, bdf, bool(sharp), idx)
         path = out / f"{stem}-{FILE_NAMES[w]}.{fmt}"
         _save(res.fig, str(path), dpi or 200)
         written.append(str(path))

@@ -866,3 +866,22 @@ def test_sharp_boundary_with_a_bending_contrast():
     assert max(float(np.ptp(P[:, 1])) for P in lines) > 1e-2
     assert all(0.0 < c < 1.0 for P in lines for c in P[:, 1])
     assert len(boundary_C(0.05)) == 2  # the flat lines exist at this ε: the plane drew others
+
+
+def test_area_map_draws_each_ground_states_enclosed_area(loaded):
+    """The area figure (registered in ``plots.FIGURES``, drawn only when named): each cell is its
+    ground state's A/π, checked against an independent shoelace polygon of the state's drawn
+    curve (``geometry.embedding`` on 4096 points: the polygon's error ~(2π/4096)² ≈ 2e-6 relative,
+    hence rel 1e-4)."""
+    from loopsweep.cli import plots
+    from loopsweep.core.geometry import embedding
+    from loopsweep.sweep.plane import row_params, state_x
+
+    df, meta = loaded
+    assert not plots.FIGURES["area"].default and "area" in plots.FIGURES
+    res = plots.FIGURES["area"].draw(df, meta, None, False, None)
+    for i, j in ground_rows(df):
+        row = df.loc[(df.i == i) & (df.j == j) & df.is_ground_state].iloc[0]
+        X, Y = embedding(state_x(row), row_params(row), m=4096)
+        shoelace = 0.5 * float(np.sum(X * np.roll(Y, -1) - np.roll(X, -1) * Y)) / np.pi
+        assert res.array[i, j] == pytest.approx(shoelace, rel=1e-4)
