@@ -14,6 +14,8 @@ Which rule applies is the parameter table's ``envelope`` entry (``core.params.PA
         β   E_metric ∝ β                                        dE/dβ  = E_metric/β
         κ0  E_bend = f_b Σ w b(c)(κ − κ0 c)² h                  dE/dκ0 = −2 f_b Σ w b(c)(κ − κ0 c) c h
         Δb  b(c) = 1 + Δb·c                                     dE/dΔb = f_b Σ w c (κ − κ0 c)² h
+        any other 'exact' parameter (one a new energy term reads): ∂E/∂p by a central difference
+        at fixed state (``_partial``), so a new term's parameter is traceable with no code here
     'multiplier'  p enters only a constraint g_j = G_j(x) − p (∂g_j/∂p = −1): dE/dp = λ_j
         C     the mass constraint g1 = (1/2π)Σ w c h − C
         area  the area constraint g = A/π − area
@@ -26,7 +28,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .energy import energy_parts
+from .energy import energy, energy_parts
 from .params import PARAM, Params
 from .params import PARAMETERS as _TABLE
 from .spectral import ops
@@ -80,4 +82,19 @@ def energy_derivative(x: np.ndarray, lam: np.ndarray, p: Params, name: str) -> f
         return float(-2.0 * p.bend_factor * o.w * np.sum(b * u * g.c * g.h))
     if name == "dbend":
         return float(p.bend_factor * o.w * np.sum(g.c * u * u * g.h))
-    raise ValueError(f"no energy derivative for {name!r}; choose from {', '.join(PARAMETERS)}")  # pragma: no cover
+    return _partial(x, p, name)
+
+
+def _partial(x: np.ndarray, p: Params, name: str) -> float:
+    """∂E/∂p at fixed state by a central difference, for an 'exact' parameter without a closed
+    form above (a parameter a new energy term reads): E is smooth in p, so with the step
+    δ = 1e-5·max(1, |p|) the truncation error δ²·E‴/6 is ~1e-10 relative and the round-off
+    ~ulp·E/δ ~1e-11, far below the boundaries' tolerance (1e-4 in s)."""
+    v = float(getattr(p, name))
+    d = 1e-5 * max(1.0, abs(v))
+    lo, hi = v - d, v + d
+    try:
+        p.with_(**{name: lo})
+    except ValueError:  # at the edge of the domain (a parameter that must be >= 0): one-sided
+        lo = v
+    return (energy(x, p.with_(**{name: hi})) - energy(x, p.with_(**{name: lo}))) / (hi - lo)

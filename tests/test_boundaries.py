@@ -315,3 +315,17 @@ def test_a_phase_between_two_grid_points_is_located_as_two_crossings(tmp_path):
     span = math.log(512.0 / 256.0)
     for (vc, *_), (vf, *_) in zip(c, f, strict=True):
         assert abs(vc - vf) / span <= 1.5 * TOL
+
+
+def test_generic_partial_derivative_matches_every_closed_form():
+    """The central difference at fixed state that an 'exact' parameter without a closed form gets
+    (a new term's parameter) against each closed form of core.envelope, at a converged acorn:
+    its error is ~1e-10 relative (truncation δ²E'''/6, round-off ulp·E/δ), so rel 1e-7 (abs 1e-9
+    for dE/dβ ~1e-5, whose difference of two E ~10 loses five digits)."""
+    from loopsweep.core.envelope import _partial
+
+    p = Params(alpha=64, C=0.43, nmode=16, dbend=0.3)
+    sol = solve(p, "acorn")
+    for name in ("alpha", "eps", "beta", "kappa0", "dbend"):
+        exact = energy_derivative(sol.x, sol.result.lam, p, name)
+        assert _partial(sol.x, p, name) == pytest.approx(exact, rel=1e-7, abs=1e-9), name
