@@ -110,8 +110,11 @@ def test_numpy_path_is_c2ca47b_bit_for_bit_at_dbend_zero(p):
     for _ in range(3):
         g = on_grid(_state(p, rng), o)
         assert en._energy_grid(g, p, o.w) == _old_energy(g, p, o.w)
-        assert en.parts_on_grid(g, p, o.w) == _old_parts(g, p, o.w)
-        assert list(en.parts_on_grid(g, p, o.w)) == list(en.PARTS) == ["E_bend", "E_well", "E_interface", "E_metric"]
+        parts, old = en.parts_on_grid(g, p, o.w), _old_parts(g, p, o.w)
+        assert {k: parts[k] for k in old} == old
+        # a term added since (its parameter absent at its default) is exactly 0 in the paper's model
+        assert all(parts[k] == 0.0 for k in parts if k not in old)
+        assert list(parts) == list(en.PARTS) and list(en.PARTS)[:4] == ["E_bend", "E_well", "E_interface", "E_metric"]
         x = np.concatenate([np.linalg.lstsq(o.B, v, rcond=None)[0] for v in (g.h, g.k, g.c)])
         g = on_grid(x, o)
         assert np.array_equal(en.energy_grad(x, p)[1], _old_grad(g, p, o))
@@ -261,12 +264,26 @@ def test_gradient_and_hessian_against_finite_differences_with_dbend(label, terms
     assert np.max(np.abs(H - fdH)) <= 1e-6 * max(1.0, np.max(np.abs(H)))
 
 
+def _lively(p: Params) -> Params:
+    """p with every parameter a term reads that is still at its absent default (0: no such term)
+    set to 0.37, so that every term's declared derivatives are live."""
+    from loopsweep.core.params import PARAM
+
+    live = {
+        n: 0.37
+        for t in tm.TERMS
+        for n in t.reads
+        if PARAM[n].absent and PARAM[n].kind == "real" and getattr(p, n) == PARAM[n].default
+    }
+    return p.with_(**live)
+
+
 def test_declared_zero_derivatives_are_zero_and_the_parts_match_the_densities():
     """Each term's undeclared slots are exactly 0 at a random state (the assembly never adds
     them), its declared ones are not identically 0, and factor·shape is its density to
     round-off (the parts are reported as factor·w·Σ shape)."""
     rng = np.random.default_rng(8)
-    p = PDB.with_(kappa0=1.5)
+    p = _lively(PDB.with_(kappa0=1.5))
     o = ops(p.nmode, p.nx)
     g = on_grid(_state(p, rng, 0.1), o)
     P = tm.coefficients(p)
