@@ -153,8 +153,16 @@ def test_envelope_derivatives_match_finite_differences(coarse, name):
     d = energy_derivative(sol.x, sol.result.lam, p, name)
     v = getattr(p, name)
     h = 1e-4 * (abs(v) or 1.0)  # dbend: v = 0 at the paper model
-    e = [solve(p.with_(**{name: v + k * h}), sol.x, max_escapes=0, estimate_error=False).E for k in (1, -1)]
-    assert d == pytest.approx((e[0] - e[1]) / (2 * h), rel=1e-6, abs=1e-9)
+
+    def E(t):
+        return solve(p.with_(**{name: t}), sol.x, max_escapes=0, estimate_error=False).E
+
+    try:
+        p.with_(**{name: v - h})
+        fd = (E(v + h) - E(v - h)) / (2 * h)
+    except ValueError:  # v at the edge of its domain (a parameter that must be >= 0): one-sided,
+        fd = (-3 * E(v) + 4 * E(v + h) - E(v + 2 * h)) / (2 * h)  # also second order
+    assert d == pytest.approx(fd, rel=1e-6, abs=1e-9)
 
 
 def test_the_mass_multiplier_sign_is_checked_against_a_different_point():
