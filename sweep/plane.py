@@ -194,7 +194,8 @@ def check_rows(df, x_axis: str, y_axis: str, xv, yv) -> None:
     ------
     FigureError
         Naming the first row (by its grid point and branch) whose coefficient lists do not
-        hold 2·N_mode + 1 values each, or whose E, E parts or coefficients are not finite.
+        hold 2·N_mode + 1 values each, or whose E, E parts or coefficients are not finite.  A
+        part null in every row (a term the store predates) is set to 0 instead, in place.
     """
     n = len(df)
     want = 2 * df["nmode"].to_numpy(float) + 1 if "nmode" in df.columns else None
@@ -234,6 +235,11 @@ def check_rows(df, x_axis: str, y_axis: str, xv, yv) -> None:
         if col not in df.columns:
             continue
         v = df[col].to_numpy(float)
+        if col not in record.PAPER_PARTS and col != "E" and n and np.all(np.isnan(v)):
+            # the part of a term the store predates (null in every row): not in the model that
+            # wrote it, so it contributed nothing
+            df[col] = 0.0
+            continue
         bad = np.flatnonzero(~np.isfinite(v))
         if bad.size:
             k = int(bad[0])

@@ -369,3 +369,22 @@ def test_growing_the_old_store_keeps_its_branches(tmp_path):
     assert len(kept) > 0 and kept["dbend"].isna().all()  # solved by c2ca47b: null
     fresh = new[new["alpha"] == 32]
     assert len(fresh) > 0 and (fresh["dbend"] == 0.0).all() and fresh["area_enclosed"].notna().all()
+
+
+def test_a_later_terms_part_null_in_an_old_store_is_not_in_its_model(monkeypatch):
+    """A part a later energy term adds reads as null from a store written before it: the figures'
+    row check takes it as 0 (not in the model that wrote it) instead of a corrupt row, while a
+    paper part that is null is still refused."""
+    import pandas as pd
+
+    from loopsweep.errors import FigureError
+    from loopsweep.sweep import plane as SP
+
+    df, meta = read_results(OLD_STORE)
+    monkeypatch.setattr(SP, "ENERGY_COLUMNS", (*SP.ENERGY_COLUMNS, "E_later"))
+    df = df.assign(E_later=pd.Series([None] * len(df), dtype="float64"))
+    SP.check_rows(df, meta["config"]["x_axis"], meta["config"]["y_axis"], [16.0, 64.0], [0.1, 0.3])
+    assert (df["E_later"] == 0.0).all()
+    bad = df.assign(E_bend=np.nan)
+    with pytest.raises(FigureError, match="E_bend"):
+        SP.check_rows(bad, meta["config"]["x_axis"], meta["config"]["y_axis"], [16.0, 64.0], [0.1, 0.3])
