@@ -7,15 +7,14 @@ import sys
 import pytest
 from clirun import run
 
+from loopsweep.core.energy import PARTS
+
 JSON_KEYS = [
     "seed",
     "N",
     "morphology",
     "E",
-    "E_bend",
-    "E_well",
-    "E_interface",
-    "E_metric",
+    *PARTS,  # one key per energy term (core/terms.py)
     "stable",
     "min_eig",
     "kkt",
