@@ -43,6 +43,10 @@ from ..errors import GridError
 from .io.store import config_diff, hash_config
 
 DEFAULT_RTOL = 1e-6  # nmode = "auto" without rtol
+# values one axis may hold, checked before the axis is built: 10⁶ is 8 MB of values and 50 000
+# times the paper's longest axis; the grid's size (the product) has its own, overridable cap
+# (cli.options.check_grid_size)
+MAX_AXIS_VALUES = 1_000_000
 LOG_AXES = tuple(q.name for q in PARAMETERS if q.axis and q.log)
 INTEGER_AXES = tuple(q.name for q in PARAMETERS if q.axis and q.integer)
 
@@ -93,6 +97,8 @@ def parse_axis(axis: str, spec) -> list[float]:
         raise _unknown_axis(axis)
     integer = axis in INTEGER_AXES
     if isinstance(spec, (list, tuple)):
+        if len(spec) > MAX_AXIS_VALUES:
+            raise GridError(f"axis {axis}: {len(spec):,} values, above {MAX_AXIS_VALUES:,} per axis")
         if any(isinstance(v, (bool, str)) or not isinstance(v, (int, float)) for v in spec):
             raise GridError(f"axis {axis}: values must be numbers, got {spec!r}")
         vals = [float(v) for v in spec]
@@ -100,6 +106,8 @@ def parse_axis(axis: str, spec) -> list[float]:
         vals = [float(spec)]
     elif isinstance(spec, str):
         s = spec.strip()
+        if len(s) > 100_000:  # a comma list this long holds more values than an axis may
+            raise GridError(f"axis {axis}: the value list is {len(s):,} characters long; give a range START:STOP:COUNT")
         if ":" in s:
             parts = s.split(":")
             kind = "lin"
@@ -113,6 +121,8 @@ def parse_axis(axis: str, spec) -> list[float]:
                 raise GridError(f"axis {axis}: range must be START:STOP:COUNT[:log|lin], got {spec!r}") from None
             if n < 1:
                 raise GridError(f"axis {axis}: range {spec!r} is empty (COUNT must be >= 1)")
+            if n > MAX_AXIS_VALUES:  # before any array is built (a huge COUNT would allocate first)
+                raise GridError(f"axis {axis}: COUNT {n:,} is above {MAX_AXIS_VALUES:,} values per axis")
             if not (math.isfinite(a) and math.isfinite(b)):  # before linspace, which would warn on inf
                 raise GridError(f"axis {axis}: values must be finite")
             if kind == "log":

@@ -11,6 +11,7 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
+from clirun import run
 from test_boundaries import _rows, _Stop, coarse  # noqa: F401 - the module's census fixture
 
 from loopsweep.core.params import PARAMETERS
@@ -170,3 +171,28 @@ def test_no_command_decides_an_exit_status_by_number():
     for f in sorted(cli.glob("*_cmd.py")) + [cli / "main.py"]:
         text = f.read_text()
         assert not re.search(r"\breturn (1|2|130|143)\b|exit_code = \d", text), f.name
+
+
+@pytest.mark.parametrize("target", ["victim.txt", "nowhere.txt"], ids=["existing", "dangling"])
+def test_a_symlinked_lock_file_is_refused_and_not_written_through(tmp_path, target):
+    """A symbolic link planted at OUT.lock is refused in one line (exit 2): the file it points
+    to keeps its content, and a dangling link's target is not created."""
+    (tmp_path / "victim.txt").write_text("precious\n")
+    (tmp_path / "X.parquet.lock").symlink_to(tmp_path / target)
+    code, _, err = run(["grid", "alpha", "C", "--alpha", "16", "--C", "0.3", "--nmode", "8", "-j", "1", "-q",
+                        "-o", str(tmp_path / "X.parquet")])  # fmt: skip
+    assert code == 2 and len(err.strip().splitlines()) == 1 and "symbolic link" in err
+    assert (tmp_path / "victim.txt").read_text() == "precious\n"
+    assert not (tmp_path / "nowhere.txt").exists() and not (tmp_path / "X.parquet").exists()
+
+
+def test_a_huge_axis_is_refused_before_it_is_built():
+    """COUNT is checked before any value is allocated (a 10⁹-value axis was 7.45 GiB)."""
+    from loopsweep.errors import GridError
+    from loopsweep.sweep.grid import MAX_AXIS_VALUES, parse_axis
+
+    with pytest.raises(GridError, match="above"):
+        parse_axis("alpha", f"1:1024:{10 * MAX_AXIS_VALUES}")
+    with pytest.raises(GridError, match="above"):
+        parse_axis("C", [0.5] * (MAX_AXIS_VALUES + 1))
+    assert len(parse_axis("C", "0.1:0.9:5")) == 5

@@ -23,11 +23,13 @@ from __future__ import annotations
 
 import contextlib
 import datetime as _dt
+import errno
 import fcntl
 import hashlib
 import json
 import os
 import re
+import stat
 from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 
@@ -107,6 +109,27 @@ def record_path(out: str | Path) -> Path:
     return Path(str(out) + ".journal.json")
 
 
+def _open_lock(path: Path):
+    """The lock file, opened read-write without following a link and without truncating it:
+    a symbolic link planted at OUT.lock (to a file of the user's, or dangling) is refused
+    instead of being written through, and so is anything but a regular file (a FIFO would
+    block, a device be written)."""
+    flags = os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0)
+    try:
+        fd = os.open(path, flags, 0o644)
+    except OSError as e:
+        if e.errno == errno.ELOOP or os.path.islink(path):
+            raise StoreError(
+                f"the lock file {path} is a symbolic link; loopsweep does not write through it (remove it)"
+            ) from None
+        raise StoreError(f"cannot open the lock file {path} ({e.strerror})") from None
+    if not stat.S_ISREG(os.fstat(fd).st_mode):
+        os.close(fd)
+        raise StoreError(f"the lock file {path} is not a regular file (remove it)")
+    os.set_blocking(fd, True)
+    return os.fdopen(fd, "r+")
+
+
 class Lock:
     """The exclusive flock on ``OUT.lock``.
 
@@ -140,10 +163,7 @@ class Lock:
         StoreError
             The lock file cannot be opened, or another run holds the lock (naming its pid).
         """
-        try:
-            f = open(self.path, "a+")
-        except OSError as e:
-            raise StoreError(f"cannot open the lock file {self.path} ({e.strerror})") from None
+        f = _open_lock(self.path)
         try:
             fcntl.flock(f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
