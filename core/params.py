@@ -391,7 +391,8 @@ class Params:
 
     @classmethod
     def from_dict(cls, d: dict) -> Params:
-        """Params from a dict of fields (a missing one takes its default); unknown keys raise
+        """Params from a dict of fields as ``to_dict`` writes it: a parameter absent at its default
+        (dbend, area) or nx may be missing; any other missing key, or an unknown one, raises
         ``ParamError``.
 
         Parameters
@@ -406,6 +407,11 @@ class Params:
         unknown = set(d) - set(PARAM)
         if unknown:
             raise ParamError(f"unknown parameter(s): {', '.join(sorted(unknown))}")
+        # a file's parameters name every one that is not absent at its default: a missing one
+        # (a hand-edited state file without alpha) is an error, never a silent default
+        missing = [q.name for q in PARAMETERS if q.name not in d and not q.absent and q.name != "nx"]
+        if missing:
+            raise ParamError(f"missing parameter(s): {', '.join(missing)}")
         return cls(**d)
 
 

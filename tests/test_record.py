@@ -175,6 +175,38 @@ def test_row_params_takes_a_null_as_the_default():
     assert row_params({**row, "dbend": 0.5}) == p.with_(dbend=0.5)
 
 
+def test_a_missing_model_parameter_is_an_error_never_a_default(tmp_path):
+    """A row or a state file without alpha is refused (it ran with α = 64 before); only a
+    parameter absent at its default (dbend, area) and nx may be missing.  A state file with an
+    nmode above the CLI's cap, or JSON nested past the parser's stack, is refused in one line."""
+    from loopsweep.errors import ParamError
+
+    p = Params(alpha=16, C=0.3, nmode=12)
+    row = {q.name: getattr(p, q.name) for q in PARAMETERS}
+    del row["alpha"]
+    with pytest.raises(ParamError, match="alpha"):
+        row_params(row)
+    d = p.to_dict()
+    del d["alpha"]
+    with pytest.raises(ParamError, match="missing parameter"):
+        Params.from_dict(d)
+    good = json.loads(OLD_STATES.read_text())
+    bad = json.loads(OLD_STATES.read_text())
+    del bad["states"][0]["params"]["alpha"]
+    (tmp_path / "noalpha.json").write_text(json.dumps(bad))
+    with pytest.raises(StateFileError, match="alpha"):
+        statefile.read_states(str(tmp_path / "noalpha.json"))
+    big = json.loads(OLD_STATES.read_text())
+    big["states"][0]["params"].update(nmode=5000, nx=None)
+    (tmp_path / "big.json").write_text(json.dumps(big))
+    with pytest.raises(StateFileError, match="nmode = 5000"):
+        statefile.read_states(str(tmp_path / "big.json"))
+    (tmp_path / "deep.json").write_text("[" * 100_000 + "]" * 100_000)
+    with pytest.raises(StateFileError, match="not a loopsweep state file"):
+        statefile.read_states(str(tmp_path / "deep.json"))
+    assert statefile.read_states(str(OLD_STATES)) and good["states"]
+
+
 # ---- tolerant reading, built with pyarrow -------------------------------------------------------
 def _rewrite(src: Path, dst: Path, change) -> pa.Table:
     t = pq.read_table(src)

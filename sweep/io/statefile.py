@@ -20,7 +20,7 @@ import numpy as np
 
 from ... import __version__
 from ...core import record
-from ...core.params import Params
+from ...core.params import LARGE_NMODE, Params
 from ...errors import StateFileError
 from .atomic import write_text
 
@@ -85,7 +85,8 @@ def read_states(path: str) -> list[dict]:
     try:
         with open(path) as f:
             doc = json.load(f)
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as e:
+        # RecursionError: JSON nested deeper than the parser's stack (no state file is)
         raise StateFileError(f"{path}: not a loopsweep state file ({type(e).__name__})") from None
     if not isinstance(doc, dict) or doc.get("format") != FORMAT:
         got = doc.get("format") if isinstance(doc, dict) else type(doc).__name__
@@ -104,6 +105,8 @@ def read_states(path: str) -> list[dict]:
             x = np.asarray(s["x"], float)
         except (KeyError, TypeError, ValueError) as e:
             raise StateFileError(f"{path}: state {i} is malformed ({e})") from None
+        if p.nmode > LARGE_NMODE:  # the CLI's cap, before any operator of that size is built
+            raise StateFileError(f"{path}: state {i} has nmode = {p.nmode}, above {LARGE_NMODE}")
         if x.ndim != 1:
             raise StateFileError(f"{path}: state {i}: 'x' must be a flat list of numbers")
         if not np.all(np.isfinite(x)):
