@@ -18,6 +18,7 @@ from clirun import run
 from loopsweep.cli import plots as F
 from loopsweep.cli.plots import style
 from loopsweep.core.geometry import fine_fields
+from loopsweep.core.params import Params
 from loopsweep.errors import FigureError
 from loopsweep.sweep import plane as SP
 from loopsweep.sweep.io.store import Store, read_results
@@ -598,7 +599,8 @@ def test_flow_files_of_another_version_or_with_bad_snapshots(tmp_path):
         "format": "loopsweep-flow",
         "version": 1,
         "flow": {"M": 1.0},
-        "params": {"alpha": 64.0, "C": 0.43, "nmode": 4, "nx": 16},
+        # every parameter, as a flow file holds them (a missing one is an error of its own)
+        "params": Params(alpha=64.0, C=0.43, nmode=4, nx=16).to_dict(),
     }
     t = pa.table({"t": [0.0], "snapshot": [True], "coef_h": [[1.0] * 9], "coef_k": [[1.0] * 9], "coef_c": [[0.4] * 7]})
     pq.write_table(t.replace_schema_metadata({b"loopsweep": json.dumps(meta).encode()}), tmp_path / "b.parquet")

@@ -196,3 +196,61 @@ def test_a_huge_axis_is_refused_before_it_is_built():
     with pytest.raises(GridError, match="above"):
         parse_axis("C", [0.5] * (MAX_AXIS_VALUES + 1))
     assert len(parse_axis("C", "0.1:0.9:5")) == 5
+
+
+def _census(path):
+    df = pd.read_parquet(path)
+    return sorted(zip(df["i"], df["j"], df["N"], df["E"].round(12), strict=True))
+
+
+def test_a_corrupted_journal_part_never_changes_the_census_silently(tmp_path):
+    """Journal parts carry a checksum of their rows: an edited value (one E halved, the defect
+    that gave 17 branches for 16) and random single-bit flips anywhere in a part are either
+    refused in one line naming the part (exit 2) or — a flip in bytes that decode to the same
+    rows — leave the census exactly as it was.  Never a different census with exit 0/1."""
+    import random
+    import shutil
+
+    args = ["grid", "alpha", "C", "--alpha", "16,64", "--C", "0.2,0.43", "--nmode", "8", "-j", "1", "-q"]
+    ref = tmp_path / "ref" / "X.parquet"
+    ref.parent.mkdir()
+    assert run([*args, "-o", str(ref)])[0] in (0, 1)
+    want = _census(ref)
+    parts = sorted((ref.parent / "X.parquet.journal").glob("part-*.parquet"))
+    assert parts and all(b"loopsweep_sha256" in pq.read_schema(p).metadata for p in parts)
+
+    def trial(k, corrupt):
+        d = tmp_path / f"t{k}"
+        shutil.copytree(ref.parent, d)
+        (d / "X.parquet").unlink()  # the rerun rebuilds the census from the journal alone
+        part = d / "X.parquet.journal" / parts[k % len(parts)].name
+        corrupt(part)
+        code, _, err = run([*args, "-o", str(d / "X.parquet")])
+        if code == 2:
+            assert len(err.strip().splitlines()) == 1 and part.name in err
+            return "refused"
+        assert code in (0, 1) and _census(d / "X.parquet") == want, "a silently different census"
+        return "same"
+
+    def halve_one_E(part):
+        t = pq.read_table(part)
+        E = t.column("E").to_pylist()
+        i = next(k for k, v in enumerate(E) if v)
+        E[i] /= 2
+        t = t.set_column(t.schema.get_field_index("E"), "E", pa.array(E, pa.float64()))
+        pq.write_table(t, part)  # the metadata, checksum included, kept as it was
+
+    assert trial(0, halve_one_E) == "refused"
+    rng = random.Random(24)
+
+    def flip(part):
+        b = bytearray(part.read_bytes())
+        i = rng.randrange(len(b))
+        b[i] ^= 1 << rng.randrange(8)
+        part.write_bytes(bytes(b))
+
+    outcomes = [trial(k, flip) for k in range(1, 31)]  # 30 random single-bit corruptions
+    # measured 18 of 30 refused: the rest hit bytes that decode to the same rows (column statistics,
+    # footer text), and then the census is the same — the assertion inside trial(); a third is a
+    # floor that still fails if verification were off (then a flip in data changes the census)
+    assert outcomes.count("refused") >= 10

@@ -19,6 +19,7 @@ from loopsweep.errors import StoreError
 from loopsweep.sweep.engine import Sweep
 from loopsweep.sweep.grid import compare_configs, make_grid
 from loopsweep.sweep.io import atomic
+from loopsweep.sweep.io.journal import with_checksum
 from loopsweep.sweep.io.store import Store, config_diff, read_meta, read_results
 
 # two points at N_mode = 12 with wide interfaces: a whole run takes a few seconds
@@ -327,8 +328,9 @@ def test_a_kill_mid_compaction_loses_and_duplicates_nothing(done, tmp_path):
     merged = j / "part-p000-all.parquet"
     t = pq.read_table(merged)
     half = t.num_rows // 2
-    pq.write_table(t.slice(0, half), j / "part-p000-000001-1.parquet")  # the parts still there
-    pq.write_table(t.slice(half), j / "part-p000-000002-1.parquet")
+    # the parts still there, each with the checksum of its own rows (as the journal writes them)
+    pq.write_table(with_checksum(t.slice(0, half)), j / "part-p000-000001-1.parquet")
+    pq.write_table(with_checksum(t.slice(half)), j / "part-p000-000002-1.parquet")
     st = Store(path)
     assert len(st.load_attempts()) == summ.solves
     again = sweep(path, grid())

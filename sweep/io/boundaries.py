@@ -26,7 +26,7 @@ import pyarrow.parquet as pq
 
 from ...errors import StoreError
 from .atomic import write_table
-from .journal import Parts, journal_dir
+from .journal import Parts, journal_dir, verify_checksum, with_checksum
 from .store import META_KEY, file_meta, versions
 
 META_KIND = "boundaries"
@@ -156,7 +156,7 @@ def write_boundaries(path: str | Path, rows: list[dict], meta: dict) -> None:
     """
     table = pa.Table.from_pylist([{c: r.get(c) for c in COLUMNS} for r in rows], schema=BOUNDARY_SCHEMA)
     md = {META_KEY: json.dumps({**meta, "kind": META_KIND, "format": FORMAT}, sort_keys=True).encode()}
-    write_table(Path(path), table.replace_schema_metadata(md))
+    write_table(Path(path), with_checksum(table.replace_schema_metadata(md)))
 
 
 def read_boundaries(path: str | Path):
@@ -195,6 +195,7 @@ def read_boundaries(path: str | Path):
         table = pq.read_table(path)
     except (pa.ArrowInvalid, OSError) as e:
         raise StoreError(f"{path}: unreadable, damaged ({str(e).splitlines()[0][:120]})") from None
+    table = verify_checksum(path, table, "boundaries file")
     missing = [c for c in COLUMNS if c not in table.column_names]
     if missing:
         raise StoreError(f"{path}: missing column(s) {', '.join(missing)}")
@@ -209,10 +210,12 @@ def read_boundaries(path: str | Path):
 def _read_part(part: Path) -> pa.Table:
     """One journal part, in ``JOURNAL_SCHEMA`` (its columns exactly those)."""
     try:
-        table = pq.read_table(part)
+        table = verify_checksum(part, pq.read_table(part))
         if table.schema.names != JOURNAL_SCHEMA.names:
             raise ValueError
         return table.cast(JOURNAL_SCHEMA)
+    except StoreError:
+        raise
     except (pa.ArrowInvalid, OSError, ValueError):
         raise StoreError(f"{part}: corrupt or foreign journal part; delete it and rerun") from None
 

@@ -109,6 +109,63 @@ def record_path(out: str | Path) -> Path:
     return Path(str(out) + ".journal.json")
 
 
+# ---- content checksums -------------------------------------------------------------------------
+# Every journal part and results file carries the SHA-256 of its rows under this schema-metadata
+# key, written with it and verified on every load: a part whose content changed after it was
+# written (a flipped bit in a page that still decodes, an edited value) is refused in one line
+# naming it, never merged — the user deletes it and the rerun recomputes exactly its tasks
+# (the journal is the source of truth).  Refusing rather than silently recomputing keeps a
+# failing disk visible.  A file without the key (written before checksums) is read as before.
+CHECKSUM_KEY = b"loopsweep_sha256"
+
+
+def content_digest(table: pa.Table) -> bytes:
+    """SHA-256 of a table's rows and column types (not its metadata), canonical whatever a
+    reader's chunking or the bytes under null slots (undefined in Arrow, and not the same after
+    a Parquet round trip; a list's child field is 'element' after one): per column its name,
+    type, validity and its non-null values, each serialised as a fresh array (Arrow IPC)."""
+    h = hashlib.sha256()
+    for name, col in zip(table.column_names, table.columns, strict=True):
+        arr = pa.concat_arrays(col.chunks) if col.num_chunks else pa.array([], col.type)
+        if pa.types.is_list(arr.type):  # Parquet names a list's child 'element', Arrow 'item'
+            arr = arr.cast(pa.list_(arr.type.value_type))
+        h.update(f"{name}:{arr.type}:{len(arr)}".encode())
+        h.update(arr.is_valid().to_numpy(zero_copy_only=False).tobytes())
+        vals = pc.drop_null(arr)
+        sink = pa.BufferOutputStream()
+        batch = pa.record_batch([vals], names=[name])
+        with pa.ipc.new_stream(sink, batch.schema) as w:
+            w.write_batch(batch)
+        h.update(sink.getvalue().to_pybytes())
+    return h.hexdigest().encode()
+
+
+def with_checksum(table: pa.Table) -> pa.Table:
+    """The table with ``CHECKSUM_KEY`` added to its schema metadata (the rest kept)."""
+    md = dict(table.schema.metadata or {})
+    md.pop(CHECKSUM_KEY, None)
+    return table.replace_schema_metadata({**md, CHECKSUM_KEY: content_digest(table)})
+
+
+def verify_checksum(path: Path | str, table: pa.Table, what: str = "journal part") -> pa.Table:
+    """The table as read from ``path``, its checksum (if it has one) verified.
+
+    Raises
+    ------
+    StoreError
+        The rows differ from those written: one line naming the file and what to do.
+    """
+    md = dict(table.schema.metadata or {})
+    want = md.pop(CHECKSUM_KEY, None)
+    if want is None:
+        return table  # written before checksums
+    rows = table.replace_schema_metadata(md)
+    if content_digest(rows) != want:
+        hint = "delete it and rerun to recompute its solves" if what == "journal part" else "delete it and rerun"
+        raise StoreError(f"{path}: {what} fails its checksum (its content changed after it was written); {hint}")
+    return rows
+
+
 def _open_lock(path: Path):
     """The lock file, opened read-write without following a link and without truncating it:
     a symbolic link planted at OUT.lock (to a file of the user's, or dangling) is refused
@@ -479,7 +536,7 @@ class Parts:
         table = pa.Table.from_pylist(rows, schema=self.schema)
         self._seq += 1
         name = f"part-{tag + '-' if tag else ''}{self._seq:06d}-{os.getpid()}.parquet"
-        write_table(self.dir / name, table)
+        write_table(self.dir / name, with_checksum(table))
 
     def compact(self, tag: str) -> int:
         """Merge the parts of one tag into ``part-TAG-all.parquet``.
@@ -501,7 +558,7 @@ class Parts:
         target = self.dir / f"part-{tag}-all.parquet"
         if len(files) < 2 and (not files or files[0] == target):
             return 0
-        write_table(target, self._load(files).table)
+        write_table(target, with_checksum(self._load(files).table))
         for f in files:
             if f != target:
                 f.unlink()

@@ -41,7 +41,7 @@ from ... import __version__
 from ...core import record
 from ...errors import StoreError
 from .atomic import write_table
-from .journal import Journal, Lock, Parts, check_paths, hash_config, held, read_record
+from .journal import Journal, Lock, Parts, check_paths, hash_config, held, read_record, verify_checksum, with_checksum
 
 FORMAT = "loopsweep-results"
 # 2: values not computed are nulls (verify_* of unchecked branches, source_* of seeds,
@@ -230,6 +230,7 @@ def read_results(path: str | Path, columns: list[str] | None = None):
         table = nullify(conform(raw, BRANCH_SCHEMA, need))
     except Unconforming as e:
         raise StoreError(f"{path}: {e}") from None
+    verify_checksum(path, raw, "results file")  # after the structural checks, which say more
     df = table.to_pandas()
     _check_rows(df, path)
     return df, meta
@@ -652,7 +653,13 @@ class Store:
         its unknown columns kept) unless only some ``columns`` are asked for."""
         try:
             table = pq.read_table(part, columns=columns)
-            return nullify(conform(table, ATTEMPT_SCHEMA, JOURNAL_REQUIRED) if columns is None else table)
+            if columns is not None:
+                return table
+            out = nullify(conform(table, ATTEMPT_SCHEMA, JOURNAL_REQUIRED))
+            verify_checksum(part, table)  # the whole part: its rows as written
+            return out
+        except StoreError:
+            raise
         except (pa.ArrowInvalid, OSError, ValueError) as e:
             why = f" ({e})" if isinstance(e, Unconforming) else ""
             raise StoreError(
@@ -720,4 +727,4 @@ class Store:
         """
         table = pa.Table.from_pylist(rows, schema=BRANCH_SCHEMA)
         md = {META_KEY: json.dumps({"format": FORMAT, "version": VERSION, **meta}, sort_keys=True).encode()}
-        write_table(self.path, table.replace_schema_metadata(md))
+        write_table(self.path, with_checksum(table.replace_schema_metadata(md)))
