@@ -254,3 +254,31 @@ def test_a_corrupted_journal_part_never_changes_the_census_silently(tmp_path):
     # footer text), and then the census is the same — the assertion inside trial(); a third is a
     # floor that still fails if verification were off (then a flip in data changes the census)
     assert outcomes.count("refused") >= 10
+
+
+def test_a_part_removed_by_a_concurrent_compaction_is_not_called_corrupt(tmp_path):
+    """A reader (``info`` on a store being written) that lists the parts, then finds one gone —
+    merged and removed by the writer's compaction in between — lists again instead of calling
+    the part corrupt (it was 4 in 140 reads)."""
+    from loopsweep.sweep.io.journal import Parts
+    from loopsweep.sweep.io.store import ATTEMPT_SCHEMA, Store
+
+    st = Store(tmp_path / "X.parquet")
+    parts = Parts(tmp_path / "X.parquet", ATTEMPT_SCHEMA, st._read_part)
+    parts.open()
+    rows = [{"task_key": f"k{i}", "point_id": "p", "i": 0, "j": 0, "x_value": 1.0, "y_value": 1.0} for i in range(4)]
+    parts.append(rows[:2], "p000")
+    parts.append(rows[2:], "p000")
+    first = parts.files()[0]
+    real = parts.read
+    calls = {"n": 0}
+
+    def racing(q):
+        calls["n"] += 1
+        if calls["n"] == 1:  # the writer compacts between our listing and our first read
+            parts.compact("p000")
+            assert not first.exists()
+        return real(q)
+
+    parts.read = racing
+    assert sorted(parts.load().keys()) == [f"k{i}" for i in range(4)]

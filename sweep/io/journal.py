@@ -447,6 +447,10 @@ class Journal(Mapping):
         return rs
 
 
+class _Vanished(Exception):
+    """A part listed by ``Parts.load`` was removed before it was read (a concurrent compaction)."""
+
+
 class Parts:
     """The journal folder ``OUT.journal/``: atomic Parquet parts, one per finished batch.
 
@@ -506,12 +510,22 @@ class Parts:
         StoreError
             From ``read``: a corrupt or foreign part.
         """
+        for _ in range(4):
+            try:
+                return self._load(self.files())
+            except _Vanished:  # a writer's compaction merged and removed a part while we listed
+                continue
         return self._load(self.files())
 
     def _load(self, files: list[Path]) -> Journal:
         tables, seen = [], None
         for q in files:
-            t = self.read(q)
+            try:
+                t = self.read(q)
+            except StoreError:
+                if not q.exists():  # not corrupt: gone since the listing (its rows are in the merge)
+                    raise _Vanished(q) from None
+                raise
             if seen is not None and t.num_rows:
                 t = t.filter(pc.invert(pc.is_in(t.column(KEY), value_set=seen)))
             tables.append(t)
