@@ -1,6 +1,6 @@
 """Compiled kernels (numba) for the Newton iteration: E and ∇E, g, ∂g/∂x, ∇²L, the chord
-projection, the KKT residual, the augmented system, the step bounds, and ``sqp_iteration``, a
-whole iteration of ``newton.newton_sqp`` built from them; for the certificate,
+projection, the KKT residual, the augmented system, the step bounds, the Cholesky factorisation
+and solve (the blocks ``core.sqp.compiled_iteration`` is compiled over); for the certificate,
 ``symmetric_part`` and ``lowest_eig_spd`` (Lanczos with a Cholesky proof); for the
 classification, ``self_intersects``.
 
@@ -75,8 +75,8 @@ if AVAILABLE:
         AVAILABLE = False
 
 ENABLED = AVAILABLE  # tests switch it off to compare the two paths
-# newton_sqp's whole iteration in one call (sqp_iteration); tests switch it off to compare it
-# with the Python iteration over the other kernels
+# newton_sqp's whole iteration in one compiled call (core.sqp.compiled_iteration); tests switch
+# it off to compare it with the same iteration run in Python over the kernels
 ITERATE = AVAILABLE
 
 
@@ -612,10 +612,6 @@ def step_bounds(x, p, B, h_keep, dc_max):
     return h.min(), tmax
 
 
-# the outcomes of sqp_iteration (newton.newton_sqp turns them into a Status and a message)
-STEP, CONVERGED, NAN, SINGULAR, H_COLLAPSE, NO_DECREASE = 0, 1, 2, 3, 4, 5
-
-
 @_jit
 def _potrf(K, ints):
     """dpotrf on the Fortran view of the C-ordered K, lower (K's upper triangle), in place:
@@ -638,142 +634,6 @@ def _potrs(K, R, ints):
     n = ints[1:].ctypes
     _dpotrs(ints[0:].ctypes, n, ints[2:].ctypes, K.ctypes, n, Y.ctypes, n, ints[3:].ctypes)
     return Y
-
-
-@_jit
-def sqp_iteration(
-    x, E, grad, g, hscale, delta, last_delta, Kf, kkt_prev, chord_ok, tol, pin, consts,
-    pars, P, B, D, A, Cm, Sm, g0, g1, dperm, dscale, closure,
-):  # fmt: skip
-    """One iteration of ``newton.newton_sqp`` without deflation, from the feasible x (E, ∇E, g
-    at x), step for step as its Python loop takes it: J, the shift generator t, λ and the KKT
-    test; ∇²L, the augmented K, the inertia-corrected Cholesky trials (with the leading-block
-    bound), the step [p, ν] from K⁻¹[∇E, Jaᵀ]; the step bounds; the backtracking Armijo search
-    with each trial projected by ``project``.
-
-    A chord step instead (``newton.CHORD_RATIO``): when ``chord_ok`` (the step to x was pure and
-    Kf is the factor it used) and the KKT residual at x is ≤ CHORD_RATIO·``kkt_prev`` (the one
-    before that step), Kf is used again for the step — no ∇²L, no Cholesky — and the iteration
-    is redone with a new K if that step finds no decrease.
-
-    hscale is the last iteration's scale (NaN for none); consts = (CTOL, KKT_ULPS·ulp,
-    δ_min, DELTA_DECAY, DELTA_GROW, skip-zero (1/0), ZERO_RETRY, LEAD_MAX, LEAD_MARGIN, H_KEEP,
-    DC_MAX, H_COLLAPSE, CHORD_RATIO).  A singular JJᵀ or a non-finite
-    small system raises LinAlgError: the caller then takes the Python iteration, which handles it.
-
-    Returns
-    -------
-    tuple
-        (outcome, x, E, ∇E, g, λ, KKT, shift component, tolerance, scale, δ, last δ, v, the factor
-        of K the step used, chord (it was Kf),
-        [energies, constraints, Jacobians, Hessians, Cholesky factorisations]); x, E, ∇E, g are the new
-        iterate for STEP, the given ones otherwise; v is the step length taken for STEP and
-        min h for H_COLLAPSE.
-    """
-    ctol, ulps, dmin, decay, grow = consts[0], consts[1], consts[2], consts[3], consts[4]
-    skip, zretry, lead_max, lmargin = consts[5], consts[6], consts[7], consts[8]
-    hkeep, dcmax, hcoll, cratio = consts[9], consts[10], consts[11], consts[12]
-    counts = np.zeros(5, np.int64)
-    n = x.size
-    nc = B.shape[1]
-    J = jacobian(x, pars, B, A, closure)
-    counts[2] += 1
-    # the σ-shift generator t = Dc·(each block of x) (stability.shift_generator); Dc is the
-    # signed permutation with M·Dc = M[:, dperm]·dscale and Dcᵀ = −Dc, so Dc·v = −v[dperm]·dscale
-    t = np.empty(n)
-    for b in range(3):
-        v = x[b * nc : (b + 1) * nc]
-        for i in range(nc):
-            t[b * nc + i] = -v[dperm[i]] * dscale[i]
-    lam, kk, ks = kkt(x, grad, J, t)
-    ktest = kk if pin else max(kk, ks)
-    tol_eff = tol  # newton.kkt_tol
-    if np.isfinite(hscale):
-        tol_eff = max(tol, ulps * hscale * max(1.0, np.max(np.abs(x))))
-    if not (np.isfinite(E) and np.isfinite(kk)):
-        return NAN, x, E, grad, g, lam, kk, ks, tol_eff, hscale, delta, last_delta, 0.0, Kf, False, counts
-    if ktest <= tol_eff and np.max(np.abs(g)) <= ctol:
-        return CONVERGED, x, E, grad, g, lam, kk, ks, tol_eff, hscale, delta, last_delta, 0.0, Kf, False, counts
-    # a chord step (newton.CHORD_RATIO): after a pure step that cut the KKT residual by
-    # CHORD_RATIO or more, the last factor of K is used again instead of a new ∇²L and Cholesky;
-    # should its line search find no decrease, the iteration is redone with a new one
-    chord = chord_ok and Kf.shape[0] == n and ktest <= cratio * kkt_prev
-    ints = np.zeros(4, np.int32)
-    K = Kf
-    d_used = last_delta
-    for _attempt in range(2):
-        if chord:  # K is Kf
-            Ja, ga, R = _constraint_rows(J, g, t, x, pin)
-            scale = hscale
-            d_used = 0.0
-        else:
-            HLr = _lagrangian_hess(x, lam, pars, P, B, D, A, Cm, Sm, g0, g1, dperm, dscale, closure, True)
-            counts[3] += 1
-            Kr, diag, scale, Ja, ga, R = augment_reversed(HLr, J, g, t, x, pin)
-            # inertia correction, as newton_sqp: δ = 0 first (unless skipped), then from the last
-            # δ/16 grown ×4; trials below the leading-block bound are skipped
-            K = np.empty((n, n))
-            first = 1 if (skip > 0 and last_delta > zretry * scale) else 0
-            d_fail, fails, ok = -np.inf, 0, False
-            d_try = 0.0
-            for trial in range(first, 60):
-                if trial == 0:
-                    d_try = 0.0
-                elif trial == 1:
-                    d_try = max(dmin * scale * 100, delta / decay)
-                else:
-                    d_try *= grow
-                if d_try > 1e6 * scale:
-                    break
-                if d_try < d_fail:
-                    continue
-                K[:, :] = Kr
-                for i in range(n):
-                    K[i, i] = diag[i] + d_try
-                info = _potrf(K, ints)
-                counts[4] += 1
-                if info == 0:
-                    ok = True
-                    break
-                if info < 0:
-                    raise ValueError("dpotrf: illegal argument")
-                fails += 1
-                if fails == 2 and info <= lead_max:
-                    lead = np.ascontiguousarray(Kr[:info, :info].T)  # the triangle dpotrf reads
-                    d_fail = -np.linalg.eigvalsh(lead)[0] - lmargin * np.linalg.norm(lead)
-            if not ok:
-                return SINGULAR, x, E, grad, g, lam, kk, ks, tol_eff, scale, delta, last_delta, 0.0, K, False, counts
-            if d_try > 0:
-                delta = d_try
-            d_used = d_try
-        R[0] = grad[::-1]
-        Y = _potrs(K, R, ints)  # K⁻¹[∇E, Jaᵀ], rows reversed
-        u = np.ascontiguousarray(Y[0, ::-1])
-        V = np.ascontiguousarray(Y[1:, ::-1].T)
-        nu = np.linalg.solve(Ja @ V, ga - Ja @ u)
-        p = -u - V @ nu
-        hmin, tmax = step_bounds(x, p, B, hkeep, dcmax)
-        if hmin < hcoll:  # min h at x itself: the same verdict with any K
-            return H_COLLAPSE, x, E, grad, g, lam, kk, ks, tol_eff, scale, delta, d_used, hmin, K, False, counts
-        slope = grad @ p
-        Jp = np.ascontiguousarray(np.linalg.solve(J @ J.T, J).T)  # newton._pinv_t
-        tt = tmax
-        while tt > 1e-10:
-            xt, gc, okp, ncev, njev = project(x + tt * p, J, Jp, True, True, 30, ctol, pars, B, A, closure)
-            counts[1] += ncev
-            counts[2] += njev
-            if okp and min_h(xt, B) > 0:
-                Et, gt = energy_grad(xt, pars, P, B, D)
-                counts[0] += 1
-                if np.isfinite(Et) and Et <= E + 1e-4 * tt * min(slope, 0.0) + 1e-13 * abs(E):
-                    return STEP, xt, Et, gt, gc, lam, kk, ks, tol_eff, scale, delta, d_used, tt, K, chord, counts
-            tt *= 0.5
-        if chord:
-            chord = False
-            continue
-        return NO_DECREASE, x, E, grad, g, lam, kk, ks, tol_eff, scale, delta, d_used, 0.0, K, False, counts
-    # not reached (the second attempt is never a chord step): for the compiler, which needs it
-    return NO_DECREASE, x, E, grad, g, lam, kk, ks, tol_eff, scale, delta, last_delta, 0.0, K, False, counts
 
 
 @_jit

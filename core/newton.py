@@ -23,6 +23,12 @@ the end are at round-off.
 Convergence: ‖P(∇E − Jᵀλ)‖∞ ≤ tol (P removes the σ-shift component, see Problem.kkt)
 and ‖g‖∞ ≤ ctol.  Near a solution the steps are pure
 Newton steps (t = 1, δ → δ_min) and convergence is quadratic.
+
+The iteration is written once, in ``core.sqp`` (its constants: ``sqp.SQPConstants``; its
+outcome: ``sqp.IterationOutcome``), and runs compiled (``Problem.sqp_iteration``) or as the same
+code over this module's NumPy bindings (``python_iteration``).  This module holds the solve
+around it — the projected start, early stops, the deflation's exit test, statuses — and the
+projection onto g = 0.
 """
 
 from __future__ import annotations
@@ -34,100 +40,34 @@ from typing import Protocol
 import numpy as np
 from scipy.linalg.lapack import dpotrf, dpotrs
 
-from . import kernels as _k
+from . import sqp as _sqp
 from .problem import Problem
 from .result import Result, Status
 from .solvers import SolverDef, register
 from .stability import shift_generator
 
-# largest change of c on the grid in one step (c lives in [0, 1]); 0.1 cost 15 % more
-# iterations from seeds, with the same minima
-DC_MAX = 0.3
-DELTA_DECAY, DELTA_GROW = 16.0, 4.0  # inertia-correction restart and growth factors
-SKIP_ZERO, ZERO_RETRY = True, 1e-5
-H_KEEP = 0.5  # a step may at most halve h at any grid point (fraction to the boundary h = 0)
-# h this small somewhere means the iteration is pinching the filament (κ ~ 1/h, Hessian
-# ~ 1/h³): a recorded failure, not something to iterate on; physical minima at β = 20 have
-# h within a factor ~3 of 1
-H_COLLAPSE = 1e-3
-CTOL = 1e-11  # constraint residual target: the g_j are O(1) sums of Nx terms, so 1e-11 is ~1e4 ulp
-# -- relative KKT tolerance (issue 9) ------------------------------------------------------
-# ∇E is a sum of terms of size ~‖∇²E‖·‖x‖ that cancel at a solution (e.g. 2 f_m (h − 1) with
-# f_m = β/2), so its computed value carries an absolute round-off ~ulp·‖∇²L‖·‖x‖∞ — at
-# β = 1e8 (‖∇²L‖ ≈ 6.3e8) the KKT residual stalls at 5e-8–8e-8 against an absolute 1e-8.  The
-# stopping tolerance is therefore max(tol, KKT_ULPS·ulp·‖∇²L‖·max(1, ‖x‖∞)), ‖∇²L‖ the largest
-# |diagonal| entry.  64 ulp puts the floor well above the measured stall (1.6e-5 at β = 1e8)
-# and far below 1e-8 on the paper's plane (‖∇²L‖ ≈ 9.5e3 at the Table point: floor 2.4e-10),
-# so paper-grid solves stop exactly where they did.  A residual r moves E by at most ~r²/min_eig:
-# at β = 1e8 (min_eig 0.64, E = 1.77) the floor costs ≤ 2e-10 relative in E.
-KKT_ULPS = 64.0
-# -- skipping Cholesky trials that must fail ----------------------------------------------
-# dpotrf stops at the first column whose leading minor is not positive, so a failed trial
-# names a leading block Kₗ of K; K + δI is then indefinite for every δ < −λ_min(Kₗ).  A
-# Cholesky that succeeds is exact for K + δI + E with ‖E‖₂ ≲ c·k²·ulp·‖Kₗ‖ (k ≤ LEAD_MAX, so
-# ≲ 1e-12‖Kₗ‖_F with c of order 1); LEAD_MARGIN = 1e-8 leaves four orders of magnitude, so a
-# skipped δ could not have succeeded and the δ accepted — hence every iterate — is the
-# one the full trial sequence gives.  A cold start's first iteration fails ~15 trials at the
-# 27th column (the double-well c block), each ~25 µs, against ~75 µs for the 27 × 27
-# eigenvalues: the bound is taken once per iteration, at its second failure (a single failed
-# δ = 0 trial is the common case and needs none).  Deeper failures are tried as before.
-LEAD_MAX = 64
-LEAD_MARGIN = 1e-8
-DELTA_MIN = 1e-12  # the inertia correction's first δ > 0 is at least 100·DELTA_MIN·scale
-# -- chord steps (issue 14) --------------------------------------------------------------
-# Once a pure Newton step (t = 1, δ = 0) has cut the KKT residual by CHORD_RATIO or more, the
-# iteration is deep in the quadratic regime, and the next step is taken with the factor of K
-# the last one used (a chord, or simplified-Newton, step: no ∇²L, no Cholesky, ~0.5 ms less at
-# N_mode 32).  Its contraction is ~‖ΔK‖/λ_min, of the size of the last step, so the ratio is
-# tested again at every step and a new K is taken as soon as it fails; a chord step whose line
-# search finds no decrease is redone with a new K.  The point it converges to satisfies the
-# same KKT test.  It must be < 1: a chain continues only while every step cuts the residual by
-# that factor (at 1 a chord step that barely helps would keep the old K: from the acorn seed
-# ratio 1 took 106 iterations, and 1e6 ran to max_iter).  Measured from the acorn seed at the Table point: the
-# residuals 1.7e-3 → 4.0e-6 (Newton) → 6.3e-9 (chord, within tol: converged), where Newton
-# took a new ∇²L for 2.6e-12; from a step that cut it by only 0.015 the chord needs 7 steps
-# to Newton's 2 (hence 1e-2).  0 turns chord steps off.
-CHORD_RATIO = 1e-2
-
-
-def _kernel_consts() -> np.ndarray:
-    """The constants above in the order ``core.kernels.sqp_iteration`` reads them (built at each
-    solve from the module's values, so the two iterations always use the same ones)."""
-    if not 0.0 <= CHORD_RATIO < 1.0:
-        raise ValueError(f"CHORD_RATIO must be in [0, 1), not {CHORD_RATIO}")
-    return np.array(
-        [CTOL, KKT_ULPS * np.finfo(float).eps, DELTA_MIN, DELTA_DECAY, DELTA_GROW, float(SKIP_ZERO), ZERO_RETRY]
-        + [LEAD_MAX, LEAD_MARGIN, H_KEEP, DC_MAX, H_COLLAPSE, CHORD_RATIO]
-    )
-
-
-def _lead_bound(lead: np.ndarray) -> float:
-    """The δ below which lead + δI (a leading block of K) is certainly indefinite (LEAD_MAX)."""
-    lmin = float(np.linalg.eigvalsh(lead, UPLO="U")[0])  # the triangle dpotrf reads (K.T lower)
-    return -lmin - LEAD_MARGIN * float(np.linalg.norm(lead))
-
-
+# the iteration's constants are the fields of one record, sqp.SQPConstants (sqp.CONSTANTS)
 _NO_FACTOR = np.empty((0, 0))  # newton_sqp's chord state before any factorisation
 
 
 def _outcome(code: int, kkt_test: float, tol_eff: float, hmin: float = float("nan")) -> tuple[Status, str]:
-    """The status and message of an iteration that ends the solve, on either iteration: ``code``
-    one of ``kernels.CONVERGED, NAN, SINGULAR, H_COLLAPSE, NO_DECREASE`` (hmin for H_COLLAPSE)."""
-    if code == _k.CONVERGED:
+    """The status and message of an iteration that ends the solve: ``code`` one of
+    ``sqp.CONVERGED, NAN, SINGULAR, COLLAPSE, NO_DECREASE`` (hmin for COLLAPSE)."""
+    if code == _sqp.CONVERGED:
         return Status.CONVERGED, f"KKT residual {kkt_test:.2e} <= {tol_eff:.3g}"
-    if code == _k.NAN:
+    if code == _sqp.NAN:
         return Status.NAN, "energy or gradient is not finite"
-    if code == _k.SINGULAR:
+    if code == _sqp.SINGULAR:
         return Status.SINGULAR, "inertia correction failed"
-    if code == _k.H_COLLAPSE:
-        return Status.H_COLLAPSE, f"min h = {hmin:.2e} < {H_COLLAPSE:g}: the filament pinches"
+    if code == _sqp.COLLAPSE:
+        return Status.H_COLLAPSE, f"min h = {hmin:.2e} < {_sqp.CONSTANTS.h_collapse:g}: the filament pinches"
     # never "converged" above tol: a stall is a recorded failure (it did not occur in the 3738
     # solves of the paper's (α, C) census)
     return Status.LINE_SEARCH_FAILED, f"no decrease along the Newton direction (KKT {kkt_test:.2e} > {tol_eff:.3g})"
 
 
 def kkt_tol(tol: float, hscale: float | None, x: np.ndarray) -> float:
-    """The KKT stopping tolerance relative to the problem's scale (comment on KKT_ULPS).
+    """The KKT stopping tolerance relative to the problem's scale (``sqp.SQPConstants.kkt_ulps``).
 
     Parameters
     ----------
@@ -141,11 +81,12 @@ def kkt_tol(tol: float, hscale: float | None, x: np.ndarray) -> float:
     Returns
     -------
     float
-        max(tol, KKT_ULPS · ulp · hscale · max(1, ‖x‖∞)).
+        max(tol, kkt_ulps · ulp · hscale · max(1, ‖x‖∞)).
     """
     if hscale is None or not np.isfinite(hscale):
         return tol
-    return max(tol, KKT_ULPS * np.finfo(float).eps * hscale * max(1.0, float(np.max(np.abs(x)))))
+    ulps = _sqp.CONSTANTS.kkt_ulps * _sqp.EPS
+    return max(tol, ulps * hscale * max(1.0, float(np.max(np.abs(x)))))
 
 
 def project(prob: Problem, x: np.ndarray, J: np.ndarray | None = None, max_iter: int = 30) -> tuple[np.ndarray, bool]:
@@ -170,7 +111,7 @@ def project(prob: Problem, x: np.ndarray, J: np.ndarray | None = None, max_iter:
     x : ndarray
         The projected state.
     ok : bool
-        ‖g‖∞ ≤ CTOL reached with h > 0.
+        ‖g‖∞ ≤ ctol (``sqp.SQPConstants``) reached with h > 0.
     """
     x, _, ok = _project(prob, x, J, max_iter)
     return x, ok
@@ -182,13 +123,21 @@ def _pinv_t(J: np.ndarray) -> np.ndarray:
 
 
 def _project(
-    prob: Problem, x: np.ndarray, J: np.ndarray | None, max_iter: int = 30, Jp: np.ndarray | None = None
+    prob: Problem,
+    x: np.ndarray,
+    J: np.ndarray | None,
+    max_iter: int = 30,
+    Jp: np.ndarray | None = None,
+    ctol: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray, bool]:
     """project(), also returning g at the returned x (the solver's next iterate needs it);
-    ``Jp`` = ``_pinv_t(J)`` for the given J, so every line-search trial need not rebuild it.
-    With the compiled kernels (``Problem.chord_project``) the same steps run in one call."""
+    ``Jp`` = ``_pinv_t(J)`` for the given J, so every line-search trial need not rebuild it;
+    ``ctol`` the target (``sqp.CONSTANTS.ctol`` by default).  With the compiled kernels
+    (``Problem.chord_project``) the same steps run in one call."""
+    if ctol is None:
+        ctol = _sqp.CONSTANTS.ctol
     x = np.array(x, dtype=float)
-    done = prob.chord_project(x, J, Jp, max_iter, CTOL)
+    done = prob.chord_project(x, J, Jp, max_iter, ctol)
     if done is not None:
         return done
     g = prob.constraints(x)
@@ -198,7 +147,7 @@ def _project(
     for _ in range(max_iter):
         if not np.isfinite(norm):
             return x, g, False
-        if norm <= CTOL:
+        if norm <= ctol:
             return x, g, True
         if J is None:
             J = prob.jacobian(x)
@@ -223,7 +172,7 @@ def _project(
             if t < 1e-4:
                 continue
         x, g, norm = xt, gt, nt
-    return x, g, bool(norm <= CTOL)
+    return x, g, bool(norm <= ctol)
 
 
 class StepHook(Protocol):
@@ -335,83 +284,21 @@ def _constraint_rows(
     return Ja, ga, R
 
 
-def _factorised_k(
-    prob: Problem,
-    x: np.ndarray,
-    lam: np.ndarray,
-    J: np.ndarray,
-    g: np.ndarray,
-    t_shift: np.ndarray,
-    pin_shift: bool,
-    delta: float,
-    last_delta: float,
-) -> tuple | None:
-    """∇²L at x, the augmented K and its inertia-corrected Cholesky factor (``newton_sqp``).
-
-    Returns
-    -------
-    tuple or None
-        (factor, Fortran-ordered as dpotrf leaves it; scale; Ja; ga; R; the δ accepted), or
-        None if no δ up to 1e6·scale gives a factorisation.
-    """
-    n = prob.n
-    HL = prob.lagrangian_hess(x, lam)
-    # the σ-shift orbit is an exact zero mode of the reduced Hessian: pin the step's phase
-    # with the extra linear condition tᵀp = 0 (t the shift generator), or round-off
-    # drives the step along the orbit once δ is small; K = ∇²L + ρ JaᵀJa (_augment)
-    Kr, diag, scale, Ja, ga, R = prob.augment(HL, J, g, t_shift, x, pin_shift) or _augment(
-        HL, J, g, t_shift, x, pin_shift
-    )
-    # inertia correction (after IPOPT): δ = 0 first; if K is not SPD, restart from
-    # the last δ that worked / 16 (or δ_min) and grow ×4 until the Cholesky succeeds.
-    # After a step that needed δ > 0, skip the δ = 0 trial while δ is still sizeable:
-    # it nearly always fails there and a failed Cholesky costs as much as a solve
-    skip_zero = SKIP_ZERO and last_delta > ZERO_RETRY * scale
-    K = np.empty((n, n))  # factorised in place (K.T, Fortran order)
-    d_fail, fails = -np.inf, 0  # every δ below d_fail provably fails (the leading-block bound)
-    d_try = 0.0
-    for trial in range(int(skip_zero), 60):
-        if trial == 0:
-            d_try = 0.0
-        elif trial == 1:
-            d_try = max(DELTA_MIN * scale * 100, delta / DELTA_DECAY)
-        else:
-            d_try *= DELTA_GROW
-        if d_try > 1e6 * scale:
-            break
-        if d_try < d_fail:  # the same δ sequence, without the factorisations bound to fail
-            continue
-        np.copyto(K, Kr)  # (again after a failed, partial factorisation)
-        K.flat[:: n + 1] = diag + d_try  # K + δI without an identity temporary
-        # LAPACK directly (no cho_factor wrapper or copies): K.T is Fortran-ordered, so it
-        # is factorised in place (its lower triangle = K's upper; K is symmetric to round-off)
-        c, info = dpotrf(K.T, lower=1, clean=0, overwrite_a=1)
-        prob.nchol += 1
-        if info == 0:
-            return c, scale, Ja, ga, R, d_try
-        if info < 0:
-            raise ValueError(f"dpotrf: illegal argument {-info}")
-        fails += 1
-        if fails == 2 and info <= LEAD_MAX:  # δ is growing: bound it once (LEAD_MAX)
-            d_fail = _lead_bound(Kr[:info, :info])
-    return None
-
-
-def _step_bounds(prob: Problem, x: np.ndarray, p: np.ndarray) -> tuple[float, float]:
+def _step_bounds(prob: Problem, x: np.ndarray, p: np.ndarray, h_keep: float, dc_max: float) -> tuple[float, float]:
     """(min h on the grid, the largest step length t ≤ 1 along p) (``core.kernels.step_bounds``).
 
-    t keeps h + t·dh ≥ H_KEEP·h on the grid (a fraction to the boundary h = 0) and |Δc| ≤
-    DC_MAX on the grid: a trust radius in the state, so a step taken with a strongly
+    t keeps h + t·dh ≥ h_keep·h on the grid (a fraction to the boundary h = 0) and |Δc| ≤
+    dc_max on the grid: a trust radius in the state, so a step taken with a strongly
     regularised Hessian near a saddle cannot jump to another basin.
     """
     nc = prob.o.nc
     h = prob.o.B @ x[:nc]
     dh = prob.o.B @ p[:nc]
     neg = dh < 0
-    tmax = min(1.0, float(np.min((1 - H_KEEP) * h[neg] / -dh[neg]))) if np.any(neg) else 1.0
+    tmax = min(1.0, float(np.min((1 - h_keep) * h[neg] / -dh[neg]))) if np.any(neg) else 1.0
     dcmax = float(np.max(np.abs(prob.o.B @ p[2 * nc :])))
-    if dcmax > DC_MAX:
-        tmax = min(tmax, DC_MAX / dcmax)
+    if dcmax > dc_max:
+        tmax = min(tmax, dc_max / dcmax)
     return float(h.min()), tmax
 
 
@@ -469,7 +356,7 @@ def newton_sqp(
         Start; projected onto g = 0 first.
     tol : float
         Stop when the KKT residual ≤ ``kkt_tol(tol, …)`` (tol, with a round-off floor relative
-        to the Hessian scale) and ‖g‖∞ ≤ CTOL.
+        to the Hessian scale) and ‖g‖∞ ≤ ctol (``sqp.SQPConstants``).
     max_iter : int
         Iteration limit.
     pin_shift : bool
@@ -496,27 +383,22 @@ def newton_sqp(
         h_nonpositive, infeasible or (with ``stop``) duplicate.
     """
     t0 = time.perf_counter()
-    n = prob.n
     x, ok = project(prob, x0)
     if not ok or prob.min_h(x) <= 0:
         return Result.failed(
             x, Status.INFEASIBLE, "could not project the start onto the constraints with h > 0", prob, t0
         )
-    delta = 0.0
-    last_delta = 0.0
+    consts = _sqp.CONSTANTS.checked()  # read at each solve (tests vary them)
     nit = 0
     E, grad = prob.energy_grad(x)
+    g = prob.constraints(x)
     status, message = Status.MAX_ITER, f"no convergence in {max_iter} iterations"
     evals = None
-    hscale = None  # max|diag ∇²L| of the last Hessian (the KKT tolerance's scale)
-    g = None  # g(x), carried over from the line search's projection
     pure = False  # the last step was a pure Newton step (t = 1, δ = 0)
-    # chord steps: the factor of K the last step used (C-ordered, 0×0 for none), the KKT
-    # residual before it, and whether the next iteration may use it again (the step was pure)
-    Kf, kkt_prev, chord_ok = _NO_FACTOR, np.nan, False
-    # the plain iteration (no deflation) runs as one compiled call when the kernels are there
+    st = _sqp.Carry(np.nan, 0.0, 0.0, _NO_FACTOR, np.nan, False)
+    # the plain iteration (no deflation) runs as one compiled call when the kernels are there;
+    # otherwise the same iteration's code runs over the NumPy bindings (sqp.bind)
     compiled = deflation is None and prob.sqp_compiled
-    consts = _kernel_consts()
     for nit in range(1, max_iter + 1):
         if stop is not None and nit > 1:
             why = stop(x, E, pure)
@@ -524,112 +406,86 @@ def newton_sqp(
                 status, message = Status.DUPLICATE, why
                 nit -= 1
                 break
+        out = None
         if compiled:
-            if g is None:
-                g = prob.constraints(x)
-            state = (np.nan if hscale is None else hscale, delta, last_delta, Kf, kkt_prev, chord_ok)
             try:
-                out = prob.sqp_iteration(x, E, grad, g, state, tol, pin_shift, consts)
-            except np.linalg.LinAlgError:  # a singular small system: the Python iteration handles it
+                out = prob.sqp_iteration(x, E, grad, g, st, tol, pin_shift, consts)
+            except np.linalg.LinAlgError:  # a singular small system: the Python binding handles it
                 out = None
-            if out is not None:
-                code, xn, En, gn, gcn, lam, kkt, kkt_shift, tol_eff, hscale, delta, last_delta, v, Kn, _ = out
-                kkt_test = kkt if pin_shift else max(kkt, kkt_shift)
-                if code == _k.STEP:
-                    x, E, grad, g = xn, float(En), gn, gcn
-                    pure = v == 1.0 and last_delta == 0.0
-                    Kf, kkt_prev, chord_ok = Kn, kkt_test, pure
-                    continue
-                status, message = _outcome(code, kkt_test, tol_eff, v)
-                if code == _k.CONVERGED:
-                    nit -= 1
-                    evals = (E, grad, g, lam, kkt, kkt_shift)
+        if out is None:
+            out = python_iteration(prob, deflation, deflation is not None, x, E, grad, g, st, tol, pin_shift, consts)
+            prob.nchol += int(out.counts[4])  # the Problem counted the evaluations itself
+        kkt_test = out.kkt if pin_shift else max(out.kkt, out.kkt_shift)  # the shift kept when unpinned
+        if out.code == _sqp.STEP:
+            x, E, grad, g = out.x, float(out.E), out.grad, out.g
+            pure = out.step == 1.0 and out.last_delta == 0.0
+            st = _sqp.Carry(out.scale, out.delta, out.last_delta, out.factor, kkt_test, pure)
+            if deflation is not None and deflation.leave(x):
+                status, message = Status.MAX_ITER, f"left the deflation region after {nit} iterations"
                 break
-        J = prob.jacobian(x)
-        if g is None:
-            g = prob.constraints(x)
-        t_shift = shift_generator(x, prob)  # for the KKT split and the step's phase pin
-        lam, kkt, kkt_shift = prob.kkt(x, grad, J, t_shift)
-        if not (np.isfinite(E) and np.isfinite(kkt)):
-            status, message = _outcome(_k.NAN, kkt, np.nan)
-            break
-        kkt_test = kkt if pin_shift else max(kkt, kkt_shift)  # the shift kept when unpinned
-        tol_eff = kkt_tol(tol, hscale, x)  # relative to the Hessian scale (kkt_tol)
-        if kkt_test <= tol_eff and np.max(np.abs(g)) <= CTOL:
-            status, message = _outcome(_k.CONVERGED, kkt_test, tol_eff)
+            continue
+        status, message = _outcome(out.code, kkt_test, out.tol, out.step)
+        if out.code == _sqp.CONVERGED:
             nit -= 1
             # E, ∇E, g, J and λ at this x are final: Result.finish need not recompute them
-            evals = (E, grad, g, lam, kkt, kkt_shift)
-            break
-        # a chord step (CHORD_RATIO): the last factor of K again, after a pure step that cut
-        # the KKT residual by CHORD_RATIO or more (never with deflation)
-        chord = deflation is None and chord_ok and Kf.shape[0] == n and kkt_test <= CHORD_RATIO * kkt_prev
-        failure = None
-        for _attempt in range(2):
-            failure = None
-            if chord:
-                Ja, ga, R = _constraint_rows(J, g, t_shift, x, pin_shift)
-                cf = Kf.T  # the factor, Fortran-ordered, as dpotrf left it
-                d_used = 0.0
-            else:
-                got = _factorised_k(prob, x, lam, J, g, t_shift, pin_shift, delta, last_delta)
-                if got is None:
-                    failure = _outcome(_k.SINGULAR, kkt_test, tol_eff)
-                    break
-                cf, hscale, Ja, ga, R, d_try = got
-                delta = d_try if d_try > 0 else delta
-                d_used = d_try
-            R[0] = grad[::-1]
-            UV = dpotrs(cf, R.T, lower=1)[0][::-1]  # K⁻¹[∇E, Jaᵀ] (R: their rows, reversed)
-            u, V = UV[:, 0], UV[:, 1:]
-            nu = np.linalg.solve(Ja @ V, ga - Ja @ u)
-            p = -u - V @ nu
-            # -- deflation hook (core/deflation.py): the deflated step is τ·p, and the line search
-            # asks for a decrease of the deflated residual M·‖P r‖∞ instead of E --
-            merit0 = 0.0
-            if deflation is not None:
-                p = deflation.factor(x, p) * p
-                merit0 = deflation.log_m(x) + float(np.log(max(kkt, 1e-300)))
-            # fraction to the boundary h = 0 and the |Δc| cap (_step_bounds)
-            hmin, tmax = prob.step_bounds(x, p, H_KEEP, DC_MAX) or _step_bounds(prob, x, p)
-            if hmin < H_COLLAPSE:  # min h at x itself: the same verdict with any K
-                failure = _outcome(_k.H_COLLAPSE, kkt_test, tol_eff, hmin)
-                break
-            if deflation is not None:  # the deflation's own limits (an h floor, a trust radius)
-                tmax = min(tmax, deflation.max_step(prob, x, p))
-            slope = float(grad @ p)
-            t = tmax
-            accepted = False
-            Jp = _pinv_t(J)  # the chord operator at x, shared by every trial point
-            while t > 1e-10:
-                xt, gc, okp = _project(prob, x + t * p, J, Jp=Jp)
-                if okp and prob.min_h(xt) > 0:
-                    Et, gt = prob.energy_grad(xt)
-                    if deflation is not None:
-                        if np.isfinite(Et) and _deflated_merit(prob, deflation, xt, gt) <= merit0 + np.log1p(-1e-4 * t):
-                            accepted = True
-                            break
-                    elif np.isfinite(Et) and Et <= E + 1e-4 * t * min(slope, 0.0) + 1e-13 * abs(E):
-                        accepted = True
-                        break
-                t *= 0.5
-            if accepted:
-                break
-            failure = _outcome(_k.NO_DECREASE, kkt_test, tol_eff)
-            if not chord:
-                break
-            chord = False  # a new K at the same x
-        if failure is not None:
-            status, message = failure
-            break
-        last_delta = d_used
-        x, E, grad, g = xt, Et, gt, gc
-        pure = t == 1.0 and last_delta == 0.0
-        Kf, kkt_prev, chord_ok = np.ascontiguousarray(cf.T), kkt_test, pure
-        if deflation is not None and deflation.leave(x):
-            status, message = Status.MAX_ITER, f"left the deflation region after {nit} iterations"
-            break
+            evals = (E, grad, g, out.lam, out.kkt, out.kkt_shift)
+        break
     return Result.finish(x, status, message, nit, prob, t0, evals)
+
+
+# -- the NumPy bindings of sqp.iteration: its names over a Problem (kernels or not) -----------
+def _np_augment(prob, H, J, g, t, x, pin):
+    return prob.augment(H, J, g, t, x, pin) or _augment(H, J, g, t, x, pin)
+
+
+def _np_cholesky(K, Kr, diag, d, ints):
+    """K ← the Cholesky factor of Kr + δI in K's upper triangle (its Fortran view, lower), as the
+    compiled binding leaves it; LAPACK's info."""
+    n = K.shape[0]
+    np.copyto(K, Kr)  # (again after a failed, partial factorisation)
+    K.flat[:: n + 1] = diag + d  # K + δI without an identity temporary
+    # LAPACK directly (no cho_factor wrapper or copies): K.T is Fortran-ordered, so it is
+    # factorised in place (its lower triangle = K's upper; K is symmetric to round-off)
+    c, info = dpotrf(K.T, lower=1, clean=0, overwrite_a=1)
+    if info == 0 and not np.shares_memory(c, K):
+        K.T[...] = c
+    return info
+
+
+def _np_cholesky_solve(K, R, ints):
+    return dpotrs(K.T, R.T, lower=1)[0].T  # K⁻¹ applied to every row of R
+
+
+def _np_step_bounds(prob, x, p, h_keep, dc_max):
+    return prob.step_bounds(x, p, h_keep, dc_max) or _step_bounds(prob, x, p, h_keep, dc_max)
+
+
+def _np_project(prob, x, J, Jp, ctol):
+    nc, nj = prob.ncev, prob.njev
+    xt, gc, ok = _project(prob, x, J, Jp=Jp, ctol=ctol)
+    return xt, gc, ok, prob.ncev - nc, prob.njev - nj
+
+
+# each name looks its function up at call time (tests replace them to watch the iteration)
+python_iteration = _sqp.bind(
+    jacobian=lambda prob, x: prob.jacobian(x),
+    shift_generator=lambda prob, x: shift_generator(x, prob),
+    kkt=lambda prob, x, grad, J, t: prob.kkt(x, grad, J, t),
+    hessian=lambda prob, x, lam: prob.lagrangian_hess(x, lam),
+    augment=lambda *a: _np_augment(*a),
+    constraint_rows=lambda J, g, t, x, pin: _constraint_rows(J, g, t, x, pin),
+    cholesky=lambda *a: _np_cholesky(*a),
+    lead_bound=getattr(_sqp.lead_bound, "py_func", _sqp.lead_bound),
+    cholesky_solve=lambda *a: _np_cholesky_solve(*a),
+    step_bounds=lambda *a: _np_step_bounds(*a),
+    project=lambda *a: _np_project(*a),
+    min_h=lambda prob, x: prob.min_h(x),
+    energy_grad=lambda prob, x: prob.energy_grad(x),
+    deflation_factor=lambda dfl, x, p: dfl.factor(x, p),
+    deflation_log_m=lambda dfl, x: dfl.log_m(x),
+    deflation_max_step=lambda dfl, prob, x, p: dfl.max_step(prob, x, p),
+    deflated_merit=lambda dfl, prob, x, grad: _deflated_merit(prob, dfl, x, grad),
+)
 
 
 def _deflated_merit(prob: Problem, deflation: StepHook, x: np.ndarray, grad: np.ndarray) -> float:

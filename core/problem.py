@@ -14,6 +14,7 @@ import numpy as np
 from . import constraints as _cons
 from . import energy as _en
 from . import kernels as _k
+from . import sqp as _sqp
 from . import terms as _terms
 from .params import Params
 from .spectral import ops
@@ -52,7 +53,7 @@ class Problem:
         # compiled iteration, projection or KKT solve
         self.compiled = _k.ENABLED and p.constraint_names in _cons.COMPILED_SETS
         self._kern = _kernel_operands(p) if self.compiled else None
-        # newton_sqp's whole iteration as one compiled call (core.kernels.sqp_iteration)
+        # newton_sqp's whole iteration as one compiled call (core.sqp.compiled_iteration)
         self.sqp_compiled = self._kern is not None and _k.ITERATE
 
     # -- objective -----------------------------------------------------------------
@@ -274,13 +275,13 @@ class Problem:
         E: float,
         grad: np.ndarray,
         g: np.ndarray,
-        state: tuple,
+        state: _sqp.Carry,
         tol: float,
         pin: bool,
-        consts: np.ndarray,
-    ) -> tuple | None:
+        consts: _sqp.SQPConstants,
+    ) -> _sqp.IterationOutcome | None:
         """One plain ``newton.newton_sqp`` iteration in one compiled call
-        (``core.kernels.sqp_iteration``), or None without it; the evaluations are counted.
+        (``core.sqp.compiled_iteration``), or None without it; the evaluations are counted.
 
         Parameters
         ----------
@@ -288,38 +289,33 @@ class Problem:
             The feasible iterate, ∇E and g there.
         E : float
             E(x).
-        state : tuple
-            (scale of the last Hessian or NaN, δ, last δ, the factor of K the last step used
-            (0×0 for none), the KKT residual before that step (NaN for none), chord allowed)
-            carried between iterations.
+        state : sqp.Carry
+            What the last iteration left.
         tol : float
             The requested KKT tolerance.
         pin : bool
             Pin the step's phase (tᵀp = 0) and leave the shift out of the KKT test.
-        consts : ndarray
-            The solver's constants, in the order ``sqp_iteration`` reads them.
+        consts : sqp.SQPConstants
+            The solver's constants.
 
         Returns
         -------
-        tuple or None
-            ``kernels.sqp_iteration``'s tuple without its counts.
+        sqp.IterationOutcome or None
         """
         kp = self._kern
         if kp is None or not self.sqp_compiled:
             return None
-        out = _k.sqp_iteration(
-            _f64(x), float(E), _f64(grad), _f64(g), float(state[0]), float(state[1]), float(state[2]),
-            state[3], float(state[4]), bool(state[5]),
-            float(tol), bool(pin), consts, kp.pars, kp.P, kp.B, kp.D, kp.A, kp.Cm, kp.Sm, kp.g0, kp.g1,
-            kp.dperm, kp.dscale, self.p.closure,
-        )  # fmt: skip
-        nf, nce, nje, nhe, nch = (int(v) for v in out[-1])
+        st = state._replace(factor=_f64(state.factor))
+        out = _sqp.compiled_iteration(
+            kp, 0, False, _f64(x), float(E), _f64(grad), _f64(g), st, float(tol), bool(pin), consts
+        )
+        nf, nce, nje, nhe, nch = (int(v) for v in out.counts)
         self.nfev += nf
         self.ncev += nce
         self.njev += nje
         self.nhev += nhe
         self.nchol += nch
-        return out[:-1]
+        return out
 
     def step_bounds(self, x: np.ndarray, p: np.ndarray, h_keep: float, dc_max: float) -> tuple[float, float] | None:
         """``newton._step_bounds`` in one compiled call (``core.kernels.step_bounds``), or None.
@@ -458,6 +454,7 @@ class _KernelOperands(NamedTuple):
     g1: np.ndarray
     dperm: np.ndarray
     dscale: np.ndarray
+    closure: bool  # the closure pair is in the constraint set
 
 
 @lru_cache(maxsize=32)
@@ -480,7 +477,8 @@ def _grid_operands(nmode: int, nx: int) -> tuple:
 
 def _kernel_operands(p: Params) -> _KernelOperands:
     _k.terms_cache_fresh()  # before the first kernel that reads the terms runs (core.kernels)
+    _sqp.cache_fresh()  # and the compiled iteration built from them (core.sqp)
     pars = np.array(
         [p.bend_factor, p.metric_factor, p.alpha, p.kappa0, 0.5 * p.alpha * p.eps**2, 2 * np.pi / p.nx, p.m, p.C]
     )
-    return _KernelOperands(pars, _terms.coefficients(p), *_grid_operands(p.nmode, p.nx))
+    return _KernelOperands._make((pars, _terms.coefficients(p), *_grid_operands(p.nmode, p.nx), bool(p.closure)))

@@ -1,4 +1,4 @@
-"""Chord steps of newton_sqp (newton.CHORD_RATIO): the last factor of K used again once the
+"""Chord steps of newton_sqp (sqp.SQPConstants.chord_ratio): the last factor of K used again once the
 iteration is in the quadratic regime — fewer Hessians, the same minimum, the same steps on the
 compiled and the Python iteration, and a new factor when a chord step fails."""
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import loopsweep.core.newton as nw
-from loopsweep.core import kernels
+from loopsweep.core import kernels, sqp
 from loopsweep.core.params import Params
 from loopsweep.core.problem import Problem
 from loopsweep.core.seeds import seed
@@ -14,8 +14,8 @@ from loopsweep.core.seeds import seed
 TABLE = Params(alpha=1024.0, C=0.43, convention="table", nmode=32)
 
 
-def _solve(p, name, monkeypatch, ratio=nw.CHORD_RATIO, iterate=kernels.ITERATE, record=None):
-    monkeypatch.setattr(nw, "CHORD_RATIO", ratio)
+def _solve(p, name, monkeypatch, ratio=sqp.CONSTANTS.chord_ratio, iterate=kernels.ITERATE, record=None):
+    monkeypatch.setattr(sqp, "CONSTANTS", sqp.SQPConstants(chord_ratio=ratio))
     monkeypatch.setattr(kernels, "ITERATE", iterate)
     prob = Problem(p)
     return nw.newton_sqp(prob, seed(name, p), 1e-8, stop=record), prob
@@ -71,11 +71,14 @@ def test_the_compiled_iteration_redoes_a_failed_chord_step(monkeypatch):
     x, _ = nw.project(prob, seed("acorn", TABLE))
     E, grad = prob.energy_grad(x)
     g = prob.constraints(x)
-    consts = nw._kernel_consts()
-    plain = prob.sqp_iteration(x, E, grad, g, (np.nan, 0.0, 0.0, nw._NO_FACTOR, np.nan, False), 1e-8, True, consts)
+    consts = sqp.CONSTANTS
+    plain = prob.sqp_iteration(
+        x, E, grad, g, sqp.Carry(np.nan, 0.0, 0.0, nw._NO_FACTOR, np.nan, False), 1e-8, True, consts
+    )
     bogus = np.ascontiguousarray(1e-6 * np.eye(prob.n))  # the Cholesky factor of 1e-12·I
-    redone = prob.sqp_iteration(x, E, grad, g, (1e4, 0.0, 0.0, bogus, 1e300, True), 1e-8, True, consts)
-    assert plain[0] == redone[0] == kernels.STEP and redone[14] is False  # not a chord step
+    redone = prob.sqp_iteration(x, E, grad, g, sqp.Carry(1e4, 0.0, 0.0, bogus, 1e300, True), 1e-8, True, consts)
+    assert plain is not None and redone is not None
+    assert plain.code == redone.code == sqp.STEP and redone.chord is False  # not a chord step
     for a, b in zip(plain[1:5], redone[1:5], strict=True):
         assert np.array_equal(a, b)
 
@@ -85,10 +88,10 @@ def test_a_failed_chord_step_is_redone_with_a_new_factor(monkeypatch):
     each chord attempt finds no decrease and the iteration must take a new K at the same x."""
     seen = {"chord": 0, "redone": 0}
     trying, factorising = [False], [False]
-    rows, factorise, project = nw._constraint_rows, nw._factorised_k, nw._project
+    rows, factorise, project = nw._constraint_rows, nw._np_augment, nw._project
 
     def chord_rows(*a):
-        if not factorising[0]:  # a chord step's rows (the NumPy _augment builds its own too)
+        if not factorising[0]:  # a chord step's rows (the NumPy augmentation builds its own too)
             seen["chord"] += 1
             trying[0] = True
         return rows(*a)
@@ -103,18 +106,18 @@ def test_a_failed_chord_step_is_redone_with_a_new_factor(monkeypatch):
         finally:
             factorising[0] = False
 
-    def failing_project(prob, x, J=None, max_iter=30, Jp=None):
+    def failing_project(prob, x, J=None, max_iter=30, Jp=None, ctol=None):
         if trying[0]:
             return x, prob.constraints(x), False
-        return project(prob, x, J, max_iter, Jp)
+        return project(prob, x, J, max_iter, Jp, ctol)
 
     monkeypatch.setattr(nw, "_constraint_rows", chord_rows)
-    monkeypatch.setattr(nw, "_factorised_k", new_factor)
+    monkeypatch.setattr(nw, "_np_augment", new_factor)
     monkeypatch.setattr(nw, "_project", failing_project)
     res, _ = _solve(TABLE, "acorn", monkeypatch, iterate=False)
     assert seen["chord"] >= 1 and seen["redone"] == seen["chord"]
     monkeypatch.setattr(nw, "_constraint_rows", rows)
-    monkeypatch.setattr(nw, "_factorised_k", factorise)
+    monkeypatch.setattr(nw, "_np_augment", factorise)
     monkeypatch.setattr(nw, "_project", project)
     plain, _ = _solve(TABLE, "acorn", monkeypatch, ratio=0.0, iterate=False)
     # every chord step redone as a Newton step: the plain iteration's iterates exactly

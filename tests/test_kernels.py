@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 import loopsweep.core.newton as nw
-from loopsweep.core import kernels
+from loopsweep.core import kernels, sqp
 from loopsweep.core.params import Params
 from loopsweep.core.problem import Problem
 from loopsweep.core.seeds import seed
@@ -89,8 +89,9 @@ def test_evaluations_agree(p, monkeypatch):
             assert np.shape(u) == np.shape(v) and rel(u, v) < RTOL
         assert rel(a[5][1:], b[5][1:]) < RTOL  # the rows of Jaᵀ (row 0 is the caller's)
     step = 0.05 * rng.standard_normal(x.size)
-    hk, tk = pk.step_bounds(x, step, nw.H_KEEP, nw.DC_MAX)
-    hn, tn = nw._step_bounds(pn, x, step)
+    c = sqp.CONSTANTS
+    hk, tk = pk.step_bounds(x, step, c.h_keep, c.dc_max)
+    hn, tn = nw._step_bounds(pn, x, step, c.h_keep, c.dc_max)
     assert hk == pytest.approx(hn, rel=RTOL) and tk == pytest.approx(tn, rel=RTOL)
 
 
@@ -196,10 +197,10 @@ def test_numba_disable_jit_selects_the_numpy_path():
 
 
 def compiled_calls(monkeypatch) -> list:
-    """Record every call of kernels.sqp_iteration as "ok" or the exception it raised: newton_sqp
+    """Record every call of sqp.compiled_iteration as "ok" or the exception it raised: newton_sqp
     falls back to its Python iteration when the kernel raises, so a test of the compiled
     iteration must see that it ran (and never fell back), not only that the result is right."""
-    real, calls = kernels.sqp_iteration, []
+    real, calls = sqp.compiled_iteration, []
 
     def counted(*a):
         try:
@@ -210,7 +211,7 @@ def compiled_calls(monkeypatch) -> list:
         calls.append("ok")
         return out
 
-    monkeypatch.setattr(kernels, "sqp_iteration", counted)
+    monkeypatch.setattr(sqp, "compiled_iteration", counted)
     return calls
 
 
@@ -241,7 +242,7 @@ def _both_iterations(monkeypatch, p, x0, **kw):
 @pytest.mark.parametrize("pin", [True, False])
 @pytest.mark.parametrize("p", CASES, ids=IDS)
 def test_the_compiled_iteration_takes_the_python_iterations_steps(p, pin, amp, monkeypatch):
-    """kernels.sqp_iteration against newton_sqp's Python loop, iterate by iterate: after k
+    """sqp.compiled_iteration against the same iteration run in Python, iterate by iterate: after k
     iterations from the same perturbed seed (k = 1..4, and to the end) both hold the same
     iterate — the same δ sequence and line search, so the same evaluations and Cholesky trials.
     The arithmetic differs only where the kernels sum in another order than NumPy (the σ-shift
@@ -264,15 +265,15 @@ def test_the_compiled_iteration_takes_the_python_iterations_steps(p, pin, amp, m
 @pytest.mark.parametrize(
     "const, value, status",
     [
-        ("DELTA_MIN", 1e5, "singular"),  # the first δ > 0 is above 1e6·scale: no trial left
-        ("DC_MAX", 1e-14, "line_search_failed"),  # no step length above 1e-10 is allowed
-        ("H_COLLAPSE", 10.0, "h_collapse"),  # every h is "pinched"
+        ("delta_min", 1e5, "singular"),  # the first δ > 0 is above 1e6·scale: no trial left
+        ("dc_max", 1e-14, "line_search_failed"),  # no step length above 1e-10 is allowed
+        ("h_collapse", 10.0, "h_collapse"),  # every h is "pinched"
     ],
 )
 def test_the_compiled_iteration_fails_as_the_python_one(const, value, status, monkeypatch):
     # a cold start at the Table point (its first K is indefinite, so δ = 0 fails)
     p = CASES[0]
-    monkeypatch.setattr(nw, const, value)
+    monkeypatch.setattr(sqp, "CONSTANTS", sqp.SQPConstants(**{const: value}))
     a, _, b, _ = _both_iterations(monkeypatch, p, seed("acorn", p))
     assert a.status == b.status == status
     assert a.message == b.message and a.nit == b.nit

@@ -7,7 +7,7 @@ from scipy.linalg.lapack import dpotrf
 from test_kernels import compiled_calls
 
 import loopsweep.core.newton as nw
-from loopsweep.core import kernels
+from loopsweep.core import kernels, sqp
 from loopsweep.core.params import Params
 from loopsweep.core.problem import Problem
 from loopsweep.core.seeds import seed
@@ -23,7 +23,7 @@ def test_lead_bound_is_below_the_first_delta_that_factorises():
         X = rng.standard_normal((k, k))
         A = X @ np.diag(np.linspace(-2.0, 5.0, k)) @ X.T  # indefinite
         lmin = np.linalg.eigvalsh(A)[0]
-        d = nw._lead_bound(A)
+        d = sqp.lead_bound(A, k, sqp.CONSTANTS.lead_margin)
         assert d < -lmin  # a bound, never above the exact threshold
         # independent check with the factorisation itself: just below the bound it fails,
         # 1e-6 relative above the exact threshold it succeeds (so the bound is not loose)
@@ -36,7 +36,7 @@ def test_lead_bound_is_below_the_first_delta_that_factorises():
 @pytest.mark.parametrize("name", ["acorn", "peanut"])
 def test_skipping_trials_keeps_the_iterates_bit_for_bit(monkeypatch, name, compiled):
     # the Table point, where a cold start's first iteration fails ~15 trials in the c block;
-    # both iterations: the Python loop and the compiled one (kernels.sqp_iteration)
+    # both runs of the iteration: in Python (newton.python_iteration) and compiled
     if compiled and not kernels.ITERATE:
         pytest.skip("the compiled iteration needs numba")
     monkeypatch.setattr(kernels, "ITERATE", compiled and kernels.ITERATE)
@@ -47,7 +47,7 @@ def test_skipping_trials_keeps_the_iterates_bit_for_bit(monkeypatch, name, compi
     skip = nw.newton_sqp(prob, seed(name, p))
     n_skip = prob.nchol
     assert (set(calls) == {"ok"} and len(calls) >= skip.nit) if compiled else not calls
-    monkeypatch.setattr(nw, "LEAD_MAX", 0)  # never bound: the full trial sequence
+    monkeypatch.setattr(sqp, "CONSTANTS", sqp.SQPConstants(lead_max=0))  # never bound: the full trial sequence
     prob = Problem(p)
     full = nw.newton_sqp(prob, seed(name, p))
     assert set(calls) == ({"ok"} if compiled else set())

@@ -11,10 +11,11 @@ import pytest
 from loopsweep.core import SEED_NAMES, SEED_REGISTRY, SOLVER_REGISTRY, SOLVERS, Params, solve
 from loopsweep.core.energy import W
 from loopsweep.core.geometry import count_interfaces, fine_fields
-from loopsweep.core.newton import CTOL, project
+from loopsweep.core.newton import project
 from loopsweep.core.problem import Problem
 from loopsweep.core.result import STATUS_MESSAGES, Status
 from loopsweep.core.seeds import PROFILES, START_SEEDS, seed, sharp_state, start_state, uniform_energy, uniform_h
+from loopsweep.core.sqp import CONSTANTS
 
 TABLE_POINT = dict(alpha=1024, beta=20, eps=0.05, kappa0=3, C=0.43, m=1)
 
@@ -422,10 +423,10 @@ def test_every_seed_keeps_its_promises(name, pi):
 @pytest.mark.parametrize("name", START_SEEDS)
 def test_every_flow_start_is_on_the_constraints(name, profile):
     """start_state (the flow's starts, every seed and profile) returns a state with h > 0 and
-    g = 0 to the projection's target CTOL (1e-11, ~1e4 ulp of the O(1) constraint sums)."""
+    g = 0 to the projection's target ctol (1e-11, ~1e4 ulp of the O(1) constraint sums)."""
     p = SEED_P[1]
     x = start_state(p, name, perturb=0.01, profile=profile)
-    assert np.max(np.abs(Problem(p).constraints(x))) <= CTOL
+    assert np.max(np.abs(Problem(p).constraints(x))) <= CONSTANTS.ctol
     assert Problem(p).min_h(x) > 0
 
 
