@@ -334,20 +334,37 @@ BINDINGS = (
 @_jit
 def lead_bound(Kr, info, margin):
     """The δ below which the leading block Kr[:info, :info] + δI of K is certainly indefinite
-    (SQPConstants.lead_max): −λ_min − margin·‖·‖_F of the triangle dpotrf reads (K's upper)."""
+    (SQPConstants.lead_max): −λ_min − margin·‖·‖_F of the triangle dpotrf reads (K's upper).
+    The same source in both runs of the iteration (compiled, and its ``py_func``).
+
+    Returns
+    -------
+    float
+    """
     lead = np.ascontiguousarray(Kr[:info, :info].T)
     return -np.linalg.eigvalsh(lead)[0] - margin * np.linalg.norm(lead)
 
 
 @_jit
 def jacobian(ev, x):
+    """∂g/∂x (``kernels.jacobian``).
+
+    Returns
+    -------
+    ndarray
+    """
     return _k_jacobian(x, ev.pars, ev.B, ev.A, ev.closure)
 
 
 @_jit
 def shift_generator(ev, x):
-    # t = Dc·(each block of x) (stability.shift_generator); Dc is the signed permutation with
-    # M·Dc = M[:, dperm]·dscale and Dcᵀ = −Dc, so Dc·v = −v[dperm]·dscale
+    """The σ-shift generator t = Dc·(each block of x) (``stability.shift_generator``); Dc is the
+    signed permutation with M·Dc = M[:, dperm]·dscale and Dcᵀ = −Dc, so Dc·v = −v[dperm]·dscale.
+
+    Returns
+    -------
+    ndarray
+    """
     n = x.size
     nc = ev.B.shape[1]
     t = np.empty(n)
@@ -360,11 +377,23 @@ def shift_generator(ev, x):
 
 @_jit
 def kkt(ev, x, grad, J, t):
+    """(λ, ‖P r‖∞, |r·t̂|) (``kernels.kkt``; a singular JJᵀ raises LinAlgError).
+
+    Returns
+    -------
+    tuple
+    """
     return _k_kkt(x, grad, J, t)
 
 
 @_jit
-def hessian(ev, x, lam):  # ∇²L straight into reversed order (what ``augment`` takes here)
+def hessian(ev, x, lam):
+    """∇²L straight into reversed index order (what ``augment`` takes here; ``kernels._lagrangian_hess``).
+
+    Returns
+    -------
+    ndarray
+    """
     return _lagrangian_hess(
         x, lam, ev.pars, ev.P, ev.B, ev.D, ev.A, ev.Cm, ev.Sm, ev.g0, ev.g1, ev.dperm, ev.dscale, ev.closure, True
     )
@@ -372,16 +401,37 @@ def hessian(ev, x, lam):  # ∇²L straight into reversed order (what ``augment`
 
 @_jit
 def augment(ev, H, J, g, t, x, pin):
+    """(K reversed, its diagonal, scale, Ja, ga, R) from ``hessian``'s reversed ∇²L, in place
+    (``kernels.augment_reversed``).
+
+    Returns
+    -------
+    tuple
+    """
     return augment_reversed(H, J, g, t, x, pin)
 
 
 @_jit
 def constraint_rows(J, g, t, x, pin):
+    """(Ja, ga, R) without K, for a chord step (``kernels._constraint_rows``).
+
+    Returns
+    -------
+    tuple
+    """
     return _k_constraint_rows(J, g, t, x, pin)
 
 
 @_jit
 def cholesky(K, Kr, diag, d, ints):
+    """K ← the Cholesky factor of Kr + d·I (diag: Kr's diagonal) in K's upper triangle, i.e. its
+    Fortran view, lower (``kernels._potrf``); ints: an int32 work array of 4.
+
+    Returns
+    -------
+    int
+        LAPACK's info (0, or the first column whose leading minor is not positive).
+    """
     K[:, :] = Kr
     for i in range(K.shape[0]):
         K[i, i] = diag[i] + d
@@ -390,47 +440,102 @@ def cholesky(K, Kr, diag, d, ints):
 
 @_jit
 def cholesky_solve(K, R, ints):
+    """K⁻¹ applied to every row of R with ``cholesky``'s factor (``kernels._potrs``).
+
+    Returns
+    -------
+    ndarray
+    """
     return _potrs(K, R, ints)
 
 
 @_jit
 def step_bounds(ev, x, p, h_keep, dc_max):
+    """(min h, the largest step length along p) (``kernels.step_bounds``).
+
+    Returns
+    -------
+    tuple
+    """
     return _k_step_bounds(x, p, ev.B, h_keep, dc_max)
 
 
 @_jit
 def project(ev, x, J, Jp, ctol):
+    """(x, g, ok, constraint evaluations, Jacobians): chord steps onto g = 0 with J and
+    Jp = Jᵀ(JJᵀ)⁻¹ (``kernels.project``, at most 30 steps).
+
+    Returns
+    -------
+    tuple
+    """
     return _k_project(x, J, Jp, True, True, 30, ctol, ev.pars, ev.B, ev.A, ev.closure)
 
 
 @_jit
 def min_h(ev, x):
+    """min h on the grid (``kernels.min_h``).
+
+    Returns
+    -------
+    float
+    """
     return _k_min_h(x, ev.B)
 
 
 @_jit
 def energy_grad(ev, x):
+    """(E, ∇E) (``kernels.energy_grad``).
+
+    Returns
+    -------
+    tuple
+    """
     return _k_energy_grad(x, ev.pars, ev.P, ev.B, ev.D)
 
 
 # a deflation never reaches the compiled iteration (newton_sqp runs it through ``bind``)
 @_jit
 def deflation_factor(dfl, x, p):
+    """The deflated step's factor τ: 1 (no deflation here).
+
+    Returns
+    -------
+    float
+    """
     return 1.0
 
 
 @_jit
 def deflation_log_m(dfl, x):
+    """log M(x): 0 (no deflation here).
+
+    Returns
+    -------
+    float
+    """
     return 0.0
 
 
 @_jit
 def deflation_max_step(dfl, ev, x, p):
+    """The deflation's step limit: none (no deflation here).
+
+    Returns
+    -------
+    float
+    """
     return np.inf
 
 
 @_jit
 def deflated_merit(dfl, ev, x, grad):
+    """The deflated line-search merit: 0 (no deflation here).
+
+    Returns
+    -------
+    float
+    """
     return 0.0
 
 
@@ -487,9 +592,7 @@ def cache_fresh() -> bool:
     _checked = True
     if _stamp() == SOURCES_HASH:
         return True
-    import numba
-
     for v in list(globals().values()):
-        if isinstance(v, numba.core.registry.CPUDispatcher):
+        if hasattr(v, "py_func") and hasattr(v, "recompile"):  # a numba dispatcher
             v.recompile()
     return False

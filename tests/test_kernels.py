@@ -97,7 +97,7 @@ def test_evaluations_agree(p, monkeypatch):
 
 @pytest.mark.parametrize("p", CASES, ids=IDS)
 def test_the_reversed_hessian_and_its_augmentation_are_the_same_numbers(p, monkeypatch):
-    """sqp_iteration assembles ∇²L straight into reversed order and augments it in place; the
+    """the compiled iteration assembles ∇²L straight into reversed order and augments it in place; the
     entries are computed by the same operations, so equality is exact (no tolerance)."""
     pk, _ = pair(p, monkeypatch)
     rng = np.random.default_rng(p.nmode + 1)
