@@ -26,6 +26,7 @@ change of core/terms.py, so ``terms_cache_fresh`` guards it with a hash of that 
 from __future__ import annotations
 
 import hashlib
+from typing import NamedTuple
 
 import numpy as np
 
@@ -51,6 +52,24 @@ def _jit(f):
     ZeroDivisionError), so a state with h = 0 somewhere evaluates to non-finite values and gets
     the same status on both paths."""
     return numba.njit(cache=True, nogil=True, error_model="numpy")(f) if AVAILABLE else f
+
+
+class KernelOperands(NamedTuple):
+    """The arrays ``core.kernels`` takes, contiguous, for one (Params) (``problem._kernel_operands``),
+    and whether the closure pair is constrained: the operand of the compiled iteration (``core.sqp``)."""
+
+    pars: np.ndarray  # (f_b, f_m, α, κ0, αε²/2, w, m, C)
+    P: np.ndarray  # the energy terms' coefficients (core.terms.coefficients)
+    B: np.ndarray
+    D: np.ndarray
+    A: np.ndarray
+    Cm: np.ndarray  # cos kσ on the grid, k = 0..Nx/2 (the DFT of the Gram weights)
+    Sm: np.ndarray  # sin kσ
+    g0: np.ndarray
+    g1: np.ndarray
+    dperm: np.ndarray
+    dscale: np.ndarray
+    closure: bool  # the closure pair is in the constraint set
 
 
 # -- LAPACK and BLAS, bound by name ----------------------------------------------------------

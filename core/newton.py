@@ -388,7 +388,7 @@ def newton_sqp(
         return Result.failed(
             x, Status.INFEASIBLE, "could not project the start onto the constraints with h > 0", prob, t0
         )
-    consts = _sqp.CONSTANTS.checked()  # read at each solve (tests vary them)
+    consts = _sqp.constants()  # read at each solve (tests vary them)
     nit = 0
     E, grad = prob.energy_grad(x)
     g = prob.constraints(x)

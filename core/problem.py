@@ -7,7 +7,6 @@ reports comparable work.  Lagrangian convention: L = E − λᵀg, ∇²L = ∇�
 from __future__ import annotations
 
 from functools import lru_cache
-from typing import NamedTuple
 
 import numpy as np
 
@@ -281,7 +280,7 @@ class Problem:
         consts: _sqp.SQPConstants,
     ) -> _sqp.IterationOutcome | None:
         """One plain ``newton.newton_sqp`` iteration in one compiled call
-        (``core.sqp.compiled_iteration``), or None without it; the evaluations are counted.
+        (``core.sqp.run_compiled``), or None without it; the evaluations are counted.
 
         Parameters
         ----------
@@ -290,7 +289,7 @@ class Problem:
         E : float
             E(x).
         state : sqp.Carry
-            What the last iteration left.
+            What the last iteration left (its factor C-ordered, as an iteration leaves it).
         tol : float
             The requested KKT tolerance.
         pin : bool
@@ -305,10 +304,7 @@ class Problem:
         kp = self._kern
         if kp is None or not self.sqp_compiled:
             return None
-        st = state._replace(factor=_f64(state.factor))
-        out = _sqp.compiled_iteration(
-            kp, 0, False, _f64(x), float(E), _f64(grad), _f64(g), st, float(tol), bool(pin), consts
-        )
+        out = _sqp.run_compiled(kp, _f64(x), float(E), _f64(grad), _f64(g), state, float(tol), bool(pin), consts)
         nf, nce, nje, nhe, nch = (int(v) for v in out.counts)
         self.nfev += nf
         self.ncev += nce
@@ -440,23 +436,6 @@ def _f64(a) -> np.ndarray:
     return a if a.flags.writeable else a.copy()
 
 
-class _KernelOperands(NamedTuple):
-    """The arrays ``core.kernels`` takes, contiguous, for one (Params)."""
-
-    pars: np.ndarray  # (f_b, f_m, α, κ0, αε²/2, w, m, C)
-    P: np.ndarray  # the energy terms' coefficients (core.terms.coefficients)
-    B: np.ndarray
-    D: np.ndarray
-    A: np.ndarray
-    Cm: np.ndarray  # cos kσ on the grid, k = 0..Nx/2 (the DFT of the Gram weights)
-    Sm: np.ndarray  # sin kσ
-    g0: np.ndarray
-    g1: np.ndarray
-    dperm: np.ndarray
-    dscale: np.ndarray
-    closure: bool  # the closure pair is in the constraint set
-
-
 @lru_cache(maxsize=32)
 def _grid_operands(nmode: int, nx: int) -> tuple:
     o = ops(nmode, nx)
@@ -475,10 +454,10 @@ def _grid_operands(nmode: int, nx: int) -> tuple:
     )
 
 
-def _kernel_operands(p: Params) -> _KernelOperands:
+def _kernel_operands(p: Params) -> _k.KernelOperands:
     _k.terms_cache_fresh()  # before the first kernel that reads the terms runs (core.kernels)
     _sqp.cache_fresh()  # and the compiled iteration built from them (core.sqp)
     pars = np.array(
         [p.bend_factor, p.metric_factor, p.alpha, p.kappa0, 0.5 * p.alpha * p.eps**2, 2 * np.pi / p.nx, p.m, p.C]
     )
-    return _KernelOperands._make((pars, _terms.coefficients(p), *_grid_operands(p.nmode, p.nx), bool(p.closure)))
+    return _k.KernelOperands._make((pars, _terms.coefficients(p), *_grid_operands(p.nmode, p.nx), bool(p.closure)))

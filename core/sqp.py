@@ -11,10 +11,11 @@ the names in ``BINDINGS``) applied to an opaque operand ``ev``.
 
 The same source runs two ways:
 
-- compiled (``compiled_iteration``, ``numba.njit(cache=True)`` of ``iteration``): the names are
-  this module's globals, thin compiled wrappers of ``core.kernels``, and ``ev`` is the kernels'
-  operand record (``core.problem._KernelOperands``).  This is the paper's constraint sets
-  without deflation: one compiled call per iteration, no Python in between.
+- compiled (``compiled_iteration``, ``numba.njit(cache=True)`` of ``iteration``; called from
+  Python through ``run_compiled``): the names are this module's globals, thin compiled wrappers
+  of ``core.kernels``, and ``ev`` is the kernels' operand record (``kernels.KernelOperands``).
+  This is the paper's constraint sets without deflation: one compiled call per iteration, no
+  Python in between.
 - in Python (``bind``): *the same code object* run with another globals mapping, in which the
   names are NumPy implementations (``core.newton``'s, which call the ``Problem``, kernels or not)
   and ``ev`` is the ``Problem``.  This is the equivalent of ``NUMBA_DISABLE_JIT=1`` for this one
@@ -134,6 +135,20 @@ class SQPConstants(NamedTuple):
 
 
 CONSTANTS = SQPConstants()
+_last_checked: tuple[SQPConstants, SQPConstants] | None = None  # (CONSTANTS, its checked record)
+
+
+def constants() -> SQPConstants:
+    """``CONSTANTS`` checked (``SQPConstants.checked``), once per value it takes.
+
+    Returns
+    -------
+    SQPConstants
+    """
+    global _last_checked
+    if _last_checked is None or _last_checked[0] is not CONSTANTS:
+        _last_checked = (CONSTANTS, CONSTANTS.checked())
+    return _last_checked[1]
 
 
 class Carry(NamedTuple):
@@ -540,6 +555,42 @@ def deflated_merit(dfl, ev, x, grad):
 
 
 compiled_iteration = _jit(iteration)
+
+
+@_jit
+def _flat(evt, x, E, grad, g, st, tol, pin, c):
+    # numba's dispatcher types a plain tuple of arrays in C but a NamedTuple through Python's
+    # typeof, and boxes a NamedTuple result by calling its class: ~4 µs each way per call
+    ev = _k.KernelOperands(*evt)
+    return compiled_iteration(ev, 0, False, x, E, grad, g, Carry(*st), tol, pin, SQPConstants(*c))[:]
+
+
+def run_compiled(
+    ev: _k.KernelOperands,
+    x: np.ndarray,
+    E: float,
+    grad: np.ndarray,
+    g: np.ndarray,
+    st: Carry,
+    tol: float,
+    pin: bool,
+    c: SQPConstants,
+) -> IterationOutcome:
+    """``compiled_iteration`` (no deflation) from Python, its records passed as plain tuples
+    across the call (the comment in ``_flat``).
+
+    Parameters
+    ----------
+    ev : kernels.KernelOperands
+        The kernels' operands.
+    x, E, grad, g, st, tol, pin, c
+        As ``iteration``.
+
+    Returns
+    -------
+    IterationOutcome
+    """
+    return IterationOutcome._make(_flat(tuple(ev), x, E, grad, g, tuple(st), tol, pin, tuple(c)))
 
 
 def bind(**functions: Any) -> types.FunctionType:

@@ -197,10 +197,10 @@ def test_numba_disable_jit_selects_the_numpy_path():
 
 
 def compiled_calls(monkeypatch) -> list:
-    """Record every call of sqp.compiled_iteration as "ok" or the exception it raised: newton_sqp
+    """Record every call of sqp.run_compiled as "ok" or the exception it raised: newton_sqp
     falls back to its Python iteration when the kernel raises, so a test of the compiled
     iteration must see that it ran (and never fell back), not only that the result is right."""
-    real, calls = sqp.compiled_iteration, []
+    real, calls = sqp.run_compiled, []
 
     def counted(*a):
         try:
@@ -211,7 +211,7 @@ def compiled_calls(monkeypatch) -> list:
         calls.append("ok")
         return out
 
-    monkeypatch.setattr(sqp, "compiled_iteration", counted)
+    monkeypatch.setattr(sqp, "run_compiled", counted)
     return calls
 
 

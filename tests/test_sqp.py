@@ -59,7 +59,7 @@ def test_compiled_and_python_outcomes_agree_field_by_field(name, pin):
     c = sqp.CONSTANTS
 
     def compiled(prob, x, E, grad, g, st):
-        return sqp.compiled_iteration(prob._kern, 0, False, x, E, grad, g, st, 1e-8, pin, c)
+        return sqp.run_compiled(prob._kern, x, E, grad, g, st, 1e-8, pin, c)
 
     def python(prob, x, E, grad, g, st):
         return nw.python_iteration(prob, None, False, x, E, grad, g, st, 1e-8, pin, c)
