@@ -453,7 +453,8 @@ def _np_cholesky(K, Kr, diag, d, ints):
 
 
 def _np_cholesky_solve(K, R, ints):
-    return dpotrs(K.T, R.T, lower=1)[0].T  # K⁻¹ applied to every row of R
+    UV = dpotrs(K.T, R.T, lower=1)[0][::-1]  # K⁻¹[∇E, Jaᵀ] (R: their rows, reversed)
+    return UV[:, 0], UV[:, 1:]
 
 
 def _np_step_bounds(prob, x, p, h_keep, dc_max):
@@ -477,6 +478,7 @@ python_iteration = _sqp.bind(
     cholesky=lambda *a: _np_cholesky(*a),
     lead_bound=getattr(_sqp.lead_bound, "py_func", _sqp.lead_bound),
     cholesky_solve=lambda *a: _np_cholesky_solve(*a),
+    pinv_t=lambda J: _pinv_t(J),
     step_bounds=lambda *a: _np_step_bounds(*a),
     project=lambda *a: _np_project(*a),
     min_h=lambda prob, x: prob.min_h(x),

@@ -290,9 +290,7 @@ def iteration(ev, dfl, deflated, x, E, grad, g, st, tol, pin, c):
                 delta = d_try
             d_used = d_try
         R[0] = grad[::-1]
-        Y = cholesky_solve(K, R, ints)  # K⁻¹[∇E, Jaᵀ] as rows, reversed (R: their rows, reversed)
-        u = np.ascontiguousarray(Y[0, ::-1])
-        V = np.ascontiguousarray(Y[1:, ::-1].T)
+        u, V = cholesky_solve(K, R, ints)  # K⁻¹∇E and K⁻¹Jaᵀ (R: their rows, reversed)
         nu = np.linalg.solve(Ja @ V, ga - Ja @ u)
         p = -u - V @ nu
         merit0 = 0.0
@@ -308,7 +306,7 @@ def iteration(ev, dfl, deflated, x, E, grad, g, st, tol, pin, c):
         if deflated:  # the deflation's own limits (an h floor, a trust radius)
             tmax = min(tmax, deflation_max_step(dfl, ev, x, p))
         slope = grad @ p
-        Jp = np.ascontiguousarray(np.linalg.solve(J @ J.T, J).T)  # Jᵀ(JJᵀ)⁻¹, for every trial
+        Jp = pinv_t(J)  # Jᵀ(JJᵀ)⁻¹, the chord operator of every trial's projection
         tt = tmax
         while tt > 1e-10:
             xt, gc, okp, ncev, njev = project(ev, x + tt * p, J, Jp, c.ctol)
@@ -341,7 +339,7 @@ def iteration(ev, dfl, deflated, x, E, grad, g, st, tol, pin, c):
 # -- the compiled bindings: the names ``iteration`` calls, over the kernels' operand record ----
 BINDINGS = (
     "jacobian", "shift_generator", "kkt", "hessian", "augment", "constraint_rows", "cholesky",
-    "lead_bound", "cholesky_solve", "step_bounds", "project", "min_h", "energy_grad",
+    "lead_bound", "cholesky_solve", "pinv_t", "step_bounds", "project", "min_h", "energy_grad",
     "deflation_factor", "deflation_log_m", "deflation_max_step", "deflated_merit",
 )  # fmt: skip
 
@@ -455,13 +453,27 @@ def cholesky(K, Kr, diag, d, ints):
 
 @_jit
 def cholesky_solve(K, R, ints):
-    """K⁻¹ applied to every row of R with ``cholesky``'s factor (``kernels._potrs``).
+    """(u, V) = (K⁻¹∇E, K⁻¹Jaᵀ) with ``cholesky``'s factor, from R = [∇E, Jaᵀ] as rows in reversed
+    index order (``kernels._potrs``).
+
+    Returns
+    -------
+    tuple
+        (u, V), contiguous.
+    """
+    Y = _potrs(K, R, ints)
+    return np.ascontiguousarray(Y[0, ::-1]), np.ascontiguousarray(Y[1:, ::-1].T)
+
+
+@_jit
+def pinv_t(J):
+    """Jᵀ(JJᵀ)⁻¹, contiguous (``newton._pinv_t``).
 
     Returns
     -------
     ndarray
     """
-    return _potrs(K, R, ints)
+    return np.ascontiguousarray(np.linalg.solve(J @ J.T, J).T)
 
 
 @_jit
