@@ -123,7 +123,17 @@ def content_digest(table: pa.Table) -> bytes:
     """SHA-256 of a table's rows and column types (not its metadata), canonical whatever a
     reader's chunking or the bytes under null slots (undefined in Arrow, and not the same after
     a Parquet round trip; a list's child field is 'element' after one): per column its name,
-    type, validity and its non-null values, each serialised as a fresh array (Arrow IPC)."""
+    type, validity and its non-null values, each serialised as a fresh array (Arrow IPC).
+
+    Parameters
+    ----------
+    table : pyarrow.Table
+
+    Returns
+    -------
+    bytes
+        The hex digest, as written under ``CHECKSUM_KEY``.
+    """
     h = hashlib.sha256()
     for name, col in zip(table.column_names, table.columns, strict=True):
         arr = pa.concat_arrays(col.chunks) if col.num_chunks else pa.array([], col.type)
@@ -141,7 +151,16 @@ def content_digest(table: pa.Table) -> bytes:
 
 
 def with_checksum(table: pa.Table) -> pa.Table:
-    """The table with ``CHECKSUM_KEY`` added to its schema metadata (the rest kept)."""
+    """The table with ``CHECKSUM_KEY`` added to its schema metadata (the rest kept).
+
+    Parameters
+    ----------
+    table : pyarrow.Table
+
+    Returns
+    -------
+    pyarrow.Table
+    """
     md = dict(table.schema.metadata or {})
     md.pop(CHECKSUM_KEY, None)
     return table.replace_schema_metadata({**md, CHECKSUM_KEY: content_digest(table)})
@@ -149,6 +168,20 @@ def with_checksum(table: pa.Table) -> pa.Table:
 
 def verify_checksum(path: Path | str, table: pa.Table, what: str = "journal part") -> pa.Table:
     """The table as read from ``path``, its checksum (if it has one) verified.
+
+    Parameters
+    ----------
+    path : Path or str
+        The file it was read from (named in the error).
+    table : pyarrow.Table
+        As read, schema metadata included.
+    what : str
+        What the file is, for the message.
+
+    Returns
+    -------
+    pyarrow.Table
+        The table without the checksum key in its metadata.
 
     Raises
     ------
