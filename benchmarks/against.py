@@ -26,6 +26,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import shutil
 import statistics
 import subprocess
@@ -39,13 +40,21 @@ CENSUS = ["grid", "alpha", "C", "--eps", "0.05", "--nmode", "32", "-j", "2", "-q
 SOLVE = ["bench", "--scene", "table", "--nmode", "32", "--solver", "newton", "--repeat", "5", "--json"]
 
 
-def _census(exe: str, out: Path) -> float:
-    t0 = time.perf_counter()
+def _cpu() -> float:
+    """User + system CPU seconds of every finished child process so far (workers included)."""
+    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return ru.ru_utime + ru.ru_stime
+
+
+def _census(exe: str, out: Path) -> tuple[float, float]:
+    """(wall s, CPU s) of one census from scratch; CPU time is the figure that a loaded machine
+    disturbs least (it counts the work, not the waiting)."""
+    c0, t0 = _cpu(), time.perf_counter()
     r = subprocess.run([exe, *CENSUS, "-o", str(out)], capture_output=True, text=True, env={**os.environ, **ONE_THREAD})
     dt = time.perf_counter() - t0
     if r.returncode not in (0, 1):
         sys.exit(f"{exe} grid failed ({r.returncode}): {r.stderr.strip().splitlines()[-1:]}")
-    return dt
+    return dt, _cpu() - c0
 
 
 def _solve(exe: str) -> dict[str, float]:
@@ -66,7 +75,7 @@ def main() -> None:
     try:
         for exe in exes.values():  # warm the compiled kernels' cache of both
             subprocess.run([exe, "solve", "--alpha", "64", "--C", "0.43", "--seed", "acorn"], capture_output=True)
-        times: dict[str, list[float]] = {"ref": [], "new": []}
+        times: dict[str, list[tuple[float, float]]] = {"ref": [], "new": []}
         solves: dict[str, list[dict[str, float]]] = {"ref": [], "new": []}
         for k in range(a.pairs):
             for who, exe in exes.items():
@@ -77,15 +86,20 @@ def main() -> None:
             for who, exe in exes.items():
                 out = tmp / f"{who}{k}.parquet"
                 times[who].append(_census(exe, out))
-                print(f"pair {k}: {who:3s} census {times[who][-1]:.1f} s", flush=True)
+                wall, cpu = times[who][-1]
+                load = os.getloadavg()[0]
+                print(f"pair {k}: {who:3s} census {wall:.1f} s wall, {cpu:.1f} s CPU (load {load:.2f})", flush=True)
         for seed in ("acorn", "peanut"):
             med = {w: statistics.median(s[seed] for s in solves[w]) for w in exes}
             print(
                 f"solve {seed}: ref {med['ref']:.2f} ms, new {med['new']:.2f} ms, new/ref {med['new'] / med['ref']:.3f}"
             )
         if not a.no_census:
-            med = {w: statistics.median(times[w]) for w in exes}
-            print(f"census: ref {med['ref']:.1f} s, new {med['new']:.1f} s, new/ref {med['new'] / med['ref']:.3f}")
+            for i, what in ((0, "wall"), (1, "CPU")):
+                med = {w: statistics.median(t[i] for t in times[w]) for w in exes}
+                print(
+                    f"census {what}: ref {med['ref']:.1f} s, new {med['new']:.1f} s, new/ref {med['new'] / med['ref']:.3f}"
+                )
             diff = Path(__file__).with_name("census_diff.py")
             r = subprocess.run([sys.executable, str(diff), str(tmp / "ref0.parquet"), str(tmp / "new0.parquet")])
             print("census comparison modulo symmetry:", "identical branch set" if r.returncode == 0 else "DIFFERENT")
