@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
 
 import click
 
-from ..core import record
+from ..core import kernels, record
 from ..core.auto import solve_auto
 from ..core.energy import PARTS
 from ..core.multistart import deflated_search
@@ -24,6 +25,12 @@ from .options import SWEEP_DEFAULTS, allow_large_option, check_nmode, make_param
 # a minimum whose smallest reduced-Hessian eigenvalue is below this gets a note: the threshold
 # below which `grid`'s resolution check re-solves a branch at twice N_mode (README)
 WEAK_EIG = SWEEP_DEFAULTS["verify_eig"]
+
+# Up to this N_mode, a solve without deflation or --nmode auto runs the NumPy path: loading the
+# compiled kernels costs ~0.5 s of CPU in a fresh process, more than they save on up to the four
+# seeds (measured at N_mode 32: 0.02-0.3 s a seed either way, all four 0.43 s NumPy against 0.70 s
+# compiled with the load).  The two paths agree to round-off (tests/test_kernels.py).
+NUMPY_MAX_NMODE = 32
 
 # the seed, then the record's JSON fields (core.record)
 JSON_KEYS = ("seed", *record.names(record.JSON))
@@ -84,6 +91,23 @@ def solve(seeds, solver, tol, as_json, save, force, allow_large, deflate, **kw):
         raise ParamError(f"--deflate needs --solver newton, not {solver}")
     if deflate and rtol is not None:
         raise ParamError("--deflate runs at a fixed --nmode; it does not combine with --nmode auto")
+    small = not deflate and rtol is None and p.nmode <= NUMPY_MAX_NMODE
+    with _numpy_path() if small else contextlib.nullcontext():
+        return _run(p, names, solver, tol, as_json, save, deflate, rtol)
+
+
+@contextlib.contextmanager
+def _numpy_path():
+    """Inside the block, solve on the NumPy path (``core.kernels.ENABLED`` off), as before after."""
+    saved = kernels.ENABLED
+    kernels.ENABLED = False
+    try:
+        yield
+    finally:
+        kernels.ENABLED = saved
+
+
+def _run(p, names, solver, tol, as_json, save, deflate, rtol) -> int:
     rows, states = [], []
     if deflate:
         found = deflated_search(p, names, tol=tol)
