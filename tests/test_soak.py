@@ -9,7 +9,9 @@ its fix lands (strict=False, so a fixed case shows as XPASS until then).
 import importlib.util
 import os
 import random
+import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -23,11 +25,40 @@ _spec.loader.exec_module(soak)
 # Bad inputs that fail today, with the issue #10 item whose fix they wait for.
 FAILING: dict[str, str] = {}  # bad inputs that still fail, by name -> the issue item they wait for
 
-CASE_TIMEOUT = 10.0  # s: a bad input is refused at once (~1 s); one still running after this is "hung" (and fails)
+# A bad input is refused as soon as the command has started (its imports: ~1 s on a quiet
+# machine, 2.5-5 s on a loaded one).  The time-out is a hang detector, not a speed test: a
+# multiple of the start-up measured on this machine now, and never below the floor.
+CASE_TIMEOUT_FLOOR = 10.0  # s
+CASE_TIMEOUT_STARTUPS = 10  # start-ups a refused input may take before it counts as "hung"
+# bad inputs refused after each command's full start-up (its modules imported), no solving
+STARTUP_PROBES = (("solve", "--alpha", "64", "--C", "2"), ("grid", "alpha", "alpha"), ("plot", "no-such.parquet"))
+
+
+def case_timeout(startup_s: float) -> float:
+    """The time-out of one bad-input case, from the measured start-up of the command."""
+    return max(CASE_TIMEOUT_FLOOR, CASE_TIMEOUT_STARTUPS * startup_s)
 
 
 @pytest.fixture(scope="module")
-def bench(tmp_path_factory):
+def startup_s(tmp_path_factory):
+    """The slowest wall time of a few refused inputs, run as processes (the start-up alone)."""
+    cwd = tmp_path_factory.mktemp("startup")
+    worst = 0.0
+    for args in STARTUP_PROBES:
+        t0 = time.monotonic()
+        p = subprocess.run([sys.executable, "-m", "loopsweep", *args], cwd=cwd, capture_output=True, timeout=600)
+        assert p.returncode == 2, p.stderr
+        worst = max(worst, time.monotonic() - t0)
+    return worst
+
+
+def test_the_case_timeout_scales_with_the_start_up_and_has_a_floor():
+    assert case_timeout(0.2) == CASE_TIMEOUT_FLOOR
+    assert case_timeout(4.8) == pytest.approx(48.0)
+
+
+@pytest.fixture(scope="module")
+def bench(tmp_path_factory, startup_s):
     """The tiny grid's reference run (also the bad inputs' store), the fixtures, and every bad input's outcome."""
     root = tmp_path_factory.mktemp("soak")
     (root / "tiny.toml").write_text(soak.TINY_GRID)
@@ -35,7 +66,9 @@ def bench(tmp_path_factory):
     s.reference()
     fx = root / "fixtures"
     soak.make_fixtures(fx, store=s.ref_path)
-    results = soak.bad_inputs(fx, root / "bad", log=lambda _: None, workers=os.cpu_count() or 2, timeout=CASE_TIMEOUT)
+    results = soak.bad_inputs(
+        fx, root / "bad", log=lambda _: None, workers=os.cpu_count() or 2, timeout=case_timeout(startup_s)
+    )
     return s, {r["name"]: r for r in results}
 
 
