@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import os
+
 import click
 from tqdm import tqdm
 
 from ..core.params import AXES, PARAM
-from ..errors import OK, GridError, Interrupted, run_status
+from ..errors import OK, GridError, Interrupted, OutputError, run_status
 from ..sweep.boundaries import DEFAULT_STEPS, DEFAULT_TOL
 from ..sweep.engine import Sweep
 from ..sweep.executors import make_executor
@@ -146,6 +148,7 @@ def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, allow_large, backe
     Exit status: 0 complete without failed solves; 1 complete with failed solves recorded,
     or stopped at --max-passes without a fixed point; 2 bad input; 130/143 interrupted.
     """
+    check_store_suffix(output)
     if jobs < 1:
         raise GridError(f"--jobs must be >= 1, got {jobs}")
     if scheduler is not None and backend != "dask":
@@ -241,6 +244,19 @@ def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, allow_large, backe
     if not summ.complete:
         return code
     return _refine(refine, output, jobs, backend, scheduler, quiet, code)
+
+
+STORE_SUFFIXES = (".parquet", ".pq")
+
+
+def check_store_suffix(output: str) -> None:
+    """A results store is Parquet: refuse an -o named as another format (``loopsweep export`` writes those)."""
+    suffix = os.path.splitext(str(output))[1].lower()
+    if suffix not in STORE_SUFFIXES:
+        raise OutputError(
+            f"-o {output}: a results store is Parquet, named *.parquet or *.pq, not *{suffix or ' (no suffix)'}; "
+            "write the store, then `loopsweep export STORE -o X.csv|X.nc|X.parquet` for another format"
+        )
 
 
 def _refine(refine: bool, output, jobs, backend, scheduler, quiet, code: int) -> int:

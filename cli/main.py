@@ -20,17 +20,7 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 import click  # noqa: E402
 
 from ..errors import OK, LoopsweepError, Terminated, exit_status  # noqa: E402
-from . import (  # noqa: E402, F401 - each registers its command(s)
-    bench_cmd,
-    boundaries_cmd,
-    flow_cmd,
-    grid_cmd,
-    grids_cmd,
-    info_cmd,
-    plot_cmd,
-    solve_cmd,
-)
-from .app import cli  # noqa: E402
+from .app import cli  # noqa: E402 - loads each command's module when the command is used
 
 
 def _debug(args: list[str]) -> bool:

@@ -26,7 +26,13 @@ LAZY_ALLOWED = {
     "dask": "optional/heavy executor backends, imported when the executor starts",
     "distributed": "optional/heavy executor backends, imported when the executor starts",
     "threadpoolctl": "dask workers pin their BLAS at run time; the driver pins through the environment",
+    "xarray": "optional export extra: `loopsweep export -o X.nc` alone needs it",
+    "h5netcdf": "optional export extra: `loopsweep export -o X.nc` alone needs it",
+    "h5py": "optional export extra: `loopsweep export -o X.nc` alone needs it",
 }
+# cli/ command modules may import inside a command's body (the group loads a command's module
+# only when it is used, and a command's body loads only what that command runs); nothing else may
+LAZY_MODULES = ("loopsweep.cli.export_cmd",)
 # modules whose function-body imports are being removed on the core/ and sweep/ branches of
 # the same issue; strict, so that each entry fails (XPASS) as soon as its module is clean
 # and must then be deleted here
@@ -147,7 +153,8 @@ def test_the_walk_sees_the_whole_package():
 
 def test_no_import_cycle():
     graph = import_graph(SOURCES)
-    assert graph["loopsweep.cli.main"] >= {"loopsweep.cli.app", "loopsweep.cli.plot_cmd"}  # the graph is not empty
+    assert graph["loopsweep.cli.main"] >= {"loopsweep.cli.app", "loopsweep.errors"}  # the graph is not empty
+    assert graph["loopsweep.cli.plot_cmd"] >= {"loopsweep.cli.app", "loopsweep.cli.plots"}
     cycle = find_cycle(graph)
     assert cycle is None, "import cycle: " + " -> ".join(cycle)
 
@@ -178,6 +185,8 @@ def test_no_import_inside_a_function_body(module, request):
     if module in PENDING:
         request.applymarker(pytest.mark.xfail(strict=True, reason="being cleaned on the core/ and sweep/ branches"))
     path, is_pkg = SOURCES[module]
+    if module in LAZY_MODULES:
+        return
     bad = [
         (line, name)
         for line, name in function_body_imports(path, module, is_pkg)
