@@ -7,7 +7,9 @@ import os
 import click
 from tqdm import tqdm
 
+from ..core import kernels
 from ..core.params import AXES, PARAM
+from ..core.solve import solve as core_solve
 from ..errors import OK, GridError, Interrupted, OutputError, run_status
 from ..sweep.boundaries import DEFAULT_STEPS, DEFAULT_TOL
 from ..sweep.engine import Sweep
@@ -232,6 +234,8 @@ def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, allow_large, backe
             f"-> {output}",
             err=True,
         )
+        if backend != "dask":  # a cluster's workers compile on their own machines
+            _prepare_kernels(g)
         try:
             summ = Sweep(g, st.store, executor=executor, progress=None if quiet else _Bar).run(
                 started=st.started, journal=st.attempts
@@ -244,6 +248,30 @@ def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, allow_large, backe
     if not summ.complete:
         return code
     return _refine(refine, output, jobs, backend, scheduler, quiet, code)
+
+
+COMPILING = "loopsweep grid: compiling the numerical kernels (once per installation, ~30-60 s)..."
+
+
+def kernels_cached() -> bool:
+    """True when numba's on-disk cache holds machine code for every kernel of core.kernels from
+    their current source (its index file exists, stamped with the source file's mtime and size);
+    False otherwise, or if numba's cache cannot be read this way."""
+    try:
+        return kernels.terms_cache_fresh() and all(d._cache._cache_file._load_index() for d in kernels._dispatchers())
+    except Exception:  # another numba's cache layout: say it may compile
+        return False
+
+
+def _prepare_kernels(g) -> None:
+    """Compile (cold cache, with a line on stderr) or load the kernels in this process with one
+    solve at the grid's first point, before the workers start: they then load the cached machine
+    code instead of each compiling it."""
+    if not kernels.active():
+        return
+    if not kernels_cached():
+        click.echo(COMPILING, err=True)
+    core_solve(g.params(0, 0), g.settings.seeds[0], solver=g.settings.solver)
 
 
 STORE_SUFFIXES = (".parquet", ".pq")
