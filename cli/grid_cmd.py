@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import time
 
 import click
 from tqdm import tqdm
@@ -237,7 +238,7 @@ def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, allow_large, backe
         if backend != "dask":  # a cluster's workers compile on their own machines
             _prepare_kernels(g)
         try:
-            summ = Sweep(g, st.store, executor=executor, progress=None if quiet else _Bar).run(
+            summ = Sweep(g, st.store, executor=executor, progress=None if quiet else Census()).run(
                 started=st.started, journal=st.attempts
             )
         except KeyboardInterrupt as e:  # SIGINT, or SIGTERM (cli.main raises Terminated)
@@ -295,20 +296,68 @@ def _refine(refine: bool, output, jobs, backend, scheduler, quiet, code: int) ->
     return rc or code
 
 
-class _Bar:
-    """A tqdm bar per pass, for the engine's progress callback."""
+class Census:
+    """The whole run's progress, shown beside each pass's bar as ``census=ELAPSED of ~TOTAL``.
 
-    def __init__(self, total: int, initial: int, label: str):
+    TOTAL extrapolates the passes' sizes so far: once a pass is smaller than the one before,
+    the passes still to come are taken to shrink by the same ratio r (a geometric tail,
+    last·r/(1−r) more solves), at the mean time per solve of this run.  While the passes
+    still grow (the first two, usually) no total is claimed, only the elapsed time.
+    """
+
+    def __init__(self, clock=time.monotonic):
+        self.clock = clock
+        self.t0 = clock()
+        self.sizes: list[int] = []  # tasks of each pass so far
+        self.before = 0  # tasks of the finished passes
+        self.solved = 0  # solves run by this process (journaled tasks excluded)
+
+    def __call__(self, total: int, initial: int, label: str) -> _Bar:
+        """The engine's progress factory: one bar for the next pass."""
+        if self.sizes:
+            self.before += self.sizes[-1]
+        self.sizes.append(total)
+        return _Bar(self, total, initial, label)
+
+    def expected_tasks(self) -> float | None:
+        s = self.sizes
+        if len(s) < 2 or s[-2] <= 0 or s[-1] >= s[-2]:
+            return None
+        r = s[-1] / s[-2]
+        return sum(s) + s[-1] * r / (1 - r)
+
+    def text(self, position: int) -> str:
+        """``position``: tasks done in the current pass (journaled ones included)."""
+        elapsed = self.clock() - self.t0
+        out = _clock(elapsed)
+        total = self.expected_tasks()
+        if total is not None and self.solved > 0:
+            left = max(0.0, total - self.before - position)
+            out += f" of ~{_clock(elapsed + left * elapsed / self.solved)}"
+        return out
+
+
+def _clock(s: float) -> str:
+    s = int(round(s))
+    return f"{s // 3600}:{s // 60 % 60:02d}:{s % 60:02d}" if s >= 3600 else f"{s // 60}:{s % 60:02d}"
+
+
+class _Bar:
+    """A tqdm bar per pass, for the engine's progress callback, with the whole run's ``Census``."""
+
+    def __init__(self, census: Census, total: int, initial: int, label: str):
+        self.census = census
+        self.position = initial
         self.bar = tqdm(total=total, initial=initial, desc=label, unit="solve", leave=True, dynamic_ncols=True)
 
     def update(self, n: int, **info) -> None:
+        self.position += n
+        self.census.solved += n
         self.bar.update(n)
-        if info:
-            self.bar.set_postfix(**info, refresh=False)
+        self.bar.set_postfix(**info, census=self.census.text(self.position), refresh=False)
 
     def close(self, **info) -> None:
-        if info:
-            self.bar.set_postfix(**info, refresh=False)
+        self.bar.set_postfix(**info, census=self.census.text(self.position), refresh=False)
         self.bar.close()
 
 
