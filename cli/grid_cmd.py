@@ -2,11 +2,16 @@
 
 from __future__ import annotations
 
+import os
+import time
+
 import click
 from tqdm import tqdm
 
+from ..core import kernels
 from ..core.params import AXES, PARAM
-from ..errors import OK, GridError, Interrupted, run_status
+from ..core.solve import solve as core_solve
+from ..errors import OK, GridError, Interrupted, OutputError, run_status
 from ..sweep.boundaries import DEFAULT_STEPS, DEFAULT_TOL
 from ..sweep.engine import Sweep
 from ..sweep.executors import make_executor
@@ -146,6 +151,7 @@ def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, allow_large, backe
     Exit status: 0 complete without failed solves; 1 complete with failed solves recorded,
     or stopped at --max-passes without a fixed point; 2 bad input; 130/143 interrupted.
     """
+    check_store_suffix(output)
     if jobs < 1:
         raise GridError(f"--jobs must be >= 1, got {jobs}")
     if scheduler is not None and backend != "dask":
@@ -229,8 +235,10 @@ def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, allow_large, backe
             f"-> {output}",
             err=True,
         )
+        if backend != "dask":  # a cluster's workers compile on their own machines
+            _prepare_kernels(g)
         try:
-            summ = Sweep(g, st.store, executor=executor, progress=None if quiet else _Bar).run(
+            summ = Sweep(g, st.store, executor=executor, progress=None if quiet else Census()).run(
                 started=st.started, journal=st.attempts
             )
         except KeyboardInterrupt as e:  # SIGINT, or SIGTERM (cli.main raises Terminated)
@@ -243,6 +251,43 @@ def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, allow_large, backe
     return _refine(refine, output, jobs, backend, scheduler, quiet, code)
 
 
+COMPILING = "loopsweep grid: compiling the numerical kernels (once per installation, ~30-60 s)..."
+
+
+def kernels_cached() -> bool:
+    """True when numba's on-disk cache holds machine code for every kernel of core.kernels from
+    their current source (its index file exists, stamped with the source file's mtime and size);
+    False otherwise, or if numba's cache cannot be read this way."""
+    try:
+        return kernels.terms_cache_fresh() and all(d._cache._cache_file._load_index() for d in kernels._dispatchers())
+    except Exception:  # another numba's cache layout: say it may compile
+        return False
+
+
+def _prepare_kernels(g) -> None:
+    """Compile (cold cache, with a line on stderr) or load the kernels in this process with one
+    solve at the grid's first point, before the workers start: they then load the cached machine
+    code instead of each compiling it."""
+    if not kernels.active():
+        return
+    if not kernels_cached():
+        click.echo(COMPILING, err=True)
+    core_solve(g.params(0, 0), g.settings.seeds[0], solver=g.settings.solver)
+
+
+STORE_SUFFIXES = (".parquet", ".pq")
+
+
+def check_store_suffix(output: str) -> None:
+    """A results store is Parquet: refuse an -o named as another format (``loopsweep export`` writes those)."""
+    suffix = os.path.splitext(str(output))[1].lower()
+    if suffix not in STORE_SUFFIXES:
+        raise OutputError(
+            f"-o {output}: a results store is Parquet, named *.parquet or *.pq, not *{suffix or ' (no suffix)'}; "
+            "write the store, then `loopsweep export STORE -o X.csv|X.nc|X.parquet` for another format"
+        )
+
+
 def _refine(refine: bool, output, jobs, backend, scheduler, quiet, code: int) -> int:
     """``--refine``: the boundaries of the finished census (its exit status wins if not OK)."""
     if not refine:
@@ -251,20 +296,68 @@ def _refine(refine: bool, output, jobs, backend, scheduler, quiet, code: int) ->
     return rc or code
 
 
-class _Bar:
-    """A tqdm bar per pass, for the engine's progress callback."""
+class Census:
+    """The whole run's progress, shown beside each pass's bar as ``census=ELAPSED of ~TOTAL``.
 
-    def __init__(self, total: int, initial: int, label: str):
+    TOTAL extrapolates the passes' sizes so far: once a pass is smaller than the one before,
+    the passes still to come are taken to shrink by the same ratio r (a geometric tail,
+    last·r/(1−r) more solves), at the mean time per solve of this run.  While the passes
+    still grow (the first two, usually) no total is claimed, only the elapsed time.
+    """
+
+    def __init__(self, clock=time.monotonic):
+        self.clock = clock
+        self.t0 = clock()
+        self.sizes: list[int] = []  # tasks of each pass so far
+        self.before = 0  # tasks of the finished passes
+        self.solved = 0  # solves run by this process (journaled tasks excluded)
+
+    def __call__(self, total: int, initial: int, label: str) -> _Bar:
+        """The engine's progress factory: one bar for the next pass."""
+        if self.sizes:
+            self.before += self.sizes[-1]
+        self.sizes.append(total)
+        return _Bar(self, total, initial, label)
+
+    def expected_tasks(self) -> float | None:
+        s = self.sizes
+        if len(s) < 2 or s[-2] <= 0 or s[-1] >= s[-2]:
+            return None
+        r = s[-1] / s[-2]
+        return sum(s) + s[-1] * r / (1 - r)
+
+    def text(self, position: int) -> str:
+        """``position``: tasks done in the current pass (journaled ones included)."""
+        elapsed = self.clock() - self.t0
+        out = _clock(elapsed)
+        total = self.expected_tasks()
+        if total is not None and self.solved > 0:
+            left = max(0.0, total - self.before - position)
+            out += f" of ~{_clock(elapsed + left * elapsed / self.solved)}"
+        return out
+
+
+def _clock(s: float) -> str:
+    s = int(round(s))
+    return f"{s // 3600}:{s // 60 % 60:02d}:{s % 60:02d}" if s >= 3600 else f"{s // 60}:{s % 60:02d}"
+
+
+class _Bar:
+    """A tqdm bar per pass, for the engine's progress callback, with the whole run's ``Census``."""
+
+    def __init__(self, census: Census, total: int, initial: int, label: str):
+        self.census = census
+        self.position = initial
         self.bar = tqdm(total=total, initial=initial, desc=label, unit="solve", leave=True, dynamic_ncols=True)
 
     def update(self, n: int, **info) -> None:
+        self.position += n
+        self.census.solved += n
         self.bar.update(n)
-        if info:
-            self.bar.set_postfix(**info, refresh=False)
+        self.bar.set_postfix(**info, census=self.census.text(self.position), refresh=False)
 
     def close(self, **info) -> None:
-        if info:
-            self.bar.set_postfix(**info, refresh=False)
+        self.bar.set_postfix(**info, census=self.census.text(self.position), refresh=False)
         self.bar.close()
 
 
