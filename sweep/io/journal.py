@@ -121,9 +121,10 @@ CHECKSUM_KEY = b"loopsweep_sha256"
 
 def content_digest(table: pa.Table) -> bytes:
     """SHA-256 of a table's rows and column types (not its metadata), canonical whatever a
-    reader's chunking or the bytes under null slots (undefined in Arrow, and not the same after
-    a Parquet round trip; a list's child field is 'element' after one): per column its name,
-    type, validity and its non-null values, each serialised as a fresh array (Arrow IPC).
+    reader's chunking or the bytes under null slots (undefined in Arrow): the columns combined
+    into one chunk, a list's child field named 'item' (Parquet reads it back as 'element'), the
+    null slots of a column filled by one fixed value (its validity hashed apart), then the
+    whole batch serialised once (Arrow IPC).
 
     Parameters
     ----------
@@ -135,18 +136,21 @@ def content_digest(table: pa.Table) -> bytes:
         The hex digest, as written under ``CHECKSUM_KEY``.
     """
     h = hashlib.sha256()
-    for name, col in zip(table.column_names, table.columns, strict=True):
+    cols = []
+    for col in table.columns:
         arr = pa.concat_arrays(col.chunks) if col.num_chunks else pa.array([], col.type)
-        if pa.types.is_list(arr.type):  # Parquet names a list's child 'element', Arrow 'item'
+        if pa.types.is_list(arr.type):
             arr = arr.cast(pa.list_(arr.type.value_type))
-        h.update(f"{name}:{arr.type}:{len(arr)}".encode())
-        h.update(arr.is_valid().to_numpy(zero_copy_only=False).tobytes())
-        vals = pc.drop_null(arr)
-        sink = pa.BufferOutputStream()
-        batch = pa.record_batch([vals], names=[name])
-        with pa.ipc.new_stream(sink, batch.schema) as w:
-            w.write_batch(batch)
-        h.update(sink.getvalue().to_pybytes())
+        elif arr.null_count and not pa.types.is_null(arr.type):
+            h.update(arr.is_valid().to_numpy(zero_copy_only=False).tobytes())
+            fill = False if pa.types.is_boolean(arr.type) else "" if pa.types.is_string(arr.type) else 0
+            arr = pc.fill_null(arr, pa.scalar(fill, arr.type))
+        cols.append(arr)
+    batch = pa.RecordBatch.from_arrays(cols, names=table.column_names)
+    sink = pa.BufferOutputStream()
+    with pa.ipc.new_stream(sink, batch.schema) as w:
+        w.write_batch(batch)
+    h.update(sink.getvalue().to_pybytes())
     return h.hexdigest().encode()
 
 
