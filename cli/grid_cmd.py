@@ -265,13 +265,13 @@ def kernels_cached() -> bool:
 
 
 def _prepare_kernels(g) -> None:
-    """Compile (cold cache, with a line on stderr) or load the kernels in this process with one
-    solve at the grid's first point, before the workers start: they then load the cached machine
-    code instead of each compiling it."""
-    if not kernels.active():
+    """With a cold cache: compile the kernels in this process with one solve at the grid's first
+    point, saying so on stderr, before the workers start — they then load the cached machine code
+    instead of each compiling it.  With a warm cache nothing is done here: loading the kernels in
+    the parent too would cost every run ~1.5 s (measured on a 2 × 2 grid) for nothing."""
+    if not kernels.active() or kernels_cached():
         return
-    if not kernels_cached():
-        click.echo(COMPILING, err=True)
+    click.echo(COMPILING, err=True)
     core_solve(g.params(0, 0), g.settings.seeds[0], solver=g.settings.solver)
 
 
