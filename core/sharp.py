@@ -246,6 +246,20 @@ def boundary_C(eps: float) -> tuple[float, ...]:
     return (lo, 1.0 - lo)
 
 
+def _roots_in_C(f, n: int) -> tuple[float, ...]:
+    """The roots of f(C) on C ∈ [0.001, 0.999]: sign changes of a scan of n points, each
+    polished by Brent's method to 1e-12 (a scan point where f is exactly 0 is a root)."""
+    cs = np.linspace(1e-3, 1.0 - 1e-3, int(n))
+    fs = [f(c) for c in cs]
+    out = []
+    for k in range(len(cs) - 1):
+        if fs[k] == 0.0:
+            out.append(float(cs[k]))
+        elif fs[k] * fs[k + 1] < 0:
+            out.append(float(brentq(f, cs[k], cs[k + 1], xtol=1e-12, rtol=1e-12)))
+    return tuple(out)
+
+
 def boundary_C_bend(p: Params, n: int = 200) -> tuple[float, ...]:
     """The N = 0|4 boundary in C of the inextensible sharp limit with the bending modulus of
     ``p`` (module docstring): the roots of E_0 − E_4 = f_b L λ²(b(C) − b_h(C)) + α L W(C) − 4γ.
@@ -271,15 +285,7 @@ def boundary_C_bend(p: Params, n: int = 200) -> tuple[float, ...]:
         q = p.with_(C=float(C))
         return energy_sharp_params(0, q) - energy_sharp_params(4, q)
 
-    cs = np.linspace(1e-3, 1.0 - 1e-3, int(n))
-    fs = [f(c) for c in cs]
-    out = []
-    for k in range(len(cs) - 1):
-        if fs[k] == 0.0:
-            out.append(float(cs[k]))
-        elif fs[k] * fs[k + 1] < 0:
-            out.append(float(brentq(f, cs[k], cs[k + 1], xtol=1e-12, rtol=1e-12)))
-    return tuple(out)
+    return _roots_in_C(f, n)
 
 
 def stretch_sharp(p: Params) -> float:
@@ -367,12 +373,4 @@ def boundary_C_stretched(p: Params, n: int = 50) -> tuple[float, ...]:
         q = p.with_(C=float(C))
         return energy_sharp_stretched(0, q) - energy_sharp_stretched(4, q)
 
-    cs = np.linspace(1e-3, 1.0 - 1e-3, int(n))
-    fs = [f(c) for c in cs]
-    out = []
-    for k in range(len(cs) - 1):
-        if fs[k] == 0.0:
-            out.append(float(cs[k]))
-        elif fs[k] * fs[k + 1] < 0:
-            out.append(float(brentq(f, cs[k], cs[k + 1], xtol=1e-12, rtol=1e-12)))
-    return tuple(out)
+    return _roots_in_C(f, n)

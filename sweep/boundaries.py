@@ -53,12 +53,11 @@ from .io.boundaries import (
     META_KIND,
     default_output,
     journal_parts,
-    journal_path,
     make_meta,
     read_boundaries,
     write_boundaries,
 )
-from .io.journal import Lock, check_paths, hash_config, held, read_record, record_path
+from .io.journal import Lock, check_paths, hash_config, held, journal_dir, read_record, record_path
 from .io.store import read_results
 from .plane import plane, row_params, state_x
 from .runner import replay, run_batches
@@ -491,7 +490,7 @@ def check_output(out: Path, results: Path, config_hash: str, tol: float) -> dict
     if out.resolve() == results.resolve():
         raise OutputError(f"-o {out} is the results file itself; name another file")
     check_paths(out, hint=f"-o {default_output(results).name}")
-    j = journal_path(out)
+    j = journal_dir(out)
     config = journal_config(config_hash, tol)
     stored = read_record(out)
     if stored is not None and stored["config"] != config:
@@ -596,7 +595,7 @@ def locate(
     tasks = plan(df, meta, settings, metastable)
     summ = BoundarySummary(tasks=len(tasks), output=str(out))
     keys = [t["key"] for t in tasks]
-    if existing is not None and not journal_path(out).exists() and existing.get("task_keys") == keys:
+    if existing is not None and not journal_dir(out).exists() and existing.get("task_keys") == keys:
         # a finished file copied without its journal: nothing to redo and nothing to lose (the
         # results store's rule, ``Store.open``'s ``finished``), so nothing is locked or written
         summ.nothing_to_do = True

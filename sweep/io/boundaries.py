@@ -26,7 +26,7 @@ import pyarrow.parquet as pq
 
 from ...errors import StoreError
 from .atomic import write_table
-from .journal import Parts, journal_dir, verify_checksum, with_checksum
+from .journal import Parts, verify_checksum, with_checksum
 from .store import META_KEY, file_meta, versions
 
 META_KIND = "boundaries"
@@ -89,20 +89,6 @@ def default_output(results: str | Path) -> Path:
     if p.name.endswith(".parquet"):
         return p.with_name(p.name[: -len(".parquet")] + SUFFIX)
     return p.with_name(p.name + SUFFIX)
-
-
-def journal_path(out: str | Path) -> Path:
-    """The journal folder of a boundaries file, ``OUT.journal/``.
-
-    Parameters
-    ----------
-    out : str or Path
-
-    Returns
-    -------
-    Path
-    """
-    return journal_dir(out)
 
 
 def make_meta(results: str | Path, config_hash: str, x_axis: str, y_axis: str, xv, yv, tol: float, **extra) -> dict:
