@@ -254,25 +254,65 @@ def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, allow_large, backe
 COMPILING = "loopsweep grid: compiling the numerical kernels (once per installation, ~30-60 s)..."
 
 
-def kernels_cached() -> bool:
-    """True when numba's on-disk cache holds machine code for every kernel of core.kernels from
-    their current source (its index file exists, stamped with the source file's mtime and size);
-    False otherwise, or if numba's cache cannot be read this way."""
+def _warm_marker() -> str | None:
+    """The file that says "a grid solve has run with the kernels as they are now": it sits in
+    numba's cache folder of core.kernels and names, in the file's name, the hash of the energy terms and
+    the numba version, and, in its content, the size and mtime of every source file the compiled
+    code comes from.  None if numba's cache cannot be located this way."""
     try:
-        return kernels.terms_cache_fresh() and all(d._cache._cache_file._load_index() for d in kernels._dispatchers())
-    except Exception:  # another numba's cache layout: say it may compile
+        folder = kernels._terms_stamp._cache._cache_path
+    except AttributeError:  # another numba's cache layout
+        return None
+    return os.path.join(folder, f"loopsweep-warm-{kernels.TERMS_HASH:x}-{kernels.numba.__version__}.txt")
+
+
+def _sources_stamp() -> str:
+    from ..core import sqp, terms
+
+    files = (kernels.__file__, sqp.__file__, terms.__file__)
+    return "\n".join(f"{os.path.basename(f)} {os.stat(f).st_size} {os.stat(f).st_mtime_ns}" for f in files)
+
+
+def kernels_cached() -> bool:
+    """True when a grid solve has already run with the current kernels (``_warm_marker`` holds
+    the stamp of their sources now), so numba's on-disk cache holds what a worker's solve needs.
+
+    The marker, not numba's own index files, is the test: some kernels are only ever compiled by
+    paths a grid does not take (``kernels.augment``, the Python iteration's), so "every kernel
+    indexed" stayed false and each run paid a solve in the parent (~0.5 s wall, measured on a
+    2 × 2 grid); and reading it loads no machine code."""
+    path = _warm_marker()
+    try:
+        with open(path) as f:  # type: ignore[arg-type]
+            return f.read() == _sources_stamp()
+    except (OSError, TypeError):
         return False
+
+
+def _mark_warm() -> None:
+    path = _warm_marker()
+    if path is None:
+        return
+    try:
+        os.makedirs(os.path.dirname(path), exist_ok=True)
+        tmp = f"{path}.{os.getpid()}.tmp"
+        with open(tmp, "w") as f:
+            f.write(_sources_stamp())
+        os.replace(tmp, path)
+    except OSError:  # a read-only installation: numba then caches elsewhere, and we ask again next run
+        pass
 
 
 def _prepare_kernels(g) -> None:
     """With a cold cache: compile the kernels in this process with one solve at the grid's first
     point, saying so on stderr, before the workers start — they then load the cached machine code
     instead of each compiling it.  With a warm cache nothing is done here: loading the kernels in
-    the parent too would cost every run ~1.5 s (measured on a 2 × 2 grid) for nothing."""
+    the parent too would cost every run ~0.5 s (measured on a 2 × 2 grid) for nothing."""
     if not kernels.active() or kernels_cached():
         return
     click.echo(COMPILING, err=True)
     core_solve(g.params(0, 0), g.settings.seeds[0], solver=g.settings.solver)
+    _mark_warm()
 
 
 STORE_SUFFIXES = (".parquet", ".pq")
