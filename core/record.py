@@ -141,14 +141,24 @@ def _param(name: str) -> Callable[[Solved], Any]:
     return lambda s: getattr(s.params, name)
 
 
-def _area_enclosed(s: Solved) -> float:
-    """A/π = (1/2π)∮(x dy − y dx) of the reconstructed curve, from its tangent (u, v) = h(cos θ,
-    sin θ), θ = ∫κh dσ, on the quadrature grid: with x̂ₖ = ûₖ/(ik), A = ∮x v dσ =
+def area_enclosed(x: np.ndarray, p: Params) -> float:
+    """A/π = (1/2π)∮(x dy − y dx) of the curve reconstructed from the state x, from its tangent
+    (u, v) = h(cos θ, sin θ), θ = ∫κh dσ, on the quadrature grid: with x̂ₖ = ûₖ/(ik), A = ∮x v dσ =
     (4π/m²) Σₖ Im(ûₖ v̂ₖ*)/k by Parseval — the trapezoid rule of a smooth periodic integrand
-    (the same value to 1e-15 on 4096 points for the paper's states).  NaN, like the coefficients,
-    but for a converged state, and for an open curve (no closure)."""
-    x, p = s.result.x, s.params
-    if not p.closure or not _solved(s):
+    (the same value to 1e-15 on 4096 points for the paper's states).
+
+    Parameters
+    ----------
+    x : ndarray
+        State [ĥ, κ̂, ĉ] at ``p.nmode``.
+    p : Params
+        Its parameters (``closure`` on: an open curve encloses nothing, NaN).
+
+    Returns
+    -------
+    float
+    """
+    if not p.closure or not np.all(np.isfinite(x)):
         return _NAN
     o = ops(p.nmode, p.nx)
     h, k = x[: 2 * o.nc].reshape(2, o.nc) @ o.BT
@@ -161,6 +171,34 @@ def _area_enclosed(s: Solved) -> float:
     theta = per - per[0] + q[0].real / m * o.sigma  # θ(0) = 0
     u, v = np.fft.rfft(h * np.cos(theta)), np.fft.rfft(h * np.sin(theta))
     return float(4.0 / m**2 * np.sum((u[n] * np.conj(v[n])).imag / n))
+
+
+def _area_enclosed(s: Solved) -> float:
+    """``area_enclosed`` of a converged solve (NaN, like the coefficients, for any other)."""
+    return area_enclosed(s.result.x, s.params) if _solved(s) else _NAN
+
+
+def area_of_row(row: Any) -> float | None:
+    """``area_enclosed`` of a stored branch row, from its coefficients and parameters (None for a
+    row without coefficients or with an open curve).  The branch table derives the column here,
+    once per branch, rather than every attempt of the journal computing it (~70 µs each, ~0.3 s
+    of CPU over the paper census's 4000 attempts for 413 branches).
+
+    Parameters
+    ----------
+    row : mapping
+        A branch row: ``coef_h``, ``coef_k`` and the parameter columns.
+
+    Returns
+    -------
+    float or None
+    """
+    h, k = row.get("coef_h"), row.get("coef_k")
+    if h is None or k is None:
+        return None
+    p = from_row(row)
+    a = area_enclosed(np.concatenate([np.asarray(h, float), np.asarray(k, float), np.zeros(p.n_coef)]), p)
+    return None if math.isnan(a) else a
 
 
 def params_of(row: Any) -> Params:
@@ -270,7 +308,9 @@ FIELDS: tuple[Field, ...] = (
     Field("marginal", "bool", "stable, with a negative eigenvalue within the tolerance", _EVERYWHERE,
           nullable=False, empty=False, get=_flag("marginal")),
     Field("area_enclosed", "real", "enclosed area / π, ½∮(x dy − y dx)/π of the closed curve, counted with its "
-          "winding (converged states with closure): compare the parameter area", _EVERYWHERE, get=_area_enclosed),
+          "winding (converged states with closure): compare the parameter area; a branch's is derived from its "
+          "coefficients (record.area_of_row), so the journal holds none", _at(SUMMARY, JSON, STATE, BRANCH),
+          get=_area_enclosed),
     *(
         Field(f"coef_{v}", "reals", f"Fourier coefficients of {sym} [a0, a1..aN, b1..bN] (converged states)",
               _TABLES, required=True, get=_coef(k))
@@ -299,6 +339,9 @@ FIELDS: tuple[Field, ...] = (
     Field("message", "str", "the solver's detail", _at(JOURNAL)),
 )  # fmt: skip
 FIELD = {f.name: f for f in FIELDS}
+_FIELDS_AT = {place: tuple(f for f in FIELDS if place in f.where) for place in PLACES}
+# the (name, get) pairs ``values`` reads, per place (a solve's row is built ~4000 times a census)
+_GETTERS_AT = {place: tuple((f.name, f.get) for f in fs if f.get is not None) for place, fs in _FIELDS_AT.items()}
 PARAMETER_NAMES = frozenset(q.name for q in PARAMETERS)
 
 
@@ -314,9 +357,10 @@ def fields(place: str) -> tuple[Field, ...]:
     -------
     tuple of Field
     """
-    if place not in PLACES:
-        raise ValueError(f"unknown place {place!r}; one of {', '.join(PLACES)}")
-    return tuple(f for f in FIELDS if place in f.where)
+    try:
+        return _FIELDS_AT[place]
+    except KeyError:
+        raise ValueError(f"unknown place {place!r}; one of {', '.join(PLACES)}") from None
 
 
 def names(place: str) -> tuple[str, ...]:
@@ -365,7 +409,10 @@ def values(sol: Solved, place: str) -> dict[str, Any]:
     -------
     dict
     """
-    return {f.name: f.get(sol) for f in fields(place) if f.get is not None}
+    getters = _GETTERS_AT.get(place)
+    if getters is None:
+        fields(place)  # raises: an unknown place
+    return {name: get(sol) for name, get in getters or ()}
 
 
 def empty(place: str) -> dict[str, Any]:

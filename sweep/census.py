@@ -158,6 +158,7 @@ class Census:
                         "verify_N": v.get("N"),
                         "verify_E": v.get("E"),
                         "verify_min_eig": v.get("min_eig"),
+                        "area_enclosed": record.area_of_row(r),
                         **record.fractions(r),
                     }
                 )

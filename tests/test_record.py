@@ -126,7 +126,8 @@ def test_a_journal_row_and_a_raised_attempt_have_the_record_columns():
     # a start that raises: the record's null row (flags False, counters 0), status error
     bad = run_task(_task(p, "seed:no-such-seed"), SETTINGS)
     assert set(bad) == set(ATTEMPT_SCHEMA.names) and bad["status"] == "error" and "no-such-seed" in bad["message"]
-    assert bad["E"] is None and bad["coef_h"] is None and bad["N"] is None and bad["area_enclosed"] is None
+    assert bad["E"] is None and bad["coef_h"] is None and bad["N"] is None
+    assert "area_enclosed" not in bad  # a branch's is derived from its coefficients (record.area_of_row)
     assert bad["stable"] is False and bad["aliased"] is False and bad["iterations"] == 0
     assert bad["solver"] == row["solver"] == "newton" and bad["alpha"] == 64 and bad["nmode"] == 12
     pa.Table.from_pylist([bad], schema=ATTEMPT_SCHEMA)
@@ -151,8 +152,14 @@ def test_area_enclosed_is_the_area_of_the_reconstructed_curve():
     want = (4 * polygon(8192) - polygon(4096)) / 3
     got = peanut.summary()["area_enclosed"]
     assert got == pytest.approx(want, rel=1e-10) and 0.3 < got < 0.9  # a peanut encloses less than the circle
-    row = run_task(_task(q.with_(closure=False)), SETTINGS)
-    assert row["status"] == "converged" and row["area_enclosed"] is None
+    # the branch table derives it from a row's coefficients: the same number
+    row = run_task(_task(q), SETTINGS)
+    assert row["status"] == "converged" and "area_enclosed" not in row
+    # the same seed at the same point, solved to KKT 1e-8 by run_task: the state agrees to ~1e-8
+    assert record.area_of_row(row) == pytest.approx(got, rel=1e-6)
+    opened = solve(q.with_(closure=False), "peanut")
+    assert opened.result.success and math.isnan(opened.summary()["area_enclosed"])  # NaN: not computed
+    assert record.area_of_row({**row, "closure": False}) is None
 
 
 def test_the_old_journal_rows_give_back_their_points_parameters():
@@ -379,7 +386,18 @@ def test_resuming_the_old_store_continues_and_replays_the_same_census(tmp_path):
     b = new[list(old.columns)].sort_values(key).reset_index(drop=True)
     pd.testing.assert_frame_equal(a, b, check_dtype=False)
     assert new["dbend"].isna().all()  # solved before the column existed: null, the default
-    assert new["area_enclosed"].isna().all()  # not computed then: null
+    # derived from each branch's coefficients (record.area_of_row), the old branches' included:
+    # the polygon area of the embedding, Richardson-extrapolated (O(n⁻²) error) — 1e-8 is far
+    # above the extrapolated polygon's error (1e-10 in the test of the column above)
+    for _, b in new.iterrows():
+        pb = row_params(b)
+        x = np.concatenate([b["coef_h"], b["coef_k"], b["coef_c"]])
+
+        def polygon(n, x=x, pb=pb):
+            X, Y = embedding(x, pb, n)
+            return 0.5 * np.sum(X * np.roll(Y, -1) - np.roll(X, -1) * Y) / np.pi
+
+        assert b["area_enclosed"] == pytest.approx((4 * polygon(8192) - polygon(4096)) / 3, rel=1e-8)
     # a different configuration is refused in one line that names the version that wrote it
     code, _, err = run(OLD_GRID[:-2] + ["--kappa0", "2", "-j", "1", "-q", "-o", str(out)])
     _one_line(code, err, "written by loopsweep ")
