@@ -23,6 +23,7 @@ import contextlib
 import logging
 import math
 import os
+import shutil
 import tempfile
 import threading
 import time
@@ -31,6 +32,7 @@ from collections.abc import Callable, Iterator
 from typing import Protocol
 
 from ..errors import ExecutorError, RunError
+from . import scratch
 from .tasks import run_chunk
 
 BLAS_THREAD_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
@@ -124,6 +126,9 @@ class LokyExecutor:
         # temp_folder keeps joblib from creating its memmapping folder in /dev/shm up front,
         # which a kill -9 of the whole run would leave behind.  Every worker, from its start,
         # ends itself once this process is gone (_watch_parent)
+        # what killed runs left (their semaphores), and no tracker warnings if this one is killed
+        scratch.reclaim()
+        scratch.quiet_resource_tracker()
         backend = LokyBackend(initializer=_watch_parent, initargs=(os.getpid(),))
         self._par = Parallel(
             n_jobs=self.jobs,
@@ -329,6 +334,8 @@ class DaskExecutor:
         self.timeout = timeout
         self.client = None
         self._cluster = None
+        self._scratch: str | None = None
+        self._config = None  # dask.config.set's undo, while the private scratch folder is in use
 
     def describe(self) -> str:
         """Where the batches run, for a progress line."""
@@ -370,8 +377,16 @@ class DaskExecutor:
                 if threads:
                     self.jobs = threads
             else:
+                # a private scratch folder (not the shared, predictable $TMPDIR/dask-scratch-space),
+                # removed on leaving; what a killed run left is reclaimed first (sweep.scratch)
+                scratch.reclaim()
+                self._scratch = scratch.dask_folder()
+                import dask  # lazy, as distributed; the scheduler's workspace follows this setting
+
+                self._config = dask.config.set({"temporary-directory": self._scratch})
                 self._cluster = LocalCluster(
                     n_workers=self.jobs,
+                    local_directory=self._scratch,
                     threads_per_worker=1,
                     processes=True,
                     dashboard_address=None,
@@ -391,12 +406,18 @@ class DaskExecutor:
         return False
 
     def _close(self) -> None:
-        client, cluster = self.client, self._cluster
-        self.client = self._cluster = None
-        if client is not None:
-            client.close()
-        if cluster is not None:
-            cluster.close()
+        client, cluster, folder, config = self.client, self._cluster, self._scratch, self._config
+        self.client = self._cluster = self._scratch = self._config = None
+        try:
+            if client is not None:
+                client.close()
+            if cluster is not None:
+                cluster.close()
+        finally:
+            if config is not None:
+                config.__exit__(None, None, None)
+            if folder is not None:
+                shutil.rmtree(folder, ignore_errors=True)
 
     def map(self, chunks: list[list[dict]], settings: dict, fn: ChunkFn = run_chunk) -> Iterator[list[dict]]:
         """See ``Executor.map``: every chunk submitted at once, yielded as it completes, so a
