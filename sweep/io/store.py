@@ -39,6 +39,7 @@ import scipy
 
 from ... import __version__
 from ...core import record
+from ...core.params import AXES, PARAM
 from ...errors import StoreError
 from .atomic import write_table
 from .journal import Journal, Lock, Parts, check_paths, hash_config, held, read_record, verify_checksum, with_checksum
@@ -233,6 +234,7 @@ def read_results(path: str | Path, columns: list[str] | None = None):
     verify_checksum(path, raw, "results file")  # after the structural checks, which say more
     df = table.to_pandas()
     _check_rows(df, path)
+    _check_grid(df, meta, path)
     return df, meta
 
 
@@ -366,6 +368,50 @@ def _check_rows(df, path) -> None:
                 if np.any(n != want):
                     k = int(np.argmax(n != want))
                     raise StoreError(f"{path}: corrupt row {k} ({col} has {n[k]} coefficients, expected {want[k]})")
+
+
+def _check_grid(df, meta: dict, path) -> None:
+    """Refuse grid metadata that disagrees with the rows: an axis that is not a parameter that can
+    be one (``core.params.AXES``), the same axis twice, values that are not a list of finite
+    numbers, a row whose grid index lies outside them, or a row whose parameter value is not the
+    metadata's value at its index (metadata with reversed ``x_values`` would otherwise draw, and
+    name, the wrong points).  A file without grid metadata (none is written without one) is let
+    through for the readers that need none."""
+    if "x_axis" not in meta and "y_axis" not in meta:
+        return
+    axes = []
+    for a in ("x", "y"):
+        name, vals = meta.get(f"{a}_axis"), meta.get(f"{a}_values")
+        if name not in AXES:
+            raise DamagedStore(f"{path}: corrupt loopsweep metadata ({a}_axis {name!r} is not a grid axis)")
+        try:
+            v = np.asarray(vals, float)
+        except (TypeError, ValueError):
+            v = np.array([np.nan])
+        if v.ndim != 1 or not v.size or not np.all(np.isfinite(v)):
+            raise DamagedStore(f"{path}: corrupt loopsweep metadata ({a}_values is not a list of finite numbers)")
+        axes.append((a, name, v, "i" if a == "x" else "j"))
+    if axes[0][1] == axes[1][1]:
+        raise DamagedStore(f"{path}: corrupt loopsweep metadata (x_axis and y_axis are both {axes[0][1]!r})")
+    if not len(df):
+        return
+    for a, name, v, idx in axes:
+        k = df[idx].to_numpy(int)
+        if k.min() < 0 or k.max() >= v.size:
+            raise DamagedStore(f"{path}: a row's grid index {idx} lies outside the metadata's {v.size} {a}_values")
+        if name not in df.columns:
+            continue  # a parameter the file predates (its default everywhere): nothing to compare
+        got = df[name].to_numpy(float)
+        want = v[k]
+        # the metadata holds the very floats the rows were solved at (JSON round-trips a double
+        # exactly); 1e-12 only allows for a value re-parsed from its decimal text
+        bad = ~(np.isclose(got, want, rtol=1e-12, atol=0) | (np.isnan(got) & (PARAM[name].default == want)))
+        if np.any(bad):
+            r = int(np.argmax(bad))
+            raise DamagedStore(
+                f"{path}: corrupt loopsweep metadata ({a}_values[{k[r]}] = {want[r]:.6g} but the row there has "
+                f"{name} = {got[r]:.6g})"
+            )
 
 
 def _written_by(meta: dict | None) -> str:
