@@ -2,24 +2,15 @@
 
 from __future__ import annotations
 
-import os
 import time
 
 import click
 from tqdm import tqdm
 
-from ..core import kernels
 from ..core.params import AXES, PARAM
-from ..core.solve import solve as core_solve
-from ..errors import OK, GridError, Interrupted, OutputError, run_status
-from ..sweep.boundaries import DEFAULT_STEPS, DEFAULT_TOL
-from ..sweep.engine import Sweep
-from ..sweep.executors import make_executor
-from ..sweep.grid import compare_configs, make_grid, parse_axis, read_grid_file, resolve_grid_path
-from ..sweep.io.store import Store
+from ..errors import OK, Interrupted, run_status
 from .app import cli
-from .boundaries_cmd import run_boundaries
-from .options import NMODE_AUTO_HELP, POINT, RTOL_HELP, NModeType, allow_large_option, check_grid_size, executor_options
+from .options import NMODE_AUTO_HELP, POINT, RTOL_HELP, NModeType, allow_large_option, executor_options
 from .options import PARAM_DEFAULTS as P
 from .options import SWEEP_DEFAULTS as S
 
@@ -51,19 +42,6 @@ def _axis_options(f):
     for q in reversed([PARAM[a] for a in AXIS_OPTS]):
         f = click.option(f"--{q.name}", q.name, type=str, default=None, help=_axis_help(q))(f)
     return f
-
-
-def _fixed_value(name: str, val: str):
-    """A non-swept axis option's single value, as its parameter's type."""
-    q = PARAM[name]
-    text = str(val).strip()
-    if q.kind == "real?" and text.lower() in ("none", "off", ""):
-        return None
-    try:
-        return int(text) if q.integer else float(text)
-    except ValueError:
-        kind = "an integer" if q.integer else "a single number"
-        raise GridError(f"--{name} must be {kind} when {name} is not an axis, got {val!r}") from None
 
 
 @cli.command()
@@ -151,99 +129,39 @@ def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, allow_large, backe
     Exit status: 0 complete without failed solves; 1 complete with failed solves recorded,
     or stopped at --max-passes without a fixed point; 2 bad input; 130/143 interrupted.
     """
-    check_store_suffix(output)
-    if jobs < 1:
-        raise GridError(f"--jobs must be >= 1, got {jobs}")
-    if scheduler is not None and backend != "dask":
-        raise GridError("--scheduler needs --backend dask")
-    file_spec = {"axes": {}, "params": {}, "sweep": {}, "name": ""}
-    if grid_file is not None:
-        file_spec = read_grid_file(resolve_grid_path(grid_file))
-        for given, name in ((x_axis, file_spec["x"]), (y_axis, file_spec["y"])):
-            if given is not None and given != name:
-                raise GridError(
-                    f"axes {x_axis} {y_axis} do not match the grid file's {file_spec['x']} {file_spec['y']}"
-                )
-        x_axis, y_axis = file_spec["x"], file_spec["y"]
-    if x_axis is None or y_axis is None:
-        raise GridError("name two axes (e.g. 'loopsweep grid alpha C') or a grid file with --grid")
-    for a in (x_axis, y_axis):
-        if a not in AXES:
-            raise GridError(f"unknown axis {a!r}; choose from {', '.join(AXES)}")
-    if x_axis == y_axis:
-        raise GridError(f"the two axes must differ, got {x_axis} twice")
-    axes = dict(file_spec["axes"])
-    params = dict(file_spec["params"])
-    for name in AXIS_OPTS:
-        val = opts.get(name)
-        if val is None:
-            continue
-        if name in (x_axis, y_axis):
-            axes[name] = parse_axis(name, val)
-        else:
-            params[name] = _fixed_value(name, val)
-    for name in (x_axis, y_axis):
-        params.pop(name, None)
-    for a in REQUIRED:
-        if a not in (x_axis, y_axis) and a not in params:
-            raise GridError(f"{a} is not an axis: give its value with --{a}")
-    for name in ("nmode", "nx", "convention"):
-        if opts.get(name) is not None:
-            params[name] = opts[name]
-    if opts.get("nmode") == "auto" and opts.get("nx") is None:
-        params.pop("nx", None)  # --nmode auto over a grid file: every rung uses nx = 4·nmode
-    if opts.get("no_closure"):
-        params["closure"] = False
-    sweep = dict(file_spec["sweep"])
-    if opts.get("seeds") is not None:
-        sweep["seeds"] = tuple(s.strip() for s in opts["seeds"].split(",") if s.strip())
-    if opts.get("perturbation") is not None:
-        sweep["perturbation"] = opts["perturbation"]
-    if opts.get("max_passes") is not None:
-        sweep["max_passes"] = opts["max_passes"]
-    if opts.get("deflate"):
-        sweep["deflate"] = True
-    if opts.get("rtol") is not None:
-        sweep["rtol"] = opts["rtol"]
-    g = make_grid(x_axis, y_axis, axes, params, sweep, name=file_spec.get("name", ""))
-    check_grid_size(g.shape[0] * g.shape[1], g.base.nmode, jobs, allow_large)
-    if backend == "dask":
-        executor = make_executor("dask", jobs, scheduler=scheduler)
-        Store(output).check(g.config(), compare=compare_configs)  # a refused -o is refused before any cluster starts
-        executor.check()  # dask missing, or no scheduler there: refused before the store is touched
-        where = executor.describe()
-    else:
-        executor, where = make_executor("auto", jobs), f"{jobs} job(s)"
+    from .. import api  # the numerics load when the command runs, not for --help
 
-    with Store(output).open(g.config(), g.config_hash(), compare=compare_configs) as st:
-        if st.finished:
-            # a finished census copied without its journal: nothing to redo, nothing to lose
-            click.echo(
-                f"loopsweep grid: {output} is a complete census of this configuration "
-                "(its journal is not here); nothing to do",
-                err=True,
-            )
-            return _refine(refine, output, jobs, backend, scheduler, quiet, OK)
-        nx, ny = g.shape
-        if st.rebuilt:
-            click.echo(f"loopsweep grid: {output} is damaged ({st.rebuilt}); rebuilding it from the journal", err=True)
-        res = g.base.nmode if g.settings.rtol is None else f"auto (rtol {g.settings.rtol:g})"
-        click.echo(
-            f"loopsweep grid: {'growing' if st.grown else 'resuming' if st.resuming else 'starting'} "
-            f"{g.x_axis} × {g.y_axis} = "
-            f"{nx} × {ny} points, nmode={res}, convention={g.base.convention}, {where} "
-            f"-> {output}",
-            err=True,
+    overrides = {name: opts.get(name) for name in AXIS_OPTS}
+    for name in ("nmode", "nx", "convention", "perturbation", "max_passes", "rtol"):
+        overrides[name] = opts.get(name)
+    if opts.get("no_closure"):
+        overrides["closure"] = False
+    if opts.get("seeds") is not None:
+        overrides["seeds"] = tuple(s.strip() for s in opts["seeds"].split(",") if s.strip())
+    if opts.get("deflate"):
+        overrides["deflate"] = True
+    api.check_store_name(output)  # before the grid file is read, as always
+    api.check_executor(jobs, backend, scheduler)
+    g = api.grid_from(x_axis, y_axis, file=grid_file, **overrides)
+    if not g.convention_chosen:
+        click.echo(CONVENTION_NOTE, err=True)
+    try:
+        census = api.run(
+            g,
+            output,
+            jobs=jobs,
+            backend=backend,
+            scheduler=scheduler,
+            progress=None if quiet else Census(),
+            notify=lambda line: click.echo(f"loopsweep grid: {line}", err=True),
+            allow_large=allow_large,
         )
-        if backend != "dask":  # a cluster's workers compile on their own machines
-            _prepare_kernels(g)
-        try:
-            summ = Sweep(g, st.store, executor=executor, progress=None if quiet else Census()).run(
-                started=st.started, journal=st.attempts
-            )
-        except KeyboardInterrupt as e:  # SIGINT, or SIGTERM (cli.main raises Terminated)
-            hint = f"finished solves are kept in {st.store.journal} — rerun the same command to resume"
-            raise Interrupted("grid", hint, e) from None
+    except KeyboardInterrupt as e:  # SIGINT, or SIGTERM (cli.main raises Terminated)
+        hint = f"finished solves are kept in {output}.journal — rerun the same command to resume"
+        raise Interrupted("grid", hint, e) from None
+    summ = census.summary
+    if summ is None:  # the store was already a complete census of this grid
+        return _refine(refine, output, jobs, backend, scheduler, quiet, OK)
     click.echo(_summary(summ, output))
     code = run_status(summ.complete, summ.failures)
     if not summ.complete:
@@ -251,87 +169,29 @@ def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, allow_large, backe
     return _refine(refine, output, jobs, backend, scheduler, quiet, code)
 
 
-COMPILING = "loopsweep grid: compiling the numerical kernels (once per installation, ~30-60 s)..."
+# said when neither --convention nor the grid file chose the energy convention (docs/numerics.md)
+CONVENTION_NOTE = (
+    "loopsweep grid: note: convention=equations (the paper's equations); the paper's figure grids use "
+    "--convention table, which puts the same shapes at twice the alpha — see docs/numerics.md"
+)
 
 
-def _warm_marker() -> str | None:
-    """The file that says "a grid solve has run with the kernels as they are now": it sits in
-    numba's cache folder of core.kernels and names, in the file's name, the hash of the energy terms and
-    the numba version, and, in its content, the size and mtime of every source file the compiled
-    code comes from.  None if numba's cache cannot be located this way."""
-    try:
-        folder = kernels._terms_stamp._cache._cache_path
-    except AttributeError:  # another numba's cache layout
-        return None
-    return os.path.join(folder, f"loopsweep-warm-{kernels.TERMS_HASH:x}-{kernels.numba.__version__}.txt")
+def __getattr__(name: str):
+    """``Sweep``: the engine's class, loaded on first use (tests patch ``grid_cmd.Sweep.run``)."""
+    if name == "Sweep":
+        from ..sweep.engine import Sweep
 
-
-def _sources_stamp() -> str:
-    from ..core import sqp, terms
-
-    files = (kernels.__file__, sqp.__file__, terms.__file__)
-    return "\n".join(f"{os.path.basename(f)} {os.stat(f).st_size} {os.stat(f).st_mtime_ns}" for f in files)
-
-
-def kernels_cached() -> bool:
-    """True when a grid solve has already run with the current kernels (``_warm_marker`` holds
-    the stamp of their sources now), so numba's on-disk cache holds what a worker's solve needs.
-
-    The marker, not numba's own index files, is the test: some kernels are only ever compiled by
-    paths a grid does not take (``kernels.augment``, the Python iteration's), so "every kernel
-    indexed" stayed false and each run paid a solve in the parent (~0.5 s wall, measured on a
-    2 × 2 grid); and reading it loads no machine code."""
-    path = _warm_marker()
-    try:
-        with open(path) as f:  # type: ignore[arg-type]
-            return f.read() == _sources_stamp()
-    except (OSError, TypeError):
-        return False
-
-
-def _mark_warm() -> None:
-    path = _warm_marker()
-    if path is None:
-        return
-    try:
-        os.makedirs(os.path.dirname(path), exist_ok=True)
-        tmp = f"{path}.{os.getpid()}.tmp"
-        with open(tmp, "w") as f:
-            f.write(_sources_stamp())
-        os.replace(tmp, path)
-    except OSError:  # a read-only installation: numba then caches elsewhere, and we ask again next run
-        pass
-
-
-def _prepare_kernels(g) -> None:
-    """With a cold cache: compile the kernels in this process with one solve at the grid's first
-    point, saying so on stderr, before the workers start — they then load the cached machine code
-    instead of each compiling it.  With a warm cache nothing is done here: loading the kernels in
-    the parent too would cost every run ~0.5 s (measured on a 2 × 2 grid) for nothing."""
-    if not kernels.active() or kernels_cached():
-        return
-    click.echo(COMPILING, err=True)
-    core_solve(g.params(0, 0), g.settings.seeds[0], solver=g.settings.solver)
-    _mark_warm()
-
-
-STORE_SUFFIXES = (".parquet", ".pq")
-
-
-def check_store_suffix(output: str) -> None:
-    """A results store is Parquet: refuse an -o named as another format (``loopsweep export`` writes those)."""
-    suffix = os.path.splitext(str(output))[1].lower()
-    if suffix not in STORE_SUFFIXES:
-        raise OutputError(
-            f"-o {output}: a results store is Parquet, named *.parquet or *.pq, not *{suffix or ' (no suffix)'}; "
-            "write the store, then `loopsweep export STORE -o X.csv|X.nc|X.parquet` for another format"
-        )
+        return Sweep
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def _refine(refine: bool, output, jobs, backend, scheduler, quiet, code: int) -> int:
     """``--refine``: the boundaries of the finished census (its exit status wins if not OK)."""
     if not refine:
         return code
+    from ..sweep.boundaries import DEFAULT_STEPS, DEFAULT_TOL
+    from .boundaries_cmd import run_boundaries
+
     rc = run_boundaries(output, None, DEFAULT_TOL, DEFAULT_STEPS, True, jobs, backend, scheduler, quiet)
     return rc or code
 

@@ -13,21 +13,12 @@ import time
 from pathlib import Path
 
 import click
-import numpy as np
 
-from ..core import classify, energy_parts
-from ..core.energy import PARTS
+from .. import plots  # the registry only: the figure modules load when a figure is drawn
 from ..errors import OK, FigureError, GridValueError, OutputError, StateFileError, StoreError
-from ..sweep.io import boundaries as boundaries_io  # module-qualified, like the readers below
-from ..sweep.io import statefile, store  # module-qualified: tests replace the readers
-from ..sweep.io.sniff import Kind, sniff
-from ..sweep.lookup import cut_indices, grid_point
-from ..sweep.plane import NEEDED_COLUMNS, ShowState, admissible_ground, plane, states_at
-from . import plots
 from .app import cli
-from .plots import flow as flow_figure
 
-FIGURES = tuple(plots.FIGURES)  # every figure --only can name (the registry, cli/plots/__init__.py)
+FIGURES = tuple(plots.FIGURES)  # every figure --only can name (the registry, plots/__init__.py)
 DEFAULT_FIGURES = ",".join(f.name for f in plots.FIGURES.values() if f.default)
 FILE_NAMES = {f.name: f.file for f in plots.FIGURES.values()}
 FORMATS = ("png", "pdf", "svg")
@@ -59,7 +50,11 @@ def _refuse_existing(paths, force: bool) -> None:
 
 
 def _read_store(path: str):
-    return store.read_results(path, columns=NEEDED_COLUMNS)
+    """The store as an API Census (the reader refuses a missing, foreign or damaged file in one line)."""
+    from .. import api
+    from ..sweep.plane import NEEDED_COLUMNS
+
+    return api.open(path, columns=NEEDED_COLUMNS)
 
 
 def _in(source: str, fn, *args):
@@ -72,6 +67,8 @@ def _in(source: str, fn, *args):
 
 def _belongs(bmeta: dict, meta: dict) -> str | None:
     """None if a boundaries file was located from this results file, else why not."""
+    import numpy as np
+
     h, hb = meta.get("config_hash"), bmeta.get("config_hash")
     if not h or h != hb:
         return f"it was located from a results file with config_hash {hb!r}, this one has {h!r}"
@@ -91,6 +88,8 @@ def _boundaries_for(results: str, meta: dict, path: str | None, ignore: bool):
     with a warning), else None."""
     if ignore:
         return None
+    from ..sweep.io import boundaries as boundaries_io
+
     if path is not None:
         bdf, bmeta = boundaries_io.read_boundaries(path)
         why = _belongs(bmeta, meta)
@@ -191,8 +190,11 @@ def plot(results, outdir, fmt, cuts, only, dpi, force, admissible, boundaries_fi
     out = Path(outdir)
     if out.exists() and not out.is_dir():
         raise OutputError(f"{outdir} exists and is not a directory")
+    from ..sweep.io.sniff import Kind, sniff
 
     if sniff(results) is Kind.FLOW:
+        from ..plots import flow as flow_figure
+
         if cuts or only != DEFAULT_FIGURES:
             raise FigureError(f"{results} is a flow file: --cut and --only apply to results stores only")
         if admissible:
@@ -209,9 +211,13 @@ def plot(results, outdir, fmt, cuts, only, dpi, force, admissible, boundaries_fi
             click.echo(p)
         return OK
 
+    from ..sweep.lookup import cut_indices
+    from ..sweep.plane import admissible_ground
+
     t0 = time.perf_counter()
-    df, meta = _read_store(results)
-    pl = _in(results, plane, df, meta)
+    census = _read_store(results)
+    df, meta = census.branches, census.meta
+    pl = _in(results, lambda: census.plane)
     if len(df) == 0:
         raise FigureError(f"{results}: holds no branches yet (is the run still starting?)")
     idx = cut_indices(pl, cuts)
@@ -233,7 +239,7 @@ def plot(results, outdir, fmt, cuts, only, dpi, force, admissible, boundaries_fi
     _make_dir(out)
     written = []
     for w in want:
-        res = _in(results, plots.FIGURES[w].draw, df, meta, bdf, bool(sharp), idx)
+        res = _in(results, plots.FIGURES[w].draw, df, meta, bdf, bool(sharp), idx)  # the census' data
         path = out / f"{stem}-{FILE_NAMES[w]}.{fmt}"
         _save(res.fig, str(path), dpi or 200)
         written.append(str(path))
@@ -302,6 +308,8 @@ def show(source, at, branch_n, output, fmt, dpi, force):
     if at is not None:
         states, title, tag = _states_from_store(source, at, branch_n)
     else:
+        from ..sweep.io.sniff import Kind, sniff
+
         kind = sniff(source)
         if kind is Kind.RESULTS:
             raise StateFileError(f"{source} is a results store: choose a grid point with --at X=V,Y=V")
@@ -314,6 +322,8 @@ def show(source, at, branch_n, output, fmt, dpi, force):
         raise OutputError(f"{path} is a directory; name a file with -o")
     _refuse_existing([path], force)
     _save(res.fig, path, dpi)
+    from ..core.energy import PARTS
+
     for st in states:
         p = st.parts
         parts = "  ".join(f"{k}={p[k]:.4g}" for k in PARTS if k in p)
@@ -334,11 +344,14 @@ def _keep_branch(states, branch_n, missing: str):
 
 
 def _states_from_store(source: str, at: str, branch_n):
-    df, meta = _read_store(source)
-    pl = _in(source, plane, df, meta)
-    if len(df) == 0:
+    from ..sweep.lookup import grid_point
+    from ..sweep.plane import states_at
+
+    census = _read_store(source)
+    pl = _in(source, lambda: census.plane)
+    if len(census.branches) == 0:
         raise FigureError(f"{source}: holds no branches yet (is the run still starting?)")
-    if not meta.get("complete", False):
+    if not census.complete:
         click.echo(
             f"loopsweep: warning: {source} is not complete (a run in progress or interrupted); "
             "the point may gain branches",
@@ -356,6 +369,13 @@ def _states_from_store(source: str, at: str, branch_n):
 
 
 def _states_from_file(source: str, branch_n):
+    import numpy as np
+
+    from ..core import classify, energy_parts
+    from ..core.energy import PARTS
+    from ..sweep.io import statefile  # module-qualified: tests replace the reader
+    from ..sweep.plane import ShowState
+
     raw = statefile.read_states(source)
     states, seeds = [], []
     for n, s in enumerate(raw):

@@ -17,9 +17,9 @@ from clirun import LOOPSWEEP, run, wait_for
 
 from loopsweep.cli import grid_cmd, options
 from loopsweep.cli.app import Terminated
-from loopsweep.cli.plots import branch_census, energy_cuts
 from loopsweep.core.params import Params
 from loopsweep.errors import GridError, ParamError, RunError
+from loopsweep.plots import branch_census, energy_cuts
 from loopsweep.sweep import plane as SP
 from loopsweep.sweep.census import Census
 from loopsweep.sweep.engine import Summary

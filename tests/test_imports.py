@@ -32,7 +32,7 @@ LAZY_ALLOWED = {
 }
 # cli/ command modules may import inside a command's body (the group loads a command's module
 # only when it is used, and a command's body loads only what that command runs); nothing else may
-LAZY_MODULES = ("loopsweep.cli.export_cmd",)
+LAZY_MODULES = ("loopsweep.cli.export_cmd", "loopsweep.cli.grid_cmd", "loopsweep.cli.plot_cmd")
 # modules whose function-body imports are being removed on the core/ and sweep/ branches of
 # the same issue; strict, so that each entry fails (XPASS) as soon as its module is clean
 # and must then be deleted here
@@ -143,7 +143,8 @@ def test_the_walk_sees_the_whole_package():
     for name in (
         "loopsweep.errors",
         "loopsweep.cli.main",
-        "loopsweep.cli.plots.style",
+        "loopsweep.plots.style",
+        "loopsweep.api",
         "loopsweep.core.params",
         "loopsweep.sweep.plane",
         "loopsweep.sweep.lookup",
@@ -154,7 +155,7 @@ def test_the_walk_sees_the_whole_package():
 def test_no_import_cycle():
     graph = import_graph(SOURCES)
     assert graph["loopsweep.cli.main"] >= {"loopsweep.cli.app", "loopsweep.errors"}  # the graph is not empty
-    assert graph["loopsweep.cli.plot_cmd"] >= {"loopsweep.cli.app", "loopsweep.cli.plots"}
+    assert graph["loopsweep.api"] >= {"loopsweep.sweep.engine", "loopsweep.core.solve"}
     cycle = find_cycle(graph)
     assert cycle is None, "import cycle: " + " -> ".join(cycle)
 

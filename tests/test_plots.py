@@ -15,11 +15,11 @@ import pyarrow.parquet as pq
 import pytest
 from clirun import run
 
-from loopsweep.cli import plots as F
-from loopsweep.cli.plots import style
+from loopsweep import plots as F
 from loopsweep.core.geometry import fine_fields
 from loopsweep.core.params import Params
 from loopsweep.errors import FigureError
+from loopsweep.plots import style
 from loopsweep.sweep import plane as SP
 from loopsweep.sweep.io.store import Store, read_results
 
@@ -420,7 +420,7 @@ def _flow_file(path):
 
 
 def test_flow_file_dispatch(tmp_path, monkeypatch):
-    from loopsweep.cli.plots import flow as flow_figure
+    from loopsweep.plots import flow as flow_figure
 
     _flow_file(tmp_path / "f.parquet")
     calls = []
@@ -875,7 +875,7 @@ def test_area_map_draws_each_ground_states_enclosed_area(loaded):
     ground state's A/π, checked against an independent shoelace polygon of the state's drawn
     curve (``geometry.embedding`` on 4096 points: the polygon's error ~(2π/4096)² ≈ 2e-6 relative,
     hence rel 1e-4)."""
-    from loopsweep.cli import plots
+    from loopsweep import plots
     from loopsweep.core.geometry import embedding
     from loopsweep.sweep.plane import row_params, state_x
 

@@ -7,9 +7,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ...core.geometry import embedding, fine_fields
-from ...errors import FigureError
-from ...sweep.plane import ShowState
+from ..core.geometry import embedding, fine_fields
+from ..errors import FigureError
+from ..sweep.plane import ShowState
 from .style import OI, PART_TEX, _mpl, closed_segments, math_num, morph_name
 
 

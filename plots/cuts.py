@@ -7,9 +7,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ...errors import FigureError
-from ...sweep.plane import LOG2_AXES, UNCONFIRMED, cut_axes, cut_marks, default_cuts, plane, sharp_cut
-from .style import AXIS_TEX, _mpl, fixed_text, n_color, num
+from ..errors import FigureError
+from ..sweep.plane import LOG2_AXES, UNCONFIRMED, cut_axes, cut_marks, default_cuts, plane, sharp_cut
+from .style import AXIS_TEX, _mpl, census_data, fixed_text, n_color, num
 
 
 @dataclass
@@ -28,10 +28,11 @@ class Cuts:
 MARK_STYLE = {"crossing": dict(marker="D", ms=5), "stability_limit": dict(marker="v", ms=5.5)}
 
 
-def energy_cuts(df, meta, cut_indices: list[int] | None = None, bounds=None, sharp: bool = False) -> Cuts:
+def energy_cuts(df, meta=None, cut_indices: list[int] | None = None, bounds=None, sharp: bool = False) -> Cuts:
     """The energy cuts; ``bounds`` (a boundaries file's rows) marks the located crossings (and
     stability limits) on each cut; ``sharp`` draws the sharp-limit energies of N = 0 and N = 4
     (``core.sharp``) beside the computed branches, within the computed energies' range."""
+    df, meta = census_data(df, meta)  # a Census, or its branch table and provenance apart
     mpl, Figure = _mpl()
     from matplotlib.lines import Line2D
 

@@ -13,10 +13,11 @@ import math
 
 import numpy as np
 
-from ...core.geometry import morphology
-from ...core.params import PARAMETERS
-from ...core.terms import TERMS
-from ...sweep.plane import GROUND_KINDS, LOG2_AXES, Located, Plane, Segment
+from ..core.geometry import morphology
+from ..core.params import PARAMETERS
+from ..core.terms import TERMS
+from ..errors import FigureError
+from ..sweep.plane import GROUND_KINDS, LOG2_AXES, Located, Plane, Segment
 
 AXIS_TEX = {q.name: q.symbol for q in PARAMETERS if q.model}  # the parameter table's TeX symbols
 MODEL_ORDER = tuple(q.name for q in PARAMETERS if q.model)
@@ -355,3 +356,14 @@ def params_text(p, keys=("alpha", "C", "beta", "eps", "kappa0", "m", "dbend", "a
 def save(fig, path: str, dpi: int = 200) -> str:
     fig.savefig(path, dpi=dpi, bbox_inches="tight", pad_inches=0.04)
     return path
+
+
+def census_data(src, meta=None):
+    """(branch table, provenance) of what a figure is given: a ``loopsweep.api.Census`` (its
+    ``branches`` and ``meta``), or a branch table with its provenance given apart (``meta``)."""
+    if meta is not None:
+        return src, meta
+    try:
+        return src.branches, src.meta
+    except AttributeError:
+        raise FigureError("a figure takes a Census (loopsweep.open), or a branch table and its meta") from None

@@ -8,10 +8,10 @@ import os
 
 import numpy as np
 
-from ...core.geometry import embedding, fine_fields
-from ...core.params import Params
-from ...errors import FlowFileError
-from ...sweep.io.flowfile import read_flow
+from ..core.geometry import embedding, fine_fields
+from ..core.params import Params
+from ..errors import FlowFileError
+from ..sweep.io.flowfile import read_flow
 from .style import ENERGY_STYLE
 from .style import FLOW_COLORS as COLORS
 

@@ -8,8 +8,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ...core.geometry import embedding, fine_fields
-from ...sweep.plane import (
+from ..core.geometry import embedding, fine_fields
+from ..sweep.plane import (
     Segment,
     boundaries,
     plane,
@@ -23,6 +23,7 @@ from .style import (
     AXIS_TEX,
     N0_SHADE,
     _mpl,
+    census_data,
     closed_segments,
     draw_boundaries,
     draw_located,
@@ -78,10 +79,11 @@ def align(X, Y):
     return ca * P[0] - sa * P[1], sa * P[0] + ca * P[1]
 
 
-def phase_map(df, meta, cell_in: float | None = None, bounds=None, sharp: bool = False) -> PhaseMap:
+def phase_map(df, meta=None, cell_in: float | None = None, bounds=None, sharp: bool = False) -> PhaseMap:
     """The phase map; ``bounds`` (a boundaries file's rows) draws refined boundaries as curves
     through the located points (cell-edge steps stay for the pairs not refined); ``sharp`` draws
     the predicted sharp-limit N = 0|4 boundary.  Without either the figure is as before."""
+    df, meta = census_data(df, meta)  # a Census, or its branch table and provenance apart
     mpl, Figure = _mpl()
     from matplotlib.collections import LineCollection
     from matplotlib.colors import ListedColormap, Normalize

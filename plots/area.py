@@ -7,8 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ...sweep.plane import Segment, boundaries, ground_array, plane, refined_boundaries
-from .style import _mpl, draw_boundaries, draw_located, fixed_text, format_axes, panel_size, pcolor
+from ..sweep.plane import Segment, boundaries, ground_array, plane, refined_boundaries
+from .style import _mpl, census_data, draw_boundaries, draw_located, fixed_text, format_axes, panel_size, pcolor
 
 
 @dataclass
@@ -25,8 +25,9 @@ def _area(r) -> float:
     return float(v) if v is not None and np.isfinite(v) else np.nan
 
 
-def area_map(df, meta, bounds=None) -> AreaMap:
+def area_map(df, meta=None, bounds=None) -> AreaMap:
     """The map of A/π; ``bounds`` (a boundaries file's rows) draws refined boundaries."""
+    df, meta = census_data(df, meta)  # a Census, or its branch table and provenance apart
     mpl, Figure = _mpl()
     pl = plane(df, meta)
     w, h = panel_size(pl)

@@ -6,11 +6,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ...sweep.plane import Segment, boundaries, ground_array, plane, refined_boundaries
+from ..sweep.plane import Segment, boundaries, ground_array, plane, refined_boundaries
 from .style import (
     PART_TEX,
     _mpl,
     c_star_line,
+    census_data,
     draw_boundaries,
     draw_located,
     fixed_text,
@@ -37,9 +38,10 @@ def _ratio(part):
     return f
 
 
-def energy_fractions(df, meta, bounds=None) -> Fractions:
+def energy_fractions(df, meta=None, bounds=None) -> Fractions:
     """The energy-fraction maps; ``bounds`` (a boundaries file's rows) draws refined boundaries
     (dashed curves through the located points; steps for the pairs not refined)."""
+    df, meta = census_data(df, meta)  # a Census, or its branch table and provenance apart
     mpl, Figure = _mpl()
     pl = plane(df, meta)
     w, h = panel_size(pl)

@@ -7,8 +7,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ...errors import FigureError
-from ...sweep.plane import (
+from ..errors import FigureError
+from ..sweep.plane import (
     Segment,
     boundaries,
     census_arrays,
@@ -20,6 +20,7 @@ from ...sweep.plane import (
 from .style import (
     OI,
     _mpl,
+    census_data,
     draw_boundaries,
     draw_located,
     fixed_text,
@@ -46,9 +47,10 @@ class Census:
     located: object = None  # sweep.plane.Located when a boundaries file was given
 
 
-def branch_census(df, meta, bounds=None) -> Census:
+def branch_census(df, meta=None, bounds=None) -> Census:
     """The branch census; ``bounds`` (a boundaries file's rows) adds each N's existence limits
     (curves through the located points) and draws the refined phase boundaries."""
+    df, meta = census_data(df, meta)  # a Census, or its branch table and provenance apart
     mpl, Figure = _mpl()
     from matplotlib.colors import ListedColormap
     from matplotlib.lines import Line2D
