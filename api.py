@@ -119,7 +119,7 @@ def _seeds(seed) -> list[str]:
 
 
 # ---- grids ---------------------------------------------------------------------------------------
-def fixed_value(name: str, val):
+def _fixed_value(name: str, val):
     """A non-swept parameter's single value as its parameter's type (a string as the CLI gives it)."""
     q = PARAM[name]
     if not isinstance(val, str):
@@ -189,7 +189,7 @@ def grid_from(x: str | None = None, y: str | None = None, file: str | Path | Non
         if name in (x, y):
             axes[name] = grid_mod.parse_axis(name, overrides[name])
         else:
-            params[name] = fixed_value(name, overrides[name])
+            params[name] = _fixed_value(name, overrides[name])
     for name in (x, y):
         params.pop(name, None)
     for a in REQUIRED:
@@ -258,22 +258,27 @@ class Grid:
 
     @property
     def x_axis(self) -> str:
+        """The first swept parameter (the figures' horizontal axis)."""
         return self.spec.x_axis
 
     @property
     def y_axis(self) -> str:
+        """The second swept parameter (the figures' vertical axis)."""
         return self.spec.y_axis
 
     @property
     def x_values(self) -> tuple[float, ...]:
+        """The x axis' values, ascending."""
         return self.spec.x_values
 
     @property
     def y_values(self) -> tuple[float, ...]:
+        """The y axis' values, ascending."""
         return self.spec.y_values
 
     @property
     def shape(self) -> tuple[int, int]:
+        """(number of x values, number of y values)."""
         return self.spec.shape
 
     @property
@@ -531,22 +536,27 @@ class Census:
     # the grid
     @property
     def x_axis(self) -> str:
+        """The first swept parameter (the figures' horizontal axis)."""
         return self.meta["x_axis"]
 
     @property
     def y_axis(self) -> str:
+        """The second swept parameter (the figures' vertical axis)."""
         return self.meta["y_axis"]
 
     @property
     def x_values(self) -> np.ndarray:
+        """The x axis' values, ascending (row index ``i`` of the branch table)."""
         return np.asarray(self.meta["x_values"], float)
 
     @property
     def y_values(self) -> np.ndarray:
+        """The y axis' values, ascending (column index ``j`` of the branch table)."""
         return np.asarray(self.meta["y_values"], float)
 
     @property
     def shape(self) -> tuple[int, int]:
+        """(number of x values, number of y values)."""
         return self.x_values.size, self.y_values.size
 
     @property

@@ -26,7 +26,9 @@ def _area(r) -> float:
 
 
 def area_map(df, meta=None, bounds=None) -> AreaMap:
-    """The map of A/π; ``bounds`` (a boundaries file's rows) draws refined boundaries."""
+    """The map of A/π of a Census (or of a branch table ``df`` with its ``meta``).
+
+    ``bounds`` (a boundaries file's rows) draws refined boundaries."""
     df, meta = census_data(df, meta)  # a Census, or its branch table and provenance apart
     mpl, Figure = _mpl()
     pl = plane(df, meta)

@@ -48,7 +48,9 @@ class Census:
 
 
 def branch_census(df, meta=None, bounds=None) -> Census:
-    """The branch census; ``bounds`` (a boundaries file's rows) adds each N's existence limits
+    """The branch census of a Census (or of a branch table ``df`` with its ``meta``).
+
+    ``bounds`` (a boundaries file's rows) adds each N's existence limits
     (curves through the located points) and draws the refined phase boundaries."""
     df, meta = census_data(df, meta)  # a Census, or its branch table and provenance apart
     mpl, Figure = _mpl()

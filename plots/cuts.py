@@ -29,7 +29,9 @@ MARK_STYLE = {"crossing": dict(marker="D", ms=5), "stability_limit": dict(marker
 
 
 def energy_cuts(df, meta=None, cut_indices: list[int] | None = None, bounds=None, sharp: bool = False) -> Cuts:
-    """The energy cuts; ``bounds`` (a boundaries file's rows) marks the located crossings (and
+    """The energy cuts of a Census (or of a branch table ``df`` with its ``meta``).
+
+    ``bounds`` (a boundaries file's rows) marks the located crossings (and
     stability limits) on each cut; ``sharp`` draws the sharp-limit energies of N = 0 and N = 4
     (``core.sharp``) beside the computed branches, within the computed energies' range."""
     df, meta = census_data(df, meta)  # a Census, or its branch table and provenance apart

@@ -39,7 +39,9 @@ def _ratio(part):
 
 
 def energy_fractions(df, meta=None, bounds=None) -> Fractions:
-    """The energy-fraction maps; ``bounds`` (a boundaries file's rows) draws refined boundaries
+    """The energy-fraction maps of a Census (or of a branch table ``df`` with its ``meta``).
+
+    ``bounds`` (a boundaries file's rows) draws refined boundaries
     (dashed curves through the located points; steps for the pairs not refined)."""
     df, meta = census_data(df, meta)  # a Census, or its branch table and provenance apart
     mpl, Figure = _mpl()

@@ -80,7 +80,9 @@ def align(X, Y):
 
 
 def phase_map(df, meta=None, cell_in: float | None = None, bounds=None, sharp: bool = False) -> PhaseMap:
-    """The phase map; ``bounds`` (a boundaries file's rows) draws refined boundaries as curves
+    """The phase map of a Census (or of a branch table ``df`` with its ``meta``).
+
+    ``bounds`` (a boundaries file's rows) draws refined boundaries as curves
     through the located points (cell-edge steps stay for the pairs not refined); ``sharp`` draws
     the predicted sharp-limit N = 0|4 boundary.  Without either the figure is as before."""
     df, meta = census_data(df, meta)  # a Census, or its branch table and provenance apart

@@ -28,6 +28,11 @@ def _parts_text(p: dict) -> str:
 
 
 def show_states(states: list[ShowState], title: str = "") -> Show:
+    """Paper Fig. metastables: one column per state (``Census.states``, a state file's states), in order.
+
+    Top, the real-space curve coloured by c, the rest circle dashed and a dot at σ = 0; bottom,
+    c, κ and g = h² against σ; E and its parts head each column.  ``title`` heads the figure.
+    """
     mpl, Figure = _mpl()
     from matplotlib.cm import ScalarMappable
     from matplotlib.collections import LineCollection

@@ -354,6 +354,7 @@ def params_text(p, keys=("alpha", "C", "beta", "eps", "kappa0", "m", "dbend", "a
 
 
 def save(fig, path: str, dpi: int = 200) -> str:
+    """Write a figure to ``path`` (its suffix names the format: png, pdf, svg) at ``dpi``; returns the path."""
     fig.savefig(path, dpi=dpi, bbox_inches="tight", pad_inches=0.04)
     return path
 

@@ -51,3 +51,11 @@ def test_a_command_imports_neither_plotting_nor_the_others_modules(name):
 
 def test_an_unknown_command_is_refused():
     assert main(["nosuchcommand"]) == 2
+
+
+@pytest.mark.parametrize("name", ["plot", "show"])
+def test_the_figure_commands_help_imports_no_numerics(name):
+    """plot and show list the figure registry (loopsweep.plots, lazy) without loading a figure module."""
+    rc, mods = _modules_after([name, "--help"])
+    assert rc == 0 and "loopsweep.cli.plot_cmd" in mods and "loopsweep.plots" in mods
+    assert not {"numpy", "pandas", "numba", "scipy", "matplotlib", "loopsweep.plots.phase"} & mods

@@ -1,6 +1,7 @@
 """The runnable examples of docs/examples/ run as they are (a subprocess each, as a user runs
 them), so they cannot rot; their output is checked against a census read back through the API."""
 
+import importlib.util
 import re
 import subprocess
 import sys
@@ -44,3 +45,14 @@ def test_branches_at_point_example_prints_the_points_branches_lowest_first():
     here = ls.run(grid).at(alpha=256, C=0.43)
     assert [int(r.split()[0]) for r in rows] == here["N"].tolist()
     assert energies == [float(f"{e:.5g}") for e in here["E"]]
+
+
+def test_the_api_reference_is_what_make_api_writes_now():
+    """docs/api.md is generated from the docstrings: a changed signature or docstring must come
+    with the regenerated page (python docs/make_api.py)."""
+    spec = importlib.util.spec_from_file_location("make_api", EXAMPLES.parent / "make_api.py")
+    make_api = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(make_api)
+    text = make_api.render()
+    assert "### function `solve(" in text and "#### `Census.at(**point)`" in text  # the page is not empty
+    assert (EXAMPLES.parent / "api.md").read_text(encoding="utf-8") == text, "stale: run python docs/make_api.py"
