@@ -35,18 +35,26 @@ from .core.seeds import SEED_NAMES
 from .core.solve import Solution
 from .core.solve import solve as core_solve
 from .errors import GridError, GridValueError, OutputError, ParamError
+from .plots import flow as flow_figure
 from .sweep import grid as grid_mod
 from .sweep.engine import ProgressFactory, Summary, Sweep
 from .sweep.executors import make_executor
+from .sweep.io import flowfile
 from .sweep.io import store as store_io  # module-qualified: tests replace the reader
 from .sweep.plane import Plane, ShowState, axis_coord, plane, states_at
 
-__all__ = ["Census", "Grid", "grid_from", "open", "run", "solve"]
+__all__ = ["Census", "Grid", "grid_from", "open", "plot_flow", "run", "run_store", "solve"]
 
 # α and C name the point: never defaulted in a grid (as in `solve`), the others take Params' default
 REQUIRED = ("alpha", "C")
 STORE_SUFFIXES = (".parquet", ".pq")
 COMPILING = "compiling the numerical kernels (once per installation, ~30-60 s)..."
+# said in the run's first status line when neither an override nor the grid file chose the
+# energy convention (in that line, so that a refused or interrupted run still says one line after it)
+CONVENTION_NOTE = (
+    "note: not chosen, so the paper's equations; the paper's figure grids use --convention table, "
+    "which puts the same shapes at twice the alpha — see docs/numerics.md"
+)
 
 
 # ---- one point ---------------------------------------------------------------------------------
@@ -349,8 +357,9 @@ def run(
         The engine's progress factory ``progress(total, initial, label)`` → an object with
         ``update(n, **info)`` and ``close(**info)``, one per pass; None shows nothing.
     notify : callable, optional
-        ``notify(line)`` receives each status line (starting/resuming, a rebuilt store, the
-        one-off compile); None shows nothing.
+        ``notify(line)`` receives each status line (starting/resuming, with a note when
+        the energy convention was left at its default; a rebuilt store; the one-off compile);
+        None shows nothing.
     allow_large : bool
         Accept a grid above ``cli.options.MAX_GRID_POINTS`` points or nmode above ``MAX_NMODE``.
 
@@ -374,9 +383,17 @@ def run(
         path = Path(tmp) / "census.parquet"
     else:
         path = Path(store)
-        check_store_name(path)
     try:
-        summ = _execute(grid, path, jobs, backend, scheduler, progress, say, allow_large)
+        summ = run_store(
+            grid,
+            path,
+            jobs=jobs,
+            backend=backend,
+            scheduler=scheduler,
+            progress=progress,
+            notify=say,
+            allow_large=allow_large,
+        )
         census = open(path)
     finally:
         if tmp is not None:
@@ -397,8 +414,32 @@ def check_executor(jobs: int, backend: str = "loky", scheduler: str | None = Non
         raise GridError("--scheduler needs --backend dask")
 
 
-def _execute(grid, path, jobs, backend, scheduler, progress, say, allow_large) -> Summary | None:
-    """The store's open/resume protocol around one engine run; None if the store was already complete."""
+def run_store(
+    grid: Grid,
+    store: str | Path,
+    *,
+    jobs: int = 1,
+    backend: str = "loky",
+    scheduler: str | None = None,
+    progress: ProgressFactory | None = None,
+    notify: Callable[[str], None] | None = None,
+    allow_large: bool = False,
+) -> Summary | None:
+    """The census of ``grid`` run into ``store`` without reading it back (what ``loopsweep grid`` calls).
+
+    The store's protocol: refuse a bad name, executor or size, and a store of another
+    configuration; hand back a complete census without its journal untouched; otherwise lock
+    it, replay its journal and run the engine (the parameters as in :func:`run`).
+
+    Returns
+    -------
+    Summary or None
+        What the run did (``sweep.census.Summary``); None when the store was already a complete
+        census of this grid without its journal (nothing was run).
+    """
+    path = Path(store)
+    say = notify or (lambda line: None)
+    check_store_name(path)
     check_executor(jobs, backend, scheduler)
     g = grid.spec
     check_grid_size(g.shape[0] * g.shape[1], g.base.nmode, jobs, allow_large)
@@ -419,9 +460,10 @@ def _execute(grid, path, jobs, backend, scheduler, progress, say, allow_large) -
         if st.rebuilt:
             say(f"{path} is damaged ({st.rebuilt}); rebuilding it from the journal")
         res = g.base.nmode if g.settings.rtol is None else f"auto (rtol {g.settings.rtol:g})"
+        conv = g.base.convention if grid.convention_chosen else f"{g.base.convention} ({CONVENTION_NOTE})"
         say(
             f"{'growing' if st.grown else 'resuming' if st.resuming else 'starting'} "
-            f"{g.x_axis} × {g.y_axis} = {nx} × {ny} points, nmode={res}, convention={g.base.convention}, "
+            f"{g.x_axis} × {g.y_axis} = {nx} × {ny} points, nmode={res}, convention={conv}, "
             f"{where} -> {path}"
         )
         if backend != "dask":  # a cluster's workers compile on their own machines
@@ -672,3 +714,45 @@ class Census:
         where = f" from {self.path}" if self.path is not None else ""
         state = "" if self.complete else ", NOT complete"
         return f"Census({self.x_axis} × {self.y_axis} = {nx} × {ny}, {len(self.branches)} branches{state}{where})"
+
+
+# ---- a gradient flow's figure ------------------------------------------------------------------------
+def plot_flow(
+    path: str | Path,
+    outdir: str | Path,
+    fmt: str = "png",
+    inset_times=None,
+    curves: int = 12,
+    dpi: int = flow_figure.DPI,
+) -> list[str]:
+    """Fig. PDE_solution of a flow file (``loopsweep flow``) written into ``outdir``.
+
+    Parameters
+    ----------
+    path : str or Path
+        The flow file.
+    outdir : str or Path
+        The folder for the figure (created if missing).
+    fmt : str
+        png, pdf or svg.
+    inset_times, curves
+        As in ``plots.flow.pde_solution``.
+    dpi : int
+        Resolution of png output.
+
+    Returns
+    -------
+    list of str
+        The figure's path (``<stem>-pde_solution.<fmt>``).
+
+    Raises
+    ------
+    FlowFileError
+        Not a readable flow file, or one that cannot be drawn.
+    """
+    df, meta = flowfile.read_flow(path)
+    res = flow_figure.pde_solution(df, meta, str(path), inset_times=inset_times, curves=curves)
+    os.makedirs(outdir, exist_ok=True)
+    out = os.path.join(str(outdir), flow_figure.figure_names(str(path), fmt)[0])
+    res.fig.savefig(out, dpi=dpi)
+    return [out]

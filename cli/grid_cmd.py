@@ -143,10 +143,8 @@ def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, allow_large, backe
     api.check_store_name(output)  # before the grid file is read, as always
     api.check_executor(jobs, backend, scheduler)
     g = api.grid_from(x_axis, y_axis, file=grid_file, **overrides)
-    if not g.convention_chosen:
-        click.echo(CONVENTION_NOTE, err=True)
     try:
-        census = api.run(
+        summ = api.run_store(
             g,
             output,
             jobs=jobs,
@@ -159,7 +157,6 @@ def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, allow_large, backe
     except KeyboardInterrupt as e:  # SIGINT, or SIGTERM (cli.main raises Terminated)
         hint = f"finished solves are kept in {output}.journal — rerun the same command to resume"
         raise Interrupted("grid", hint, e) from None
-    summ = census.summary
     if summ is None:  # the store was already a complete census of this grid
         return _refine(refine, output, jobs, backend, scheduler, quiet, OK)
     click.echo(_summary(summ, output))
@@ -167,13 +164,6 @@ def grid(ctx, x_axis, y_axis, grid_file, output, jobs, quiet, allow_large, backe
     if not summ.complete:
         return code
     return _refine(refine, output, jobs, backend, scheduler, quiet, code)
-
-
-# said when neither --convention nor the grid file chose the energy convention (docs/numerics.md)
-CONVENTION_NOTE = (
-    "loopsweep grid: note: convention=equations (the paper's equations); the paper's figure grids use "
-    "--convention table, which puts the same shapes at twice the alpha — see docs/numerics.md"
-)
 
 
 def __getattr__(name: str):

@@ -193,6 +193,7 @@ def plot(results, outdir, fmt, cuts, only, dpi, force, admissible, boundaries_fi
     from ..sweep.io.sniff import Kind, sniff
 
     if sniff(results) is Kind.FLOW:
+        from .. import api
         from ..plots import flow as flow_figure
 
         if cuts or only != DEFAULT_FIGURES:
@@ -204,7 +205,7 @@ def plot(results, outdir, fmt, cuts, only, dpi, force, admissible, boundaries_fi
         _refuse_existing([out / name for name in flow_figure.figure_names(results, fmt)], force)
         _make_dir(out)
         try:
-            paths = flow_figure.plot_flow(results, str(out), fmt, dpi=dpi or flow_figure.DPI)
+            paths = api.plot_flow(results, str(out), fmt, dpi=dpi or flow_figure.DPI)
         except OSError as e:
             raise OutputError(f"{results}: cannot write its figure in {out} ({e.strerror or e})") from None
         for p in paths:

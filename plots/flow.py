@@ -1,17 +1,19 @@
-"""The paper's Fig. PDE_solution from a flow file: the waterfall of c (red), κ (orange) and
+"""The paper's Fig. PDE_solution from a flow file's data: the waterfall of c (red), κ (orange) and
 g = h² (green) against σ at a sequence of times, inset loop shapes at chosen times (A, B, ...),
-and the energy components against log t."""
+and the energy components against log t.  ``pde_solution(df, meta)`` draws the rows and
+provenance ``sweep.io.flowfile.read_flow`` returns; ``loopsweep.api.plot_flow`` reads a flow
+file and writes the figure."""
 
 from __future__ import annotations
 
 import os
+from dataclasses import dataclass
 
 import numpy as np
 
 from ..core.geometry import embedding, fine_fields
 from ..core.params import Params
 from ..errors import FlowFileError
-from ..sweep.io.flowfile import read_flow
 from .style import ENERGY_STYLE
 from .style import FLOW_COLORS as COLORS
 
@@ -40,22 +42,48 @@ def figure_names(path: str, fmt: str = "png") -> list[str]:
     return [f"{stem}-pde_solution.{fmt}"]
 
 
-def plot_flow(
-    path: str, outdir: str, fmt: str = "png", inset_times=None, curves: int = 12, dpi: int = DPI
-) -> list[str]:
-    """Draw Fig. PDE_solution for the flow file ``path`` into ``outdir``; returns the paths.
+@dataclass
+class PDESolution:
+    """Fig. PDE_solution: the matplotlib ``Figure`` and the snapshot times drawn."""
 
-    inset_times: times for the inset shapes (nearest snapshots); default t = 0, the events,
-    the end, filled log-evenly to five.  curves: number of waterfall curves; dpi: resolution
-    of png output.
+    fig: object
+    inset_times: list  # the inset shapes' times, A, B, ... in order
+    waterfall_times: list  # the waterfall curves' times, bottom to top
+
+
+def pde_solution(df, meta: dict, source: str = "", inset_times=None, curves: int = 12) -> PDESolution:
+    """Draw Fig. PDE_solution from a flow file's rows and provenance (``read_flow``).
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        The flow's rows (t, energies, dEdt, snapshot flags and coefficients, N).
+    meta : dict
+        Its provenance (params, flow settings, events).
+    source : str
+        The file's name, for messages.
+    inset_times : sequence of float, optional
+        Times for the inset shapes (nearest snapshots); default t = 0, the events, the end,
+        filled log-evenly to five.
+    curves : int
+        Number of waterfall curves.
+
+    Returns
+    -------
+    PDESolution
+
+    Raises
+    ------
+    FlowFileError
+        Malformed provenance, no snapshot rows, or a snapshot's coefficients of the wrong
+        length or not finite.
     """
     import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     from matplotlib.collections import LineCollection
+    from matplotlib.colors import Normalize
+    from matplotlib.figure import Figure
 
-    df, meta = read_flow(path)
+    path = source or "the flow file"
     try:
         p = Params.from_dict(meta["params"])
         snaps = df[df["snapshot"].astype(bool)].reset_index(drop=True)
@@ -94,10 +122,10 @@ def plot_flow(
     wf = sorted(set(_choose(ts, curves, [0, len(ts) - 1])) | set(ins))
     letters = {i: chr(ord("A") + n) for n, i in enumerate(ins)}
 
-    fig = plt.figure(figsize=(10, 12), constrained_layout=True)
+    fig = Figure(figsize=(10, 12), constrained_layout=True)
     gs = fig.add_gridspec(3, len(ins), height_ratios=[1.25, 4.2, 2.6])
     # -- insets
-    cmap = plt.get_cmap("viridis")
+    cmap = matplotlib.colormaps["viridis"]
     for n, i in enumerate(ins):
         ax = fig.add_subplot(gs[0, n])
         xs, ys = embedding(X[i], p, 512)
@@ -105,7 +133,7 @@ def plot_flow(
         xs, ys = xs - xs.mean(), ys - ys.mean()
         pts = np.stack([np.append(xs, xs[0]), np.append(ys, ys[0])], 1)
         segs = np.stack([pts[:-1], pts[1:]], 1)
-        lc = LineCollection(segs, cmap=cmap, norm=plt.Normalize(0, 1), linewidths=2.2)
+        lc = LineCollection(segs, cmap=cmap, norm=Normalize(0, 1), linewidths=2.2)
         lc.set_array(np.clip(c, 0, 1))
         ax.add_collection(lc)
         th = np.linspace(0, 2 * np.pi, 200)
@@ -165,8 +193,4 @@ def plot_flow(
     h1, l1 = ax.get_legend_handles_labels()
     h2, l2 = ax2.get_legend_handles_labels()
     ax.legend(h1 + h2, l1 + l2, fontsize=8, ncol=3, loc="lower left")
-    os.makedirs(outdir, exist_ok=True)
-    out = os.path.join(outdir, figure_names(path, fmt)[0])
-    fig.savefig(out, dpi=dpi)
-    plt.close(fig)
-    return [out]
+    return PDESolution(fig, [float(ts[i]) for i in ins], [float(ts[i]) for i in wf])

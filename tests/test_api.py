@@ -3,6 +3,7 @@ the census' views (ground states, a point's branches, the xarray Dataset) checke
 branch table they come from.  Every grid is 2 × 2 at nmode 16 (a few seconds each)."""
 
 import json
+import shutil
 import subprocess
 import sys
 
@@ -34,11 +35,11 @@ def stores(tmp_path_factory):
     code, out, err = run([*CLI_ARGS, "-o", str(d / "cli.parquet")])
     assert code == 0, err
     census = ls.run(api_grid(), store=d / "api.parquet")
-    return d / "cli.parquet", census
+    return d / "cli.parquet", census, err
 
 
 def test_the_api_and_the_cli_give_the_same_census(stores):
-    cli_path, census = stores
+    cli_path, census, _ = stores
     cli = ls.open(cli_path)
     assert cli.meta["config_hash"] == census.meta["config_hash"]
     assert census.complete and cli.complete
@@ -70,7 +71,7 @@ class Bar:
 
 
 def test_a_census_in_memory_is_the_stored_one_and_reports_its_progress(stores):
-    _, census = stores
+    _, census, _ = stores
     Bar.passes = []
     mem = ls.run(api_grid(), progress=Bar)
     assert mem.path is None and mem.summary is not None and mem.summary.complete
@@ -84,7 +85,7 @@ def test_a_census_in_memory_is_the_stored_one_and_reports_its_progress(stores):
 
 
 def test_a_rerun_resumes_and_solves_nothing(stores):
-    _, census = stores
+    _, census, _ = stores
     lines = []
     again = ls.run(api_grid(), store=census.path, notify=lines.append)
     assert again.summary.solves == 0 and again.summary.reused > 0
@@ -149,19 +150,39 @@ def test_grids_from_files_and_overrides():
         ls.Grid("alpha", "C", nmodes=16)
 
 
-def test_the_cli_notes_a_convention_left_at_its_default(tmp_path, monkeypatch):
-    """The note comes before the run; a grid refused for its size (exit 2) is enough to see it."""
-    monkeypatch.chdir(tmp_path)
+def test_the_cli_notes_a_convention_left_at_its_default(stores, tmp_path):
+    """A note in the run's first stderr line when neither --convention nor a grid file chose the
+    convention (in that line: the harden tests read a refused or interrupted run's second line as
+    its only message).  Each case resumes a copy of the same store and journal (the same configuration: nothing is
+    solved again), so only the note can differ."""
+    cli_path, _, err = stores
+    note = "points, nmode=16, convention=equations (note: not chosen, so the paper's equations; the paper's figure"
+    first = err.splitlines()[0]
+    assert first.startswith("loopsweep grid: starting alpha × C") and note in first and "docs/numerics.md" in first
+    assert err.count("note:") == 1
+    toml = tmp_path / "g.toml"
+    toml.write_text(
+        '[grid]\nx = "alpha"\ny = "C"\n[axes]\nalpha = [16, 64]\nC = [0.3, 0.43]\n'
+        '[params]\nnmode = 16\nconvention = "equations"\n'
+    )
+    cases = (
+        (CLI_ARGS, True),
+        ([*CLI_ARGS, "--convention", "equations"], False),
+        (["grid", "--grid", str(toml), "-j", "1", "-q"], False),
+    )
+    for n, (args, noted) in enumerate(cases):
+        copy = tmp_path / f"copy{n}.parquet"
+        shutil.copy(cli_path, copy)
+        shutil.copytree(f"{cli_path}.journal", f"{copy}.journal")
+        shutil.copy(f"{cli_path}.journal.json", f"{copy}.journal.json")
+        code, out, err2 = run([*args, "-o", str(copy)])
+        assert code == 0 and "resuming alpha × C" in err2, err2
+        assert "0 solves in this run" in out
+        assert (note in err2) == noted, args
+    # a refused run says only its one-line error (the note comes when a run starts)
     big = ["--alpha", "1:2:400", "--C", "0.1:0.5:300"]
-    for args, noted in (
-        (["grid", "alpha", "C", *big], True),
-        (["grid", "alpha", "C", *big, "--convention", "equations"], False),
-        (["grid", "--grid", "demo", *big], False),  # the demo grid file sets convention = "table"
-    ):
-        code, _, err = run(args)
-        assert code == 2
-        assert ("note: convention=equations" in err) == noted, args
-        assert ("docs/numerics.md" in err) == noted
+    code, _, err3 = run(["grid", "alpha", "C", *big, "-o", str(tmp_path / "b.parquet")])
+    assert code == 2 and len(err3.strip().splitlines()) == 1
 
 
 def test_open_a_partial_store(tmp_path):
@@ -187,7 +208,7 @@ def test_open_refuses_a_foreign_file_as_the_cli_does(tmp_path):
 
 
 def test_ground_states_are_the_lowest_branch_of_each_point(stores):
-    _, census = stores
+    _, census, _ = stores
     g = census.ground_states()
     b = census.branches
     assert len(g) == b.groupby(["i", "j"]).ngroups == 4
@@ -197,7 +218,7 @@ def test_ground_states_are_the_lowest_branch_of_each_point(stores):
 
 
 def test_at_takes_the_nearest_grid_point(stores):
-    _, census = stores
+    _, census, _ = stores
     b = census.branches
     here = census.at(alpha=64, C=0.43)
     assert len(here) == len(b[(b.i == 1) & (b.j == 1)]) > 0
@@ -214,7 +235,7 @@ def test_at_takes_the_nearest_grid_point(stores):
 
 
 def test_to_xarray_is_on_the_grids_axes(stores):
-    _, census = stores
+    _, census, _ = stores
     ds = census.to_xarray()
     assert ds["alpha"].values.tolist() == AXES["alpha"] and ds["C"].values.tolist() == AXES["C"]
     assert ds["ground_E"].dims == ("alpha", "C")
@@ -224,7 +245,7 @@ def test_to_xarray_is_on_the_grids_axes(stores):
 
 
 def test_provenance(stores):
-    _, census = stores
+    _, census, _ = stores
     p = census.provenance
     assert p["version"] == ls.__version__ and p["complete"] is True
     assert p["config"]["fixed"]["nmode"] == 16 and p["config"]["x_values"] == AXES["alpha"]
@@ -232,7 +253,7 @@ def test_provenance(stores):
 
 
 def test_every_figure_of_the_registry_is_drawn_from_a_census(stores):
-    _, census = stores
+    _, census, _ = stores
     for name in ls.plots.FIGURES:
         res = ls.plots.draw(census, name)
         assert res.fig.axes, name

@@ -307,7 +307,7 @@ def test_cli_flow_file_and_figure(tmp_path):
     for _, r in snaps.iterrows():  # the stored coefficients are the states the energies belong to
         x = np.concatenate([np.asarray(r[c], float) for c in ("coef_h", "coef_k", "coef_c")])
         assert energy_parts(x, p)["E"] == pytest.approx(r["E"], rel=1e-13)
-    from loopsweep.plots.flow import plot_flow
+    from loopsweep.api import plot_flow
 
     paths = plot_flow(str(out), str(tmp_path / "figs"))
     assert len(paths) == 1 and paths[0].endswith("-pde_solution.png")  # '-' as in a store's figure names

@@ -420,12 +420,12 @@ def _flow_file(path):
 
 
 def test_flow_file_dispatch(tmp_path, monkeypatch):
-    from loopsweep.plots import flow as flow_figure
+    from loopsweep import api
 
     _flow_file(tmp_path / "f.parquet")
     calls = []
     fake = lambda path, outdir, fmt, dpi: calls.append((path, outdir, fmt, dpi)) or [f"{outdir}/flow.{fmt}"]  # noqa: E731
-    monkeypatch.setattr(flow_figure, "plot_flow", fake)
+    monkeypatch.setattr(api, "plot_flow", fake)
     code, out, err = run(["plot", str(tmp_path / "f.parquet"), "-o", str(tmp_path / "o"), "--format", "pdf"])
     assert code == 0, err
     assert calls == [(str(tmp_path / "f.parquet"), str(tmp_path / "o"), "pdf", 130)]  # the flow default
