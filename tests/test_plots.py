@@ -15,11 +15,11 @@ import pyarrow.parquet as pq
 import pytest
 from clirun import run
 
-from loopsweep.cli import plots as F
-from loopsweep.cli.plots import style
+from loopsweep import plots as F
 from loopsweep.core.geometry import fine_fields
 from loopsweep.core.params import Params
 from loopsweep.errors import FigureError
+from loopsweep.plots import style
 from loopsweep.sweep import plane as SP
 from loopsweep.sweep.io.store import Store, read_results
 
@@ -420,12 +420,12 @@ def _flow_file(path):
 
 
 def test_flow_file_dispatch(tmp_path, monkeypatch):
-    from loopsweep.cli.plots import flow as flow_figure
+    from loopsweep import api
 
     _flow_file(tmp_path / "f.parquet")
     calls = []
     fake = lambda path, outdir, fmt, dpi: calls.append((path, outdir, fmt, dpi)) or [f"{outdir}/flow.{fmt}"]  # noqa: E731
-    monkeypatch.setattr(flow_figure, "plot_flow", fake)
+    monkeypatch.setattr(api, "plot_flow", fake)
     code, out, err = run(["plot", str(tmp_path / "f.parquet"), "-o", str(tmp_path / "o"), "--format", "pdf"])
     assert code == 0, err
     assert calls == [(str(tmp_path / "f.parquet"), str(tmp_path / "o"), "pdf", 130)]  # the flow default
@@ -875,7 +875,7 @@ def test_area_map_draws_each_ground_states_enclosed_area(loaded):
     ground state's A/π, checked against an independent shoelace polygon of the state's drawn
     curve (``geometry.embedding`` on 4096 points: the polygon's error ~(2π/4096)² ≈ 2e-6 relative,
     hence rel 1e-4)."""
-    from loopsweep.cli import plots
+    from loopsweep import plots
     from loopsweep.core.geometry import embedding
     from loopsweep.sweep.plane import row_params, state_x
 
