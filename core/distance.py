@@ -33,6 +33,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .state import resample
+
 # the s-grid of the cross-correlation: 8 points per wavelength of the highest mode, so the
 # grid maximum lies within 1/16 of a wavelength of the true one, inside Newton's basin
 GRID_PER_MODE = 8
@@ -253,3 +255,86 @@ class NearKnown:
                 self.hit = lab
                 return f"duplicate of {lab}: within {d:.1e} of it (modulo shift and reversal)"
         return None
+
+
+# -- branch identity (issue 23) -------------------------------------------------------------
+# Two certified minima of one point are one branch when their distance modulo O(2) is at most
+# SAME_RTOL·max(1, ‖x‖, ‖r‖).  Energies alone cannot say it: distinct N = 4 minima of one point
+# lie within 2.2e-6 relative in E and 10.3 apart (‖x‖ = 10.7) at α = 64, C = 0.3, κ0 = 20.
+# Measured (distances relative to max(1, ‖x‖, ‖r‖)):
+#   copies of one minimum, re-solved from shifted (s = 0.1234, 1, 2.5) and reversed images of
+#   itself at four points (N_mode 32)                                   ≤ 9.6e-8
+#   every converged minimum of the paper's (α, C) census (ε = 0.05, N_mode 32) and of the
+#   (κ0, C) census at α = 64 within the old energy rule (same N, |ΔE| ≤ 1e-5·max(1, |E|)) of a
+#   branch of its point: 2,452 of 2,595 within 1.5e-7 of it, the other 143 at ≥ 0.26 (distinct
+#   states the energy rule merged), nothing in between
+#   distinct branches of one point with the same N (both censuses)   ≥ 0.68
+# 1e-3 sits in the empty range, four decades above the copies (the KKT residual left, ≲ 1e-8,
+# moves a state by ~tol/λ_min ≲ 1e-5 even at λ_min = 1e-3) and 260× below the nearest distinct
+# state.  Energy stays a pre-filter: |ΔE| > e_tol·max(1, |E|) is two branches without a distance.
+SAME_RTOL = 1e-3
+
+
+def common(x: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+    """Both states at the larger of their two resolutions (zero-padded coefficients).
+
+    Parameters
+    ----------
+    x, r : ndarray
+        States [ĥ, κ̂, ĉ], each with 3·(2·N_mode + 1) entries (N_mode may differ).
+
+    Returns
+    -------
+    (ndarray, ndarray, int)
+        x and r at the common N_mode, and its coefficients per field.
+    """
+    x, r = np.asarray(x, float), np.asarray(r, float)
+    if x.size == r.size:
+        return x, r, x.size // 3
+    nc = max(x.size, r.size) // 3
+    n = (nc - 1) // 2
+    return resample(x, x.size // 3, n), resample(r, r.size // 3, n), nc
+
+
+def same_state(x: np.ndarray, r: np.ndarray, rtol: float = SAME_RTOL) -> bool:
+    """Whether x and r are one state modulo the σ-shift and the reversal.
+
+    d(x, r) ≤ rtol·max(1, ‖x‖, ‖r‖) (``distance``; the comment on SAME_RTOL says why 1e-3),
+    compared at the finer of their resolutions; both maps keep the norm, so states whose norms
+    differ by more than the radius are told apart without the correlation.
+
+    Parameters
+    ----------
+    x, r : ndarray
+        States (any N_mode each).
+    rtol : float
+        The radius relative to max(1, ‖x‖, ‖r‖).
+
+    Returns
+    -------
+    bool
+    """
+    x, r, nc = common(x, r)
+    nx, nr = float(np.linalg.norm(x)), float(np.linalg.norm(r))
+    rad = rtol * max(1.0, nx, nr)
+    return abs(nx - nr) <= rad and distance(x, r, nc) <= rad
+
+
+def same_branch(N, E: float, x: np.ndarray, N2, E2: float, x2: np.ndarray, e_tol: float) -> bool:
+    """The duplicate test of two certified minima: same N, |ΔE| ≤ e_tol·max(1, |E|) (a pre-filter)
+    and ``same_state``.
+
+    Parameters
+    ----------
+    N, E, x : int, float, ndarray
+        The interface count, energy and coefficients of one minimum.
+    N2, E2, x2 : int, float, ndarray
+        The other's.
+    e_tol : float
+        The energy pre-filter's relative tolerance (``sweep.grid.SweepSettings.e_tol``).
+
+    Returns
+    -------
+    bool
+    """
+    return N == N2 and abs(E - E2) <= e_tol * max(1.0, abs(E)) and same_state(x, x2)

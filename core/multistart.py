@@ -5,8 +5,9 @@ Each solve is an ordinary ``core.solve.solve`` (certificate, saddle escape, clas
 with ``deflate=`` the converged states found so far (``core.deflation``: deflated steps leave
 them, the plain solver finishes).  A start that is a known state (a minimum found, or a seed
 that is itself a minimum, like the uniform circle) is kicked off it along each c-mode of
-``core.deflation.kicks_for``, one solve per kick.  Two minima are one branch when N agrees
-and |ΔE| ≤ e_tol·max(1, |E|), the census's duplicate test (``sweep.grid.SweepSettings.e_tol``);
+``core.deflation.kicks_for``, one solve per kick.  Two minima are one branch when N agrees,
+|ΔE| ≤ e_tol·max(1, |E|) (a pre-filter) and their distance modulo shift and reversal is within
+``core.distance.SAME_RTOL`` of their norm: the census's duplicate test (``core.distance.same_branch``);
 a solve that falls back onto a known minimum is reported as that duplicate (``new`` False,
 ``nearest`` its distance modulo symmetry, ``core.distance``).
 """
@@ -19,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .deflation import KICK_RADIUS, kicks_for
-from .distance import distance
+from .distance import distance, same_branch
 from .params import Params
 from .solve import Solution, solve, start_vector
 
@@ -57,7 +58,8 @@ class Found:
 
 
 def is_known(sol: Solution, minima: Sequence[Solution], e_tol: float = E_TOL) -> bool:
-    """Whether a minimum duplicates one of ``minima`` (same N, |ΔE| ≤ e_tol·max(1, |E|)).
+    """Whether a minimum duplicates one of ``minima`` (``core.distance.same_branch``: same N, E
+    within e_tol, the same state modulo shift and reversal).
 
     Parameters
     ----------
@@ -66,14 +68,14 @@ def is_known(sol: Solution, minima: Sequence[Solution], e_tol: float = E_TOL) ->
     minima : sequence of Solution
         Those known.
     e_tol : float
-        Relative energy tolerance.
+        Relative energy tolerance of the pre-filter.
 
     Returns
     -------
     bool
     """
     E, N = sol.E, sol.info.get("N")
-    return any(m.info.get("N") == N and abs(m.E - E) <= e_tol * max(1.0, abs(E)) for m in minima)
+    return any(same_branch(N, E, sol.x, m.info.get("N"), m.E, m.x, e_tol) for m in minima)
 
 
 def deflated_search(

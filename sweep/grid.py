@@ -169,11 +169,11 @@ class SweepSettings:
     solver: str = "newton"
     tol: float = 1e-8
     max_escapes: int = 2
-    # two minima are one branch when N agrees and |ΔE| ≤ e_tol·max(1, |E|).  Converged
-    # energies (KKT ≤ 1e-8) of one state agree to ~1e-12, but the grid breaks the σ-shift
-    # symmetry slightly (aliasing), so copies of one branch pinned at different phases
-    # differ by up to ~1e-6 relative at N_mode = 16; 1e-5 merges those and still separates
-    # branches whose energies differ in the fifth digit
+    # two minima are one branch when N agrees, |ΔE| ≤ e_tol·max(1, |E|) and they are one state
+    # modulo shift and reversal (core.distance.same_branch; energy is the pre-filter only).
+    # Converged energies (KKT ≤ 1e-8) of one state agree to ~1e-12, but the grid breaks the
+    # σ-shift symmetry slightly (aliasing), so copies of one branch pinned at different phases
+    # differ by up to ~1e-6 relative at N_mode = 16; 1e-5 lets those through to the distance
     e_tol: float = 1e-5
     # resolution check: every branch whose smallest reduced-Hessian eigenvalue is below
     # verify_eig is re-solved from its own coefficients at verify_factor × N_mode.  Grid

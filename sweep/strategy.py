@@ -28,7 +28,7 @@ import numpy as np
 from ..core import record
 from ..core.deflation import KICK_RADIUS, kicks_for
 from ..core.deflation import Deflation as CoreDeflation
-from ..core.distance import distance
+from ..core.distance import distance, same_branch
 from ..core.errorest import error_estimate
 from ..core.seeds import seed
 from ..core.state import resample
@@ -109,9 +109,10 @@ class NeighbourSeeding:
     """Neighbour-seeded continuation to the fixed point (paper App. D).
 
     Passes are Jacobi-style: every task of pass k sees the census at the end of pass k−1.
-    A certified minimum joins its point's census unless a branch with the same N and
-    |ΔE| ≤ e_tol·max(1, |E|) is there already (two copies of one branch differ by the
-    σ-shift, so coefficients are not compared); rows merge in task-key order.
+    A certified minimum joins its point's census unless the point holds that branch already:
+    same N, |ΔE| ≤ e_tol·max(1, |E|) (a pre-filter) and the same state modulo the σ-shift and
+    the reversal (``core.distance.same_branch``; distinct minima of one point can lie within
+    1e-6 in E); rows merge in task-key order.
 
     Parameters
     ----------
@@ -180,9 +181,10 @@ class NeighbourSeeding:
                 r = self._full(r)  # a journaled early stop near a branch this run does not hold
             if not (r["status"] in SOLVED and r["stable"]):
                 continue
-            E = r["E"]
-            tol = self.e_tol * max(1.0, abs(E))
-            if any(b.row["N"] == r["N"] and abs(b.row["E"] - E) <= tol for b in census.branches[pt]):
+            x = np.concatenate([r["coef_h"], r["coef_k"], r["coef_c"]])
+            if any(
+                same_branch(r["N"], r["E"], x, b.row["N"], b.row["E"], b.x, self.e_tol) for b in census.branches[pt]
+            ):
                 continue
             if r["E_error"] is None and r["status"] == "converged" and self.early:
                 # skipped by the worker as a duplicate of a branch this run does not hold here
@@ -191,7 +193,6 @@ class NeighbourSeeding:
                 xr = np.concatenate([r["coef_h"], r["coef_k"], r["coef_c"]])
                 ee = error_estimate(xr, p, r["E"]).E_error
                 r = {**r, "E_error": None if np.isnan(ee) else float(ee)}
-            x = np.concatenate([r["coef_h"], r["coef_k"], r["coef_c"]])
             census.branches[pt].append(Branch(r["task_key"], r, x, k))
             new += 1
         return new

@@ -15,7 +15,7 @@ A task is a plain dict (picklable, cheap to ship to a worker):
                was issued, as [uid, N, E, coefficients], and the duplicate test's tolerance:
                the solve stops early (status "duplicate") once its iterate is in the basin of
                one of them (``core.distance.NearKnown``), and a converged minimum that matches
-               one by the census's duplicate test (same N, |ΔE| ≤ e_tol·max(1, |E|)) gets no
+               one by the census's duplicate test (``core.distance.same_branch``) gets no
                E_error (it cannot join the census; issue 14)
 
 Warm starts are made constraint-compliant at the centre's parameters (``core.seeds.comply``)
@@ -34,7 +34,7 @@ import numpy as np
 
 from ..core import record
 from ..core.auto import LADDER, solve_auto
-from ..core.distance import NearKnown
+from ..core.distance import NearKnown, same_branch
 from ..core.errorest import error_estimate, prolong
 from ..core.params import PARAMETERS, Params
 from ..core.seeds import comply
@@ -120,8 +120,8 @@ def solve_seed(p: Params, name: str, kw: dict) -> Solution:
     return sol
 
 
-def is_known(N, E, known: list, e_tol: float) -> bool:
-    """The census's duplicate test against a point's known branches.
+def is_known(N, E, x, known: list, e_tol: float) -> bool:
+    """The census's duplicate test against a point's known branches (``core.distance.same_branch``).
 
     Parameters
     ----------
@@ -129,18 +129,20 @@ def is_known(N, E, known: list, e_tol: float) -> bool:
         The solution's interface count.
     E : float
         Its energy.
+    x : ndarray
+        Its coefficients.
     known : list
         [uid, N, E, coefficients] of each known branch.
     e_tol : float
-        Relative energy tolerance.
+        Relative energy tolerance of the pre-filter.
 
     Returns
     -------
     bool
-        Some known branch has the same N and |ΔE| ≤ e_tol·max(1, |E|).
+        Some known branch has the same N, |ΔE| ≤ e_tol·max(1, |E|) and is the same state
+        modulo shift and reversal.
     """
-    tol = e_tol * max(1.0, abs(E))
-    return any(kN == N and abs(kE - E) <= tol for _, kN, kE, _ in known)
+    return any(same_branch(N, E, x, kN, kE, np.asarray(kx, float), e_tol) for _, kN, kE, kx in known)
 
 
 def point_id(p: Params, rtol: float | None = None) -> str:
@@ -300,7 +302,7 @@ def run_task(task: dict, settings: dict) -> dict:
                 res.success
                 and sol.stable
                 and task["start"] != "verify"  # the resolution check records no E_error
-                and not (known and is_known(sol.info.get("N"), res.energies["E"], known, task["e_tol"]))
+                and not (known and is_known(sol.info.get("N"), res.energies["E"], res.x, known, task["e_tol"]))
             ):
                 est = error_estimate(res.x, sol.params, res.energies["E"])
                 sol.info["E_error"] = est.E_error

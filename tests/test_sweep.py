@@ -14,6 +14,7 @@ import pytest
 from clirun import run
 
 from loopsweep.core import Params
+from loopsweep.core.distance import same_state
 from loopsweep.core.errorest import error_estimate
 from loopsweep.sweep.grid import make_grid
 
@@ -80,10 +81,14 @@ def test_branches_distinct_and_ground_state_lowest(small_run):
         assert len(gs) == 1
         assert gs.E.iloc[0] == g.E.min()
         assert list(g.sort_values("branch").E) == sorted(g.E)
-        # no two branches with the same N within the dedup tolerance
+        # no two branches of one N are the same state (issue 23: the duplicate test is the
+        # distance modulo shift and reversal, energy its pre-filter; two distinct minima may
+        # lie within 1e-5 in E)
         for _n, gn in g.groupby("N"):
-            E = np.sort(gn.E.to_numpy())
-            assert np.all(np.diff(E) > 1e-5 * np.maximum(1, np.abs(E[1:])))
+            xs = [np.concatenate([r.coef_h, r.coef_k, r.coef_c]) for r in gn.itertuples()]
+            for a in range(len(xs)):
+                for b in range(a + 1, len(xs)):
+                    assert not same_state(xs[a], xs[b])
 
 
 def test_stored_coefficients_reproduce_energies(small_run):
