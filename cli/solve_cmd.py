@@ -144,7 +144,14 @@ def _run(p, names, solver, tol, as_json, save, deflate, rtol) -> int:
                 err=True,
             )
     for r in rows:
-        if r["stable"] and r["min_eig"] < WEAK_EIG:
+        if r["stable"] and r["stable_at_refined"] is False:
+            click.echo(
+                f"loopsweep: warning: seed {r['seed']}: the N={r['N']} minimum at nmode={r['nmode']} is not one at "
+                f"nmode={r['refined_nmode']} ({r['refined_status']}, min_eig {r['refined_min_eig']:.2g} there): "
+                "its certificate is a discretisation artefact; rerun with a larger --nmode",
+                err=True,
+            )
+        elif r["stable"] and r["stable_at_refined"] is None and r["min_eig"] < WEAK_EIG:
             click.echo(
                 f"loopsweep: note: seed {r['seed']}: the N={r['N']} minimum is only weakly stable "
                 f"(min_eig {r['min_eig']:.2g} < {WEAK_EIG:g}) and may be grid pinning; "
@@ -224,6 +231,8 @@ def _table(p, rows, solver, rtol=None) -> str:
             " under-resolved" if r["under_resolved"] else ""
         )
         flags += (" aliased" if r.get("aliased") else "") + (" marginal" if r.get("marginal") else "")
+        if r.get("stable_at_refined") is False:  # a minimum here, not at the re-check's resolution
+            flags += f" {r['refined_status']}-at-{r['refined_nmode']}"
         body.append([f.format(vals[c]) for c, f in cols[:-1]] + [vals["status"] + flags])
     table = [[c for c, _ in cols]] + body
     widths = [max(len(row[i]) for row in table) for i in range(len(cols))]

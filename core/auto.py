@@ -14,7 +14,8 @@ import numpy as np
 from ..errors import ParamError
 from .errorest import error_estimate, prolong
 from .params import Params
-from .solve import Solution, solve
+from .solve import Solution, needs_refinement, refine_certificate, solve
+from .stability import EIG_REL
 
 LADDER = (16, 24, 32, 48, 64, 96, 128, 192, 256)
 
@@ -50,7 +51,9 @@ def solve_auto(
     ladder : tuple of int
         Increasing N_mode values.
     solve_kw : dict, optional
-        Passed to ``core.solve.solve`` (solver, tol, max_escapes, certify).
+        Passed to ``core.solve.solve`` (solver, tol, max_escapes, certify, refine).  The
+        certificate's re-check at a finer resolution (``refine``, default on) runs once, on the
+        rung used, not on every rung.
     nx_ratio : int
         Quadrature points per mode on every rung.
 
@@ -63,25 +66,33 @@ def solve_auto(
         (status other than converged) stops the climb with that status.
     """
     kw = dict(solve_kw or {})
-    hist = []
+    refine = bool(kw.pop("refine", True))
+    hist: list[tuple] = []
     x = start
     sol = None
     err = float("nan")
+
+    def done(sol: Solution, err: float, n: int, status: str) -> AutoResult:
+        if refine and sol.stable and needs_refinement(sol.min_eig, sol.info.get("eig_tol", np.nan) / EIG_REL, err):
+            sol.refined = refine_certificate(sol.params, sol.x, sol.info.get("N"), sol.E, kw.get("solver", "newton"),
+                                             kw.get("tol", 1e-8))  # fmt: skip
+        return AutoResult(sol, err, n, status, hist)
+
     for n in ladder:
         q = p.with_(nmode=int(n), nx=nx_ratio * int(n))
         if not isinstance(x, str):
             x, _ = prolong(x, sol.params if sol is not None else p, q.nmode, q.nx)
-        sol = solve(q, x, **kw)
+        sol = solve(q, x, **kw, refine=False)
         if sol.status != "converged":
             hist.append((n, sol.E, float("nan"), sol.status))
-            return AutoResult(sol, float("nan"), n, sol.status, hist)
+            return done(sol, float("nan"), n, sol.status)
         err = sol.info.get("E_error", float("nan"))
         if not np.isfinite(err):
             err = error_estimate(sol.x, q, sol.E).E_error
         hist.append((n, sol.E, err, sol.status))
         if err <= rtol:
-            return AutoResult(sol, err, n, "converged", hist)
+            return done(sol, err, n, "converged")
         x = sol.x
     if sol is None:  # an empty ladder
         raise ParamError("the N_mode ladder is empty")
-    return AutoResult(sol, err, sol.params.nmode, "rtol_not_met", hist)
+    return done(sol, err, sol.params.nmode, "rtol_not_met")

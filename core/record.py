@@ -43,6 +43,7 @@ from .energy import PARTS
 from .params import PARAMETERS, Params, from_row
 from .result import Info, Result
 from .spectral import ops
+from .stability import EIG_REL
 
 SUMMARY, JSON, STATE, BRANCH, JOURNAL = "summary", "json", "state", "branch", "journal"
 PLACES = (SUMMARY, JSON, STATE, BRANCH, JOURNAL)
@@ -135,6 +136,22 @@ def _flag(key: str) -> Callable[[Solved], bool]:
 
 def _number(key: str) -> Callable[[Solved], float]:
     return lambda s: _real(s.info.get(key))
+
+
+def _refined(attr: str) -> Callable[[Solved], Any]:
+    """One attribute of the certificate re-checked at a finer resolution (``core.solve.Refined``);
+    None where it was not re-checked."""
+
+    def get(s: Solved) -> Any:
+        r = getattr(s, "refined", None)
+        return None if r is None else getattr(r, attr)
+
+    return get
+
+
+def _eig_scale(s: Solved) -> float:
+    """The certificate's Hessian scale max|diag ∇²L| (its tolerance eig_tol over EIG_REL)."""
+    return _real(s.info.get("eig_tol")) / EIG_REL
 
 
 def _param(name: str) -> Callable[[Solved], Any]:
@@ -257,6 +274,16 @@ FIELDS: tuple[Field, ...] = (
           get=lambda s: _real(s.min_eig)),
     Field("stable", "bool", "a certified minimum", _EVERYWHERE, nullable=False, required=True, empty=False,
           get=lambda s: bool(s.stable and s.result.success)),
+    Field("eig_scale", "real", "the certificate's Hessian scale max|diag ∇²L| (its tolerances are relative to it)",
+          _EVERYWHERE, get=_eig_scale),
+    Field("stable_at_refined", "bool", "the minimum's certificate re-checked at twice N_mode (core.solve.refine_"
+          "certificate): true confirmed there, false a saddle or gone there; null: not re-checked (min_eig not "
+          "small, core.solve.needs_refinement)", _EVERYWHERE, get=_refined("stable")),
+    Field("refined_status", "str", "outcome of that re-check (confirmed, saddle, moved, failed)",
+          _at(SUMMARY, JSON, STATE), get=_refined("status")),
+    Field("refined_nmode", "int", "N_mode of that re-check", _at(SUMMARY, JSON, STATE), get=_refined("nmode")),
+    Field("refined_min_eig", "real", "min_eig at the re-check's resolution", _at(SUMMARY, JSON, STATE),
+          get=lambda s: _real(_refined("min_eig")(s))),
     Field("self_intersect", "bool", "the curve crosses itself", _at(SUMMARY, STATE, BRANCH, JOURNAL),
           nullable=False, required=True, empty=False, get=_flag("self_intersect")),
     Field("under_resolved", "bool", "coefficient tail above TAIL_TOL", _EVERYWHERE, nullable=False, empty=False,

@@ -13,7 +13,7 @@ from __future__ import annotations
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import cast
+from typing import NamedTuple, cast
 
 import numpy as np
 
@@ -21,7 +21,7 @@ from . import geometry, record
 from . import reference as _reference  # noqa: F401  (registers the SciPy reference solvers)
 from .deflation import deflated_newton
 from .distance import NearKnown, match
-from .errorest import error_estimate
+from .errorest import error_estimate, prolong
 from .newton import EarlyStop, EnergyBelow, FirstOf, kkt_tol, newton_sqp, project
 from .params import Params
 from .problem import Problem
@@ -45,6 +45,48 @@ MIRROR_RTOL = 1e-11
 
 SOLVERS = tuple(SOLVER_REGISTRY)  # newton, trust-constr, trust-constr-bfgs, slsqp (registration order)
 
+# -- issue 23: a certificate that survives refinement ----------------------------------------
+# A minimum's verdict is re-checked at REFINE_FACTOR·N_mode (the state prolonged, re-projected,
+# solved there from itself with no saddle escape, then certified: the census's resolution check) when
+# its smallest reduced eigenvalue is small enough that the discretisation may have its sign:
+#
+#     min_eig < max(REFINE_EIG, REFINE_REL·‖∇²L‖, REFINE_ERR·E_error·‖∇²L‖)
+#
+# (‖∇²L‖ the certificate's scale, max|diag ∇²L|).  REFINE_EIG = 0.05 is the old resolution
+# check's threshold (grid-pinned N = 6 polygons at 2.6e-3, genuine minima at ε = 0.05 ≳ 0.05).
+# The other two terms scale with the problem: an eigenvalue is a second derivative, perturbed
+# by the truncation at least as much, relatively, as E (E_error is relative), so an eigenvalue
+# below E_error·‖∇²L‖ is not resolved to its own size.  REFINE_ERR = 1: the α = 1024, C = 0.43,
+# κ0 = 0 peanut at N_mode 32 (min_eig 0.0568, E_error 1.4e-5, ‖∇²L‖ ≈ 1.6e4: 0.0568 < 0.22)
+# is a saddle at 48–128 modes (−2e-4).  REFINE_REL = 1e-6 catches an eigenvalue at round-off
+# distance from zero where E_error is not known (docs/numerics.md, "A certificate that survives
+# refinement", has the measured cost).
+REFINE_FACTOR = 2
+REFINE_EIG = 0.05
+REFINE_REL = 1e-6
+REFINE_ERR = 1.0
+# same N and E within REFINE_DE·max(1, |E|): the state stayed (the old resolution check's 1e-3:
+# confirmed branches of the (α, C) census moved ≤ 1.8e-5 at ε = 0.05, rejected ones ≥ 1e-2)
+REFINE_DE = 1e-3
+
+
+class Refined(NamedTuple):
+    """The certificate of a minimum re-evaluated at a finer resolution (``refine``).
+
+    status is "confirmed" (converged there, same N, E within REFINE_DE, a minimum), "saddle"
+    (converged, not a minimum), "moved" (a minimum elsewhere: other N or E) or "failed" (not
+    converged); ``stable`` is True for "confirmed" only.
+    """
+
+    nmode: int
+    nx: int
+    status: str
+    stable: bool
+    min_eig: float
+    N: int | None
+    E: float
+    wall_s: float
+
 
 @dataclass
 class Solution:
@@ -58,6 +100,7 @@ class Solution:
     info: Info  # classify(): N, morphology, self_intersect, tail_ratio, under_resolved, ...; the certificate's flags
     wall_s: float
     solver: str
+    refined: Refined | None = None  # the certificate at a finer resolution, where it was re-checked
 
     @property
     def x(self) -> np.ndarray:
@@ -164,6 +207,7 @@ def solve(
     deflate: Sequence[np.ndarray] = (),
     stop: EarlyStop | None = None,
     kick: tuple[int, float] | None = None,
+    refine: bool = True,
 ) -> Solution:
     """Minimise, certify, escape saddles and classify at one parameter point.
 
@@ -198,6 +242,10 @@ def solve(
     kick : (k, a), optional
         With ``deflate``: how a start that is one of the deflated states is kicked off it
         (``core.deflation.kick_start``; default ``KICKS[0]``).
+    refine : bool
+        Re-check a minimum's certificate at REFINE_FACTOR·N_mode where ``needs_refinement``
+        says its smallest eigenvalue may owe its sign to the discretisation (``refine``): the
+        verdict there is ``Solution.refined``; ``stable`` stays this resolution's verdict.
 
     Returns
     -------
@@ -256,9 +304,118 @@ def solve(
         info["E_error"], info["E_error_nmode"] = est.E_error, est.nmode_fine
     if not res.success:
         stable = False
+    refined = None
+    if refine and stable and cert is not None and needs_refinement(min_eig, cert.scale, info["E_error"]):
+        refined = refine_certificate(p, res.x, info.get("N"), res.energies["E"], solver, tol)
     # a result total count covers all escapes: take them from the shared problem counters
     res.nfev, res.njev, res.nhev = prob.nfev, prob.njev, prob.nhev
-    return Solution(p, res, stable, min_eig, escapes, info, time.perf_counter() - t0, solver)
+    return Solution(p, res, stable, min_eig, escapes, info, time.perf_counter() - t0, solver, refined)
+
+
+def needs_refinement(min_eig: float, scale: float, E_error: float = float("nan"), floor: float = REFINE_EIG) -> bool:
+    """Whether a minimum's smallest eigenvalue is small enough to be re-checked at a finer resolution.
+
+    min_eig < max(floor, REFINE_REL·scale, REFINE_ERR·E_error·scale) (the comment on the
+    constants says why); an E_error not estimated (NaN) drops its term, and so does a scale
+    not known (NaN).
+
+    Parameters
+    ----------
+    min_eig : float
+        The certificate's smallest reduced eigenvalue.
+    scale : float
+        Its Hessian scale, max|diag ∇²L| (``Certificate.scale``).
+    E_error : float
+        The relative discretisation error of E (NaN: unknown).
+    floor : float
+        The absolute threshold (REFINE_EIG; the census's ``verify_eig``).
+
+    Returns
+    -------
+    bool
+    """
+    bound = floor
+    if np.isfinite(scale):
+        bound = max(bound, REFINE_REL * scale)
+        if np.isfinite(E_error):
+            bound = max(bound, REFINE_ERR * E_error * scale)
+    return bool(min_eig < bound)
+
+
+def refine_certificate(
+    p: Params,
+    x: np.ndarray,
+    N: int | None,
+    E: float,
+    solver: str = "newton",
+    tol: float = 1e-8,
+    factor: int = REFINE_FACTOR,
+) -> Refined:
+    """The certificate of a minimum x at factor·N_mode (and factor·nx).
+
+    x is prolonged (zero-padded) and solved there from itself with no saddle escape (the
+    Newton iteration from a resolved state converges in a few steps), then certified; the
+    outcome is read as in ``Refined`` (``refined_outcome``).
+
+    Parameters
+    ----------
+    p : Params
+        The parameters x solves.
+    x : ndarray
+        A certified minimum at p.
+    N : int or None
+        Its interface count.
+    E : float
+        Its energy at p.
+    solver : str
+        A name in ``SOLVERS``.
+    tol : float
+        KKT tolerance.
+    factor : int
+        The refinement factor of N_mode and nx.
+
+    Returns
+    -------
+    Refined
+    """
+    t0 = time.perf_counter()
+    xf, q = prolong(x, p, factor * p.nmode, factor * p.nx)
+    # the census's resolution check: a plain solve from the prolonged state, no saddle escape
+    # (the question is whether it stays put), no error estimate, no refinement of its own
+    sol = solve(q, xf, solver, tol, max_escapes=0, estimate_error=False, refine=False)
+    return refined_outcome(sol, N, E, time.perf_counter() - t0)
+
+
+def refined_outcome(sol: Solution, N: int | None, E: float, wall_s: float | None = None) -> Refined:
+    """A finer-resolution re-solve of a minimum (N, E) read as a ``Refined`` verdict.
+
+    Parameters
+    ----------
+    sol : Solution
+        The re-solve at the finer resolution.
+    N : int or None
+        The minimum's interface count at its own resolution.
+    E : float
+        Its energy there.
+    wall_s : float, optional
+        The re-check's wall time (default the re-solve's).
+
+    Returns
+    -------
+    Refined
+    """
+    q = sol.params
+    w = sol.wall_s if wall_s is None else wall_s
+    if not sol.result.success:
+        return Refined(q.nmode, q.nx, "failed", False, float(sol.min_eig), None, float("nan"), w)
+    Nf = sol.info.get("N")
+    if not sol.stable:
+        st = "saddle"
+    elif Nf == N and abs(sol.E - E) <= REFINE_DE * max(1.0, abs(E)):
+        st = "confirmed"
+    else:
+        st = "moved"
+    return Refined(q.nmode, q.nx, st, st == "confirmed", float(sol.min_eig), Nf, float(sol.E), w)
 
 
 def _escape(

@@ -158,6 +158,8 @@ class Census:
                         "verify_N": v.get("N"),
                         "verify_E": v.get("E"),
                         "verify_min_eig": v.get("min_eig"),
+                        # the certificate at the re-check's resolution (core.solve.Refined)
+                        "stable_at_refined": None if not v else v.get("status") == "confirmed",
                         **record.fractions(r),
                     }
                 )

@@ -31,6 +31,7 @@ from ..core.deflation import Deflation as CoreDeflation
 from ..core.distance import distance, same_branch
 from ..core.errorest import error_estimate
 from ..core.seeds import seed
+from ..core.solve import REFINE_DE, needs_refinement
 from ..core.state import resample
 from .census import Branch, Census, Summary
 from .grid import SweepSettings
@@ -215,15 +216,21 @@ class NeighbourSeeding:
 
 
 class ResolutionCheck:
-    """Re-solve every weakly stable branch (min_eig < verify_eig) at ``factor`` × N_mode.
+    """Re-solve every branch whose certificate may owe its sign to the discretisation at
+    ``factor`` × N_mode (issue 23: ``core.solve.needs_refinement`` with ``verify_eig`` as its
+    absolute floor: min_eig < max(verify_eig, 1e-6·‖∇²L‖, E_error·‖∇²L‖)).
 
     Each such branch gets ``verify`` = {nmode, status, N, E, min_eig}, status "confirmed"
-    (same N, E within 1e-3), "moved" (it went elsewhere), "saddle" or "failed".  One step.
+    (same N, E within 1e-3, a minimum there), "moved" (it went elsewhere), "saddle" or
+    "failed" — the verdict of ``core.solve.refine_certificate`` — and the branch row's
+    ``stable_at_refined`` says whether it was confirmed.  A branch row written before
+    ``eig_scale`` existed (a journal replayed from an older store) is checked by the absolute
+    floor alone.  One step.
 
     Parameters
     ----------
     verify_eig : float
-        Branches with a smaller reduced-Hessian eigenvalue are re-solved.
+        Branches with a smaller reduced-Hessian eigenvalue are re-solved (0 switches the check off).
     factor : int
         N_mode and the quadrature points are multiplied by it.
     """
@@ -249,7 +256,7 @@ class ResolutionCheck:
         out = []
         for pt in census.grid.points():
             for b in census.branches[pt]:
-                if not (b.row["min_eig"] < self.verify_eig):
+                if not self.needs(b.row):
                     continue
                 p = census.grid.params(*pt)
                 # the branch's own resolution (with --nmode auto it is per branch)
@@ -258,6 +265,16 @@ class ResolutionCheck:
                 out.append(t)
                 self._owners[t["key"]] = b
         return out
+
+    def needs(self, row: dict) -> bool:
+        """Whether a branch is re-checked (``core.solve.needs_refinement``, floor ``verify_eig``)."""
+        scale = row.get("eig_scale")
+        scale = np.nan if scale is None else float(scale)
+        err = row.get("E_error")
+        err = np.nan if err is None else float(err)
+        if not np.isfinite(scale):  # an older row: the absolute floor alone
+            return bool(row["min_eig"] < self.verify_eig)
+        return needs_refinement(row["min_eig"], scale, err, floor=self.verify_eig)
 
     def merge(self, census: Census, rows: list[dict], k: int) -> int:
         done = {r["task_key"]: r for r in rows}
@@ -268,10 +285,10 @@ class ResolutionCheck:
                 st = "failed"
             elif not r["stable"]:
                 st = "saddle"
-            # same N and E within 1e-3: at ε = 0.05 the confirmed branches of the paper's (α, C)
-            # census moved by ≤ 1.8e-5 (the N_mode = 32 discretisation error), the rejected
-            # ones by ≥ 1e-2 (they slid to another state)
-            elif r["N"] == b.row["N"] and abs(r["E"] - E0) <= 1e-3 * max(1.0, abs(E0)):
+            # same N and E within REFINE_DE = 1e-3 (core.solve.refined_outcome's rule): at ε = 0.05
+            # the confirmed branches of the paper's (α, C) census moved by ≤ 1.8e-5 (the N_mode = 32
+            # discretisation error), the rejected ones by ≥ 1e-2 (they slid to another state)
+            elif r["N"] == b.row["N"] and abs(r["E"] - E0) <= REFINE_DE * max(1.0, abs(E0)):
                 st = "confirmed"
             else:
                 st = "moved"

@@ -278,7 +278,9 @@ def run_task(task: dict, settings: dict) -> dict:
                 nc = p.n_coef
                 x0[2 * nc + 1 : 3 * nc] += rng.normal(0.0, std, nc - 1)
             start = x0
-        kw = {"solver": settings["solver"], "tol": settings["tol"], "max_escapes": escapes}
+        # no certificate re-check inside a task: the census re-checks each branch once, in its
+        # resolution check (sweep.strategy.ResolutionCheck), not every copy of it
+        kw = {"solver": settings["solver"], "tol": settings["tol"], "max_escapes": escapes, "refine": False}
         known = task.get("known") or []
         kick = task.get("kick")
         kick = None if kick is None else (int(kick[0]), float(kick[1]))

@@ -32,6 +32,11 @@ JSON_KEYS = [
     "aliased",
     "marginal",
     "area_enclosed",
+    "eig_scale",  # issue 23: the certificate's scale, its re-check at twice N_mode
+    "stable_at_refined",
+    "refined_status",
+    "refined_nmode",
+    "refined_min_eig",
 ]
 
 
