@@ -7,6 +7,7 @@ good start and each rung costs at most ~3.4× the previous one's factorisations)
 
 from __future__ import annotations
 
+import time
 from typing import NamedTuple
 
 import numpy as np
@@ -63,7 +64,9 @@ def solve_auto(
         The solution at the rung used with its E_error.  Each rung after the first starts
         from the previous rung's solution prolonged (zero-padded) to it, not from the seed.
         status "rtol_not_met" when the top rung's E_error still exceeds rtol; a failed solve
-        (status other than converged) stops the climb with that status.
+        (status other than converged) stops the climb with that status.  The solution's
+        ``wall_s`` is the whole climb (every rung, its error estimates and the re-check) and
+        its ``rungs`` every N_mode solved at, in order.
     """
     kw = dict(solve_kw or {})
     refine = bool(kw.pop("refine", True))
@@ -71,11 +74,14 @@ def solve_auto(
     x = start
     sol = None
     err = float("nan")
+    t0 = time.perf_counter()
 
     def done(sol: Solution, err: float, n: int, status: str) -> AutoResult:
         if refine and sol.stable and needs_refinement(sol.min_eig, sol.info.get("eig_tol", np.nan) / EIG_REL, err):
             sol.refined = refine_certificate(sol.params, sol.x, sol.info.get("N"), sol.E, kw.get("solver", "newton"),
                                              kw.get("tol", 1e-8))  # fmt: skip
+        sol.wall_s = time.perf_counter() - t0  # issue 23: the whole climb, not its last rung
+        sol.rungs = tuple(int(h[0]) for h in hist)
         return AutoResult(sol, err, n, status, hist)
 
     for n in ladder:

@@ -307,8 +307,10 @@ FIELDS: tuple[Field, ...] = (
     Field("iterations", "int", "iterations of the last minimisation", _EVERYWHERE, nullable=False, empty=0,
           get=lambda s: int(s.result.nit)),
     Field("escapes", "int", "saddle escapes", _EVERYWHERE, nullable=False, empty=0, get=lambda s: int(s.escapes)),
-    Field("wall_s", "real", "wall time of the solve, s", _EVERYWHERE, nullable=False, empty=0.0,
-          get=lambda s: float(s.wall_s)),
+    Field("wall_s", "real", "wall time of the solve, s (--nmode auto: every rung, its error estimates and the "
+          "re-check)", _EVERYWHERE, nullable=False, empty=0.0, get=lambda s: float(s.wall_s)),
+    Field("rungs", "reals", "--nmode auto: every N_mode solved at, in order (null: a fixed N_mode)", _EVERYWHERE,
+          get=lambda s: [float(n) for n in getattr(s, "rungs", ())] or None),
     Field("status", "str", "outcome (core.result.Status, or rtol_not_met, or error)", _EVERYWHERE, nullable=False,
           required=True, get=lambda s: str(s.result.status)),
     # -- how it was found --------------------------------------------------------------------------

@@ -101,6 +101,7 @@ class Solution:
     wall_s: float
     solver: str
     refined: Refined | None = None  # the certificate at a finer resolution, where it was re-checked
+    rungs: tuple[int, ...] = ()  # --nmode auto: every N_mode solved at, in order (core.auto)
 
     @property
     def x(self) -> np.ndarray:

@@ -150,3 +150,25 @@ def test_issue9_auto_matches_a_fixed_192_solve():
         assert abs(a["E"] - f["E"]) <= 1e-6 * abs(f["E"])
     assert sorted(a["N"] for a in auto) == [2, 4]
     assert np.all([a["E_error"] <= 1e-6 for a in auto])
+
+
+def test_auto_wall_time_is_the_whole_climb_and_lists_its_rungs(monkeypatch):
+    """Issue 23: wall_s under --nmode auto covers every rung (it counted the last one only)."""
+    import loopsweep.core.auto as auto
+
+    per_rung = []
+    real = auto.solve
+
+    def spy(*a, **k):
+        s = real(*a, **k)
+        per_rung.append((s.params.nmode, s.wall_s))
+        return s
+
+    monkeypatch.setattr(auto, "solve", spy)
+    a = auto.solve_auto(Params(alpha=64.0, C=0.43), "peanut", rtol=1e-9, ladder=(16, 24, 32))
+    sol = a.solution
+    assert sol.rungs == tuple(h[0] for h in a.history) == tuple(n for n, _ in per_rung)
+    assert len(sol.rungs) >= 2  # the test can fail: a one-rung climb would not show it
+    # the total is at least the sum of the rungs' own solves (plus error estimates between them)
+    assert sol.wall_s >= sum(w for _, w in per_rung)
+    assert sol.summary()["rungs"] == [float(n) for n in sol.rungs]

@@ -32,11 +32,12 @@ JSON_KEYS = [
     "aliased",
     "marginal",
     "area_enclosed",
-    "eig_scale",  # issue 23: the certificate's scale, its re-check at twice N_mode
+    "eig_scale",  # issue 23: the certificate's scale, its re-check at twice N_mode, the auto rungs
     "stable_at_refined",
     "refined_status",
     "refined_nmode",
     "refined_min_eig",
+    "rungs",
 ]
 
 
