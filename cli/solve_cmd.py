@@ -140,7 +140,8 @@ def _run(p, names, solver, tol, as_json, save, deflate, rtol) -> int:
         if r["under_resolved"] and r["status"] == "converged" and rtol is None:
             click.echo(
                 f"loopsweep: warning: seed {r['seed']}: under-resolved at nmode={p.nmode} "
-                "(coefficients do not decay); rerun with a larger --nmode",
+                f"(E_error {r['E_error']:.2g}, coefficient tail ratio {r['tail_ratio']:.2g}); "
+                "rerun with a larger --nmode",
                 err=True,
             )
     for r in rows:

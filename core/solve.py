@@ -45,6 +45,13 @@ MIRROR_RTOL = 1e-11
 
 SOLVERS = tuple(SOLVER_REGISTRY)  # newton, trust-constr, trust-constr-bfgs, slsqp (registration order)
 
+# A state is under-resolved when its coefficient tail does not decay (geometry.TAIL_TOL) *or*
+# its energy's estimated relative discretisation error exceeds E_ERROR_TOL (issue 23: at
+# α = 256, C = 0.3, ε = 0.004, N_mode 256 the peanut's E_error is 1.65e-3, true 1.69e-3, with a
+# tail ratio of 0.0024 < 0.01).  1e-4: the solve table prints E to five digits, and an error
+# above 1e-4 changes them; it is 100× the default --rtol of --nmode auto.
+E_ERROR_TOL = 1e-4
+
 # -- issue 23: a certificate that survives refinement ----------------------------------------
 # A minimum's verdict is re-checked at REFINE_FACTOR·N_mode (the state prolonged, re-projected,
 # solved there from itself with no saddle escape, then certified: the census's resolution check) when
@@ -302,7 +309,8 @@ def solve(
     info["E_error"] = float("nan")
     if estimate_error and res.success:
         est = error_estimate(res.x, p, res.energies["E"])
-        info["E_error"], info["E_error_nmode"] = est.E_error, est.nmode_fine
+        set_error(info, est.E_error)
+        info["E_error_nmode"] = est.nmode_fine
     if not res.success:
         stable = False
     refined = None
@@ -311,6 +319,20 @@ def solve(
     # a result total count covers all escapes: take them from the shared problem counters
     res.nfev, res.njev, res.nhev = prob.nfev, prob.njev, prob.nhev
     return Solution(p, res, stable, min_eig, escapes, info, time.perf_counter() - t0, solver, refined)
+
+
+def set_error(info: Info, E_error: float) -> None:
+    """Record a state's E_error in its ``info``, and flag it ``under_resolved`` when E_error > E_ERROR_TOL.
+
+    Parameters
+    ----------
+    info : Info
+        The solution's classification (its tail-based ``under_resolved`` kept when set).
+    E_error : float
+        The relative discretisation error of E (``core.errorest``; NaN: not estimated).
+    """
+    info["E_error"] = float(E_error)
+    info["under_resolved"] = bool(info.get("under_resolved", False) or E_error > E_ERROR_TOL)
 
 
 def needs_refinement(min_eig: float, scale: float, E_error: float = float("nan"), floor: float = REFINE_EIG) -> bool:

@@ -31,7 +31,7 @@ from ..core.deflation import Deflation as CoreDeflation
 from ..core.distance import distance, same_branch
 from ..core.errorest import error_estimate
 from ..core.seeds import seed
-from ..core.solve import REFINE_DE, needs_refinement
+from ..core.solve import E_ERROR_TOL, REFINE_DE, needs_refinement
 from ..core.state import resample
 from .census import Branch, Census, Summary
 from .grid import SweepSettings
@@ -193,7 +193,11 @@ class NeighbourSeeding:
                 p = record.params_of(r)
                 xr = np.concatenate([r["coef_h"], r["coef_k"], r["coef_c"]])
                 ee = error_estimate(xr, p, r["E"]).E_error
-                r = {**r, "E_error": None if np.isnan(ee) else float(ee)}
+                r = {
+                    **r,
+                    "E_error": None if np.isnan(ee) else float(ee),
+                    "under_resolved": bool(r["under_resolved"] or ee > E_ERROR_TOL),  # core.solve.set_error
+                }
             census.branches[pt].append(Branch(r["task_key"], r, x, k))
             new += 1
         return new

@@ -38,7 +38,7 @@ from ..core.distance import NearKnown, same_branch
 from ..core.errorest import error_estimate, prolong
 from ..core.params import PARAMETERS, Params
 from ..core.seeds import comply
-from ..core.solve import Solution, solve
+from ..core.solve import Solution, set_error, solve
 from ..core.state import resample
 
 # the statuses of a solved state: "rtol_not_met" (--nmode auto) is a converged, certified
@@ -307,7 +307,7 @@ def run_task(task: dict, settings: dict) -> dict:
                 and not (known and is_known(sol.info.get("N"), res.energies["E"], res.x, known, task["e_tol"]))
             ):
                 est = error_estimate(res.x, sol.params, res.energies["E"])
-                sol.info["E_error"] = est.E_error
+                set_error(sol.info, est.E_error)
     except Exception as e:  # a failed solve is an outcome, never a crash of the sweep
         return {**base, **_empty(), "status": "error", "message": f"{type(e).__name__}: {e}"[:300]}
     row = {**base, **record.nulls(record.values(sol, record.JOURNAL)), "message": sol.result.message[:300]}

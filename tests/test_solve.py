@@ -295,14 +295,23 @@ def test_diffuse_profile_count_is_stable():
 
 def test_eps_002_under_resolution_flag():
     """ε = 0.02 at α = 1024, C = 0.24: N_mode = 32 under-resolves the interfaces (the tool
-    says so), 64 does not: against N_mode = 96, the N_mode = 64 energy is within 3e-4
-    (measured 1.2e-4) while 32 is off by more than 0.5 % (measured 1.2 %)."""
+    says so); against N_mode = 96, the N_mode = 64 energy is within 3e-4 (measured 1.2e-4)
+    while 32 is off by more than 0.5 % (measured 1.2 %).  Issue 23: the flag is also set by
+    E_error > E_ERROR_TOL = 1e-4, so 64 modes, whose coefficient tail decays (tail ratio 0.0036
+    < TAIL_TOL: the old flag was off) but whose true error is 1.2e-4, are flagged now; 96 are not."""
+    from loopsweep.core.geometry import TAIL_TOL
+    from loopsweep.core.solve import E_ERROR_TOL
+
     base = dict(alpha=1024, C=0.24, eps=0.02, convention="table")
     sols = {n: solve(Params(**base, nmode=n, nx=4 * n), "acorn") for n in (32, 64, 96)}
     assert sols[32].info["under_resolved"]
-    assert not sols[64].info["under_resolved"]
     assert sols[64].info["N"] == sols[96].info["N"]
-    assert abs(sols[64].E - sols[96].E) / sols[96].E < 3e-4
+    true64 = abs(sols[64].E - sols[96].E) / sols[96].E
+    assert true64 < 3e-4
+    # the flag follows the true error (the 96-mode energy, independent of E_error) across 1e-4
+    assert sols[64].info["tail_ratio"] < TAIL_TOL  # the tail test alone does not fire
+    assert sols[64].info["under_resolved"] == (true64 > E_ERROR_TOL)
+    assert not sols[96].info["under_resolved"]
     assert abs(sols[32].E - sols[96].E) / sols[96].E > 5e-3
 
 
