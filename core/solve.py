@@ -64,7 +64,7 @@ E_ERROR_TOL = 1e-4
 # The other two terms scale with the problem: an eigenvalue is a second derivative, perturbed
 # by the truncation at least as much, relatively, as E (E_error is relative), so an eigenvalue
 # below E_error·‖∇²L‖ is not resolved to its own size.  REFINE_ERR = 1: the α = 1024, C = 0.43,
-# κ0 = 0 peanut at N_mode 32 (min_eig 0.0568, E_error 1.4e-5, ‖∇²L‖ ≈ 1.6e4: 0.0568 < 0.22)
+# κ0 = 0 peanut at N_mode 32 (min_eig 0.0568, E_error 1.36e-5, ‖∇²L‖ ≈ 9.26e3: 0.0568 < 0.126)
 # is a saddle at 48–128 modes (−2e-4).  REFINE_REL = 1e-6 catches an eigenvalue at round-off
 # distance from zero where E_error is not known (docs/numerics.md, "A certificate that survives
 # refinement", has the measured cost).
