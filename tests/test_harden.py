@@ -401,10 +401,14 @@ def test_unconfirmed_branches_are_marked_in_cuts_and_show(tiny_store):
 
 
 def test_solve_notes_a_weakly_stable_minimum():
-    # the N = 6 polygon at the Table 1 point, N_mode = 32: min_eig ≈ 2.6e-3 < 0.05 (README)
+    # the N = 6 polygon at the Table 1 point, N_mode = 32: min_eig ≈ 2.6e-3 < 0.05 (README), and
+    # it slides to N = 4 at 48, 64 and 96 modes (sweep.grid's comment on verify_eig).  Issue 23:
+    # solve re-checks it at 64 modes itself, so instead of a note asking for that check it warns
+    # that the minimum is not one there, and the table says "moved-at-64"
     code, out, err = run(["solve", "--alpha", "1024", "--C", "0.43", "--convention", "table", "--seed", "polygon"])
     assert code == 0
-    assert "N=6 minimum is only weakly stable" in err and "--nmode 64 --nx 256" in err
+    assert "N=6 minimum at nmode=32 is not one at nmode=64 (moved" in err
+    assert "moved-at-64" in out
 
 
 def test_admissible_ground_state_skips_self_intersecting_branches(tiny_store, tmp_path):
