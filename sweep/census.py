@@ -30,14 +30,14 @@ class Branch:
     found_pass : int
         The pass that found it.
     verify : dict or None
-        The resolution check, if the branch was weakly stable.
+        The resolution check, if its certificate was re-checked (``sweep.strategy.ResolutionCheck``).
     """
 
     uid: str
     row: dict  # the attempt row that found it
     x: np.ndarray
     found_pass: int
-    verify: dict | None = None  # the resolution check, if the branch was weakly stable
+    verify: dict | None = None  # the resolution check, if its certificate was re-checked
 
 
 @dataclass
@@ -56,7 +56,7 @@ class Summary:
     ground_map: str = ""
     failure_statuses: dict = field(default_factory=dict)
     escapes: int = 0  # saddles left by a push along their negative mode (inside solves)
-    verified: dict = field(default_factory=dict)  # verify_status -> count
+    verified: dict = field(default_factory=dict)  # verify_status -> count (confirmed: stable_at_refined)
     found_by: dict = field(default_factory=dict)  # seed / neighbour / deflation -> branches
     deflation_passes: int = 0
     deflation_solves: int = 0

@@ -82,3 +82,22 @@ def test_the_census_rechecks_by_the_same_rule_and_old_rows_by_the_floor(peanut):
     old = {**row, "eig_scale": None}  # a row written before eig_scale existed
     assert not rc.needs(old)
     assert rc.needs({**old, "min_eig": 0.01})
+
+
+def test_a_store_and_a_state_file_written_before_the_new_fields_read_them_as_null():
+    """c2ca47b's files (tests/fixtures) lack eig_scale, stable_at_refined, rungs: null, not refused."""
+    from pathlib import Path
+
+    import pyarrow.parquet as pq
+
+    from loopsweep.sweep.io import statefile
+    from loopsweep.sweep.io.store import read_results
+
+    fx = Path(__file__).parent / "fixtures" / "c2ca47b"
+    new = ("eig_scale", "stable_at_refined", "rungs")
+    assert not set(new) & set(pq.read_schema(fx / "small.parquet").names)  # the premise
+    df, _ = read_results(str(fx / "small.parquet"))
+    for c in new:
+        assert c in df.columns and df[c].isna().all()
+    states = statefile.read_states(str(fx / "states.json"))
+    assert states and all(s["summary"].get("stable_at_refined") is None for s in states)
