@@ -69,11 +69,12 @@ def reference(p: Params, seed_name: str, nmode: int, ref_nmode: int):
     Solution
         At ``ref_nmode`` (status and N say whether it is usable).
     """
-    sol = solve(p.with_(nmode=nmode, nx=None), seed_name)
+    # no certificate re-check at 2·N_mode (core.solve.refine_certificate): a reference is an energy
+    sol = solve(p.with_(nmode=nmode, nx=None), seed_name, refine=False)
     if sol.status != "converged":
         return sol
     x, q = prolong(sol.x, sol.params, ref_nmode)
-    return solve(q, x, max_escapes=0)
+    return solve(q, x, max_escapes=0, refine=False)
 
 
 def run_bench(
@@ -126,7 +127,8 @@ def run_bench(
                     walls, sol = [], None
                     for _ in range(max(1, repeat)):
                         t0 = time.perf_counter()
-                        sol = solve(q, s, solver=sv, tol=tol, estimate_error=False)
+                        # the solver's time alone, without the certificate's re-check at 2·N_mode
+                        sol = solve(q, s, solver=sv, tol=tol, estimate_error=False, refine=False)
                         walls.append(time.perf_counter() - t0)
                     assert sol is not None
                     ok = sol.status == "converged"
