@@ -28,9 +28,10 @@ import numpy as np
 from ..core import record
 from ..core.deflation import KICK_RADIUS, kicks_for
 from ..core.deflation import Deflation as CoreDeflation
-from ..core.distance import distance
+from ..core.distance import distance, same_branch
 from ..core.errorest import error_estimate
 from ..core.seeds import seed
+from ..core.solve import E_ERROR_TOL, REFINE_DE, needs_refinement
 from ..core.state import resample
 from .census import Branch, Census, Summary
 from .grid import SweepSettings
@@ -109,9 +110,10 @@ class NeighbourSeeding:
     """Neighbour-seeded continuation to the fixed point (paper App. D).
 
     Passes are Jacobi-style: every task of pass k sees the census at the end of pass k−1.
-    A certified minimum joins its point's census unless a branch with the same N and
-    |ΔE| ≤ e_tol·max(1, |E|) is there already (two copies of one branch differ by the
-    σ-shift, so coefficients are not compared); rows merge in task-key order.
+    A certified minimum joins its point's census unless the point holds that branch already:
+    same N, |ΔE| ≤ e_tol·max(1, |E|) (a pre-filter) and the same state modulo the σ-shift and
+    the reversal (``core.distance.same_branch``; distinct minima of one point can lie within
+    1e-6 in E); rows merge in task-key order.
 
     Parameters
     ----------
@@ -180,9 +182,10 @@ class NeighbourSeeding:
                 r = self._full(r)  # a journaled early stop near a branch this run does not hold
             if not (r["status"] in SOLVED and r["stable"]):
                 continue
-            E = r["E"]
-            tol = self.e_tol * max(1.0, abs(E))
-            if any(b.row["N"] == r["N"] and abs(b.row["E"] - E) <= tol for b in census.branches[pt]):
+            x = np.concatenate([r["coef_h"], r["coef_k"], r["coef_c"]])
+            if any(
+                same_branch(r["N"], r["E"], x, b.row["N"], b.row["E"], b.x, self.e_tol) for b in census.branches[pt]
+            ):
                 continue
             if r["E_error"] is None and r["status"] == "converged" and self.early:
                 # skipped by the worker as a duplicate of a branch this run does not hold here
@@ -190,8 +193,11 @@ class NeighbourSeeding:
                 p = record.params_of(r)
                 xr = np.concatenate([r["coef_h"], r["coef_k"], r["coef_c"]])
                 ee = error_estimate(xr, p, r["E"]).E_error
-                r = {**r, "E_error": None if np.isnan(ee) else float(ee)}
-            x = np.concatenate([r["coef_h"], r["coef_k"], r["coef_c"]])
+                r = {
+                    **r,
+                    "E_error": None if np.isnan(ee) else float(ee),
+                    "under_resolved": bool(r["under_resolved"] or ee > E_ERROR_TOL),  # core.solve.set_error
+                }
             census.branches[pt].append(Branch(r["task_key"], r, x, k))
             new += 1
         return new
@@ -214,15 +220,21 @@ class NeighbourSeeding:
 
 
 class ResolutionCheck:
-    """Re-solve every weakly stable branch (min_eig < verify_eig) at ``factor`` × N_mode.
+    """Re-solve every branch whose certificate may owe its sign to the discretisation at
+    ``factor`` × N_mode (issue 23: ``core.solve.needs_refinement`` with ``verify_eig`` as its
+    absolute floor: min_eig < max(verify_eig, 1e-6·‖∇²L‖, E_error·‖∇²L‖)).
 
     Each such branch gets ``verify`` = {nmode, status, N, E, min_eig}, status "confirmed"
-    (same N, E within 1e-3), "moved" (it went elsewhere), "saddle" or "failed".  One step.
+    (same N, E within 1e-3, a minimum there), "moved" (it went elsewhere), "saddle" or
+    "failed" — the verdict of ``core.solve.refine_certificate`` — and the branch row's
+    ``stable_at_refined`` says whether it was confirmed.  A branch row written before
+    ``eig_scale`` existed (a journal replayed from an older store) is checked by the absolute
+    floor alone.  One step.
 
     Parameters
     ----------
     verify_eig : float
-        Branches with a smaller reduced-Hessian eigenvalue are re-solved.
+        Branches with a smaller reduced-Hessian eigenvalue are re-solved (0 switches the check off).
     factor : int
         N_mode and the quadrature points are multiplied by it.
     """
@@ -248,7 +260,7 @@ class ResolutionCheck:
         out = []
         for pt in census.grid.points():
             for b in census.branches[pt]:
-                if not (b.row["min_eig"] < self.verify_eig):
+                if not self.needs(b.row):
                     continue
                 p = census.grid.params(*pt)
                 # the branch's own resolution (with --nmode auto it is per branch)
@@ -257,6 +269,16 @@ class ResolutionCheck:
                 out.append(t)
                 self._owners[t["key"]] = b
         return out
+
+    def needs(self, row: dict) -> bool:
+        """Whether a branch is re-checked (``core.solve.needs_refinement``, floor ``verify_eig``)."""
+        scale = row.get("eig_scale")
+        scale = np.nan if scale is None else float(scale)
+        err = row.get("E_error")
+        err = np.nan if err is None else float(err)
+        if not np.isfinite(scale):  # an older row: the absolute floor alone
+            return bool(row["min_eig"] < self.verify_eig)
+        return needs_refinement(row["min_eig"], scale, err, floor=self.verify_eig)
 
     def merge(self, census: Census, rows: list[dict], k: int) -> int:
         done = {r["task_key"]: r for r in rows}
@@ -267,10 +289,10 @@ class ResolutionCheck:
                 st = "failed"
             elif not r["stable"]:
                 st = "saddle"
-            # same N and E within 1e-3: at ε = 0.05 the confirmed branches of the paper's (α, C)
-            # census moved by ≤ 1.8e-5 (the N_mode = 32 discretisation error), the rejected
-            # ones by ≥ 1e-2 (they slid to another state)
-            elif r["N"] == b.row["N"] and abs(r["E"] - E0) <= 1e-3 * max(1.0, abs(E0)):
+            # same N and E within REFINE_DE = 1e-3 (core.solve.refined_outcome's rule): at ε = 0.05
+            # the confirmed branches of the paper's (α, C) census moved by ≤ 1.8e-5 (the N_mode = 32
+            # discretisation error), the rejected ones by ≥ 1e-2 (they slid to another state)
+            elif r["N"] == b.row["N"] and abs(r["E"] - E0) <= REFINE_DE * max(1.0, abs(E0)):
                 st = "confirmed"
             else:
                 st = "moved"
