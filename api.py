@@ -526,7 +526,7 @@ def prepare_kernels(g: grid_mod.Grid, say: Callable[[str], None]) -> None:
     if not kernels.active() or kernels_cached():
         return
     say(COMPILING)
-    core_solve(g.params(0, 0), g.settings.seeds[0], solver=g.settings.solver)
+    core_solve(g.params(0, 0), g.settings.seeds[0], solver=g.settings.solver, refine=False)
     _mark_warm()
 
 
