@@ -9,11 +9,11 @@ import os
 import click
 
 from ..core.params import Params
-from ..core.seeds import SEED_NAMES
-from ..core.solve import SOLVERS
 from ..errors import OK, ParamError
-from ..sweep.bench import NMODES, SCENES, SEEDS, run_bench, speedups
 from .app import cli
+from .helptext import BENCH_NMODES, BENCH_SCENES, BENCH_SEEDS, SEED_NAMES, SOLVERS
+
+# sweep.bench (the solvers) is imported when the command runs: `bench --help` loads no numerics
 
 
 @cli.command()
@@ -21,7 +21,7 @@ from .app import cli
     "--scene",
     "scenes",
     multiple=True,
-    type=click.Choice(tuple(SCENES)),
+    type=click.Choice(BENCH_SCENES),
     help="a built-in scene (repeatable)  [default: all, unless --alpha/--C name a scene of your own]",
 )
 @click.option("--alpha", type=float, default=None, help="your own scene: α (with --C)")
@@ -33,7 +33,11 @@ from .app import cli
     "--convention", type=click.Choice(["equations", "table"]), default=None, help="your own scene's convention"
 )
 @click.option(
-    "--nmode", "nmodes", type=int, multiple=True, help=f"N_mode (repeatable)  [default: {' '.join(map(str, NMODES))}]"
+    "--nmode",
+    "nmodes",
+    type=int,
+    multiple=True,
+    help=f"N_mode (repeatable)  [default: {' '.join(map(str, BENCH_NMODES))}]",
 )
 @click.option(
     "--solver",
@@ -47,7 +51,7 @@ from .app import cli
     "seeds",
     type=click.Choice(SEED_NAMES),
     multiple=True,
-    help=f"seed (repeatable)  [default: {' '.join(SEEDS)}]",
+    help=f"seed (repeatable)  [default: {' '.join(BENCH_SEEDS)}]",
 )
 @click.option(
     "--repeat", type=int, default=3, show_default=True, help="solves per row; the median wall time is reported"
@@ -73,6 +77,8 @@ def bench(scenes, alpha, C, eps, beta, kappa0, convention, nmodes, solvers, seed
       loopsweep bench --scene table --nmode 32 --solver newton --json
       loopsweep bench --alpha 256 --eps 0.03 --C 0.3 --nmode 48 --nmode 96
     """
+    from ..sweep.bench import NMODES, SCENES, SEEDS, run_bench, speedups
+
     if repeat < 1:
         raise ParamError(f"--repeat must be >= 1, got {repeat}")
     picked = {name: Params(**SCENES[name]) for name in scenes}

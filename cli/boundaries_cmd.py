@@ -2,21 +2,30 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import click
-from tqdm import tqdm
 
 from ..errors import OK, GridError, Interrupted
-from ..sweep.boundaries import DEFAULT_STEPS, DEFAULT_TOL, BoundarySummary, locate
-from ..sweep.executors import make_executor
-from ..sweep.io.boundaries import KINDS
 from .app import cli
+from .helptext import BOUNDARY_KINDS as KINDS
+from .helptext import BOUNDARY_STEPS as DEFAULT_STEPS
+from .helptext import BOUNDARY_TOL as DEFAULT_TOL
 from .options import executor_options
+
+if TYPE_CHECKING:
+    from ..sweep.boundaries import BoundarySummary
+
+# sweep.boundaries, the executors and tqdm are imported when the command runs: `--help` (and
+# `grid`, which imports run_boundaries from here) loads no numerics with this module
 
 
 class _Bar:
     """One tqdm bar over the segment tasks (stderr)."""
 
     def __init__(self, total: int, initial: int):
+        from tqdm import tqdm
+
         self.bar = tqdm(total=total, initial=initial, desc="boundaries", unit="segment", leave=True, dynamic_ncols=True)
 
     def update(self, n: int) -> None:
@@ -46,6 +55,8 @@ def executor_for(backend: str, jobs: int, scheduler: str | None):
         raise GridError(f"--jobs must be >= 1, got {jobs}")
     if scheduler is not None and backend != "dask":
         raise GridError("--scheduler needs --backend dask")
+    from ..sweep.executors import make_executor
+
     if backend == "dask":
         ex = make_executor("dask", jobs, scheduler=scheduler)
         ex.check()
@@ -90,6 +101,8 @@ def run_boundaries(results, output, tol, steps, metastable, jobs, backend, sched
     -------
     int
     """
+    from ..sweep.boundaries import locate
+
     ex = executor_for(backend, jobs, scheduler)
     try:
         s = locate(

@@ -14,25 +14,19 @@ import os
 import tempfile
 
 import click
-import numpy as np
 from click.core import ParameterSource
 
-from ..core import flow as core_flow  # module-qualified: tests replace run_flow
-from ..core.auto import solve_auto
-from ..core.energy import PARTS
-from ..core.flow import FlowSettings, start_state
+from ..core import flow as core_flow  # module-qualified: tests replace run_flow (the package loads it on use)
+from ..core.flow.settings import FlowSettings
 from ..core.params import PARAMETERS, Params, from_row
-from ..core.seeds import PROFILES, seed_help
-from ..core.state import resample
 from ..errors import OK, GridValueError, OutputError, ParamError, RunError, StoreError
-from ..sweep.io.flowfile import write_flow
-from ..sweep.io.sniff import Kind, sniff
-from ..sweep.io.statefile import read_states
-from ..sweep.io.store import read_results
-from ..sweep.lookup import rows_at
 from .app import cli
+from .helptext import PROFILES, SEED_HELP
 from .options import FLOW_DEFAULTS as FS
 from .options import model_options, resolution_auto
+
+# NumPy, the integrator, the solvers and the file readers are imported by the functions that
+# use them, when the command runs: `loopsweep flow --help` loads no numerics
 
 # the numeric parameters a row is matched on (--at) and read by (every numeric row of the table)
 PARAM_NAMES = tuple(q.name for q in PARAMETERS if q.kind not in ("str", "bool"))
@@ -40,7 +34,7 @@ PARAM_NAMES = tuple(q.name for q in PARAMETERS if q.kind not in ("str", "bool"))
 
 @cli.command()
 @model_options(required=(), auto=True)
-@click.option("--seed", "seed_name", default=None, help="start from a named seed: " + seed_help())
+@click.option("--seed", "seed_name", default=None, help="start from a named seed: " + SEED_HELP)
 @click.option(
     "--profile",
     type=click.Choice(PROFILES),
@@ -181,6 +175,12 @@ def flow(
     An existing -o file is never replaced unless --force is given, and then only if it is
     a flow file itself: a results store or any other file is refused.
     """
+    import numpy as np
+
+    from ..core.state import resample
+    from ..sweep.io.flowfile import write_flow
+    from ..sweep.io.statefile import read_states
+
     for name, v in (
         ("--t-end", t_end),
         ("--dt", dt),
@@ -256,7 +256,7 @@ def flow(
     if rtol is not None:
         p, start = _auto_nmode(p, start, rtol, quiet)
     try:
-        x0 = start_state(p, start, perturb=perturb, rng_seed=rng_seed, profile=profile)
+        x0 = core_flow.start_state(p, start, perturb=perturb, rng_seed=rng_seed, profile=profile)
     except ValueError as e:  # core/flow.py raises a plain ValueError here (not a ParamError)
         raise ParamError(str(e)) from None
     check_output(output, force, probe=True)  # fail fast: before any integrating
@@ -288,10 +288,11 @@ def flow(
     raise RunError(f"{problem}; the flow was saved to {rescue} instead")
 
 
+# what an existing -o file is, by its sweep.io.sniff.Kind's name
 _KIND_TEXT = {
-    Kind.RESULTS: "a loopsweep results store",
-    Kind.BOUNDARIES: "a loopsweep boundaries file",
-    Kind.PARQUET: "a Parquet file that is not a loopsweep flow file",
+    "RESULTS": "a loopsweep results store",
+    "BOUNDARIES": "a loopsweep boundaries file",
+    "PARQUET": "a Parquet file that is not a loopsweep flow file",
 }
 
 
@@ -306,9 +307,11 @@ def check_output(output: str, force: bool, probe: bool = False) -> None:
     if os.path.isdir(path):
         raise OutputError(f"-o {output} is a directory; name a file, e.g. -o flow.parquet")
     if os.path.lexists(path):
+        from ..sweep.io.sniff import Kind, sniff
+
         kind = sniff(path)
         if kind is not Kind.FLOW:
-            what = _KIND_TEXT.get(kind, "not a loopsweep flow file")
+            what = _KIND_TEXT.get(kind.name, "not a loopsweep flow file")
             raise OutputError(f"-o {output} exists and is {what}; refusing to replace it (choose another -o)")
         if not force:
             raise OutputError(
@@ -325,6 +328,8 @@ def check_output(output: str, force: bool, probe: bool = False) -> None:
 
 def _write_elsewhere(output: str, res, start_info: dict):
     """Write the flow to a fresh file beside ``output`` (else in the temporary folder)."""
+    from ..sweep.io.flowfile import write_flow
+
     stem = os.path.splitext(os.path.basename(output))[0] or "flow"
     for d in (os.path.dirname(os.path.abspath(output)), tempfile.gettempdir()):
         try:
@@ -347,6 +352,11 @@ def _auto_nmode(p: Params, start, rtol: float, quiet: bool):
     from the unperturbed start, as `solve --nmode auto`) has E_error ≤ rtol.  The flow's fixed
     points are the solve's minima, so that is the resolution its end state needs; transients on
     the way (mergers, sharp fronts) are not checked."""
+    import numpy as np
+
+    from ..core.auto import solve_auto
+    from ..core.state import resample
+
     q = p.with_(nmode=p.nmode, nx=None)
     a = solve_auto(q, start if isinstance(start, str) else np.asarray(start, float), rtol)
     if a.status not in ("converged", "rtol_not_met"):
@@ -390,6 +400,11 @@ def _from_results(path: str, spec: str, branch, N):
     not name 0.4775);
     --branch-index picks the store's branch index (0 = lowest E at the point), --branch N the
     lowest-energy branch with N interfaces."""
+    import numpy as np
+
+    from ..sweep.io.store import read_results
+    from ..sweep.lookup import rows_at
+
     df, _ = read_results(path)
     match = [k for k in PARAM_NAMES if k in df.columns]  # a store written before dbend/area lacks them
     sub = df[rows_at(df, spec, match)]  # the same matching as `loopsweep show --at`
@@ -424,6 +439,8 @@ def _from_results(path: str, spec: str, branch, N):
 
 
 def _summary(res, meta, output) -> str:
+    from ..core.energy import PARTS
+
     p, s, st = res.params, res.series, res.stats
     lines = [
         f"{p.model_text()} nmode={p.nmode} nx={p.nx} convention={p.convention} "

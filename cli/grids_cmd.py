@@ -7,7 +7,6 @@ import json
 import click
 
 from ..errors import OK
-from ..sweep.io.info import builtin_grid_infos
 from .app import cli
 
 
@@ -16,6 +15,8 @@ from .app import cli
 def grids(as_json):
     """The built-in grids (run one with `loopsweep grid --grid NAME`): name, axes, size,
     energy convention, N_mode, and what it is."""
+    from ..sweep.io.info import builtin_grid_infos  # the store and grid readers: when the command runs
+
     rows = builtin_grid_infos()
     if as_json:
         click.echo(json.dumps(rows, indent=1))

@@ -7,7 +7,6 @@ import json
 import click
 
 from ..errors import OK
-from ..sweep.io.info import store_info
 from .app import cli
 
 
@@ -23,6 +22,8 @@ def info(store, as_json):
       loopsweep info demo.parquet
       loopsweep info demo.parquet --json | jq .branches_by_N
     """
+    from ..sweep.io.info import store_info  # pandas and pyarrow: when the command runs
+
     d = store_info(store)
     click.echo(json.dumps(d, indent=1, sort_keys=True) if as_json else "\n".join(format_info(d)))
     return OK

@@ -1,4 +1,8 @@
-"""Shared click options: the model parameters, their defaults read from ``Params`` itself."""
+"""Shared click options: the model parameters, their defaults read from ``Params`` itself.
+
+Imported for every command's ``--help``: only click, the parameter table (``core.params``,
+NumPy alone) and ``cli.helptext`` (the values of heavier modules, copied and tested).
+"""
 
 from __future__ import annotations
 
@@ -7,16 +11,15 @@ from dataclasses import fields
 
 import click
 
-from ..core.auto import LADDER
-from ..core.flow import FlowSettings
+from ..core.flow.settings import FlowSettings
 from ..core.params import CONVENTIONS, PARAMETERS, Params
 from ..errors import GridError, ParamError
-from ..sweep.grid import DEFAULT_RTOL, SweepSettings
+from .helptext import DEFAULT_RTOL, LADDER, SWEEP_DEFAULTS  # noqa: F401 - SWEEP_DEFAULTS: for grid and solve
 
-# every default is the dataclass's own: defined once, in core/ and sweep/
+# every default is the dataclass's own: defined once, in core/ and sweep/ (SweepSettings' are
+# copied in cli.helptext, checked against it by tests/test_cli_lazy.py)
 PARAM_DEFAULTS = {f.name: f.default for f in fields(Params)}
 FLOW_DEFAULTS = {f.name: f.default for f in fields(FlowSettings)}
-SWEEP_DEFAULTS = {f.name: f.default for f in fields(SweepSettings)}
 
 PARAM_HELP = {q.name: q.text for q in PARAMETERS}  # the parameter table's words
 POINT = ("alpha", "C")  # the parameter point is always named: no CLI default

@@ -8,19 +8,15 @@ import math
 import os
 
 import click
+from click.core import ParameterSource
 
-from ..core import kernels, record
-from ..core.auto import solve_auto
-from ..core.energy import PARTS
-from ..core.multistart import deflated_search
-from ..core.seeds import SEED_NAMES
-from ..core.solve import SOLVERS
-from ..core.solve import solve as core_solve
-from ..core.solvers import solver_help
 from ..errors import FAILED, OK, OutputError, ParamError, StateFileError
-from ..sweep.io.statefile import read_states, write_states
 from .app import cli
+from .helptext import SEED_NAMES, SOLVER_HELP, SOLVERS
 from .options import SWEEP_DEFAULTS, allow_large_option, check_nmode, make_params, model_options, resolution_auto
+
+# The numerics are imported when the command runs (in _run and the helpers), not with the
+# module: `loopsweep solve --help` loads click and the parameter table alone.
 
 # a minimum whose smallest reduced-Hessian eigenvalue is below this gets a note: the threshold
 # below which `grid`'s resolution check re-solves a branch at twice N_mode (README)
@@ -32,8 +28,25 @@ WEAK_EIG = SWEEP_DEFAULTS["verify_eig"]
 # compiled with the load).  The two paths agree to round-off (tests/test_kernels.py).
 NUMPY_MAX_NMODE = 32
 
-# the seed, then the record's JSON fields (core.record)
-JSON_KEYS = ("seed", *record.names(record.JSON))
+# said on stderr when --convention was not given (docs/numerics.md: E_table(α) = 2·E_equations(α/2))
+CONVENTION_NOTE = (
+    "loopsweep solve: note: convention=equations (the paper's equations); the paper's Table 1 uses "
+    "--convention table, which puts the same shapes at twice the alpha — see docs/numerics.md"
+)
+
+
+def json_keys() -> tuple[str, ...]:
+    """The keys of ``--json``'s objects: the seed, then the record's JSON fields (core.record)."""
+    from ..core import record
+
+    return ("seed", *record.names(record.JSON))
+
+
+def __getattr__(name: str):
+    """``JSON_KEYS`` (= ``json_keys()``), computed on first use: it needs core.record's numerics."""
+    if name == "JSON_KEYS":
+        return json_keys()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 @cli.command()
@@ -41,7 +54,7 @@ JSON_KEYS = ("seed", *record.names(record.JSON))
 @click.option(
     "--seed", "seeds", multiple=True, default=("all",), help=f"start: {', '.join(SEED_NAMES)} or all (repeatable)"
 )
-@click.option("--solver", type=click.Choice(SOLVERS), default="newton", help=solver_help())
+@click.option("--solver", type=click.Choice(SOLVERS), default="newton", help=SOLVER_HELP)
 @click.option("--tol", type=float, default=1e-8, help="stop at this KKT residual ‖∇E − Jᵀλ‖∞")
 @click.option("--json", "as_json", is_flag=True, help="print a JSON array, one object per seed")
 @click.option(
@@ -58,7 +71,8 @@ JSON_KEYS = ("seed", *record.names(record.JSON))
     help="from every seed, then from every minimum found (kicked off it along c-modes), solve with "
     "all the states found so far deflated, until no start is left (newton only)",
 )
-def solve(seeds, solver, tol, as_json, save, force, allow_large, deflate, **kw):
+@click.pass_context
+def solve(ctx, seeds, solver, tol, as_json, save, force, allow_large, deflate, **kw):
     """Minimise the energy at one parameter point from each seed.
 
     Every result is certified: 'minimum' means the reduced Hessian (constraint null space,
@@ -91,6 +105,8 @@ def solve(seeds, solver, tol, as_json, save, force, allow_large, deflate, **kw):
         raise ParamError(f"--deflate needs --solver newton, not {solver}")
     if deflate and rtol is not None:
         raise ParamError("--deflate runs at a fixed --nmode; it does not combine with --nmode auto")
+    if ctx.get_parameter_source("convention") in (ParameterSource.DEFAULT, ParameterSource.DEFAULT_MAP):
+        click.echo(CONVENTION_NOTE, err=True)  # after every check: a refused input prints its error alone
     small = not deflate and rtol is None and p.nmode <= NUMPY_MAX_NMODE
     with _numpy_path() if small else contextlib.nullcontext():
         return _run(p, names, solver, tol, as_json, save, deflate, rtol)
@@ -99,6 +115,8 @@ def solve(seeds, solver, tol, as_json, save, force, allow_large, deflate, **kw):
 @contextlib.contextmanager
 def _numpy_path():
     """Inside the block, solve on the NumPy path (``core.kernels.ENABLED`` off), as before after."""
+    from ..core import kernels
+
     saved = kernels.ENABLED
     kernels.ENABLED = False
     try:
@@ -108,13 +126,21 @@ def _numpy_path():
 
 
 def _run(p, names, solver, tol, as_json, save, deflate, rtol) -> int:
+    from ..core import record
+    from ..core.solve import solve as core_solve
+    from ..sweep.io.statefile import write_states
+
     rows, states = [], []
     if deflate:
+        from ..core.multistart import deflated_search
+
         found = deflated_search(p, names, tol=tol)
         runs = [(f"{f.start}{_kick(f.kick)}/d{f.deflated}" + ("*" if f.new else ""), f.solution, None) for f in found]
     elif rtol is None:
         runs = [(name, core_solve(p, name, solver=solver, tol=tol), None) for name in names]
     else:  # the smallest rung of the ladder whose E_error ≤ rtol, each continued from the last
+        from ..core.auto import solve_auto
+
         autos = [(name, solve_auto(p, name, rtol, solve_kw={"solver": solver, "tol": tol})) for name in names]
         runs = [(name, a.solution, a.status) for name, a in autos]
     for name, sol, auto_status in runs:
@@ -125,7 +151,7 @@ def _run(p, names, solver, tol, as_json, save, deflate, rtol) -> int:
         summary = {k: row[k] for k in record.names(record.STATE)}
         states.append({"params": sol.params.to_dict(), "seed": name, "x": sol.x, "summary": summary})
     if as_json:
-        click.echo(json.dumps([{k: _j(r[k]) for k in JSON_KEYS} for r in rows], indent=1))
+        click.echo(json.dumps([{k: _j(r[k]) for k in json_keys()} for r in rows], indent=1))
     else:
         click.echo(_table(p, rows, solver, rtol))
         if deflate:
@@ -175,6 +201,8 @@ def _check_save_path(path: str, force: bool) -> None:
     if os.path.isdir(path):
         raise OutputError(f"--save: {path} is a folder")
     if os.path.exists(path):
+        from ..sweep.io.statefile import read_states
+
         if not force:
             raise OutputError(f"--save: {path} exists; use --force to replace it, or choose another name")
         try:
@@ -192,6 +220,8 @@ def _j(v):
 
 
 def _table(p, rows, solver, rtol=None) -> str:
+    from ..core.energy import PARTS
+
     res = f"nmode={p.nmode} nx={p.nx}" if rtol is None else f"nmode=auto rtol={rtol:g} nx=4·nmode"
     head = f"{p.model_text()} {res} convention={p.convention} closure={'on' if p.closure else 'off'} solver={solver}"
     cols = [

@@ -26,11 +26,10 @@ it was before they existed, and stores written then resume.
 from __future__ import annotations
 
 import math
+import sys
 from collections.abc import Callable
 from dataclasses import dataclass, fields, replace
 from typing import Any
-
-import numpy as np
 
 from ..errors import ParamError
 
@@ -71,9 +70,21 @@ def default_nx(nmode: int) -> int:
     return 4 * int(nmode)
 
 
+def _np(*names: str) -> tuple[Any, ...]:
+    """NumPy's scalar types ``numpy.<name>`` if NumPy is loaded, else none.
+
+    A NumPy value cannot exist before NumPy is imported, so the domains below accept NumPy
+    scalars as they did with ``import numpy`` here, while the parameter table stays importable
+    without NumPy (every command's ``--help`` reads it; NumPy is ~0.1-0.2 s of a 0.3 s budget).
+    """
+    np = sys.modules.get("numpy")
+    return tuple(getattr(np, n) for n in names) if np is not None else ()
+
+
 # ---- domains: each returns the canonical value or raises ParamError naming the problem ----------
 def _real(name: str, v: Any) -> float:
-    if not isinstance(v, (int, float, np.integer, np.floating)) or isinstance(v, (bool, np.bool_)):
+    real = isinstance(v, (int, float)) or isinstance(v, _np("integer", "floating"))
+    if not real or isinstance(v, (bool, *_np("bool_"))):
         raise ParamError(f"{name} must be a finite number, got {v!r}")
     v = float(v)
     if not math.isfinite(v):
@@ -136,7 +147,7 @@ def _area(name: str, v: Any) -> float | None:
 
 
 def _integer(name: str, v: Any, lo: int | None = None, nonzero: bool = False, what: str = "an integer") -> int:
-    ok = isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_))
+    ok = isinstance(v, (int, float, *_np("integer", "floating"))) and not isinstance(v, (bool, *_np("bool_")))
     ok = ok and math.isfinite(float(v)) and int(v) == v
     if ok and lo is not None:
         ok = int(v) >= lo
@@ -162,7 +173,7 @@ def _convention(name: str, v: Any) -> str:
 
 
 def _flag(name: str, v: Any) -> bool:
-    if not isinstance(v, (bool, np.bool_)):
+    if not isinstance(v, (bool, *_np("bool_"))):
         raise ParamError(f"{name} must be true or false, got {v!r}")
     return bool(v)
 
@@ -295,7 +306,7 @@ class Params:
         if self.nx is None:
             object.__setattr__(self, "nx", default_nx(self.nmode))
         nx = self.nx
-        ok = isinstance(nx, (int, float, np.integer)) and not isinstance(nx, (bool, np.bool_))
+        ok = isinstance(nx, (int, float, *_np("integer"))) and not isinstance(nx, (bool, *_np("bool_")))
         if not ok or int(nx) != nx or nx < 2 * self.nmode + 2:
             raise ParamError(
                 f"nx must be an integer >= 2*nmode+2 = {2 * self.nmode + 2} for nmode={self.nmode}, got {nx!r}"
@@ -416,7 +427,7 @@ class Params:
 
 
 def _is_null(v: Any) -> bool:
-    return v is None or (isinstance(v, (float, np.floating)) and math.isnan(v))
+    return v is None or ((isinstance(v, float) or isinstance(v, _np("floating"))) and math.isnan(v))
 
 
 def from_row(row: Any) -> Params:

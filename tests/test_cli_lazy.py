@@ -1,5 +1,7 @@
 """The command group loads a command's module only when the command is used: its table of
-commands (cli/app.py ``COMMANDS``) names every command and its summary as the command says it."""
+commands (cli/app.py ``COMMANDS``) names every command and its summary as the command says it;
+a command's ``--help`` imports none of the numerics (a structural check on ``sys.modules``, never
+a wall time), and the values the help copies from heavy modules (cli/helptext.py) are theirs."""
 
 import json
 import subprocess
@@ -47,6 +49,90 @@ def test_a_command_imports_neither_plotting_nor_the_others_modules(name):
     assert rc == 0
     assert f"loopsweep.cli.{COMMANDS[name][0]}" in mods
     assert "matplotlib" not in mods and "loopsweep.cli.plot_cmd" not in mods
+
+
+HEAVY = ("numba", "scipy", "pandas", "pyarrow", "matplotlib")
+# the two commands whose modules are made lazy on another branch of the same change
+NOT_YET_LAZY = {"grid": "cli/grid_cmd.py", "plot": "cli/plot_cmd.py", "show": "cli/plot_cmd.py"}
+
+
+@pytest.mark.parametrize("name", sorted(COMMANDS))
+def test_a_commands_help_imports_no_numerics(name, request):
+    if name in NOT_YET_LAZY:
+        reason = f"{NOT_YET_LAZY[name]} still imports the numerics at module level"
+        request.applymarker(pytest.mark.xfail(strict=False, reason=reason))
+    rc, mods = _modules_after([name, "--help"])
+    assert rc == 0
+    assert f"loopsweep.cli.{COMMANDS[name][0]}" in mods  # the help was the command's own
+    loaded = sorted(m for m in mods if m.split(".")[0] in HEAVY)
+    assert not loaded, f"`loopsweep {name} --help` imported " + ", ".join(loaded[:8])
+
+
+def test_the_check_sees_a_heavy_import():
+    """The same subprocess check reports SciPy when a command does load it: flow from a seed
+    builds its start (core.seeds, SciPy) before it refuses the -o in a missing folder."""
+    args = ["flow", "--alpha", "64", "--C", "0.43", "--seed", "acorn", "-o", "/nonexistent/x.parquet"]
+    rc, mods = _modules_after(args)
+    assert rc == 2
+    assert "scipy" in mods
+
+
+def test_solve_help_imports_neither_numpy_nor_tqdm():
+    """numpy (0.1-0.2 s) and tqdm stay out of `solve --help`: the parameter table checks NumPy
+    scalars without importing NumPy."""
+    rc, mods = _modules_after(["solve", "--help"])
+    assert rc == 0
+    assert not {"numpy", "tqdm"} & mods
+
+
+def test_the_help_values_are_the_values_of_their_modules():
+    from dataclasses import fields
+
+    from loopsweep.cli import helptext as h
+    from loopsweep.core.auto import LADDER
+    from loopsweep.core.seeds import PROFILES, SEED_NAMES, seed_help
+    from loopsweep.core.solve import SOLVERS
+    from loopsweep.core.solvers import solver_help
+    from loopsweep.sweep import bench, boundaries
+    from loopsweep.sweep.grid import DEFAULT_RTOL, SweepSettings
+    from loopsweep.sweep.io.boundaries import KINDS
+
+    assert (h.SEED_NAMES, h.PROFILES, h.SEED_HELP) == (SEED_NAMES, PROFILES, seed_help())
+    assert (h.SOLVERS, h.SOLVER_HELP) == (SOLVERS, solver_help())
+    assert (h.LADDER, h.DEFAULT_RTOL) == (LADDER, DEFAULT_RTOL)
+    assert h.SWEEP_DEFAULTS == {f.name: f.default for f in fields(SweepSettings)}
+    assert (h.BENCH_SCENES, h.BENCH_NMODES, h.BENCH_SEEDS) == (tuple(bench.SCENES), bench.NMODES, bench.SEEDS)
+    assert (h.BOUNDARY_TOL, h.BOUNDARY_STEPS, h.BOUNDARY_KINDS) == (
+        boundaries.DEFAULT_TOL,
+        boundaries.DEFAULT_STEPS,
+        KINDS,
+    )
+
+
+@pytest.mark.parametrize("package", ["loopsweep.core", "loopsweep.core.flow"])
+def test_a_lazy_package_exports_what_it_lists(package):
+    """Every name of the package's ``__all__`` resolves (from its submodule, on first use)."""
+    import importlib
+
+    mod = importlib.import_module(package)
+    assert set(mod.__all__) == set(mod._EXPORTS)
+    for name in mod.__all__:
+        assert getattr(mod, name) is not None, name
+    with pytest.raises(AttributeError):
+        mod.no_such_name  # noqa: B018
+
+
+def test_the_core_function_solve_is_not_shadowed_by_its_module():
+    """``loopsweep.core.solve`` is the function, whether or not the submodule of that name has
+    been imported (the import system binds submodules on their package)."""
+    code = (
+        "import inspect\n"
+        "from loopsweep.core.solve import SOLVERS  # binds the submodule on the package\n"
+        "import loopsweep.core as c\n"
+        "print(inspect.isfunction(c.solve))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600, check=True)
+    assert out.stdout.split() == ["True"]
 
 
 def test_an_unknown_command_is_refused():

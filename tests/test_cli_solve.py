@@ -149,18 +149,20 @@ def test_option_defaults_are_the_dataclass_defaults():
     (as shown by --help) are those fields' values, whatever they are."""
     from dataclasses import fields
 
+    import click
+
     from loopsweep.cli.app import cli
-    from loopsweep.cli.main import main  # noqa: F401 - registers the commands
     from loopsweep.core.flow import FlowSettings
     from loopsweep.core.params import Params
 
     P = {f.name: f.default for f in fields(Params)}
     F = {f.name: f.default for f in fields(FlowSettings)}
+    ctx = click.Context(cli)  # the group loads a command's module when it is looked up
     for cmd in ("solve", "flow"):
-        opts = {p.name: p.default for p in cli.commands[cmd].params}
+        opts = {p.name: p.default for p in cli.get_command(ctx, cmd).params}
         for name in ("beta", "eps", "kappa0", "m", "nmode", "nx", "convention"):
             assert opts[name] == P[name], (cmd, name)
-    opts = {p.name: p.default for p in cli.commands["flow"].params}
+    opts = {p.name: p.default for p in cli.get_command(ctx, "flow").params}
     for opt, field in (
         ("mobility", "M"),
         ("t_end", "t_end"),
@@ -191,3 +193,18 @@ def test_deflate_finds_both_minima_of_the_decoupled_circle():
 def test_deflate_needs_newton():
     code, out, err = run("solve --deflate --solver slsqp --alpha 64 --C 0.4 --nmode 8 --nx 32".split())
     assert code == 2 and "--deflate needs --solver newton" in err
+
+
+def test_a_solve_without_convention_says_which_one_it_used():
+    """Without --convention the energy is the paper's equations', and stderr says so in one line
+    (the Table's numbers need --convention table); given explicitly, either one, no note."""
+    args = ["solve", "--alpha", "64", "--C", "0.43", "--seed", "circle", "--nmode", "8"]
+    code, out, err = run(args)
+    notes = [line for line in err.splitlines() if "note: convention=" in line]
+    assert code == 0 and len(notes) == 1
+    assert "convention=equations" in notes[0] and "--convention table" in notes[0]
+    assert "convention=equations" in out.splitlines()[0]  # the note names the convention solve used
+    for convention in ("equations", "table"):
+        code, out, err = run([*args, "--convention", convention])
+        assert code == 0 and "note: convention=" not in err
+        assert f"convention={convention}" in out.splitlines()[0]

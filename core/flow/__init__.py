@@ -69,14 +69,55 @@ and ``integrate`` (run_flow, FlowResult).  The starts (``start_state``, ``sharp_
 live beside the minimiser's seeds in ``core/seeds.py`` and are re-exported here.
 """
 
-from ..result import FLOW_STOP_MESSAGES, FlowStop
-from ..seeds import PROFILES, START_SEEDS, sharp_profile, sharp_state, start_state
-from .forces import energy_forces, paper_velocities, stress
-from .grid import DynOps, Fields, dyn, dyn_ops
-from .integrate import ENERGY_SLACK, MAX_REJECT_STREAK, SERIES, FlowResult, run_flow
-from .mobility import RHS, Mobility, rhs
-from .settings import AREA_REFUSAL, FlowSettings, check_params
-from .stepper import CTOL, NEWTON_TOL
+import importlib
+
+# name -> the module defining it (relative to this package), imported on first use (PEP 562):
+# ``loopsweep.core.flow.settings`` (the CLI's help reads FlowSettings) must not load the integrator
+_EXPORTS = {
+    "AREA_REFUSAL": ".settings",
+    "CTOL": ".stepper",
+    "DynOps": ".grid",
+    "ENERGY_SLACK": ".integrate",
+    "FLOW_STOP_MESSAGES": "..result",
+    "Fields": ".grid",
+    "FlowResult": ".integrate",
+    "FlowSettings": ".settings",
+    "FlowStop": "..result",
+    "MAX_REJECT_STREAK": ".integrate",
+    "Mobility": ".mobility",
+    "NEWTON_TOL": ".stepper",
+    "PROFILES": "..seeds",
+    "RHS": ".mobility",
+    "SERIES": ".integrate",
+    "START_SEEDS": "..seeds",
+    "check_params": ".settings",
+    "dyn": ".grid",
+    "dyn_ops": ".grid",
+    "energy_forces": ".forces",
+    "paper_velocities": ".forces",
+    "rhs": ".mobility",
+    "run_flow": ".integrate",
+    "sharp_profile": "..seeds",
+    "sharp_state": "..seeds",
+    "start_state": "..seeds",
+    "stress": ".forces",
+}
+
+
+def __getattr__(name: str):
+    """The exported ``name`` from its module, imported on first access (then a plain attribute)."""
+    try:
+        module = _EXPORTS[name]
+    except KeyError:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None
+    value = getattr(importlib.import_module(module, __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_EXPORTS))
+
 
 __all__ = [
     "AREA_REFUSAL",
