@@ -128,7 +128,6 @@ def _numpy_path():
 def _run(p, names, solver, tol, as_json, save, deflate, rtol) -> int:
     from ..core import record
     from ..core.solve import solve as core_solve
-    from ..sweep.io.statefile import write_states
 
     rows, states = [], []
     if deflate:
@@ -184,6 +183,8 @@ def _run(p, names, solver, tol, as_json, save, deflate, rtol) -> int:
                 err=True,
             )
     if save:
+        from ..sweep.io.statefile import write_states  # (pyarrow, through the atomic writer): only to save
+
         write_states(save, states)
         click.echo(f"saved {len(states)} state(s) to {save}", err=True)
     if not any(r["status"] in ("converged", "rtol_not_met") for r in rows):
