@@ -105,11 +105,10 @@ def solve(ctx, seeds, solver, tol, as_json, save, force, allow_large, deflate, *
         raise ParamError(f"--deflate needs --solver newton, not {solver}")
     if deflate and rtol is not None:
         raise ParamError("--deflate runs at a fixed --nmode; it does not combine with --nmode auto")
-    if ctx.get_parameter_source("convention") in (ParameterSource.DEFAULT, ParameterSource.DEFAULT_MAP):
-        click.echo(CONVENTION_NOTE, err=True)  # after every check: a refused input prints its error alone
+    note = ctx.get_parameter_source("convention") in (ParameterSource.DEFAULT, ParameterSource.DEFAULT_MAP)
     small = not deflate and rtol is None and p.nmode <= NUMPY_MAX_NMODE
     with _numpy_path() if small else contextlib.nullcontext():
-        return _run(p, names, solver, tol, as_json, save, deflate, rtol)
+        return _run(p, names, solver, tol, as_json, save, deflate, rtol, note)
 
 
 @contextlib.contextmanager
@@ -125,7 +124,7 @@ def _numpy_path():
         kernels.ENABLED = saved
 
 
-def _run(p, names, solver, tol, as_json, save, deflate, rtol) -> int:
+def _run(p, names, solver, tol, as_json, save, deflate, rtol, note=False) -> int:
     from ..core import record
     from ..core.solve import solve as core_solve
 
@@ -190,6 +189,8 @@ def _run(p, names, solver, tol, as_json, save, deflate, rtol) -> int:
     if not any(r["status"] in ("converged", "rtol_not_met") for r in rows):
         click.echo(f"loopsweep solve: every seed failed ({', '.join(sorted({r['status'] for r in rows}))})", err=True)
         return FAILED
+    if note:  # with the results only: a refused input or a run that failed prints its one line alone
+        click.echo(CONVENTION_NOTE, err=True)
     return OK
 
 

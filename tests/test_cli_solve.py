@@ -197,7 +197,8 @@ def test_deflate_needs_newton():
 
 def test_a_solve_without_convention_says_which_one_it_used():
     """Without --convention the energy is the paper's equations', and stderr says so in one line
-    (the Table's numbers need --convention table); given explicitly, either one, no note."""
+    after the results (the Table's numbers need --convention table); given explicitly, either
+    one, no note."""
     args = ["solve", "--alpha", "64", "--C", "0.43", "--seed", "circle", "--nmode", "8"]
     code, out, err = run(args)
     notes = [line for line in err.splitlines() if "note: convention=" in line]
@@ -208,3 +209,8 @@ def test_a_solve_without_convention_says_which_one_it_used():
         code, out, err = run([*args, "--convention", convention])
         assert code == 0 and "note: convention=" not in err
         assert f"convention={convention}" in out.splitlines()[0]
+    # a run whose every seed fails ends with its one line, without the note (as a refused input)
+    code, _, err = run(
+        ["solve", "--alpha", "64", "--C", "0.43", "--kappa0", "100", "--seed", "peanut", "--nmode", "16"]
+    )
+    assert code == 1 and err.strip().splitlines() == ["loopsweep solve: every seed failed (max_iter)"]
