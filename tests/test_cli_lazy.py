@@ -77,10 +77,11 @@ def test_the_check_sees_a_heavy_import():
     assert "scipy" in mods
 
 
-def test_solve_help_imports_neither_numpy_nor_tqdm():
-    """numpy (0.1-0.2 s) and tqdm stay out of `solve --help`: the parameter table checks NumPy
-    scalars without importing NumPy."""
-    rc, mods = _modules_after(["solve", "--help"])
+@pytest.mark.parametrize("name", sorted(set(COMMANDS) - set(NOT_YET_LAZY)))
+def test_a_commands_help_imports_neither_numpy_nor_tqdm(name):
+    """NumPy (0.1-0.2 s) and tqdm stay out of a command's --help as well: the parameter table
+    checks NumPy scalars without importing NumPy, and the progress bars load when they run."""
+    rc, mods = _modules_after([name, "--help"])
     assert rc == 0
     assert not {"numpy", "tqdm"} & mods
 
