@@ -5,7 +5,6 @@ from __future__ import annotations
 import time
 
 import click
-from tqdm import tqdm
 
 from ..core.params import AXES, PARAM
 from ..errors import OK, Interrupted, run_status
@@ -238,6 +237,8 @@ class _Bar:
     def __init__(self, census: Census, total: int, initial: int, label: str):
         self.census = census
         self.position = initial
+        from tqdm import tqdm  # when a bar runs: `grid --help` does not load it
+
         self.bar = tqdm(total=total, initial=initial, desc=label, unit="solve", leave=True, dynamic_ncols=True)
 
     def update(self, n: int, **info) -> None:

@@ -53,14 +53,8 @@ def test_a_command_imports_neither_plotting_nor_the_others_modules(name):
 
 HEAVY = ("numba", "scipy", "pandas", "pyarrow", "matplotlib")
 # the two commands whose modules are made lazy on another branch of the same change
-NOT_YET_LAZY = {"grid": "cli/grid_cmd.py", "plot": "cli/plot_cmd.py", "show": "cli/plot_cmd.py"}
-
-
 @pytest.mark.parametrize("name", sorted(COMMANDS))
-def test_a_commands_help_imports_no_numerics(name, request):
-    if name in NOT_YET_LAZY:
-        reason = f"{NOT_YET_LAZY[name]} still imports the numerics at module level"
-        request.applymarker(pytest.mark.xfail(strict=False, reason=reason))
+def test_a_commands_help_imports_no_numerics(name):
     rc, mods = _modules_after([name, "--help"])
     assert rc == 0
     assert f"loopsweep.cli.{COMMANDS[name][0]}" in mods  # the help was the command's own
@@ -77,7 +71,7 @@ def test_the_check_sees_a_heavy_import():
     assert "scipy" in mods
 
 
-@pytest.mark.parametrize("name", sorted(set(COMMANDS) - set(NOT_YET_LAZY)))
+@pytest.mark.parametrize("name", sorted(COMMANDS))
 def test_a_commands_help_imports_neither_numpy_nor_tqdm(name):
     """NumPy (0.1-0.2 s) and tqdm stay out of a command's --help as well: the parameter table
     checks NumPy scalars without importing NumPy, and the progress bars load when they run."""
