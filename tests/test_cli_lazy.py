@@ -52,6 +52,8 @@ def test_a_command_imports_neither_plotting_nor_the_others_modules(name):
 
 
 HEAVY = ("numba", "scipy", "pandas", "pyarrow", "matplotlib")
+
+
 # the two commands whose modules are made lazy on another branch of the same change
 @pytest.mark.parametrize("name", sorted(COMMANDS))
 def test_a_commands_help_imports_no_numerics(name):
