@@ -268,7 +268,7 @@ def _summary(s, output) -> str:
         "branches found by: "
         + ", ".join(f"{m} {s.found_by.get(m, 0)}" for m in ("seed", "neighbour", "deflation"))
         + (f"   (deflation: {s.deflation_passes} pass(es), {s.deflation_solves} solves)" if s.deflation_passes else ""),
-        "resolution check of weakly stable branches: "
+        "resolution check (fragile certificates re-checked at 2× N_mode): "
         + (", ".join(f"{k} {v}" for k, v in sorted(s.verified.items())) or "none needed"),
         s.ground_map,
         f"results: {output}",

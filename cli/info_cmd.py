@@ -67,7 +67,8 @@ def format_info(d: dict) -> list[str]:
             if j
             else "attempts: unknown (no journal beside the file)"
         ),
-        "resolution check of weakly stable branches: " + (_by(d["verify"], sep=" ") if d["verify"] else "none needed"),
+        "resolution check (fragile certificates re-checked at 2× N_mode): "
+        + (_by(d["verify"], sep=" ") if d["verify"] else "none needed"),
         "versions: "
         + ", ".join(f"{k} {v}" for k, v in sorted(d["versions"].items()))
         + f"; started {d['started'] or '?'}, finished {d['finished'] or '?'}",

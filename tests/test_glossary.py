@@ -133,7 +133,8 @@ def test_the_terms_are_read_from_the_code():
     """The parsers find the words a reader meets (so an empty parse cannot pass vacuously)."""
     s = summary_terms()
     assert {"saddles left", "saddles escaped inside solves", "warm starts stopped early as duplicates"} <= s
-    assert {"resolution check of weakly stable branches", "seed", "neighbour", "deflation", "none needed"} <= s
+    check = {"resolution check", "fragile certificates re-checked at 2× N_mode", "none needed"}
+    assert check | {"seed", "neighbour", "deflation"} <= s
     assert verify_statuses() == {"confirmed", "moved", "saddle", "failed"}
     p = progress_terms()
     assert {"pass k", "verify ×2 modes", "pass k (deflation)", "pass k (neighbour)", "branches", "new"} <= p
