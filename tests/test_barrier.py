@@ -118,3 +118,119 @@ def test_bad_end_is_a_status_not_a_crash():
     bad = B.barrier(p, xa, r.saddle)
     assert bad.status == "bad_ends"
     assert "not a minimum" in bad.message
+
+
+# -- κ0 = 0: the Cahn–Hilliard ring, by an independent finite-difference computation ---------
+# With κ0 = 0 the bending energy ½∫κ²h dσ under ∫κh dσ = 2π is least, by Cauchy–Schwarz, for the
+# circle κ ≡ 2π/L (L = ∫h dσ), which is closed; so every critical point of the filament is a
+# circle carrying (h, c), and E reduces to the 1-D functional of the ring
+#     F[h, c] = ½(2π)²/L + β/2 ∫(h−1)² + α∫W(c)h + α(ε²/2)∫(∂σc)²/h,   (1/2π)∫ch = C
+# (equations convention).  Below it is discretised by finite differences on n uniform points
+# (one-sided differences on the staggered midpoints, h averaged there: second order), and its
+# critical points are found by Newton on the KKT system with a finite-difference Jacobian, the
+# σ-translation pinned by ∫c sin σ = 0 (the states are centred at σ = π first).  Nothing of core
+# is used but the starting guesses (the spectral states, interpolated), so the energies compare
+# two discretisations of one functional.
+
+
+def _ring(n: int, alpha: float, beta: float, eps: float):
+    ds = 2 * np.pi / n
+
+    def F(z):
+        h, c = z[:n], z[n:]
+        L = ds * h.sum()
+        D = (np.roll(c, -1) - c) / ds  # ∂σc at the midpoints
+        hm = 0.5 * (h + np.roll(h, -1))
+        W = 0.25 * c**2 * (1 - c) ** 2
+        E = (
+            0.5 * (2 * np.pi) ** 2 / L
+            + 0.5 * beta * ds * np.sum((h - 1) ** 2)
+            + alpha * ds * np.sum(W * h)
+            + 0.5 * alpha * eps**2 * ds * np.sum(D**2 / hm)
+        )
+        dW = 0.5 * c * (1 - c) * (1 - 2 * c)
+        q = D**2 / hm**2
+        gh = (
+            -0.5 * (2 * np.pi) ** 2 / L**2 * ds
+            + beta * ds * (h - 1)
+            + alpha * ds * W
+            - 0.25 * alpha * eps**2 * ds * (q + np.roll(q, 1))
+        )
+        r = D / hm
+        gc = alpha * ds * dW * h + alpha * eps**2 * (np.roll(r, 1) - r)
+        return E, np.concatenate([gh, gc])
+
+    return F, np.arange(n) * ds, ds
+
+
+def _ring_critical(n: int, F, sig, ds, C: float, z0: np.ndarray):
+    """(E, max KKT residual, reduced eigenvalues) of the critical point Newton finds from z0."""
+    gp = np.concatenate([np.zeros(n), ds * np.sin(sig)])  # the translation pin's gradient
+
+    def gm(z):
+        return ds * np.concatenate([z[n:], z[:n]]) / (2 * np.pi)
+
+    def R(u):
+        z, lam, mu = u[: 2 * n], u[2 * n], u[2 * n + 1]
+        return np.concatenate([F(z)[1] - lam * gm(z) - mu * gp, [ds * (z[:n] @ z[n:]) / (2 * np.pi) - C, gp @ z]])
+
+    lm = np.linalg.lstsq(np.stack([gm(z0), gp], 1), F(z0)[1], rcond=None)[0]
+    u = np.concatenate([z0, lm])
+    I = np.eye(u.size)
+    for _ in range(30):
+        r = R(u)
+        if np.max(np.abs(r)) < 1e-11:
+            break
+        Jc = np.stack([(R(u + 1e-7 * e) - R(u - 1e-7 * e)) / 2e-7 for e in I], 1)
+        u = u - np.linalg.solve(Jc, r)
+    z = u[: 2 * n]
+    I2 = np.eye(2 * n)
+    H = np.stack([(F(z + 1e-6 * e)[1] - F(z - 1e-6 * e)[1]) / 2e-6 for e in I2], 1)
+    H[:n, n:] -= u[2 * n] * ds / (2 * np.pi) * np.eye(n)  # − λ∇²g of the mass constraint
+    H[n:, :n] -= u[2 * n] * ds / (2 * np.pi) * np.eye(n)
+    Q, _ = np.linalg.qr(np.stack([gm(z), gp], 1), mode="complete")
+    Z = Q[:, 2:]
+    Hr = Z.T @ H @ Z
+    return F(z)[0], float(np.max(np.abs(R(u)))), np.linalg.eigvalsh(0.5 * (Hr + Hr.T))
+
+
+def _centred(x: np.ndarray, p: Params, n: int) -> np.ndarray:
+    """(h, c) of a spectral state on n points, shifted so c's first Fourier mode peaks at σ = π."""
+    from loopsweep.core.geometry import fine_fields
+
+    s, _, _, c = fine_fields(x, p, n)
+    ph = np.angle(np.sum((c - c.mean()) * np.exp(1j * s)))
+    S, hh, _, cc = fine_fields(x, p, 4096)
+    ss = (s + ph - np.pi) % (2 * np.pi)
+    return np.concatenate([np.interp(ss, S, hh, period=2 * np.pi), np.interp(ss, S, cc, period=2 * np.pi)])
+
+
+def test_kappa0_ring_oracle():
+    # κ0 = 0, C = 0.15 (W''(C) > 0: the uniform state is metastable), ε = 0.1 so that a
+    # second-order finite-difference grid of 512 points resolves the interface (Δσ/ε = 0.12)
+    from loopsweep.core.seeds import sharp_state
+
+    p = Params(alpha=256.0, C=0.15, eps=0.1, kappa0=0.0, nmode=32)
+    dom, uni = solve(p, sharp_state(p, 1)), solve(p, "circle")
+    assert dom.stable and uni.stable and dom.info["N"] == 2 and uni.info["N"] == 0
+    r = B.barrier(p, dom.x, uni.x)
+    assert r.status == "certified", r.message
+    E = {}
+    for n in (128, 256, 512):
+        F, sig, ds = _ring(n, p.alpha, p.beta, p.eps)
+        for name, x in (("domain", dom.x), ("uniform", uni.x), ("saddle", r.saddle)):
+            e, res, mu = _ring_critical(n, F, sig, ds, p.C, _centred(x, p, n))
+            assert res < 1e-9  # a critical point of the ring
+            # its index: the saddle has one negative eigenvalue, the minima none
+            assert int(np.sum(mu < -1e-6)) == (1 if name == "saddle" else 0)
+            E[name, n] = e
+    for name, spectral in (("domain", r.E_a), ("uniform", r.E_b), ("saddle", r.E_saddle)):
+        # Richardson extrapolation of the O(Δσ²) energies, twice: the difference of the two
+        # extrapolations bounds the error left (O(Δσ⁴)); the tolerance is 10× it plus the
+        # spectral state's own truncation (N_mode 32 at ε = 0.1: < 1e-7 in E)
+        r1 = (4 * E[name, 256] - E[name, 128]) / 3
+        r2 = (4 * E[name, 512] - E[name, 256]) / 3
+        tol = 10 * abs(r2 - r1) + 1e-7
+        assert spectral == pytest.approx(r2, abs=tol), (name, spectral, r1, r2)
+    fd_barrier = (4 * E["saddle", 512] - E["saddle", 256]) / 3 - E["uniform", 512]
+    assert r.barrier_b == pytest.approx(fd_barrier, rel=1e-4)
