@@ -25,6 +25,7 @@ CONTEXT = {"help_option_names": ["-h", "--help"], "show_default": True, "max_con
 
 # command -> (the module that defines it, the first line of its docstring)
 COMMANDS = {
+    "barriers": ("barriers_cmd", "Energy barriers between the ground state and each metastable branch at every point."),
     "bench": (
         "bench_cmd",
         "Speed against error: median wall time, iterations, KKT, E_error and the true error.",
