@@ -73,3 +73,21 @@ def test_bad_input_is_one_line_and_exit_2(census, tmp_path):
 def test_default_output_name():
     assert default_output("a/aC.parquet").name == "aC.barriers.parquet"
     assert default_output("x").name == "x.barriers.parquet"
+
+
+def test_barrier_map_draws_the_lowest_certified_barriers(census, tmp_path):
+    from loopsweep.cli.plots.barriers import barrier_map
+
+    out = tmp_path / "all.barriers.parquet"
+    code, _, se = run(["barriers", str(census), "-o", str(out), "--jobs", "1", "-q"])
+    assert code == 0, se
+    bdf, _ = read_barriers(out)
+    df, meta = read_results(census)
+    m = barrier_map(df, meta, bdf)
+    ok = bdf[bdf["status"] == "certified"]
+    for (i, j), g in ok.groupby(["i", "j"]):
+        assert m.arrays["ground"][i, j] == pytest.approx(g["barrier_a"].min())
+        assert m.arrays["metastable"][i, j] == pytest.approx(g["barrier_b"].min())
+    # a cell with no certified pair is left empty
+    assert np.isnan(m.arrays["ground"]).sum() == m.arrays["ground"].size - ok.groupby(["i", "j"]).ngroups
+    m.fig.savefig(tmp_path / "map.png")
