@@ -234,3 +234,29 @@ def test_kappa0_ring_oracle():
         assert spectral == pytest.approx(r2, abs=tol), (name, spectral, r1, r2)
     fd_barrier = (4 * E["saddle", 512] - E["saddle", 256]) / 3 - E["uniform", 512]
     assert r.barrier_b == pytest.approx(fd_barrier, rel=1e-4)
+
+
+@pytest.mark.slow
+def test_gradient_flow_from_the_saddle_ends_in_the_two_minima():
+    # the same push as above, but relaxed by the coupled h, κ, c gradient flow (core.flow: an
+    # exact gradient flow of the discrete energy) instead of Newton; at κ0 = 0 (the ring) the
+    # flow is fast enough to reach both minima by t = 5 (measured: relative distances 1e-8 to
+    # the uniform state and 2e-7 to the one-domain state, E equal to 1e-13)
+    from loopsweep.core.flow import FlowSettings
+    from loopsweep.core.flow.integrate import run_flow
+    from loopsweep.core.seeds import sharp_state
+
+    p = Params(alpha=256.0, C=0.15, eps=0.1, kappa0=0.0, nmode=32)
+    dom, uni = solve(p, sharp_state(p, 1)), solve(p, "circle")
+    r = B.barrier(p, dom.x, uni.x)
+    assert r.status == "certified", r.message
+    o = Problem(p).o
+    d = r.unstable
+    s = 0.01 / float(np.max(np.abs(o.B @ d[2 * o.nc :])))
+    ends = [run_flow(p, r.saddle + sign * s * d, FlowSettings(t_end=5.0, snapshots=0)).x for sign in (1.0, -1.0)]
+    dd = [distance(x, dom.x, o.nc) / np.linalg.norm(dom.x) for x in ends]
+    du = [distance(x, uni.x, o.nc) / np.linalg.norm(uni.x) for x in ends]
+    # one side each; 1e-4 relative leaves a factor 500 over the measured 2e-7 (the flow's stopping
+    # at t_end, not at a KKT tolerance), the two minima are 0.27 apart
+    assert {int(np.argmin(dd)), int(np.argmin(du))} == {0, 1}
+    assert min(dd) < 1e-4 and min(du) < 1e-4
