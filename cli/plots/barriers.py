@@ -72,9 +72,13 @@ def barrier_map(df, meta, bdf=None) -> BarrierMap:
     }
     for ax, key in zip(axes, ("ground", "metastable"), strict=True):
         A = arrays[key]
-        fin = A[np.isfinite(A)]
-        vmax = float(fin.max()) if fin.size else 1.0
-        qm = pcolor(ax, pl, A, cmap="magma", vmin=0.0, vmax=max(vmax, 1e-12), gid=f"heatmap {key}")
+        # barriers span five decades (1e-5 near a fold to ~15 out of the α = 1024 ground state): a
+        # log colour scale, non-positive values (none certified) left empty
+        fin = A[np.isfinite(A) & (A > 0)]
+        lo = float(fin.min()) if fin.size else 1e-3
+        hi = float(fin.max()) if fin.size else 1.0
+        norm = mpl.colors.LogNorm(vmin=lo, vmax=max(hi, lo * 10))
+        qm = pcolor(ax, pl, np.where(A > 0, A, np.nan), cmap="magma", norm=norm, gid=f"heatmap {key}")
         draw_boundaries(ax, segs, dashed=True, by_kind=False, lw=1.6)
         format_axes(ax, pl, max_x=int(w / 0.33), max_y=int(h / 0.2))
         cb = fig.colorbar(qm, ax=ax, shrink=0.9, pad=0.02)
