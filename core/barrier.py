@@ -76,7 +76,7 @@ SADDLE_MAX_ITER = 80
 TRUST0, TRUST_MIN, TRUST_MAX = 0.3, 1e-6, 3.0
 GAIN_MAX = 1e6
 # the push off a higher-index critical point along its second mode (max |Δc| on the grid)
-PUSH_DC = 0.02
+PUSH_DC = 0.05
 
 
 @dataclass
@@ -338,7 +338,7 @@ def saddle_search(
     x0: np.ndarray,
     guide: np.ndarray | None = None,
     tol: float = 1e-8,
-    max_iter: int = SADDLE_MAX_ITER,
+    max_iter: int | None = None,
     M: np.ndarray | None = None,
 ) -> Saddle:
     """Refine x0 to an index-1 saddle of E on g = 0 by eigenvector following (module docstring).
@@ -360,8 +360,8 @@ def saddle_search(
         lowest reduced mode without it.
     tol : float
         KKT tolerance (``newton.kkt_tol``'s floor applies).
-    max_iter : int
-        Iteration limit.
+    max_iter : int, optional
+        Iteration limit (``SADDLE_MAX_ITER``).
     M : ndarray, optional
         The metric (symmetric positive definite); |∇²L(x0)| without it.
 
@@ -370,6 +370,7 @@ def saddle_search(
     Saddle
         With the certificate's count of negative reduced eigenvalues at the final state.
     """
+    max_iter = SADDLE_MAX_ITER if max_iter is None else max_iter
     x, ok = project(prob, x0)
     if not ok:
         return Saddle(x, float("nan"), float("nan"), False, -1, np.zeros(0), np.zeros_like(x), 0, "projection failed")

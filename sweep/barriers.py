@@ -60,7 +60,7 @@ from .runner import replay, run_batches
 META_KIND = "barriers"
 FORMAT = 1
 SUFFIX = ".barriers.parquet"
-ALGORITHM = 1  # part of every task key: a change of the method never reuses old rows
+ALGORITHM = 2  # part of every task key: a change of the method never reuses old rows
 STATUSES = ("certified", "not_index1", "saddle_failed", "no_barrier", "bad_ends", "error")
 
 _F, _I, _S = pa.float64(), pa.int32(), pa.string()
