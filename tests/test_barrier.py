@@ -260,3 +260,49 @@ def test_gradient_flow_from_the_saddle_ends_in_the_two_minima():
     # at t_end, not at a KKT tolerance), the two minima are 0.27 apart
     assert {int(np.argmin(dd)), int(np.argmin(du))} == {0, 1}
     assert min(dd) < 1e-4 and min(du) < 1e-4
+
+
+@pytest.mark.slow
+def test_barrier_vanishes_at_a_fold_like_the_three_halves_power():
+    # Independent of the barrier's own numbers: near a saddle-node (the one-domain ring branch at
+    # κ0 = 0 ending as C decreases) the minimum and the saddle merge, and normal-form theory gives
+    # barrier ∝ (C − C_fold)^{3/2}.  The fold is located here by warm-started continuation and
+    # bisection of the branch's existence (the rule of `loopsweep boundaries`' existence limits);
+    # the saddle is followed by the saddle search alone, warm started.
+    from scipy.optimize import curve_fit
+
+    from loopsweep.core.geometry import count_interfaces, fine_fields
+    from loopsweep.core.seeds import sharp_state
+
+    base = dict(alpha=256.0, eps=0.1, kappa0=0.0, nmode=32)
+    p = Params(C=0.13, **base)
+    dom, uni = solve(p, sharp_state(p, 1)), solve(p, "circle")
+    r = B.barrier(p, dom.x, uni.x)
+    assert r.status == "certified", r.message
+    xd, xs, C, dC = dom.x, r.saddle, 0.13, 0.0025
+    pts = []
+    while dC > 2e-6:
+        q = Params(C=C - dC, **base)
+        sd = solve(q, xd)
+        ok = sd.stable and count_interfaces(fine_fields(sd.x, q)[3]) == 2
+        if ok:
+            prob = Problem(q)
+            sa = B.saddle_search(prob, xs, None, 1e-9, M=B.metric(prob, sd.x, sd.x))
+            ok = sa.certified
+        if ok:
+            C, xd, xs = C - dC, sd.x, sa.x
+            pts.append((C, sa.E - sd.E))
+        else:
+            dC /= 2
+    Cs, bar = np.array(pts).T
+    m = bar < 4e-2  # the approach to the fold (the power law is its leading order)
+    assert m.sum() >= 5
+
+    def model(c, lnA, cf, g):
+        return lnA + g * np.log(np.maximum(c - cf, 1e-300))
+
+    (lnA, cf, g), _ = curve_fit(model, Cs[m], np.log(bar[m]), p0=(0.0, C - 1e-6, 1.5))
+    # measured: exponent 1.4993, C_fold 0.12189800 inside the existence bracket [C − 2dC, C];
+    # 0.02 leaves room for the next order of the normal form over the fitted range
+    assert g == pytest.approx(1.5, abs=0.02)
+    assert C - 4 * dC <= cf <= C
