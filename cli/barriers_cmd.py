@@ -3,20 +3,22 @@
 from __future__ import annotations
 
 import click
-from tqdm import tqdm
 
 from ..errors import OK, Interrupted
-from ..sweep.barriers import compute, read_barriers, saddle_states
-from ..sweep.io.statefile import write_states
 from .app import cli
 from .boundaries_cmd import executor_for
 from .options import executor_options
+
+# sweep.barriers, the state-file writer and tqdm are imported when the command runs: `--help`
+# loads no numerics with this module
 
 
 class _Bar:
     """One tqdm bar over the pair tasks (stderr)."""
 
     def __init__(self, total: int, initial: int):
+        from tqdm import tqdm
+
         self.bar = tqdm(total=total, initial=initial, desc="barriers", unit="pair", dynamic_ncols=True)
 
     def update(self, n: int) -> None:
@@ -49,6 +51,9 @@ def run_barriers(results, output, at, images, states, jobs, backend, scheduler, 
     -------
     int
     """
+    from ..sweep.barriers import compute, read_barriers, saddle_states
+    from ..sweep.io.statefile import write_states
+
     ex = executor_for(backend, jobs, scheduler)
     try:
         s = compute(results, output, at=at, images=images, executor=ex, progress=None if quiet else _Bar)

@@ -76,7 +76,7 @@ def test_default_output_name():
 
 
 def test_barrier_map_draws_the_lowest_certified_barriers(census, tmp_path):
-    from loopsweep.cli.plots.barriers import barrier_map
+    from loopsweep.plots.barriers import barrier_map
 
     out = tmp_path / "all.barriers.parquet"
     code, _, se = run(["barriers", str(census), "-o", str(out), "--jobs", "1", "-q"])

@@ -32,7 +32,7 @@ LAZY_ALLOWED = {
 }
 # cli/ command modules may import inside a command's body (the group loads a command's module
 # only when it is used, and a command's body loads only what that command runs); nothing else may
-_COMMANDS = ("bench", "boundaries", "export", "flow", "grid", "grids", "info", "plot", "solve")
+_COMMANDS = ("barriers", "bench", "boundaries", "export", "flow", "grid", "grids", "info", "plot", "solve")
 LAZY_MODULES = tuple(f"loopsweep.cli.{m}_cmd" for m in _COMMANDS)
 # modules whose function-body imports are being removed on the core/ and sweep/ branches of
 # the same issue; strict, so that each entry fails (XPASS) as soon as its module is clean
