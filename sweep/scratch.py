@@ -109,10 +109,15 @@ def reclaim_dask_folders(tmp: str | None = None) -> list[str]:
     return removed
 
 
-def reclaim() -> None:
-    """What killed runs left: their loky semaphores and dask folders (see the module docstring)."""
-    reclaim_semaphores()
-    reclaim_dask_folders()
+def reclaim() -> list[str]:
+    """What killed runs left: their loky semaphores and dask folders (see the module docstring).
+
+    Returns
+    -------
+    list of str
+        The names removed (semaphores, then folders).
+    """
+    return reclaim_semaphores() + reclaim_dask_folders()
 
 
 def dask_folder() -> str:
@@ -131,7 +136,13 @@ def quiet_resource_tracker() -> None:
     main process is killed alone: the tracker unlinks them anyway (and ``reclaim`` does if the
     tracker dies too), so they tell the user nothing.  The tracker is a child process started
     with the pool: it inherits this filter through PYTHONWARNINGS (message prefix
-    'resource_tracker', category UserWarning)."""
+    'resource_tracker', category UserWarning).
+
+    Returns
+    -------
+    None
+        ``os.environ["PYTHONWARNINGS"]`` holds the rule once.
+    """
     rule = "ignore:resource_tracker:UserWarning"
     have = os.environ.get("PYTHONWARNINGS", "")
     if rule not in have.split(","):
