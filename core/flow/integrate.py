@@ -215,7 +215,8 @@ def run_flow(p: Params, x0: np.ndarray, fs: FlowSettings, callback: Callable[[di
         slack = ENERGY_SLACK * (1 + abs(E_prev))
         # energy check: a BDF2 step that raises E is redone as BDF1 (minimising movement).
         # With the stress filter the flow is not a gradient flow and E may rise: no check.
-        check_E = fs.energy_check and fs.filter_P == 0
+        # With a reaction term there is no energy the flow decreases either.
+        check_E = fs.energy_check and fs.filter_P == 0 and fs.react == 0
         if (check_E and E_y > E_prev + slack) or h_min <= 0:
             if order == 2:
                 out1 = st.step(xs, ts, kk, 1, lam)
@@ -298,7 +299,12 @@ def run_flow(p: Params, x0: np.ndarray, fs: FlowSettings, callback: Callable[[di
         if t >= fs.t_end * (1 - 1e-12):
             stop = FlowStop.T_END
             break
-        if nstep >= 3 and abs(ry.dEdt) <= fs.stat_dE * max(1.0, abs(E_y)) and vel <= fs.stat_vel:
+        if fs.react > 0:
+            # driven: at a stationary state the velocities balance the reaction, only ẋ vanishes
+            if nstep >= 3 and rate <= fs.stat_vel:
+                stop = FlowStop.STATIONARY
+                break
+        elif nstep >= 3 and abs(ry.dEdt) <= fs.stat_dE * max(1.0, abs(E_y)) and vel <= fs.stat_vel:
             stop = FlowStop.STATIONARY
             break
         if fs.adaptive:

@@ -151,6 +151,38 @@ class Mobility:
         return p.alpha * (d.Dg @ dP) / f.h, p.alpha * f.k * dP
 
 
+# -- the reaction term ---------------------------------------------------------------------------
+def reaction(x: np.ndarray, p: Params, fs: FlowSettings) -> np.ndarray | None:
+    """f_R = −k (c − C) on the c coefficients (zero on h and κ); None when k = 0.
+
+    c is band-limited, so the pointwise term is exact on the coefficients: ĉ_j → −k (ĉ_j − C δ_j0).
+    The flow adds f_R to ẋ and keeps J ẋ = 0 through λ: the mass ∫ c h dσ = 2πC stays enforced,
+    the multiplier absorbing the net production −k ∫ (c − C) h dσ = −k C (2π − L) (L = ∫ h dσ;
+    it vanishes on a curve of length 2π and on every mode q ≥ 1, which have zero mean).
+
+    Parameters
+    ----------
+    x : ndarray
+        State.
+    p : Params
+        Model parameters (C).
+    fs : FlowSettings
+        ``react`` = k.
+
+    Returns
+    -------
+    ndarray or None
+    """
+    if fs.react == 0:
+        return None
+    nc = p.n_coef
+    f = np.zeros_like(np.asarray(x, float))
+    # f_c = −k (ĉ − C e_0)
+    f[2 * nc :] = -fs.react * x[2 * nc :]
+    f[2 * nc] += fs.react * p.C
+    return f
+
+
 # -- the semi-discrete right-hand side ----------------------------------------------------------
 @dataclass
 class RHS:
@@ -168,7 +200,7 @@ class RHS:
 
 
 def rhs(x: np.ndarray, p: Params, fs: FlowSettings, mob: Mobility | None = None) -> RHS:
-    """ẋ = −𝓜(∇E − Jᵀλ) + f_P with λ fixed by J ẋ = 0, and the diagnostics that go with it.
+    """ẋ = −𝓜(∇E − Jᵀλ) + f_P + f_R with λ fixed by J ẋ = 0, and the diagnostics that go with it.
 
     Parameters
     ----------
@@ -190,8 +222,12 @@ def rhs(x: np.ndarray, p: Params, fs: FlowSettings, mob: Mobility | None = None)
     E, grad = energy_grad(x, p)
     J, Mob = mob.J, mob.Mob
     fP = mob.fP if mob.fP is not None else 0.0
+    fR = reaction(x, p, fs)
+    if fR is not None:  # an explicit forcing as f_P is: λ keeps J ẋ = 0
+        fP = fP + fR
+    forced = mob.fP is not None or fR is not None
     MJ = Mob @ J.T
-    lam = np.linalg.solve(J @ MJ, J @ (Mob @ grad) - (J @ fP if mob.fP is not None else 0.0))
+    lam = np.linalg.solve(J @ MJ, J @ (Mob @ grad) - (J @ fP if forced else 0.0))
     r = grad - J.T @ lam
     xdot = -Mob @ r + fP
     # J ẋ = 0 holds to round-off times ‖𝓜‖ (entries up to ~k⁴); remove that normal component,

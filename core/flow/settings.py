@@ -58,6 +58,11 @@ class FlowSettings:
                  stress filter is not variational, E may rise)
     snapshots    number of log-spaced snapshot times in [snap_t0, t_end] (plus t = 0, events, end)
     snap_t0      first log-spaced snapshot time
+    react        rate k of the linear reaction −k (c − C) added to the c equation (0 = the
+                 gradient flow, bit for bit).  It breaks detailed balance: there is no energy
+                 the flow decreases, so no energy check, and stationarity is judged on ẋ
+                 (max field norm of ẋ ≤ stat_vel) instead of on dE/dt and the velocities.
+                 The mass constraint stays enforced (see core.flow.mobility.reaction)
     """
 
     M: float = 1.0
@@ -76,6 +81,7 @@ class FlowSettings:
     energy_check: bool = True
     snapshots: int = 40
     snap_t0: float = 1e-5
+    react: float = 0.0
 
     def __post_init__(self) -> None:
         def num(name, lo=None, strict=True, allow_inf=False):
@@ -103,6 +109,7 @@ class FlowSettings:
         num("stat_dE", 0.0, strict=False)
         num("stat_vel", 0.0, strict=False)
         num("snap_t0", 0.0)
+        num("react", 0.0, strict=False)
         num("dealias", 1.0, strict=False)
         for name in ("filter_order", "max_steps", "snapshots"):
             v = getattr(self, name)

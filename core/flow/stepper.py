@@ -17,7 +17,7 @@ from ..energy import energy_grad
 from ..params import Params
 from ..problem import Problem
 from ..spectral import ops
-from .mobility import Mobility
+from .mobility import Mobility, reaction
 from .settings import FlowSettings, check_params
 
 NEWTON_TOL = 1e-11  # Newton stops when the update is below this (max-norm on the grid)
@@ -91,6 +91,11 @@ class _Stepper:
             base = base - k * mob.fP
         lam = np.array(lam0, float)
         n, m = self.n, self.m
+        react = self.fs.react > 0
+
+        def fR(z):
+            return reaction(z, self.p, self.fs)
+
         A = lu = None
         prev = math.inf
         for it in range(1, 21):
@@ -99,12 +104,17 @@ class _Stepper:
             g = self.prob.constraints(y)
             # k·𝓜·R1 = a0 y + base + k 𝓜 (∇E − Jᵀλ)
             R1 = a0 * y + base + k * (Mob @ (grad - J.T @ lam))
+            if react:  # the reaction f_R(y) = −k_r (ĉ − C e0), implicit (linear): R1 −= k f_R(y)
+                R1 = R1 - k * fR(y)
             if not np.all(np.isfinite(R1)):
                 return None
             if lu is None:
                 HL = self.prob.lagrangian_hess(y, lam)
                 A = np.zeros((n + m, n + m))
                 A[:n, :n] = a0 * np.eye(n) + k * (Mob @ HL)
+                if react:  # ∂(−k f_R)/∂ĉ = k k_r I on the c block
+                    ic = np.arange(2 * self.o.nc, n)
+                    A[ic, ic] += k * self.fs.react
                 A[:n, n:] = -k * (Mob @ J.T)
                 A[n:, :n] = J
                 try:
