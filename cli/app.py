@@ -30,6 +30,7 @@ COMMANDS = {
         "Speed against error: median wall time, iterations, KKT, E_error and the true error.",
     ),
     "boundaries": ("boundaries_cmd", "Locate the phase boundaries of a complete census below the grid spacing."),
+    "dynamics": ("dynamics_cmd", "Map which state the gradient flow reaches from each start over a plane."),
     "export": ("export_cmd", "Write a results store as CSV, NetCDF (xarray) or plain Parquet."),
     "flow": (
         "flow_cmd",

@@ -9,13 +9,170 @@ shifted by −k.
 
 from __future__ import annotations
 
-import numpy as np
+import json
 
+import numpy as np
+import pytest
+from clirun import run as run_cli
+
+from loopsweep import api
 from loopsweep.core import Params
 from loopsweep.core import constraints as cons
 from loopsweep.core.energy import d2W
 from loopsweep.core.flow import FlowSettings, run_flow, start_state
-from loopsweep.core.seeds import uniform_h
+from loopsweep.core.params import AXES
+from loopsweep.core.seeds import uniform_energy, uniform_h
+from loopsweep.errors import GridError
+from loopsweep.sweep import dynamics as dyn
+from loopsweep.sweep.executors import SerialExecutor
+
+# κ0 = 0: c is decoupled from bending.  ε = 0.3 makes the fastest spinodal mode k = 1 on the
+# circle (q_max = √(−W''/2)/ε ≈ 1.2), so the noisy start coarsens to one domain within t ≲ 20
+# instead of the exponentially slow 1-D coarsening of several domains at small ε.
+DECOUPLED = {"alpha": [16, 64], "C": [0.2, 0.5], "kappa0": 0.0, "eps": 0.3, "nmode": 16}
+STARTS = "noisy:2,acorn"
+
+
+@pytest.fixture(scope="module")
+def decoupled(tmp_path_factory):
+    d = tmp_path_factory.mktemp("dyn")
+    g = api.Grid("alpha", "C", **DECOUPLED)
+    census = d / "census.parquet"
+    api.run_store(g, census)
+    out = d / "dyn.parquet"
+    settings = dyn.check_settings({})
+    summ = dyn.run(g.spec, out, dyn.parse_starts(STARTS), settings, census)
+    df, meta = dyn.read_dynamics(out)
+    return g, census, out, settings, summ, df, meta
+
+
+def test_the_command_names_every_axis():
+    from loopsweep.cli.dynamics_cmd import AXES as CLI_AXES
+
+    assert CLI_AXES == AXES
+
+
+def test_the_help_loads_no_numerics():
+    from test_cli_lazy import _modules_after
+
+    rc, mods = _modules_after(["dynamics", "--help"])
+    assert rc == 0 and "loopsweep.cli.dynamics_cmd" in mods
+    assert not {"numpy", "pandas", "numba", "scipy", "matplotlib", "loopsweep.sweep.dynamics"} & mods
+
+
+@pytest.mark.parametrize(
+    "args, words",
+    [
+        (["--starts", "noisy:0"], "positive count"),
+        (["--starts", "blob"], "unknown start"),
+        (["--t-end", "-1"], "--t-end must be > 0"),
+        (["--react", "-1"], "--react must be >= 0"),
+    ],
+)
+def test_bad_input_is_one_line_and_exit_2(tmp_path, args, words):
+    code, _, err = run_cli(
+        ["dynamics", "alpha", "C", "--alpha", "16", "--C", "0.3", "-o", str(tmp_path / "d.parquet"), *args]
+    )
+    assert code == 2 and words in err and len(err.strip().splitlines()) == 1
+    assert not list(tmp_path.iterdir())  # refused before anything is written
+
+
+def test_parse_starts():
+    assert dyn.parse_starts("noisy:3,acorn") == [("noisy", 0), ("noisy", 1), ("noisy", 2), ("acorn", None)]
+    for bad in ("noisy:0", "acorn:2", "blob", "", "acorn,acorn"):
+        with pytest.raises(GridError):
+            dyn.parse_starts(bad)
+
+
+def test_decoupled_endpoints_are_the_uniform_or_the_one_domain_minimum(decoupled):
+    g, _, _, _, summ, df, _ = decoupled
+    assert summ.tasks == len(df) == 4 * 3 and summ.solved == 12
+    assert set(df["status"]) == {"matched"}
+    assert set(df["N_polished"]) <= {0, 2} and set(df["N_polished"]) == {0, 2}  # both minima are reached
+    # the polished energy is the census branch's at the same point, to 1e-8 (both are Newton
+    # KKT points to 1e-8 of one state; measured ≤ 4e-12)
+    assert np.all(np.abs(df["E_polished"] - df["branch_E"]) <= 1e-8)
+    assert df["ground"].all()
+    # and the uniform endpoints have the uniform circle's closed-form energy e(h*) (seeds.uniform_energy,
+    # minimised over h by Brent to 1e-15): independent of both the flow and the census
+    for _, r in df[df["N_polished"] == 0].iterrows():
+        p = g.spec.params(int(r["i"]), int(r["j"]))
+        assert r["E_polished"] == pytest.approx(float(uniform_energy(uniform_h(p), p)), abs=1e-8)
+    # the noisy start's rng seeds are recorded, and a merger history is parsed back
+    noisy = df[df["start"] == "noisy"]
+    assert sorted(set(noisy["rng_seed"].astype(int))) == [0, 1] and df[df["start"] == "acorn"]["rng_seed"].isna().all()
+    for _, r in df.iterrows():
+        ev = json.loads(r["events"])
+        assert r["n_mergers"] == sum(e["kind"] == "merger" for e in ev)
+        if ev:
+            assert ev[-1]["N_to"] == r["N_end"] and all(a["t"] <= b["t"] for a, b in zip(ev[:-1], ev[1:], strict=True))
+
+
+def test_stationary_end_states_are_at_the_kkt_point(decoupled):
+    """The criterion (|dE/dt| ≤ 1e-10·max(1,|E|) and RMS velocity ≤ 1e-7) stops within ~vel/λ_min
+    of the minimum: the Newton polish moves the end state by ≤ 1e-6 relative (measured ≤ 4e-8;
+    λ_min ≳ 0.1 here, so 1e-7/0.1 = 1e-6 is the bound the criterion implies)."""
+    df = decoupled[5]
+    st = df[df["stationary"]]
+    assert len(st) == len(df)
+    assert np.all(st["polish_move"] <= 1e-6)
+    assert np.all(st["t_stationary"] == st["t_final"]) and np.all(st["t_final"] < dyn.DEFAULTS["t_end"])
+
+
+def test_a_flow_stopped_early_is_not_claimed(decoupled):
+    """A time limit far below the relaxation time: the end state is not stationary, the row says so."""
+    g = decoupled[0]
+    p = g.spec.params(0, 1)  # α = 16, C = 0.5: the noisy start coarsens over t ~ 10
+    s = dyn.check_settings({"t_end": 0.05})
+    task = dyn.plan(g.spec, [("noisy", 0)], s, {})[0 * 2 + 1]
+    assert task["params"] == p.to_dict()
+    row = dyn.run_task(task, s)
+    assert row["stationary"] is False and row["t_stationary"] is None
+    assert row["status"] == "not_stationary" and row.get("branch_uid") is None
+
+
+def test_resume_solves_nothing_twice(decoupled, monkeypatch):
+    g, census, out, settings, _, df, _ = decoupled
+    monkeypatch.setattr(dyn, "run_task", lambda task, s: pytest.fail("a journaled task was solved again"))
+    out.unlink()  # the final file is rebuilt from the journal alone
+    summ = dyn.run(g.spec, out, dyn.parse_starts(STARTS), settings, census)
+    assert summ.solved == 0 and summ.reused == 12
+    df2, _ = dyn.read_dynamics(out)
+    assert df2.drop(columns=["coef_end"]).equals(df.drop(columns=["coef_end"]))
+
+
+class _Killed(SerialExecutor):
+    """Runs the first batch, then raises KeyboardInterrupt (a kill between batches)."""
+
+    def map(self, chunks, settings, fn=None):
+        for k, rows in enumerate(super().map(chunks, settings, fn=fn)):
+            if k == 1:
+                raise KeyboardInterrupt
+            yield rows
+
+
+def test_an_interrupted_run_resumes_where_it_stopped(tmp_path):
+    g = api.Grid("alpha", "C", alpha=[16], C=[0.2, 0.5], kappa0=0.0, eps=0.3, nmode=16)
+    out = tmp_path / "d.parquet"
+    s = dyn.check_settings({})
+    starts = dyn.parse_starts("noisy:3")
+    with pytest.raises(KeyboardInterrupt):
+        dyn.run(g.spec, out, starts, s, None, executor=_Killed())
+    assert not out.exists()
+    summ = dyn.run(g.spec, out, starts, s, None)
+    # 6 tasks on one worker: batches of ceil(6/4) = 2 (executors.batches); the first was journaled
+    assert summ.tasks == 6 and summ.reused == 2 and summ.solved == 4
+    df, _ = dyn.read_dynamics(out)
+    assert len(df) == 6 and df["branch_uid"].isna().all()  # no census given: nothing matched
+    assert set(df["status"]) <= {"new_minimum"}
+
+
+def test_another_configuration_is_refused(decoupled):
+    from loopsweep.errors import OutputError
+
+    g, census, out, settings, *_ = decoupled
+    with pytest.raises(OutputError):
+        dyn.run(g.spec, out, dyn.parse_starts("noisy:1"), settings, census)
 
 
 # -- the reaction term ------------------------------------------------------------------------------

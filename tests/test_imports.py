@@ -32,7 +32,12 @@ LAZY_ALLOWED = {
 }
 # cli/ command modules may import inside a command's body (the group loads a command's module
 # only when it is used, and a command's body loads only what that command runs); nothing else may
-LAZY_MODULES = ("loopsweep.cli.export_cmd", "loopsweep.cli.grid_cmd", "loopsweep.cli.plot_cmd")
+LAZY_MODULES = (
+    "loopsweep.cli.dynamics_cmd",
+    "loopsweep.cli.export_cmd",
+    "loopsweep.cli.grid_cmd",
+    "loopsweep.cli.plot_cmd",
+)
 # modules whose function-body imports are being removed on the core/ and sweep/ branches of
 # the same issue; strict, so that each entry fails (XPASS) as soon as its module is clean
 # and must then be deleted here
