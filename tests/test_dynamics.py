@@ -229,3 +229,55 @@ def test_reaction_growth_rates_are_cahn_hilliard_shifted_by_k():
         # the k = 0 flow matches the closed form to 1e-4 (test_flow); the reaction is exact on
         # the c modes, so the same residual coupling through h bounds it here
         assert abs(me - th) <= 1e-3 * abs(th), (ks[j], th, me)
+
+
+# -- the basin and trapping maps --------------------------------------------------------------------
+def test_basin_arrays_count_what_the_rows_say():
+    """A hand-made file: at cell (0, 0) two noisy starts, one in the ground state (N = 4) and one
+    trapped in a metastable N = 2 branch; at (1, 0) one noisy start at a saddle (uncertified)."""
+    import pandas as pd
+
+    from loopsweep.plots.basins import basin_arrays
+
+    rows = [
+        dict(i=0, j=0, start="noisy", N_polished=4, N_end=4, status="matched", ground=True),
+        dict(i=0, j=0, start="noisy", N_polished=2, N_end=2, status="matched", ground=False),
+        dict(i=0, j=0, start="acorn", N_polished=2, N_end=2, status="matched", ground=False),
+        dict(i=1, j=0, start="noisy", N_polished=6, N_end=6, status="saddle", ground=None),
+        dict(i=1, j=0, start="acorn", N_polished=np.nan, N_end=2, status="not_stationary", ground=None),
+    ]
+    meta = {"x_axis": "alpha", "y_axis": "C", "x_values": [16.0, 64.0], "y_values": [0.4]}
+    b = basin_arrays(pd.DataFrame(rows), meta)
+    assert b.noisy_fraction[4][0, 0] == 0.5 and b.noisy_fraction[2][0, 0] == 0.5
+    assert b.noisy_fraction[6][1, 0] == 1.0 and b.noisy_fraction[6][0, 0] == 0.0
+    assert b.trapped[0, 0] == 0.5 and b.trapped[1, 0] == 0.0
+    assert b.uncertified[0, 0] == 0.0 and b.uncertified[1, 0] == 1.0
+    assert b.named["acorn"][0, 0] == 2 and b.named["acorn"][1, 0] == 2  # unpolished: the flow's N
+
+
+def test_basin_figure_of_the_decoupled_run(decoupled, tmp_path):
+    from loopsweep.plots.basins import basin_figure
+
+    df, meta = decoupled[5], decoupled[6]
+    fig = basin_figure(df, meta)
+    b = fig.basins
+    # at κ0 = 0 nothing is trapped: every noisy start ends in the ground state
+    assert np.all(b.trapped == 0) and np.all(b.uncertified == 0)
+    for N, frac in b.noisy_fraction.items():
+        ground = df[df["ground"] & (df["N_polished"] == N)]
+        assert set(zip(ground["i"], ground["j"], strict=True)) == set(zip(*np.nonzero(frac == 1), strict=True))
+    out = tmp_path / "b.png"
+    fig.savefig(out)
+    assert out.stat().st_size > 0
+
+
+def test_the_command_runs_the_census_resumes_and_plots(tmp_path):
+    out, png = tmp_path / "d.parquet", tmp_path / "b.png"
+    args = ["dynamics", "alpha", "C", "--alpha", "16", "--C", "0.2,0.5", "--kappa0", "0", "--eps", "0.3"]
+    args += ["--nmode", "16", "--starts", "noisy:1", "-j", "1", "-q", "-o", str(out), "--plot", str(png)]
+    code, stdout, _ = run_cli(args)
+    assert code == 0, stdout
+    assert "2 flows (matched 2); 2 run, 0 reused" in stdout and png.stat().st_size > 0
+    assert (tmp_path / "d.census.parquet").exists()  # no --census: the grid's own census was run
+    code, stdout, _ = run_cli(args)
+    assert code == 0 and "0 run, 2 reused" in stdout
