@@ -2,7 +2,8 @@
 
 ``basin_arrays`` computes, from the rows alone (numpy, no matplotlib), the per-cell data:
 
-- for every named start (acorn, peanut, ...), the N of the state its flow reached;
+- for every named start (acorn, peanut, ...), the N of the state its flow reached (polished N if
+  stationary, else the flow's N at its end);
 - for the noisy starts, the fraction ending in each N;
 - the trapping fraction: how many of the noisy starts end in a certified census branch that
   is *not* the point's ground state (a metastable branch the flow was caught in);
@@ -43,8 +44,11 @@ class BasinData:
 
 
 def _end_N(r) -> float:
+    """The polished N of a stationary endpoint, else the flow's own N at its end: Newton from a
+    state still coarsening can land far away (the paper (α, C) run: median move 0.86 relative),
+    so its N says nothing about where the flow was going."""
     v = r.get("N_polished")
-    if v is not None and np.isfinite(v):
+    if bool(r.get("stationary")) and v is not None and np.isfinite(v):
         return float(v)
     v = r.get("N_end")
     return float(v) if v is not None and np.isfinite(v) else np.nan

@@ -240,11 +240,12 @@ def test_basin_arrays_count_what_the_rows_say():
     from loopsweep.plots.basins import basin_arrays
 
     rows = [
-        dict(i=0, j=0, start="noisy", N_polished=4, N_end=4, status="matched", ground=True),
-        dict(i=0, j=0, start="noisy", N_polished=2, N_end=2, status="matched", ground=False),
-        dict(i=0, j=0, start="acorn", N_polished=2, N_end=2, status="matched", ground=False),
-        dict(i=1, j=0, start="noisy", N_polished=6, N_end=6, status="saddle", ground=None),
-        dict(i=1, j=0, start="acorn", N_polished=np.nan, N_end=2, status="not_stationary", ground=None),
+        dict(i=0, j=0, start="noisy", N_polished=4, N_end=4, stationary=True, status="matched", ground=True),
+        dict(i=0, j=0, start="noisy", N_polished=2, N_end=2, stationary=True, status="matched", ground=False),
+        dict(i=0, j=0, start="acorn", N_polished=2, N_end=2, stationary=True, status="matched", ground=False),
+        dict(i=1, j=0, start="noisy", N_polished=6, N_end=6, stationary=True, status="saddle", ground=None),
+        # still coarsening at t_end: the flow's N (8), not where Newton took it (4)
+        dict(i=1, j=0, start="acorn", N_polished=4, N_end=8, stationary=False, status="not_stationary", ground=None),
     ]
     meta = {"x_axis": "alpha", "y_axis": "C", "x_values": [16.0, 64.0], "y_values": [0.4]}
     b = basin_arrays(pd.DataFrame(rows), meta)
@@ -252,7 +253,7 @@ def test_basin_arrays_count_what_the_rows_say():
     assert b.noisy_fraction[6][1, 0] == 1.0 and b.noisy_fraction[6][0, 0] == 0.0
     assert b.trapped[0, 0] == 0.5 and b.trapped[1, 0] == 0.0
     assert b.uncertified[0, 0] == 0.0 and b.uncertified[1, 0] == 1.0
-    assert b.named["acorn"][0, 0] == 2 and b.named["acorn"][1, 0] == 2  # unpolished: the flow's N
+    assert b.named["acorn"][0, 0] == 2 and b.named["acorn"][1, 0] == 8
 
 
 def test_basin_figure_of_the_decoupled_run(decoupled, tmp_path):
