@@ -263,7 +263,7 @@ def test_gradient_flow_from_the_saddle_ends_in_the_two_minima():
 
 
 @pytest.mark.slow
-def test_barrier_vanishes_at_a_fold_like_the_three_halves_power():
+def test_barrier_vanishes_at_a_fold_like_the_three_halves_power(tmp_path):
     # Independent of the barrier's own numbers: near a saddle-node (the one-domain ring branch at
     # κ0 = 0 ending as C decreases) the minimum and the saddle merge, and normal-form theory gives
     # barrier ∝ (C − C_fold)^{3/2}.  The fold is located here by warm-started continuation and
@@ -306,3 +306,21 @@ def test_barrier_vanishes_at_a_fold_like_the_three_halves_power():
     # 0.02 leaves room for the next order of the normal form over the fitted range
     assert g == pytest.approx(1.5, abs=0.02)
     assert C - 4 * dC <= cf <= C
+
+    # the same fold from the other side: a census of the two grid points around it (the
+    # one-domain branch found by deflation at C = 0.125 only) and `loopsweep boundaries`'
+    # existence limit between them (measured 0.12189804 against the fit's 0.12189800)
+    import pandas as pd
+    from clirun import run
+
+    out = tmp_path / "fold.parquet"
+    grid = ["grid", "alpha", "C", "--alpha", "256", "--C", "0.12,0.125", "--eps", "0.1", "--kappa0", "0"]
+    code, _, err = run([*grid, "--nmode", "32", "--deflate", "-j", "1", "-q", "-o", str(out)])
+    assert code == 0, err
+    code, _, err = run(["boundaries", str(out), "-j", "1", "-q"])
+    assert code == 0, err
+    b = pd.read_parquet(tmp_path / "fold.boundaries.parquet")
+    (lim,) = b[(b["kind"] == "existence_limit") & (b["N_a"] == 2)]["y"]
+    # boundaries locates to --tol 1e-4 of its segment (0.005 in C): 5e-7, plus the fit's own
+    # uncertainty (its bracket, 4·dC < 1e-5, is wider; the fit itself lands within ~1e-7)
+    assert lim == pytest.approx(cf, abs=6e-7)
