@@ -89,6 +89,16 @@ class Terminated(KeyboardInterrupt):
     """Raised in the main thread on SIGTERM (``cli.main``), so every command unwinds as on Ctrl-C."""
 
 
+class CtrlC(KeyboardInterrupt):
+    """Raised in the main thread on SIGINT by ``cli.main``'s handler, where Python's own handler
+    raises a plain ``KeyboardInterrupt``.
+
+    A subclass because Python, when a plain ``KeyboardInterrupt`` has left code run through
+    ``PyRun_String`` (an extension module's import does that), ends the process by SIGINT at
+    exit whatever status the command returned; for a subclass it keeps the status (130).
+    """
+
+
 class Interrupted(Exception):
     """A journaled run stopped by SIGINT or SIGTERM, with how to resume it.
 

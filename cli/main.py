@@ -1,26 +1,126 @@
 """The ``loopsweep`` entry point: runs a command, prints the one line and returns the status
 that ``loopsweep.errors.exit_status`` maps its ending to (the table of statuses is there):
 0 done, 1 a run that did not fully succeed on fine input, 2 bad input, 130 SIGINT, 143 SIGTERM.
+
+Signals.  SIGINT and SIGTERM are taken over before anything heavy is imported: in the
+``loopsweep`` process itself (its script, or ``python -m loopsweep``) at the top of this module,
+before click; in a caller of ``main`` when it starts.  Until the command starts, a signal is only
+recorded, and ``main`` then ends with its status at once; while the command runs, the first
+raises ``CtrlC`` (a ``KeyboardInterrupt``; ``Terminated`` for SIGTERM) in the main thread, which the command
+unwinds (pools stopped, the lock released, the resume hint); a repeat within ``REPEAT_GRACE``
+seconds is ignored so that the unwinding ends in 130/143 and not in a death by signal; once
+the command has returned, signals change nothing (its status stands; in the command process
+they are then ignored until it exits).  What stays uncovered is the interpreter's own start-up
+(its ``site`` imports) before this module runs: ~10-20 ms on a quiet machine.
 """
 
 from __future__ import annotations
 
+# Only modules the interpreter has loaded already (built in, or loaded by its start-up) come
+# before the signal handlers; everything else is imported after them.
 import os
 import signal
 import sys
-import threading
-import traceback
-from itertools import takewhile
+import time
+
+REPEAT_GRACE = 5.0  # s after the first signal during which a repeat is ignored (the unwinding runs)
+SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+class SignalGuard:
+    """SIGINT/SIGTERM for one command's life: recorded before it starts, raised once while it
+    runs (``KeyboardInterrupt``, or ``Terminated`` for SIGTERM), ignored when repeated within
+    ``REPEAT_GRACE`` s of the first and after the command has returned.
+
+    Attributes
+    ----------
+    first : int or None
+        The first signal received.
+    phase : str
+        "starting" (record only), "running" (raise) or "done" (ignore).
+    """
+
+    def __init__(self):
+        self.first: int | None = None
+        self.at = 0.0
+        self.phase = "starting"
+        self.previous: dict[int, object] = {}
+
+    def install(self) -> SignalGuard:
+        """Take over both signals (from the main thread), remembering the handlers it replaces."""
+        for sig in SIGNALS:
+            self.previous[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def restore(self) -> None:
+        """Give the signals back to the handlers found by ``install``."""
+        for sig, h in self.previous.items():
+            signal.signal(sig, h)
+        self.previous = {}
+
+    def start(self) -> None:
+        """The command starts: signals raise from now on; one recorded before is raised now."""
+        self.phase = "running"
+        if self.first is not None:
+            raise self.exception(self.first)
+
+    def done(self, exiting: bool) -> None:
+        """The command has returned; ``exiting``: the process ends now, so both signals are set
+        to be ignored (Python's finalisation puts its own handlers back to the default, which
+        would kill it; an ignored signal it leaves alone)."""
+        self.phase = "done"
+        if exiting:
+            for sig in SIGNALS:
+                signal.signal(sig, signal.SIG_IGN)
+
+    @staticmethod
+    def exception(signum: int) -> KeyboardInterrupt:
+        """The exception a signal raises: ``Terminated`` for SIGTERM, ``CtrlC`` (a ``KeyboardInterrupt``) for SIGINT."""
+        return Terminated() if signum == signal.SIGTERM else CtrlC()
+
+    def _handle(self, signum, frame):
+        now = time.monotonic()
+        if self.phase == "done":
+            return
+        if self.first is not None and now - self.at < REPEAT_GRACE:
+            return  # the first one is being unwound: let it end in its status
+        if self.first is None:
+            self.first, self.at = signum, now
+        if self.phase == "running":
+            raise self.exception(signum)
+
+
+def _the_command_process() -> bool:
+    """Whether this interpreter runs the ``loopsweep`` command (its script, or ``python -m loopsweep``)."""
+    top = sys.modules.get("__main__")
+    spec = getattr(top, "__spec__", None)
+    if spec is not None and spec.name == f"{__package__.rpartition('.')[0]}.__main__":
+        return True
+    return os.path.basename(getattr(top, "__file__", None) or "") == "loopsweep"
+
+
+_GUARD: SignalGuard | None = None
+if _the_command_process():
+    try:
+        _GUARD = SignalGuard().install()  # before click and the command table load
+    except ValueError:  # not the main thread: the signals stay as they are
+        _GUARD = None
 
 # Pin BLAS to one thread per process before numpy loads: problems of this size
 # (≈200 unknowns) run 3-6x slower with two threads on two cores.
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
+import threading  # noqa: E402
+import traceback  # noqa: E402
+from itertools import takewhile  # noqa: E402
+
 import click  # noqa: E402
 
-from ..errors import OK, LoopsweepError, Terminated, exit_status  # noqa: E402
+from ..errors import OK, CtrlC, Interrupted, LoopsweepError, Terminated, exit_status  # noqa: E402 - pure, no imports
 from .app import cli  # noqa: E402 - loads each command's module when the command is used
+
+JOURNALLED = ("barriers", "boundaries", "grid")  # commands that journal their work and resume it
 
 
 def _debug(args: list[str]) -> bool:
@@ -29,27 +129,41 @@ def _debug(args: list[str]) -> bool:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run ``loopsweep ARGV`` (default: ``sys.argv[1:]``) and return its exit status.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments after ``loopsweep``.
+
+    Returns
+    -------
+    int
+        The status (``loopsweep.errors``): 0, 1, 2, 130 or 143.
+    """
+    global _GUARD
     args = sys.argv[1:] if argv is None else list(argv)
     if threading.current_thread() is not threading.main_thread():  # signals go to the main thread only
-        return _main(args)
-    previous = signal.signal(signal.SIGTERM, _terminate)
+        return _main(args, None)
+    guard, own = _GUARD, _GUARD is None
+    _GUARD = None  # a second call in the same process takes the signals over afresh
+    if guard is None:
+        guard = SignalGuard().install()
     try:
-        return _main(args)
+        return _main(args, guard)
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        guard.done(exiting=not own)  # the command has returned: a late signal no longer changes its status
+        if own:
+            guard.restore()  # a library caller gets its handlers back
 
 
-def _terminate(signum, frame):
-    """SIGTERM: unwind like Ctrl-C (commands catch KeyboardInterrupt to say how to resume)."""
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)  # a second TERM must not break the unwinding
-    raise Terminated()
-
-
-def _main(args: list[str]) -> int:
+def _main(args: list[str], guard: SignalGuard | None) -> int:
     try:
+        if guard is not None:
+            guard.start()
         rv = cli.main(args=args, prog_name="loopsweep", standalone_mode=False)
     except click.exceptions.Abort as e:  # click's KeyboardInterrupt (or EOF at a prompt)
-        return _report(e if isinstance(e.__cause__, KeyboardInterrupt) else KeyboardInterrupt(), args)
+        return _report(e.__cause__ if isinstance(e.__cause__, KeyboardInterrupt) else KeyboardInterrupt(), args)
     except (Exception, KeyboardInterrupt) as e:
         return _report(e, args)
     return rv if isinstance(rv, int) else OK
@@ -58,6 +172,10 @@ def _main(args: list[str]) -> int:
 def _report(e: BaseException, args: list[str]) -> int:
     """The status of ``e`` (``exit_status``) with its one line on stderr; ``--debug`` shows the
     traceback instead; an exception no status is mapped to (a bug) is raised as it is."""
+    command = next((a for a in args if not a.startswith("-")), None)
+    if isinstance(e, KeyboardInterrupt) and command in JOURNALLED:
+        # stopped outside its journalled run (while loading, before it began or after it ended)
+        e = Interrupted(command, "nothing journalled is lost — the same command starts or resumes it", e)
     status = exit_status(e)
     if status is None:
         raise e
