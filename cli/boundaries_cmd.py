@@ -11,7 +11,12 @@ from .app import cli
 from .helptext import BOUNDARY_KINDS as KINDS
 from .helptext import BOUNDARY_STEPS as DEFAULT_STEPS
 from .helptext import BOUNDARY_TOL as DEFAULT_TOL
-from .options import executor_options
+from .options import allow_large_option, executor_options
+
+# Continuation steps across one segment: each is a solve (~0.05-0.5 s), and every segment of the
+# census's boundaries takes them all before it bisects; the default is 4, and 1000 steps already
+# put a segment's steps 250 times closer together than the default's.
+MAX_STEPS = 1000
 
 if TYPE_CHECKING:
     from ..sweep.boundaries import BoundarySummary
@@ -141,7 +146,8 @@ STEPS_HELP = "continuation steps across a segment before bisection"
 )
 @executor_options
 @click.option("-q", "--quiet", is_flag=True, help="no progress bar")
-def boundaries(results, output, tol, steps, metastable, jobs, backend, scheduler, quiet):
+@allow_large_option
+def boundaries(results, output, tol, steps, metastable, jobs, backend, scheduler, quiet, allow_large):
     """Locate the phase boundaries of a complete census below the grid spacing.
 
     For every pair of neighbouring grid points whose ground-state N differ, both
@@ -160,4 +166,20 @@ def boundaries(results, output, tol, steps, metastable, jobs, backend, scheduler
     Exit status: 0 done; 2 bad input (not a complete census, an output of another kind);
     130/143 interrupted.
     """
+    check_steps(steps, allow_large)
     return run_boundaries(results, output, tol, steps, metastable, jobs, backend, scheduler, quiet)
+
+
+def check_steps(steps: int, allow_large: bool) -> None:
+    """Refuse, before the results file is read, more than ``MAX_STEPS`` continuation steps
+    across a segment (each step is a solve) unless ``allow_large``.
+
+    Raises
+    ------
+    GridError
+    """
+    if steps > MAX_STEPS and not allow_large:
+        raise GridError(
+            f"--steps {steps} is above the cap of {MAX_STEPS} continuation steps per segment (each step is a "
+            "solve, every segment takes them all before bisecting); pass --allow-large to run them anyway"
+        )

@@ -6,7 +6,9 @@ NumPy alone) and ``cli.helptext`` (the values of heavier modules, copied and tes
 
 from __future__ import annotations
 
+import functools
 import math
+import os
 from dataclasses import fields
 
 import click
@@ -138,7 +140,8 @@ CPU_S_PER_POINT_NMODE32 = 0.55
 allow_large_option = click.option(
     "--allow-large",
     is_flag=True,
-    help=f"accept nmode above {MAX_NMODE} (and, for grid, more than {MAX_GRID_POINTS:,} points)",
+    help=f"accept nmode above {MAX_NMODE}, more --jobs than cores (and, for grid, more than {MAX_GRID_POINTS:,} "
+    "points)",
 )
 
 
@@ -199,4 +202,59 @@ def executor_options(f):
     ]
     for opt in reversed(opts):
         f = opt(f)
-    return f
+
+    @functools.wraps(f)
+    def checked(*args, **kw):
+        ctx = click.get_current_context(silent=True)
+        chosen = ctx is None or ctx.get_parameter_source("jobs") is not click.core.ParameterSource.DEFAULT
+        check_workers(kw.get("jobs") if chosen else None, kw.get("backend"), kw.get("scheduler"), kw.get("allow_large"))
+        return f(*args, **kw)
+
+    return checked
+
+
+def cores_available() -> int:
+    """The cores this process may run on (its CPU affinity; else the machine's count)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
+def check_workers(jobs, backend, scheduler, allow_large) -> None:
+    """Refuse, before any work, an empty ``--scheduler`` and (without ``--allow-large``) more
+    local workers than the cores available.
+
+    More worker processes than cores do not run faster: they share the cores, and each
+    holds its own copy of the compiled kernels and a solve's memory (``--jobs 1000`` spawned
+    39 workers in 14 s before this check).  The cap is refused rather than silently lowered,
+    so that the run does what its command line says.  Workers of a remote dask scheduler
+    (``--scheduler`` or ``$DASK_SCHEDULER_ADDRESS``) are not this machine's: not capped.
+
+    Parameters
+    ----------
+    jobs : int or None
+        None: not chosen (the default, 2, is never refused).
+    backend : str or None
+    scheduler : str or None
+    allow_large : bool or None
+        None: the command has no ``--allow-large`` (the message then names none).
+
+    Raises
+    ------
+    GridError
+    """
+    if scheduler is not None and not str(scheduler).strip():
+        raise GridError(
+            "--scheduler is empty: give a dask scheduler ADDRESS (e.g. tcp://10.0.0.5:8786), "
+            "or leave --scheduler out for a local cluster"
+        )
+    remote = backend == "dask" and (scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS"))
+    if isinstance(jobs, int) and not remote and not allow_large:
+        cores = cores_available()
+        if jobs > cores:
+            how = "; pass --allow-large to start them anyway" if allow_large is not None else ""
+            raise GridError(
+                f"--jobs {jobs} is more than the {cores} core(s) this process may use: more workers "
+                f"only share the cores, each with its own memory (use --jobs {cores}){how}"
+            )

@@ -330,6 +330,8 @@ class DaskExecutor:
 
     def __init__(self, jobs: int = 2, scheduler: str | None = None, timeout: float = 5.0):
         self.jobs = max(1, int(jobs))
+        if scheduler is not None and not str(scheduler).strip():  # not a local cluster in disguise
+            raise ExecutorError("the dask scheduler address is empty: give one (tcp://HOST:PORT) or None")
         self.scheduler = scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS") or None
         self.timeout = timeout
         self.client = None
