@@ -10,7 +10,7 @@ import os
 import click
 from click.core import ParameterSource
 
-from ..errors import FAILED, OK, OutputError, ParamError, StateFileError
+from ..errors import DISK_FULL, FAILED, OK, OutputError, ParamError, StateFileError
 from .app import cli
 from .helptext import SEED_NAMES, SOLVER_HELP, SOLVERS
 from .options import SWEEP_DEFAULTS, allow_large_option, check_nmode, make_params, model_options, resolution_auto
@@ -88,7 +88,7 @@ def solve(ctx, seeds, solver, tol, as_json, save, force, allow_large, deflate, *
     check_nmode(p.nmode, allow_large)
     if not (tol > 0 and math.isfinite(tol)):
         raise ParamError(f"--tol must be a positive number, got {tol:g}")
-    if save:
+    if save is not None:
         _check_save_path(save, force)
     names = []
     for s in seeds:
@@ -192,7 +192,14 @@ def _run(p, names, solver, tol, as_json, save, deflate, rtol, note=False) -> int
     if save:
         from ..sweep.io.statefile import write_states  # (pyarrow, through the atomic writer): only to save
 
-        write_states(save, states)
+        try:
+            write_states(save, states)
+        except OSError as e:
+            if e.errno in DISK_FULL:  # the run's environment, not the input: errors.py's status 1
+                raise
+            raise OutputError(
+                f"--save: cannot write {save} ({e.strerror or e}); the results above were printed, no state was saved"
+            ) from None
         click.echo(f"saved {len(states)} state(s) to {save}", err=True)
     if not any(r["status"] in ("converged", "rtol_not_met") for r in rows):
         click.echo(f"loopsweep solve: every seed failed ({', '.join(sorted({r['status'] for r in rows}))})", err=True)
@@ -205,9 +212,13 @@ def _run(p, names, solver, tol, as_json, save, deflate, rtol, note=False) -> int
 def _check_save_path(path: str, force: bool) -> None:
     """Before any solving: the folder must exist, and an existing file is replaced only with
     --force and only if it is a loopsweep state file (never a store or a foreign file)."""
+    if not path.strip():
+        raise OutputError("--save needs a file name (got an empty one): nothing would be saved")
     folder = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(folder):
         raise OutputError(f"--save: folder {folder} does not exist")
+    if not os.access(folder, os.W_OK):
+        raise OutputError(f"--save: folder {folder} is not writable")
     if os.path.isdir(path):
         raise OutputError(f"--save: {path} is a folder")
     if os.path.exists(path):

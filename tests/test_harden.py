@@ -463,3 +463,28 @@ def test_census_figure_marks_self_intersecting_branches(tiny_store):
     assert sum(X.sum() for X in res.crossed.values()) == 1
     drawn = [ln for ax in res.axes.values() for ln in ax.lines if (ln.get_gid() or "").startswith("crossed")]
     assert len(drawn) == 1
+
+
+# ---- issue 24: solve --save that would save nothing, or cannot write -------------------------------
+@pytest.mark.parametrize("name", ["", "   "])
+def test_solve_save_to_an_empty_name_is_refused_before_the_solve(name):
+    code, out, err = run([*SOLVE, "--save", name])
+    one_line(code, err, "--save needs a file name")
+    assert out == ""  # refused before any solve
+
+
+def test_solve_save_that_cannot_write_says_the_results_were_printed(tmp_path, monkeypatch):
+    """A folder that refuses the write (read-only, as a non-root user sees it: root passes the
+    access check, so the write itself fails) after the solve: one line, exit 2, the table printed."""
+    from loopsweep.sweep.io import statefile
+
+    def refuse(path, states):
+        raise PermissionError(13, "Permission denied", str(path))
+
+    monkeypatch.setattr(statefile, "write_states", refuse)
+    code, out, err = run([*SOLVE, "--save", str(tmp_path / "st.json")])
+    lines = [ln for ln in err.splitlines() if ln.startswith("loopsweep: error")]
+    assert code == 2 and len(lines) == 1 and "Traceback" not in err, err
+    assert "cannot write" in lines[0] and "Permission denied" in lines[0] and "results above were printed" in lines[0]
+    assert "circle" in out  # the solve's table is on stdout
+    assert not (tmp_path / "st.json").exists()
