@@ -488,3 +488,60 @@ def test_solve_save_that_cannot_write_says_the_results_were_printed(tmp_path, mo
     assert "cannot write" in lines[0] and "Permission denied" in lines[0] and "results above were printed" in lines[0]
     assert "circle" in out  # the solve's table is on stdout
     assert not (tmp_path / "st.json").exists()
+
+
+# ---- issue 24, item 6: results files with wrong types, nulls, absurd coefficients ------------------
+def _edited(src, dst, col, make):
+    """A copy of results file ``src`` whose column ``col`` is ``make(table)`` (no checksum: an
+    edited file, as a user's tool would write it)."""
+    import pyarrow as pa
+
+    t = pq.read_table(src)
+    md = {k: v for k, v in (t.schema.metadata or {}).items() if k != b"loopsweep_sha256"}
+    t = t.set_column(t.schema.get_field_index(col), col, make(t, pa)).replace_schema_metadata(md)
+    pq.write_table(t, dst)
+
+
+BAD_RESULTS = {
+    "N as strings": ("N", lambda t, pa: pa.array([str(v) for v in t["N"].to_pylist()])),
+    "N all null": ("N", lambda t, pa: pa.nulls(t.num_rows, pa.int32())),
+    "E as strings": ("E", lambda t, pa: pa.array([str(v) for v in t["E"].to_pylist()])),
+    "coef_h as strings": ("coef_h", lambda t, pa: pa.array([str(v) for v in t["coef_h"].to_pylist()])),
+    "coef_h 1e300": ("coef_h", lambda t, pa: pa.array([[1e300] * len(v) for v in t["coef_h"].to_pylist()])),
+    "coef_c NaN": ("coef_c", lambda t, pa: pa.array([[float("nan")] * len(v) for v in t["coef_c"].to_pylist()])),
+    "branch null": ("branch", lambda t, pa: pa.nulls(t.num_rows, pa.int32())),
+}
+READERS = {
+    "info": lambda f, d: ["info", f],
+    "plot": lambda f, d: ["plot", f, "-o", str(d / "figs"), "--only", "phase"],
+    "show": lambda f, d: ["show", f, "--at", "alpha=4,C=0.4", "-o", str(d / "s.png")],
+    "flow --from": lambda f, d: (
+        ["flow", "--from", f, "--at", "alpha=4,C=0.4", "--branch", "4", "-q"]
+        + ["-o", str(d / "fl.parquet"), "--t-end", "0.01"]
+    ),
+    "boundaries": lambda f, d: ["boundaries", f, "-o", str(d / "b.parquet"), "-q", "-j", "1"],
+    "export": lambda f, d: ["export", f, "-o", str(d / "x.csv")],
+}
+
+
+@pytest.mark.parametrize("bad", sorted(BAD_RESULTS))
+def test_every_reader_refuses_a_bad_results_file_in_one_line(tiny_store, tmp_path, bad):
+    col, make = BAD_RESULTS[bad]
+    f = tmp_path / "bad.parquet"
+    _edited(tiny_store, f, col, make)
+    for reader, argv in READERS.items():
+        code, _, err = run(argv(str(f), tmp_path))
+        assert code == 2, f"{reader}: exit {code}: {err[-400:]}"
+        lines = [ln for ln in err.splitlines() if ln.strip()]
+        assert len(lines) == 1 and "Traceback" not in err and "Warning" not in err, f"{reader}: {err[-400:]}"
+        assert "bad.parquet" in lines[0] and col in lines[0], f"{reader}: {lines[0]}"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.parquet"]  # nothing written
+
+
+def test_the_unedited_copy_is_read_by_every_reader(tiny_store, tmp_path):
+    """The same edit with the column unchanged: every reader accepts it (the refusals above are the edits')."""
+    f = tmp_path / "ok.parquet"
+    _edited(tiny_store, f, "N", lambda t, pa: t["N"])
+    for reader, argv in READERS.items():
+        code, _, err = run(argv(str(f), tmp_path))
+        assert code == 0, f"{reader}: exit {code}: {err[-400:]}"

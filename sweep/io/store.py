@@ -43,6 +43,7 @@ from ...core.params import AXES, PARAM
 from ...errors import StoreError
 from .atomic import write_table
 from .journal import Journal, Lock, Parts, check_paths, hash_config, held, read_record, verify_checksum, with_checksum
+from .statefile import MAX_COEF
 
 FORMAT = "loopsweep-results"
 # 2: values not computed are nulls (verify_* of unchecked branches, source_* of seeds,
@@ -354,9 +355,31 @@ def nullify(table: pa.Table) -> pa.Table:
     return table
 
 
+# columns every row of a census has a value in: the record's required, non-nullable ones
+NOT_NULL = tuple(f.name for f in record.fields(record.BRANCH) if f.required and not f.nullable)
+
+
+def _at(df, mask) -> str:
+    """Where the first row of ``mask`` is: its grid indices."""
+    bad = df[mask].iloc[0]
+    return f"at i={bad.get('i')}, j={bad.get('j')}"
+
+
 def _check_rows(df, path) -> None:
-    """Refuse rows no loopsweep run writes: non-finite energies, coefficient lists of the
-    wrong length for their N_mode."""
+    """Refuse rows no loopsweep run writes: a null in a required column the record says is never
+    null (grid indices, branch, ...), N null in every row, non-finite
+    energies, coefficient lists of the wrong length for their N_mode, and coefficients that are
+    not finite or beyond ``statefile.MAX_COEF`` (1e6) in magnitude (``coef_h = 1e300`` drew with
+    overflow RuntimeWarnings and exited 0)."""
+    for col in NOT_NULL:
+        if col in df.columns and len(df) and df[col].isna().any():
+            miss = df[col].isna().to_numpy()
+            where = "" if col in ("i", "j") else f" {_at(df, miss)}"
+            raise StoreError(f"{path}: corrupt row ({col} is missing{where}; {int(miss.sum())} of {len(df)} rows)")
+    # N may be null in a row (not classified), never in all of them: `N` all null drew as
+    # "cannot convert float NaN to integer" tracebacks in plot, show and boundaries
+    if "N" in df.columns and len(df) and df["N"].isna().all():
+        raise StoreError(f"{path}: corrupt results (N is missing in all {len(df)} rows: no branch is classified)")
     if "E" in df.columns and len(df) and not np.all(np.isfinite(df["E"].to_numpy(float))):
         bad = df[~np.isfinite(df["E"].to_numpy(float))].iloc[0]
         raise StoreError(f"{path}: corrupt row (non-finite E at i={bad.get('i')}, j={bad.get('j')})")
@@ -368,6 +391,23 @@ def _check_rows(df, path) -> None:
                 if np.any(n != want):
                     k = int(np.argmax(n != want))
                     raise StoreError(f"{path}: corrupt row {k} ({col} has {n[k]} coefficients, expected {want[k]})")
+    for col in ("coef_h", "coef_k", "coef_c"):
+        if col in df.columns and len(df):
+            big = df[col].map(lambda v: 0.0 if v is None or not len(v) else _magnitude(v)).to_numpy(float)
+            bad = ~(big <= MAX_COEF)  # NaN (a non-finite coefficient) included
+            if bad.any():
+                k = int(np.argmax(bad))
+                what = f"a coefficient of magnitude {big[k]:.3g}" if np.isfinite(big[k]) else "a non-finite coefficient"
+                raise StoreError(
+                    f"{path}: corrupt row ({col} has {what} {_at(df, bad)}, above {MAX_COEF:g}; "
+                    "not a state loopsweep could have solved)"
+                )
+
+
+def _magnitude(v) -> float:
+    """The largest |coefficient| of one list, NaN if any is not finite."""
+    a = np.abs(np.asarray(v, float))
+    return float(a.max()) if np.all(np.isfinite(a)) else float("nan")
 
 
 def _check_grid(df, meta: dict, path) -> None:
