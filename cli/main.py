@@ -111,9 +111,51 @@ if _the_command_process():
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
+import atexit  # noqa: E402
+import shutil  # noqa: E402
+import tempfile  # noqa: E402
 import threading  # noqa: E402
 import traceback  # noqa: E402
 from itertools import takewhile  # noqa: E402
+
+
+def _writable(path: str) -> bool:
+    """``path`` can be written, or created (its nearest existing parent can be written)."""
+    while path and not os.path.exists(path):
+        parent = os.path.dirname(path)
+        if parent == path:
+            break
+        path = parent
+    return os.access(path, os.W_OK)
+
+
+def numba_cache_fallback(environ=os.environ) -> str | None:
+    """A private folder for numba's cache when neither place numba caches in can be written.
+
+    numba caches compiled kernels beside the package's sources, else in the user's cache
+    folder (``$XDG_CACHE_HOME`` or ``~/.cache``); with both read-only (an installed package
+    and no writable HOME) every ``cache=True`` kernel fails at import ("cannot cache function
+    ...: no locator available"), so every command would fail.  Then ``NUMBA_CACHE_DIR`` is set
+    to a new private folder (``tempfile.mkdtemp``, mode 0700), removed at exit: the kernels
+    compile in each run (30-90 s) instead of failing.  Nothing changes when either place can
+    be written or ``NUMBA_CACHE_DIR`` is set.
+
+    Returns
+    -------
+    str or None
+        The folder set, or None.
+    """
+    if environ.get("NUMBA_CACHE_DIR"):
+        return None
+    package = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    user = environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    if _writable(package) or _writable(user):
+        return None
+    folder = tempfile.mkdtemp(prefix="loopsweep-numba-")
+    environ["NUMBA_CACHE_DIR"] = folder
+    atexit.register(shutil.rmtree, folder, True)
+    return folder
+
 
 import click  # noqa: E402
 
@@ -143,6 +185,7 @@ def main(argv: list[str] | None = None) -> int:
     """
     global _GUARD
     args = sys.argv[1:] if argv is None else list(argv)
+    numba_cache_fallback()
     if threading.current_thread() is not threading.main_thread():  # signals go to the main thread only
         return _main(args, None)
     guard, own = _GUARD, _GUARD is None

@@ -181,3 +181,20 @@ def test_main_gives_a_caller_its_handlers_back():
     before = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
     assert entry.main(["--version"]) == 0
     assert (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)) == before
+
+
+# ---- a read-only package with no writable HOME: numba's cache falls back to a private folder -------
+def test_numba_cache_falls_back_to_a_private_folder_only_when_nothing_is_writable(monkeypatch, tmp_path):
+    """Root passes every access check, so the unwritable places are simulated by os.access."""
+    writable = {str(tmp_path)}
+    monkeypatch.setattr(entry.os, "access", lambda p, mode: str(p) in writable)
+    env = {"XDG_CACHE_HOME": str(tmp_path / "cache")}  # under tmp_path: creatable
+    assert entry.numba_cache_fallback(env) is None and "NUMBA_CACHE_DIR" not in env
+    writable.clear()  # neither the package folder nor the user's cache can be written
+    folder = entry.numba_cache_fallback(env)
+    try:
+        assert folder and env["NUMBA_CACHE_DIR"] == folder and Path(folder).is_dir()
+        assert Path(folder).stat().st_mode & 0o777 == 0o700  # private (mkdtemp)
+        assert entry.numba_cache_fallback(env) is None  # set already: left alone
+    finally:
+        Path(folder).rmdir()
