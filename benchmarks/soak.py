@@ -128,6 +128,31 @@ def shm_folders(pids) -> list[str]:
     return [n for n in names if n.startswith("joblib_memmapping_folder_") and n.split("_")[3] in pids]
 
 
+def loky_semaphores(pids) -> list[str]:
+    """loky's named semaphores in /dev/shm made by any of ``pids`` (``sem.loky-<pid>-<random>``)."""
+    pids = {str(p) for p in pids}
+    try:
+        names = os.listdir("/dev/shm")
+    except OSError:
+        return []
+    return [n for n in names if n.startswith("sem.loky-") and n.split("-")[1] in pids]
+
+
+def dask_leftovers(pids) -> list[str]:
+    """What dask runs of ``pids`` left in the temporary folder: loopsweep's private scratch folders
+    (``loopsweep-dask-<pid>-*``) and lock files in a shared ``dask-scratch-space``."""
+    tmp = Path(tempfile.gettempdir())
+    pids = {str(p) for p in pids}
+    out = [n.name for n in tmp.glob("loopsweep-dask-*") if n.name.split("-")[2] in pids]
+    shared = tmp / "dask-scratch-space"
+    if shared.is_dir():
+        out += [str(q.relative_to(tmp)) for q in shared.rglob("*.lock") if q.stat().st_mtime >= _T0]
+    return out
+
+
+_T0 = time.time()  # a shared dask-scratch-space lock file older than this soak is not its runs'
+
+
 def _default_signals() -> None:
     """In the child: default SIGINT/SIGTERM (a shell's background job inherits SIGINT ignored,
     and Python then never raises KeyboardInterrupt).  Run is only used from the main thread."""
@@ -220,9 +245,10 @@ class Soak:
     ref_wall: float = 0.0
     n: int = 0
     grace: float = 5.0  # s after a group kill before the process table is scanned for survivors
+    backend: str = "loky"
 
     def argv(self) -> list[str]:
-        return ["grid", "--grid", self.grid, "-o", STORE, "-q", "--jobs", str(self.jobs)]
+        return ["grid", "--grid", self.grid, "-o", STORE, "-q", "--jobs", str(self.jobs), "--backend", self.backend]
 
     def folder(self, kind: str) -> Path:
         self.n += 1
@@ -259,6 +285,13 @@ class Soak:
         res["shm"] = shm_folders(res["pids"] + [r.pid])
         for n in res["shm"]:  # do not let one trial's leftovers pile up in shared memory
             shutil.rmtree(Path("/dev/shm", n), ignore_errors=True)
+        # what the killed run left and the resume (which reclaims a dead run's) did not remove
+        res["sems"] = loky_semaphores(res["pids"])
+        res["dask"] = dask_leftovers(res["pids"])
+        if res["sems"]:
+            res["why"].append(f"{len(res['sems'])} loky semaphore(s) of the killed run left in /dev/shm")
+        if res["dask"]:
+            res["why"].append(f"dask leftovers: {', '.join(res['dask'][:3])}")
         if not res["identical"]:
             res["why"].append(f"census differs: {res['lost']} lost, {res['dup']} duplicated")
         if res["temps"]:
@@ -276,10 +309,13 @@ class Soak:
         return d, r, {"kind": kind, "folder": str(d), "pids": [r.pid], "orphans": [], "why": []}
 
     def _group_kill(self, r: Run, res: dict) -> None:
+        res["pids"] += [p["pid"] for p in r.children()]  # the workers too: their semaphores are counted
         with contextlib.suppress(ProcessLookupError):
             os.killpg(r.pid, signal.SIGKILL)
         r.p.wait()
         res["killed_at"] = round(r.elapsed(), 2)
+        res["left_sems"] = len(loky_semaphores(res["pids"]))  # before the resume reclaims them
+        res["left_dask"] = len(dask_leftovers(res["pids"]))
         time.sleep(self.grace)
         res["orphans"] += [p["cmd"][:80] for p in session_procs(r.pid)]
         kill_session(r.pid)
@@ -449,7 +485,9 @@ def trial_line(res: dict) -> str:
     return f"{head}  {'ok' if res['ok'] else 'FAIL: ' + '; '.join(res['why'])}"
 
 
-def crash_safety(soak: Soak, trials: int, seed: int, targeted: bool = True, log=print) -> dict:
+def crash_safety(
+    soak: Soak, trials: int, seed: int, targeted: bool = True, log=print, dask_trials: int = 0, corruptions: int = 0
+) -> dict:
     soak.reference()
     log(f"reference: {len(soak.ref)} branches, {soak.ref_wall:.1f} s wall ({soak.root})")
     rng = random.Random(seed)
@@ -457,6 +495,21 @@ def crash_safety(soak: Soak, trials: int, seed: int, targeted: bool = True, log=
     for k in range(trials):
         rand.append(soak.random_kill(rng))
         log(f"  trial {k + 1:>3}: {trial_line(rand[-1])}")
+    if dask_trials:  # the same kill -9 of the group, of a run on a local dask cluster
+        dk = dataclasses.replace(soak, backend="dask", n=soak.n + 500, root=soak.root)
+        dk.reference()
+        for k in range(dask_trials):
+            rand.append(dk.random_kill(rng))
+            rand[-1]["kind"] = "random-dask"
+            log(f"  trial {trials + k + 1:>3}: {trial_line(rand[-1])}")
+    corrupt = []
+    for k in range(corruptions):
+        corrupt.append(corruption_trial(soak, rng))
+        r = corrupt[-1]
+        log(
+            f"  corruption {k + 1:>3}: {r['target']:<36} {r['how'][:40]:<40} exit {r['exit']}  {r['outcome']}"
+            f"{'  ' + r.get('line', '')[:90] if r.get('line') else ''}"
+        )
     tgt = []
     if targeted:
         for fn in (
@@ -469,7 +522,7 @@ def crash_safety(soak: Soak, trials: int, seed: int, targeted: bool = True, log=
         ):
             tgt.append(fn())
             log(f"  targeted: {trial_line(tgt[-1])}")
-    return {"random": rand, "targeted": tgt}
+    return {"random": rand, "targeted": tgt, "corrupt": corrupt}
 
 
 def crash_totals(results: list[dict]) -> dict:
@@ -482,6 +535,11 @@ def crash_totals(results: list[dict]) -> dict:
         "tmp_files": sum(len(r["temps"]) for r in results),
         "shm": sum(len(r["shm"]) for r in results),
         "orphans": sum(len(r["orphans"]) for r in results),
+        "killed": sum(r.get("killed_at") is not None for r in results),
+        "left_sems": sum(r.get("left_sems", 0) for r in results),
+        "left_dask": sum(r.get("left_dask", 0) for r in results),
+        "sems": sum(len(r.get("sems", [])) for r in results),
+        "dask": sum(len(r.get("dask", [])) for r in results),
     }
 
 
@@ -490,7 +548,88 @@ def crash_line(t: dict) -> str:
         f"trials {t['trials']} / identical {t['identical']} / rows lost {t['lost']} / rows duplicated {t['dup']}"
         f" / leftover temp files {t['temps']} / orphan processes {t['orphans']}"
         f"   (temp files: {t['tmp_files']} .tmp-* in the output folders,"
-        f" {t['shm']} joblib memmapping folders in /dev/shm)"
+        f" {t['shm']} joblib memmapping folders in /dev/shm)\n"
+        f"kill -9 of the group {t['killed']}: loky semaphores left by the kills {t['left_sems']}, after the resume"
+        f" {t['sems']} / dask scratch folders and lock files left {t['left_dask']}, after the resume {t['dask']}"
+    )
+
+
+# -- part A2: journal corruption ----------------------------------------------------------------------
+def _flip(path: Path, rng: random.Random) -> str:
+    data = bytearray(path.read_bytes())
+    k = rng.randrange(len(data))
+    bit = 1 << rng.randrange(8)
+    data[k] ^= bit
+    path.write_bytes(bytes(data))
+    return f"bit {bit:#04x} of byte {k}/{len(data)}"
+
+
+def _edit(path: Path, rng: random.Random) -> str:
+    """One value of the table changed, its schema metadata (the checksum with it) kept."""
+    t = pq.read_table(path)
+    cols = [c for c in ("E", "N", "kkt", "min_eig", "E_bend") if c in t.column_names]
+    for _ in range(50):
+        col = rng.choice(cols)
+        vals = t[col].to_pylist()
+        rows = [i for i, v in enumerate(vals) if v is not None]
+        if rows:
+            break
+    else:
+        return _flip(path, rng)
+    i = rng.choice(rows)
+    old = vals[i]
+    vals[i] = old + 2 if col == "N" else old * 0.5 if old else 1.0
+    t = t.set_column(t.schema.get_field_index(col), t.schema.field(col), pa.array(vals, t.schema.field(col).type))
+    pq.write_table(t.replace_schema_metadata(t.schema.metadata), path)
+    return f"{col}[{i}] {old!r} -> {vals[i]!r}"
+
+
+def corruption_trial(soak: Soak, rng: random.Random) -> dict:
+    """A copy of the reference store with one journal part (the results file removed, so the
+    journal is replayed) or the results file itself (its journal intact) corrupted — one bit
+    flipped or one value edited — then the same command: refused in one line (exit 2), or
+    exit 0 with the reference census (the damage set aside and recomputed); never exit 0 with
+    another census."""
+    d = soak.folder("corrupt")
+    src = soak.ref_path.parent
+    for name in (STORE, STORE + ".journal.json"):
+        if (src / name).exists():
+            shutil.copy2(src / name, d / name)
+    shutil.copytree(src / (STORE + ".journal"), d / (STORE + ".journal"))
+    parts = sorted((d / (STORE + ".journal")).glob("*.parquet"))
+    if rng.random() < 0.75 and parts:
+        target = rng.choice(parts)
+        (d / STORE).unlink()
+    else:
+        target = d / STORE
+    how = (_flip if rng.random() < 0.5 else _edit)(target, rng)
+    r = Run(soak.argv(), d, "rerun")
+    rc = r.wait(soak.timeout())
+    err = r.stderr()
+    lines = [ln for ln in err.splitlines() if ln.strip() and not ln.startswith("loopsweep grid: starting")]
+    res = {"kind": "corrupt", "target": str(target.relative_to(d)), "how": how, "exit": rc, "why": []}
+    if rc == 0:
+        rep = compare(soak.ref, census(d / STORE))
+        res["outcome"] = "same census" if rep["identical"] else "SILENTLY DIFFERENT"
+        if not rep["identical"]:
+            res["why"].append(f"exit 0 with another census ({rep['lost']} lost, {rep['dup']} new)")
+    elif rc == 2 and len(lines) == 1 and "Traceback" not in err:
+        res["outcome"] = "refused"
+        res["line"] = lines[0]
+    else:
+        res["outcome"] = f"exit {rc}"
+        res["why"].append(f"exit {rc}, {len(lines)} stderr lines{' (traceback)' if 'Traceback' in err else ''}")
+    kill_session(r.pid)
+    res["ok"] = not res["why"]
+    return res
+
+
+def corruption_line(res: list[dict]) -> str:
+    c = collections.Counter(r["outcome"] for r in res)
+    return (
+        f"journal corruptions {len(res)} / refused in one line {c['refused']} / same census {c['same census']}"
+        f" / silently different censuses {c['SILENTLY DIFFERENT']}"
+        f" / other {sum(v for k, v in c.items() if k.startswith('exit'))}"
     )
 
 
@@ -1095,6 +1234,99 @@ CASES: list[Case] = [
 ]
 
 
+# -- issue 24: caps before work, inputs read as something else, bad results files ------------------
+def mk_results_edit(col: str, make):
+    """A copy of the fixture's results file (no journal beside it) whose column ``col`` is
+    ``make(table)``, without a checksum (a file edited by a user's tool)."""
+
+    def maker(fx: Path, d: Path, name: str) -> None:
+        t = pq.read_table(fx / STORE)
+        md = {k: v for k, v in (t.schema.metadata or {}).items() if k != b"loopsweep_sha256"}
+        t = t.set_column(t.schema.get_field_index(col), col, make(t)).replace_schema_metadata(md)
+        pq.write_table(t, d / name)
+
+    return maker
+
+
+BAD_RESULTS = {
+    "N as strings": ("N", lambda t: pa.array([str(v) for v in t["N"].to_pylist()])),
+    "N all null": ("N", lambda t: pa.nulls(t.num_rows, pa.int32())),
+    "E as strings": ("E", lambda t: pa.array([str(v) for v in t["E"].to_pylist()])),
+    "coef_h as strings": ("coef_h", lambda t: pa.array([str(v) for v in t["coef_h"].to_pylist()])),
+    "coef_h 1e300": ("coef_h", lambda t: pa.array([[1e300] * len(v) for v in t["coef_h"].to_pylist()])),
+}
+READERS = {
+    "info": ("info", "r.parquet"),
+    "plot": ("plot", "r.parquet", "-o", "figs", "--only", "phase"),
+    "show": ("show", "r.parquet", "--at", TINY_AT, "-o", "f.png"),
+    "flow --from": ("flow", "--from", "r.parquet", "--at", TINY_AT, "--branch", "4", "-q", "-o", "o.parquet"),
+    "boundaries": ("boundaries", "r.parquet", "-q", "-j", "1"),
+    "export": ("export", "r.parquet", "-o", "x.csv"),
+}
+BIG_AXIS = TOML_HEAD + '[axes]\nalpha = "1:1024:100000000"\n'
+
+CASES += [
+    Case(
+        "grid --jobs 1000",
+        "#24.5",
+        ("grid", "--grid", "T.toml", "--jobs", "1000", "-o", "o.parquet"),
+        files=(TG,),
+        mention=r"core",
+    ),
+    Case(
+        "boundaries --jobs 1000",
+        "#24.5",
+        ("boundaries", STORE, "--jobs", "1000"),
+        files=((STORE, mk_store),),
+        mention=r"core",
+    ),
+    Case(
+        "boundaries --steps 1e9",
+        "#24.5",
+        ("boundaries", STORE, "--steps", "1000000000"),
+        files=((STORE, mk_store),),
+        mention=r"cap of \d+",
+    ),
+    Case(
+        "gridfile alpha COUNT 1e8",
+        "#24.5",
+        ("grid", "--grid", "g.toml", "-o", "o.parquet"),
+        files=(("g.toml", mk_text(BIG_AXIS)),),
+        mention=r"COUNT",
+    ),
+    Case(
+        "grid --scheduler ''",
+        "#24.7",
+        ("grid", "--grid", "T.toml", "--backend", "dask", "--scheduler", "", "-o", "o.parquet"),
+        files=(TG,),
+        mention=r"scheduler",
+    ),
+    Case("solve --save ''", "#24.7", (*SOLVE, "--save", ""), mention=r"--save"),
+    Case(
+        "show state coef_h 1e300",
+        "#24.7",
+        ("show", "s.json", "-o", "f.png"),
+        files=(("s.json", mk_state(lambda d: d["states"][0]["x"].__setitem__(0, 1e300))),),
+    ),
+    Case(
+        "flow state coef_h 1e300",
+        "#24.7",
+        ("flow", "--state", "s.json", "-q", "-o", "o.parquet", "--t-end", "0.01"),
+        files=(("s.json", mk_state(lambda d: d["states"][0]["x"].__setitem__(0, 1e300))),),
+    ),
+] + [
+    Case(
+        f"{reader} results {bad}",
+        "#24.6",
+        argv,
+        files=(("r.parquet", mk_results_edit(*BAD_RESULTS[bad])),),
+        mention=BAD_RESULTS[bad][0],
+    )
+    for bad in BAD_RESULTS
+    for reader, argv in READERS.items()
+]
+
+
 def make_fixtures(fx: Path, store: Path | None = None, log=print) -> None:
     """The valid inputs the bad ones are made from: a tiny store, a state file, a flow file, a grid file."""
     fx.mkdir(parents=True, exist_ok=True)
@@ -1238,6 +1470,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true", help="3 trials on a tiny 2 x 3 grid (a minute or so)")
     ap.add_argument("--workers", type=int, default=2, help="bad inputs run this many at a time (default 2)")
     ap.add_argument("--no-targeted", action="store_true", help="skip the targeted crash trials")
+    ap.add_argument(
+        "--dask-trials", type=int, default=2, help="random kill -9 trials of a --backend dask run (default 2)"
+    )
+    ap.add_argument(
+        "--corruptions", type=int, default=30, help="random journal/results corruptions, each rerun (default 30)"
+    )
     ap.add_argument("--no-crash", action="store_true", help="bad inputs only")
     ap.add_argument("--no-bad", action="store_true", help="crash trials only")
     a = ap.parse_args(argv)
@@ -1256,8 +1494,19 @@ def main(argv: list[str] | None = None) -> int:
         lines = []
         if not a.no_crash:
             soak = Soak(grid, a.jobs, root / "crash")
-            cr = crash_safety(soak, a.trials, a.seed, targeted=not a.no_targeted, log=lambda s: print(s, flush=True))
+            cr = crash_safety(
+                soak,
+                a.trials,
+                a.seed,
+                targeted=not a.no_targeted,
+                log=lambda s: print(s, flush=True),
+                dask_trials=a.dask_trials,
+                corruptions=a.corruptions,
+            )
             lines.append(crash_line(crash_totals(cr["random"])))
+            if cr["corrupt"]:
+                lines.append(corruption_line(cr["corrupt"]))
+                ok &= all(r["ok"] for r in cr["corrupt"])
             if cr["targeted"]:
                 lines.append("targeted: " + crash_line(crash_totals(cr["targeted"])))
                 lines.append(

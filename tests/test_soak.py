@@ -89,6 +89,24 @@ def test_random_kills_resume_to_the_reference_census(bench, kills):
 
 def test_random_kills_leave_nothing_in_shared_memory(kills):
     assert [r["shm"] for r in kills] == [[], []]
+    # loky semaphores of a killed group (its tracker dies with it) are reclaimed by the resume
+    assert [r["sems"] for r in kills] == [[], []] and [r["dask"] for r in kills] == [[], []]
+
+
+def test_journal_corruptions_are_refused_or_recomputed_never_a_different_census(bench):
+    """Random bit flips and value edits of journal parts (the results file removed, so the
+    journal is replayed) and of the results file: exit 2 in one line, or the reference census."""
+    rng = random.Random(7)
+    res = [soak.corruption_trial(bench[0], rng) for _ in range(6)]
+    assert [r["outcome"] for r in res if r["outcome"] not in ("refused", "same census")] == [], res
+    assert any(r["target"].startswith(soak.STORE + ".journal") for r in res)  # parts were hit, not only the file
+
+
+def test_a_corruption_trial_sees_a_silently_different_census(bench, tmp_path):
+    """The check can fail: a census compared with itself minus one row is not the reference."""
+    ref = bench[0].ref
+    assert not soak.compare(ref, ref.iloc[1:].reset_index(drop=True))["identical"]
+    assert soak.compare(ref, ref.copy())["identical"]
 
 
 def _param(case):
@@ -97,10 +115,15 @@ def _param(case):
     return pytest.param(case.name, id=case.name, marks=marks)
 
 
-def test_the_table_has_60_distinct_bad_inputs_over_five_commands():
+def test_the_table_has_distinct_bad_inputs_over_every_command_that_reads_input():
+    """The original 60-odd over five commands, and issue 24's: caps (grid --jobs, boundaries
+    --steps and --jobs, a grid file's axis COUNT), inputs read as something else (--scheduler '',
+    solve --save '', a coefficient of 1e300) and bad results files for all six readers (so info,
+    boundaries and export join the commands)."""
     names = [c.name for c in soak.CASES]
-    assert len(set(names)) == len(names) >= 60
-    assert {c.argv[0] for c in soak.CASES} == {"solve", "grid", "plot", "show", "flow"}
+    assert len(set(names)) == len(names) >= 60 + 38
+    assert {c.argv[0] for c in soak.CASES} == {"solve", "grid", "plot", "show", "flow", "info", "boundaries", "export"}
+    assert {c.item for c in soak.CASES} >= {"#24.5", "#24.6", "#24.7"}
     assert set(FAILING) <= set(names)
 
 
