@@ -27,8 +27,6 @@ from pathlib import Path
 
 import numpy as np
 
-from .cli.export_cmd import to_dataset
-from .cli.options import check_grid_size, check_nmode
 from .core import kernels, sqp, terms
 from .core.params import AXES, PARAM, Params
 from .core.seeds import SEED_NAMES
@@ -41,6 +39,8 @@ from .sweep.engine import ProgressFactory, Summary, Sweep
 from .sweep.executors import make_executor
 from .sweep.io import flowfile
 from .sweep.io import store as store_io  # module-qualified: tests replace the reader
+from .sweep.io.dataset import to_dataset
+from .sweep.limits import check_grid_size, check_nmode
 from .sweep.plane import Plane, ShowState, axis_coord, plane, states_at
 
 __all__ = ["Census", "Grid", "grid_from", "open", "plot_flow", "run", "run_store", "solve"]
@@ -82,7 +82,7 @@ def solve(
     tol : float
         KKT tolerance (> 0).
     allow_large : bool
-        Accept nmode above ``cli.options.MAX_NMODE`` (as ``--allow-large``).
+        Accept nmode above ``sweep.limits.MAX_NMODE`` (as ``--allow-large``).
     **params
         Any other ``Params`` field: beta, eps, kappa0, m, dbend, area, nmode, nx,
         convention (``"equations"``, the default, or ``"table"``), closure.
@@ -361,7 +361,7 @@ def run(
         the energy convention was left at its default; a rebuilt store; the one-off compile);
         None shows nothing.
     allow_large : bool
-        Accept a grid above ``cli.options.MAX_GRID_POINTS`` points or nmode above ``MAX_NMODE``.
+        Accept a grid above ``sweep.limits.MAX_GRID_POINTS`` points or nmode above ``MAX_NMODE``.
 
     Returns
     -------

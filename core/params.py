@@ -50,7 +50,7 @@ MAX_DBEND = 1e3
 # rest-length circle's A/π = 1 is the natural top; up to 4 allows a stretched (h ≈ 2) circle.
 # Below 0.05 the curve must fold to a sliver far beyond the metric's reach.
 AREA_RANGE = (0.05, 4.0)
-LARGE_NMODE = 1024  # above this a single Hessian is > 7·10⁷ entries (cli.options.check_grid_size)
+LARGE_NMODE = 1024  # above this a single Hessian is > 7·10⁷ entries (sweep.limits.check_grid_size)
 
 
 def default_nx(nmode: int) -> int:

@@ -45,7 +45,7 @@ from .io.store import config_diff, hash_config
 DEFAULT_RTOL = 1e-6  # nmode = "auto" without rtol
 # values one axis may hold, checked before the axis is built: 10⁶ is 8 MB of values and 50 000
 # times the paper's longest axis; the grid's size (the product) has its own, overridable cap
-# (cli.options.check_grid_size)
+# (sweep.limits.check_grid_size)
 MAX_AXIS_VALUES = 1_000_000
 LOG_AXES = tuple(q.name for q in PARAMETERS if q.axis and q.log)
 INTEGER_AXES = tuple(q.name for q in PARAMETERS if q.axis and q.integer)
