@@ -55,24 +55,29 @@ def loky_run(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def scheduler():
+def scheduler(tmp_path_factory):
     """A scheduler with one single-threaded worker whose BLAS starts with two threads (the
     environment it is spawned with says so), as a worker started by hand without pinning
-    would: the executor must pin it.  (The parent's own value wins over dask's default of 1.)"""
-    with pytest.MonkeyPatch.context() as mp, dask.config.set({"distributed.nanny.pre-spawn-environ": {}}):
-        mp.setenv("OPENBLAS_NUM_THREADS", "2")
-        cluster = distributed.LocalCluster(
-            n_workers=1,
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=None,
-            scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},  # 8787 may be taken: a warning
-            silence_logs=logging.ERROR,
-        )
-    client = distributed.Client(cluster, set_as_default=False)
-    yield cluster, client
-    client.close()
-    cluster.close()
+    would: the executor must pin it.  (The parent's own value wins over dask's default of 1.)
+    Its scratch space is a folder of this test session's (not $TMPDIR/dask-scratch-space,
+    which the soak's leftover check watches)."""
+    scratch = str(tmp_path_factory.mktemp("dask-scratch"))
+    with dask.config.set({"temporary-directory": scratch}):
+        with pytest.MonkeyPatch.context() as mp, dask.config.set({"distributed.nanny.pre-spawn-environ": {}}):
+            mp.setenv("OPENBLAS_NUM_THREADS", "2")
+            cluster = distributed.LocalCluster(
+                n_workers=1,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=None,
+                local_directory=scratch,
+                scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},  # 8787 may be taken: a warning
+                silence_logs=logging.ERROR,
+            )
+        client = distributed.Client(cluster, set_as_default=False)
+        yield cluster, client
+        client.close()
+        cluster.close()
 
 
 def _blas_threads(client) -> list[int]:
