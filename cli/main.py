@@ -212,13 +212,27 @@ def _main(args: list[str], guard: SignalGuard | None) -> int:
     return rv if isinstance(rv, int) else OK
 
 
+def _interrupt_behind(e: BaseException) -> KeyboardInterrupt | None:
+    """``e`` if it is an interrupt, else the interrupt it was raised from (its ``__cause__``
+    chain, as ``errors.exit_status`` follows it), else None."""
+    seen = set()
+    while e is not None and id(e) not in seen:
+        if isinstance(e, KeyboardInterrupt):
+            return e
+        seen.add(id(e))
+        e = e.__cause__
+    return None
+
+
 def _report(e: BaseException, args: list[str]) -> int:
     """The status of ``e`` (``exit_status``) with its one line on stderr; ``--debug`` shows the
     traceback instead; an exception no status is mapped to (a bug) is raised as it is."""
     command = next((a for a in args if not a.startswith("-")), None)
-    if isinstance(e, KeyboardInterrupt) and command in JOURNALLED:
-        # stopped outside its journalled run (while loading, before it began or after it ended)
-        e = Interrupted(command, "nothing journalled is lost — the same command starts or resumes it", e)
+    interrupt = _interrupt_behind(e)
+    if interrupt is not None and not isinstance(e, Interrupted) and command in JOURNALLED:
+        # stopped outside its journalled run (while loading, before it began or after it ended),
+        # the interrupt itself or an error raised from it (a pool caught starting up, say)
+        e = Interrupted(command, "nothing journalled is lost — the same command starts or resumes it", interrupt)
     status = exit_status(e)
     if status is None:
         raise e

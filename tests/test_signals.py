@@ -198,3 +198,27 @@ def test_numba_cache_falls_back_to_a_private_folder_only_when_nothing_is_writabl
         assert entry.numba_cache_fallback(env) is None  # set already: left alone
     finally:
         Path(folder).rmdir()
+
+
+@pytest.mark.parametrize(
+    "interrupt, code, what", [(KeyboardInterrupt(), 130, "interrupted"), (Terminated(), 143, "terminated")]
+)
+def test_an_error_raised_from_an_interrupt_still_says_how_to_resume(capsys, interrupt, code, what):
+    """A pool caught starting up raises RuntimeError over the interrupt (sweep.executors): a
+    journalled command still ends in its status with the resume hint, not a bare 'interrupted'."""
+    try:
+        try:
+            raise interrupt
+        except KeyboardInterrupt as k:
+            raise RuntimeError("cannot join thread before it is started") from k
+    except RuntimeError as e:
+        got = entry._report(e, ["grid", "--grid", "t.toml", "-o", "S.parquet"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert got == code and len(err) == 1, err
+    assert err[0].startswith(f"loopsweep grid: {what}; ") and "the same command starts or resumes it" in err[0]
+    # a command that journals nothing keeps the bare line
+    try:
+        raise RuntimeError("x") from interrupt
+    except RuntimeError as e:
+        assert entry._report(e, ["solve", "--alpha", "64"]) == code
+    assert capsys.readouterr().err.strip() == f"loopsweep: {what}"
