@@ -33,13 +33,11 @@ from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
-import pyarrow.parquet as pq
 
 from ..core.barrier import barrier
 from ..core.params import Params
 from ..errors import OutputError, StoreError
 from .executors import Executor, SerialExecutor
-from .io.atomic import write_table
 from .io.journal import (
     Lock,
     Parts,
@@ -49,10 +47,9 @@ from .io.journal import (
     journal_dir,
     read_record,
     record_path,
-    verify_checksum,
-    with_checksum,
 )
-from .io.store import META_KEY, file_meta, read_results, versions
+from .io.sidefile import part_reader, read_checked, write_rows
+from .io.store import file_meta, read_results, versions
 from .lookup import rows_at
 from .plane import row_params, state_x
 from .runner import replay, run_batches
@@ -244,9 +241,7 @@ def write_barriers(path: str | Path, rows: list[dict], meta: dict) -> None:
     rows : list of dict
     meta : dict
     """
-    table = pa.Table.from_pylist([{c: r.get(c) for c in COLUMNS} for r in rows], schema=BARRIER_SCHEMA)
-    md = {META_KEY: json.dumps({**meta, "kind": META_KIND, "format": FORMAT}, sort_keys=True).encode()}
-    write_table(Path(path), with_checksum(table.replace_schema_metadata(md)))
+    write_rows(path, rows, BARRIER_SCHEMA, meta, META_KIND, FORMAT)
 
 
 def read_barriers(path: str | Path):
@@ -271,26 +266,11 @@ def read_barriers(path: str | Path):
         raise StoreError(f"{path}: not a loopsweep barriers file; make one with `loopsweep barriers RESULTS`")
     if meta.get("format") != FORMAT:
         raise StoreError(f"{path}: barriers format {meta.get('format')!r} is not supported (expected {FORMAT})")
-    try:
-        table = verify_checksum(path, pq.read_table(path), "barriers file")
-    except (pa.ArrowInvalid, OSError) as e:
-        raise StoreError(f"{path}: unreadable, damaged ({str(e).splitlines()[0][:120]})") from None
+    table = read_checked(path, "barriers file")
     missing = [c for c in COLUMNS if c not in table.column_names]
     if missing:
         raise StoreError(f"{path}: missing column(s) {', '.join(missing)}")
     return table.to_pandas(), meta
-
-
-def _read_part(part: Path) -> pa.Table:
-    try:
-        table = verify_checksum(part, pq.read_table(part))
-        if table.schema.names != JOURNAL_SCHEMA.names:
-            raise ValueError
-        return table.cast(JOURNAL_SCHEMA)
-    except StoreError:
-        raise
-    except (pa.ArrowInvalid, OSError, ValueError):
-        raise StoreError(f"{part}: corrupt or foreign journal part; delete it and rerun") from None
 
 
 def journal_parts(out: str | Path) -> Parts:
@@ -304,7 +284,7 @@ def journal_parts(out: str | Path) -> Parts:
     -------
     Parts
     """
-    return Parts(out, JOURNAL_SCHEMA, _read_part)
+    return Parts(out, JOURNAL_SCHEMA, part_reader(JOURNAL_SCHEMA))
 
 
 @dataclass

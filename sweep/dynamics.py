@@ -40,7 +40,6 @@ from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
-import pyarrow.parquet as pq
 
 from ..core.distance import distance
 from ..core.energy import PARTS
@@ -51,7 +50,6 @@ from ..core.seeds import START_SEEDS
 from ..core.solve import solve
 from ..errors import GridError, OutputError, StoreError
 from .executors import Executor, SerialExecutor
-from .io.atomic import write_table
 from .io.journal import (
     Lock,
     Parts,
@@ -61,10 +59,9 @@ from .io.journal import (
     journal_dir,
     read_record,
     record_path,
-    verify_checksum,
-    with_checksum,
 )
-from .io.store import META_KEY, file_meta, read_results, versions
+from .io.sidefile import part_reader, read_checked, write_rows
+from .io.store import file_meta, read_results, versions
 from .plane import row_params, state_x
 from .runner import replay, run_batches
 
@@ -458,18 +455,6 @@ def plan(grid, starts: list[tuple[str, int | None]], settings: dict, branches: d
 
 
 # ---- the file -------------------------------------------------------------------------------
-def _read_part(part: Path) -> pa.Table:
-    try:
-        table = verify_checksum(part, pq.read_table(part))
-        if table.schema.names != JOURNAL_SCHEMA.names:
-            raise ValueError
-        return table.cast(JOURNAL_SCHEMA)
-    except StoreError:
-        raise
-    except (pa.ArrowInvalid, OSError, ValueError):
-        raise StoreError(f"{part}: corrupt or foreign journal part; delete it and rerun") from None
-
-
 def journal_parts(out: str | Path) -> Parts:
     """The journal of a dynamics file, ``OUT.journal/`` (one part per finished batch).
 
@@ -481,7 +466,7 @@ def journal_parts(out: str | Path) -> Parts:
     -------
     Parts
     """
-    return Parts(out, JOURNAL_SCHEMA, _read_part)
+    return Parts(out, JOURNAL_SCHEMA, part_reader(JOURNAL_SCHEMA))
 
 
 def write_dynamics(path: str | Path, rows: list[dict], meta: dict) -> None:
@@ -493,9 +478,7 @@ def write_dynamics(path: str | Path, rows: list[dict], meta: dict) -> None:
     rows : list of dict
     meta : dict
     """
-    table = pa.Table.from_pylist([{c: r.get(c) for c in COLUMNS} for r in rows], schema=DYNAMICS_SCHEMA)
-    md = {META_KEY: json.dumps({**meta, "kind": META_KIND, "format": FORMAT}, sort_keys=True).encode()}
-    write_table(Path(path), with_checksum(table.replace_schema_metadata(md)))
+    write_rows(path, rows, DYNAMICS_SCHEMA, meta, META_KIND, FORMAT)
 
 
 def read_dynamics(path: str | Path):
@@ -520,10 +503,7 @@ def read_dynamics(path: str | Path):
         raise StoreError(f"{path}: not a loopsweep dynamics file; make one with `loopsweep dynamics`")
     if meta.get("format") != FORMAT:
         raise StoreError(f"{path}: dynamics format {meta.get('format')!r} is not supported (expected {FORMAT})")
-    try:
-        table = verify_checksum(path, pq.read_table(path), "dynamics file")
-    except (pa.ArrowInvalid, OSError) as e:
-        raise StoreError(f"{path}: unreadable, damaged ({str(e).splitlines()[0][:120]})") from None
+    table = read_checked(path, "dynamics file")
     return table.to_pandas(), meta
 
 

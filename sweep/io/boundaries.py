@@ -18,16 +18,14 @@ the one at (i_a, j_a) and ends on the way to (i_b, j_b); "b": the other way roun
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import pyarrow as pa
-import pyarrow.parquet as pq
 
 from ...errors import StoreError
-from .atomic import write_table
-from .journal import Parts, verify_checksum, with_checksum
-from .store import META_KEY, file_meta, versions
+from .journal import Parts
+from .sidefile import part_reader, read_checked, write_rows
+from .store import file_meta, versions
 
 META_KIND = "boundaries"
 FORMAT = 1
@@ -140,9 +138,7 @@ def write_boundaries(path: str | Path, rows: list[dict], meta: dict) -> None:
     meta : dict
         Provenance (``make_meta``); ``kind`` and ``format`` are set.
     """
-    table = pa.Table.from_pylist([{c: r.get(c) for c in COLUMNS} for r in rows], schema=BOUNDARY_SCHEMA)
-    md = {META_KEY: json.dumps({**meta, "kind": META_KIND, "format": FORMAT}, sort_keys=True).encode()}
-    write_table(Path(path), with_checksum(table.replace_schema_metadata(md)))
+    write_rows(path, rows, BOUNDARY_SCHEMA, meta, META_KIND, FORMAT)
 
 
 def read_boundaries(path: str | Path):
@@ -177,11 +173,7 @@ def read_boundaries(path: str | Path):
         )
     if meta.get("format") not in READABLE_FORMATS:
         raise StoreError(f"{path}: boundaries format {meta.get('format')!r} is not supported (expected {FORMAT})")
-    try:
-        table = pq.read_table(path)
-    except (pa.ArrowInvalid, OSError) as e:
-        raise StoreError(f"{path}: unreadable, damaged ({str(e).splitlines()[0][:120]})") from None
-    table = verify_checksum(path, table, "boundaries file")
+    table = read_checked(path, "boundaries file")
     missing = [c for c in COLUMNS if c not in table.column_names]
     if missing:
         raise StoreError(f"{path}: missing column(s) {', '.join(missing)}")
@@ -193,19 +185,6 @@ def read_boundaries(path: str | Path):
 
 
 # ---- the journal ------------------------------------------------------------------------
-def _read_part(part: Path) -> pa.Table:
-    """One journal part, in ``JOURNAL_SCHEMA`` (its columns exactly those)."""
-    try:
-        table = verify_checksum(part, pq.read_table(part))
-        if table.schema.names != JOURNAL_SCHEMA.names:
-            raise ValueError
-        return table.cast(JOURNAL_SCHEMA)
-    except StoreError:
-        raise
-    except (pa.ArrowInvalid, OSError, ValueError):
-        raise StoreError(f"{part}: corrupt or foreign journal part; delete it and rerun") from None
-
-
 def journal_parts(out: str | Path) -> Parts:
     """The journal of a boundaries file, ``OUT.journal/`` (``sweep.io.journal.Parts``).
 
@@ -222,4 +201,4 @@ def journal_parts(out: str | Path) -> Parts:
     -------
     Parts
     """
-    return Parts(out, JOURNAL_SCHEMA, _read_part)
+    return Parts(out, JOURNAL_SCHEMA, part_reader(JOURNAL_SCHEMA))
