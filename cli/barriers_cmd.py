@@ -8,24 +8,13 @@ from ..errors import OK, Interrupted
 from .app import cli
 from .boundaries_cmd import executor_for
 from .options import executor_options
+from .progress import task_bar
 
 # sweep.barriers, the state-file writer and tqdm are imported when the command runs: `--help`
 # loads no numerics with this module
 
 
-class _Bar:
-    """One tqdm bar over the pair tasks (stderr)."""
-
-    def __init__(self, total: int, initial: int):
-        from tqdm import tqdm
-
-        self.bar = tqdm(total=total, initial=initial, desc="barriers", unit="pair", dynamic_ncols=True)
-
-    def update(self, n: int) -> None:
-        self.bar.update(n)
-
-    def close(self) -> None:
-        self.bar.close()
+_Bar = task_bar("barriers", "pair")
 
 
 def run_barriers(results, output, at, images, states, jobs, backend, scheduler, quiet) -> int:

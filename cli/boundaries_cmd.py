@@ -12,6 +12,7 @@ from .helptext import BOUNDARY_KINDS as KINDS
 from .helptext import BOUNDARY_STEPS as DEFAULT_STEPS
 from .helptext import BOUNDARY_TOL as DEFAULT_TOL
 from .options import allow_large_option, executor_options
+from .progress import task_bar
 
 # Continuation steps across one segment: each is a solve (~0.05-0.5 s), and every segment of the
 # census's boundaries takes them all before it bisects; the default is 4, and 1000 steps already
@@ -25,19 +26,7 @@ if TYPE_CHECKING:
 # `grid`, which imports run_boundaries from here) loads no numerics with this module
 
 
-class _Bar:
-    """One tqdm bar over the segment tasks (stderr)."""
-
-    def __init__(self, total: int, initial: int):
-        from tqdm import tqdm
-
-        self.bar = tqdm(total=total, initial=initial, desc="boundaries", unit="segment", leave=True, dynamic_ncols=True)
-
-    def update(self, n: int) -> None:
-        self.bar.update(n)
-
-    def close(self) -> None:
-        self.bar.close()
+_Bar = task_bar("boundaries", "segment")
 
 
 def executor_for(backend: str, jobs: int, scheduler: str | None):

@@ -12,6 +12,7 @@ import click
 
 from ..errors import OK, Interrupted
 from .app import cli
+from .progress import task_bar
 
 # the axes of a plane (core.params.AXES; tests/test_dynamics.py checks the two agree) — named
 # here so that --help imports no numerics
@@ -31,17 +32,7 @@ def _axis_options(f):
     return f
 
 
-class _Bar:
-    def __init__(self, total: int, initial: int):
-        from tqdm import tqdm
-
-        self.bar = tqdm(total=total, initial=initial, desc="dynamics", unit="flow", leave=True, dynamic_ncols=True)
-
-    def update(self, n: int) -> None:
-        self.bar.update(n)
-
-    def close(self) -> None:
-        self.bar.close()
+_Bar = task_bar("dynamics", "flow")
 
 
 def census_name(output: str) -> str:

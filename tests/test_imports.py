@@ -29,6 +29,7 @@ LAZY_ALLOWED = {
     "xarray": "optional export extra: `loopsweep export -o X.nc` alone needs it",
     "h5netcdf": "optional export extra: `loopsweep export -o X.nc` alone needs it",
     "h5py": "optional export extra: `loopsweep export -o X.nc` alone needs it",
+    "tqdm": "a progress bar, imported when one starts (cli/progress.py): a command's --help does not load it",
 }
 # cli/ command modules may import inside a command's body (the group loads a command's module
 # only when it is used, and a command's body loads only what that command runs); nothing else may
