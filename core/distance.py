@@ -184,6 +184,37 @@ def distance(x: np.ndarray, r: np.ndarray, nc: int, reversal: bool = True) -> fl
     return match(x, r, nc, reversal).distance
 
 
+def amplitudes(x: np.ndarray, nc: int) -> np.ndarray:
+    """The O(2)-invariant amplitudes of a state: per field a0 and |F̂_k| = √(a_k² + b_k²).
+
+    Both maps leave them unchanged (the shift multiplies F̂_k by e^{iks}, the reversal conjugates
+    it), and per mode |x̂_k − e^{iks} r̂_k| ≥ | |x̂_k| − |r̂_k| |, so
+
+        ‖amplitudes(x) − amplitudes(r)‖ ≤ d(x, r)
+
+    for every image: a lower bound on the distance modulo O(2) that costs no correlation
+    (issue 25: it rules out most of the early-duplicate test's candidates).
+
+    Parameters
+    ----------
+    x : ndarray
+        State with ``nc`` coefficients per field.
+    nc : int
+        Coefficients per field.
+
+    Returns
+    -------
+    ndarray
+        3·(N_mode + 1) amplitudes: each field's a0, then its |F̂_1| … |F̂_N|.
+    """
+    X = _blocks(x, nc)
+    n = (nc - 1) // 2
+    out = np.empty((3, n + 1))
+    out[:, 0] = X[:, 0]
+    out[:, 1:] = np.hypot(X[:, 1 : n + 1], X[:, n + 1 :])
+    return out.ravel()
+
+
 # -- early duplicate detection (issue 14) --------------------------------------------------
 # A warm start whose iterate is this close (relative to the branch's norm, modulo O(2)) to a
 # certified minimum of the same point, right after a pure Newton step, is in that minimum's
@@ -202,7 +233,8 @@ class NearKnown:
 
     The distance is taken modulo the shift and the reversal (``distance``); both maps keep
     the Euclidean norm, so a state whose norm differs from ‖r‖ by more than the radius is
-    skipped without the correlation (|‖x‖ − ‖r‖| ≤ d(x, r)).
+    skipped without the correlation (|‖x‖ − ‖r‖| ≤ d(x, r)), and so is one whose O(2)-invariant
+    amplitudes differ from r's by more (``amplitudes``: a lower bound on d too).
 
     Parameters
     ----------
@@ -222,6 +254,7 @@ class NearKnown:
         self.nc = nc
         self.norms = [float(np.linalg.norm(r)) for r in self.states]
         self.radii = [rtol * max(1.0, n) for n in self.norms]
+        self.amps = [amplitudes(r, nc) for r in self.states]
         self.hit: str | None = None  # the label of the state matched last
 
     def __call__(self, x: np.ndarray, E: float = float("nan"), pure: bool = True) -> str | None:
@@ -247,8 +280,13 @@ class NearKnown:
         if not pure:
             return None
         nx = float(np.linalg.norm(x))
-        for r, lab, n, rad in zip(self.states, self.labels, self.norms, self.radii, strict=True):
+        ax = None
+        for r, lab, n, rad, ar in zip(self.states, self.labels, self.norms, self.radii, self.amps, strict=True):
             if r.size != x.size or abs(nx - n) > rad:
+                continue
+            if ax is None:
+                ax = amplitudes(x, self.nc)
+            if float(np.linalg.norm(ax - ar)) > rad:  # a lower bound on d(x, r) (``amplitudes``)
                 continue
             d = distance(x, r, self.nc)
             if d <= rad:
@@ -317,7 +355,9 @@ def same_state(x: np.ndarray, r: np.ndarray, rtol: float = SAME_RTOL) -> bool:
     x, r, nc = common(x, r)
     nx, nr = float(np.linalg.norm(x)), float(np.linalg.norm(r))
     rad = rtol * max(1.0, nx, nr)
-    return abs(nx - nr) <= rad and distance(x, r, nc) <= rad
+    if abs(nx - nr) > rad or float(np.linalg.norm(amplitudes(x, nc) - amplitudes(r, nc))) > rad:
+        return False  # both are lower bounds on d(x, r)
+    return distance(x, r, nc) <= rad
 
 
 def same_branch(N, E: float, x: np.ndarray, N2, E2: float, x2: np.ndarray, e_tol: float) -> bool:

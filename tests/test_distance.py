@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from loopsweep.core.deflation import Deflation
-from loopsweep.core.distance import distance, match, reverse, shift
+from loopsweep.core.distance import amplitudes, distance, match, reverse, shift
 from loopsweep.core.newton import project
 from loopsweep.core.params import Params
 from loopsweep.core.problem import Problem
@@ -121,3 +121,27 @@ def test_sherman_morrison_step():
     h = 1e-6
     fd = np.array([(d.log_m(x + h * e) - d.log_m(x - h * e)) / (2 * h) for e in np.eye(n)])
     assert np.allclose(fd, d.grad_log_m(x), rtol=1e-5, atol=1e-7)
+
+
+def test_amplitudes_are_invariant_and_bound_the_distance_from_below():
+    """The O(2)-invariant amplitudes (the early-duplicate test's pre-filter) are unchanged by the
+    shift and the reversal, and their difference never exceeds the distance modulo O(2): a
+    pre-filter that skipped a pair within the radius would change which warm starts stop early."""
+    rng = np.random.default_rng(7)
+    nc = 2 * 12 + 1
+    worst = 0.0
+    for trial in range(200):
+        x = rng.normal(size=3 * nc)
+        s = rng.uniform(0, 2 * np.pi)
+        img = shift(reverse(x, nc) if trial % 2 else x, s, nc)
+        # invariance to round-off: the maps are rotations of each pair (a few ulp of |x|)
+        assert np.allclose(amplitudes(img, nc), amplitudes(x, nc), rtol=0, atol=1e-12 * np.linalg.norm(x))
+        # a nearby state (the regime of the test) and an unrelated one
+        for r in (img + rng.normal(scale=10.0 ** rng.uniform(-6, 0), size=3 * nc), rng.normal(size=3 * nc)):
+            lb = float(np.linalg.norm(amplitudes(x, nc) - amplitudes(r, nc)))
+            d = distance(x, r, nc)
+            # d comes from a refined correlation maximum: exact to ~1e-12 relative to ‖x‖
+            assert lb <= d + 1e-10 * np.linalg.norm(x)
+            worst = max(worst, lb / d if d > 0 else 0.0)
+    # the bound is not vacuous: for some pair it is a sizeable fraction of the distance
+    assert worst > 0.3
