@@ -77,11 +77,35 @@ REFINE_ERR = 1.0
 REFINE_DE = 1e-3
 
 
+def moved_floor(E: float) -> float:
+    """The energy below which a re-check of a minimum of energy E has already moved.
+
+    The Newton iteration descends E along the constraint set (Armijo; E rises by at most
+    ~1e-13·|E| a step, ``core.newton.EnergyBelow``), so a re-solve whose energy falls below
+    E − REFINE_DE·max(1, |E|) − 1e-10·max(1, |E|) ends more than REFINE_DE below E wherever it
+    converges: its verdict is "moved" (``refined_outcome``) and the rest of the run cannot change
+    it.  The 1e-10 margin is 500× the Armijo slack of the ≤ 200 steps a run takes (issue 25: on
+    the paper's (α, C) census the resolution check's grid-pinned N = 6 polygons took 30–84
+    Newton steps at 2·N_mode to slide to N = 4, ~70 % of that check's time).
+
+    Parameters
+    ----------
+    E : float
+        The minimum's energy at its own resolution.
+
+    Returns
+    -------
+    float
+    """
+    return E - (REFINE_DE + 1e-10) * max(1.0, abs(E))
+
+
 class Refined(NamedTuple):
     """The certificate of a minimum re-evaluated at a finer resolution (``refine``).
 
     status is "confirmed" (converged there, same N, E within REFINE_DE, a minimum), "saddle"
-    (converged, not a minimum), "moved" (a minimum elsewhere: other N or E) or "failed" (not
+    (converged, not a minimum), "moved" (a minimum elsewhere: other N or E; or stopped once its
+    energy fell below ``moved_floor``, N None, E where it stopped, min_eig NaN) or "failed" (not
     converged); ``stable`` is True for "confirmed" only.
     """
 
@@ -404,8 +428,10 @@ def refine_certificate(
     t0 = time.perf_counter()
     xf, q = prolong(x, p, factor * p.nmode, factor * p.nx)
     # the census's resolution check: a plain solve from the prolonged state, no saddle escape
-    # (the question is whether it stays put), no error estimate, no refinement of its own
-    sol = solve(q, xf, solver, tol, max_escapes=0, estimate_error=False, refine=False)
+    # (the question is whether it stays put), no error estimate, no refinement of its own;
+    # stopped once it has moved (``moved_floor``)
+    stop = EnergyBelow(moved_floor(E)) if np.isfinite(E) else None
+    sol = solve(q, xf, solver, tol, max_escapes=0, estimate_error=False, refine=False, stop=stop)
     return refined_outcome(sol, N, E, time.perf_counter() - t0)
 
 
@@ -429,6 +455,8 @@ def refined_outcome(sol: Solution, N: int | None, E: float, wall_s: float | None
     """
     q = sol.params
     w = sol.wall_s if wall_s is None else wall_s
+    if sol.result.status == Status.DUPLICATE:  # stopped below ``moved_floor``: moved, end not computed
+        return Refined(q.nmode, q.nx, "moved", False, float("nan"), None, float(sol.E), w)
     if not sol.result.success:
         return Refined(q.nmode, q.nx, "failed", False, float(sol.min_eig), None, float("nan"), w)
     Nf = sol.info.get("N")

@@ -266,6 +266,7 @@ class ResolutionCheck:
                 # the branch's own resolution (with --nmode auto it is per branch)
                 pf = p.with_(nmode=int(b.row["nmode"]) * f, nx=int(b.row["nx"]) * f)
                 t = census.task(pt, "verify", k, b.x, (pt[0], pt[1], b.uid), params=pf)
+                t["E0"] = float(b.row["E"])  # the re-solve stops once below core.solve.moved_floor(E0)
                 out.append(t)
                 self._owners[t["key"]] = b
         return out
@@ -285,7 +286,9 @@ class ResolutionCheck:
         for key, b in self._owners.items():
             r = done[key]
             E0 = b.row["E"]
-            if r["status"] != "converged":
+            if r["status"] == DUPLICATE:  # stopped below core.solve.moved_floor(E0): moved, wherever it ends
+                st = "moved"
+            elif r["status"] != "converged":
                 st = "failed"
             elif not r["stable"]:
                 st = "saddle"

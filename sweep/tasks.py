@@ -6,6 +6,8 @@ A task is a plain dict (picklable, cheap to ship to a worker):
     start      "seed:<name>", "neighbour", "verify" (re-solve a branch at a finer N_mode) or
                "deflation" (from "seed" or x0, with the states in "deflate" deflated)
     x0         the source branch's coefficients (warm starts only)
+    E0         (verify tasks) the branch's energy: the re-solve stops, status "duplicate", once
+               its energy is below ``core.solve.moved_floor(E0)`` (it has moved)
     source     (i, j, uid) of the source branch, or (-1, -1, "")
     pass       the pass number
     seed, kick, deflate  (deflation tasks only) the seed name or None; the c-mode kick [k, a]
@@ -38,7 +40,8 @@ from ..core.distance import NearKnown, same_branch
 from ..core.errorest import error_estimate, prolong
 from ..core.params import PARAMETERS, Params
 from ..core.seeds import comply
-from ..core.solve import Solution, set_error, solve
+from ..core.newton import EnergyBelow
+from ..core.solve import Solution, moved_floor, set_error, solve
 from ..core.state import resample
 
 # the statuses of a solved state: "rtol_not_met" (--nmode auto) is a converged, certified
@@ -294,6 +297,9 @@ def run_task(task: dict, settings: dict) -> dict:
             # branches are the deflated states)
             if known and task["start"] in ("neighbour", "deflation"):
                 stop = NearKnown([k[3] for k in known], [k[0] for k in known], p.n_coef)
+            # the resolution check stops once the re-solve has moved (core.solve.moved_floor)
+            if task["start"] == "verify" and task.get("E0") is not None:
+                stop = EnergyBelow(moved_floor(float(task["E0"])))
             # E_error only for a solve that can become a branch (below), not inside solve
             if task["start"].startswith("seed:"):
                 sol = solve_seed(p, start, kw)

@@ -2,15 +2,22 @@
 may owe its sign to the discretisation is re-checked at twice N_mode, and a verdict that flips
 is reported (``stable_at_refined``), never silently a minimum."""
 
+import importlib
+import math
+
+import numpy as np
 import pytest
 
 from loopsweep.core import record
 from loopsweep.core.errorest import prolong
 from loopsweep.core.params import Params
 from loopsweep.core.problem import Problem
-from loopsweep.core.solve import REFINE_EIG, needs_refinement, solve
+from loopsweep.core.solve import REFINE_DE, REFINE_EIG, moved_floor, needs_refinement, refine_certificate, solve
 from loopsweep.core.stability import EIG_REL, certificate
 from loopsweep.sweep.strategy import ResolutionCheck
+from loopsweep.sweep.tasks import solve_seed
+
+solve_mod = importlib.import_module("loopsweep.core.solve")
 
 
 def _truth(sol, nmode):
@@ -101,3 +108,21 @@ def test_a_store_and_a_state_file_written_before_the_new_fields_read_them_as_nul
         assert c in df.columns and df[c].isna().all()
     states = statefile.read_states(str(fx / "states.json"))
     assert states and all(s["summary"].get("stable_at_refined") is None for s in states)
+
+
+def test_a_recheck_stopped_once_it_has_moved_gives_the_full_runs_verdict(monkeypatch):
+    """A grid-pinned N = 6 polygon (α = 1, C = 0.4297, ε = 0.05, N_mode 32: min_eig ~3e-6) slides
+    to N = 4 at 64 modes.  The re-check stops once its energy is below ``moved_floor`` (issue 25)
+    and says "moved" — the verdict of the same re-check run to convergence, which ends more than
+    REFINE_DE below (the independent check: the full run, the stop switched off)."""
+    p = Params(alpha=1.0, C=0.3 * 9 / (2 * math.pi), eps=0.05)
+    s = solve_seed(p, "polygon", {"solver": "newton", "tol": 1e-8, "max_escapes": 4, "refine": False})
+    assert s.stable and s.info["N"] == 6
+    stopped = refine_certificate(p, s.result.x, 6, s.E)
+    assert stopped.status == "moved" and not stopped.stable and stopped.N is None
+    assert stopped.E < moved_floor(s.E)
+    monkeypatch.setattr(solve_mod, "moved_floor", lambda E: -np.inf)  # no stop: run to the end
+    full = refine_certificate(p, s.result.x, 6, s.E)
+    assert full.status == "moved" and full.N != 6
+    assert full.E <= stopped.E  # a descent: the full run ends below where the stop fired
+    assert abs(full.E - s.E) > REFINE_DE * max(1.0, abs(s.E))
