@@ -38,9 +38,9 @@ from ..core import record
 from ..core.auto import LADDER, solve_auto
 from ..core.distance import NearKnown, same_branch
 from ..core.errorest import error_estimate, prolong
+from ..core.newton import EnergyBelow
 from ..core.params import PARAMETERS, Params
 from ..core.seeds import comply
-from ..core.newton import EnergyBelow
 from ..core.solve import Solution, moved_floor, set_error, solve
 from ..core.state import resample
 
