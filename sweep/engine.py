@@ -210,7 +210,8 @@ class Sweep:
         counts = strat.census_pass  # census passes show the branch and failure counts
         nb = self.census.size()
         fails = 0
-        for rows in run_batches(ex, todo, self.settings, journal=lambda rows: self.store.append(k, rows)):
+        most = getattr(strat, "batch", 24)
+        for rows in run_batches(ex, todo, self.settings, journal=lambda rows: self.store.append(k, rows), most=most):
             for r in rows:
                 done[r["task_key"]] = r
                 fails += r["status"] not in SOLVED and r["status"] != DUPLICATE

@@ -56,10 +56,13 @@ class Strategy(Protocol):
         counts.
     max_steps : int or None
         Stop after this many steps without a fixed point (the run is then not complete).
+    batch : int
+        The largest batch of its tasks sent to a worker at once.
     """
 
     census_pass: bool
     max_steps: int | None
+    batch: int
 
     def label(self, k: int) -> str:
         """The progress label of the step run as pass ``k``."""
@@ -133,6 +136,7 @@ class NeighbourSeeding:
     """
 
     census_pass = True
+    batch = 24  # a warm start is ~4 ms: 24 keep the pool's ~1 ms a batch below 1 %
 
     def __init__(self, seeds: tuple[str, ...], e_tol: float, max_passes: int, settings: dict | None = None):
         self.seeds = tuple(seeds)
@@ -240,6 +244,10 @@ class ResolutionCheck:
     """
 
     census_pass = False
+    # a re-solve at 2× N_mode costs 30–500 ms: two a batch, so the pass does not end on one
+    # worker's batch of ten (paper (α, C) census: 0.75 s of one worker idle at the end of the
+    # check's 2.6 s with batches of eleven)
+    batch = 2
     max_steps: int | None = None
 
     def __init__(self, verify_eig: float, factor: int):
@@ -344,6 +352,7 @@ class Deflation:
     """
 
     census_pass = True
+    batch = 24  # a warm start is ~4 ms: 24 keep the pool's ~1 ms a batch below 1 %
 
     def __init__(self, neighbour: NeighbourSeeding, max_steps: int, continuation: float = CONTINUATION):
         self.nb = neighbour
