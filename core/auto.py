@@ -8,12 +8,14 @@ good start and each rung costs at most ~3.4× the previous one's factorisations)
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from typing import NamedTuple
 
 import numpy as np
 
 from ..errors import ParamError
 from .errorest import error_estimate, prolong
+from .newton import EarlyStop
 from .params import Params
 from .solve import Solution, needs_refinement, refine_certificate, solve
 from .stability import EIG_REL
@@ -38,6 +40,7 @@ def solve_auto(
     ladder: tuple[int, ...] = LADDER,
     solve_kw: dict | None = None,
     nx_ratio: int = 4,
+    stop_for: Callable[[Params], EarlyStop | None] | None = None,
 ) -> AutoResult:
     """Solve at the smallest rung of the N_mode ladder whose E_error ≤ rtol.
 
@@ -57,6 +60,10 @@ def solve_auto(
         rung used, not on every rung.
     nx_ratio : int
         Quadrature points per mode on every rung.
+    stop_for : callable, optional
+        ``stop_for(q)`` → the early stop (``core.newton.EarlyStop``) of the rung at parameters q
+        (e.g. ``core.distance.NearKnown`` on known states resampled to that rung), or None; a
+        rung stopped early ends the climb with status "duplicate".
 
     Returns
     -------
@@ -88,7 +95,7 @@ def solve_auto(
         q = p.with_(nmode=int(n), nx=nx_ratio * int(n))
         if not isinstance(x, str):
             x, _ = prolong(x, sol.params if sol is not None else p, q.nmode, q.nx)
-        sol = solve(q, x, **kw, refine=False)
+        sol = solve(q, x, **kw, refine=False, stop=stop_for(q) if stop_for is not None else None)
         if sol.status != "converged":
             hist.append((n, sol.E, float("nan"), sol.status))
             return done(sol, float("nan"), n, sol.status)

@@ -145,7 +145,9 @@ class NeighbourSeeding:
         self._started = False
         self.tried: dict[tuple[int, int], set[str]] = {}
         self.settings = settings
-        self.early = settings is not None and settings.get("rtol") is None and settings.get("solver") == "newton"
+        # the early duplicate stop (newton only); with --nmode auto on every rung, against the
+        # known states resampled to it (sweep.tasks)
+        self.early = settings is not None and settings.get("solver") == "newton"
         self._issued: dict[str, dict] = {}  # this pass's early-stopping tasks, by key
         self.resolved = 0  # journaled duplicates re-solved in full (their branch not held here)
 

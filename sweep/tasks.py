@@ -288,8 +288,20 @@ def run_task(task: dict, settings: dict) -> dict:
         kick = task.get("kick")
         kick = None if kick is None else (int(kick[0]), float(kick[1]))
         if auto:
+            # a neighbour warm start stops early in a known branch's basin on any rung: the
+            # known states resampled to the rung (issue 25; without it every neighbour task
+            # climbed to convergence, 1.9x the fixed-32 census's time at ε = 0.05)
+            stop_for = None
+            if known and task["start"] == "neighbour":
+
+                def stop_for(q: Params) -> NearKnown:
+                    xs = [resample(np.asarray(k[3], float), len(k[3]) // 3, q.nmode) for k in known]
+                    return NearKnown(xs, [k[0] for k in known], q.n_coef)
+
             # deflation and the N_mode ladder are not combined: a deflated task solves at its rung
-            a = solve_auto(p, start, rtol, ladder=ladder, solve_kw={**kw, "deflate": deflate, "kick": kick})
+            a = solve_auto(
+                p, start, rtol, ladder=ladder, solve_kw={**kw, "deflate": deflate, "kick": kick}, stop_for=stop_for
+            )
             sol, status = a.solution, a.status  # the row's nmode, nx: the rung used (sol.params)
         else:
             stop = None

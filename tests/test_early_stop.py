@@ -186,3 +186,47 @@ def test_escape_second_side_stopped_at_the_first_sides_minimum(monkeypatch):
     # modulo O(2) (r/min_eig ~ 1e-7, with a margin)
     assert a.E == pytest.approx(b.E, rel=1e-12)
     assert distance(a.x, b.x, p.n_coef) < 1e-6 * max(1.0, float(np.linalg.norm(b.x)))
+
+
+AUTO_PARAMS = {"eps": 0.05, "beta": 20, "kappa0": 3, "m": 1, "nmode": "auto", "convention": "table"}
+
+
+def _run_auto(path, strategies=None):
+    from loopsweep.sweep.engine import Sweep
+    from loopsweep.sweep.grid import make_grid
+    from loopsweep.sweep.io.store import Store
+
+    g = make_grid("alpha", "C", TINY_AXES, AUTO_PARAMS, {"rtol": 1e-6})
+    with Store(path).open(g.config()) as st:
+        summ = Sweep(g, st.store, strategies=strategies(g.settings) if strategies else None).run(journal=st.attempts)
+    assert summ.complete
+    return summ, pd.read_parquet(path), pd.read_parquet(str(path) + ".journal")
+
+
+def test_auto_census_identical_with_and_without_the_early_stop(tmp_path):
+    """--nmode auto (issue 25): a neighbour warm start stops early on whichever rung of the
+    N_mode ladder it is in a known branch's basin (the known states resampled to that rung),
+    and the census is the same as with every task climbing to convergence."""
+    from loopsweep.sweep.strategy import NeighbourSeeding, ResolutionCheck
+
+    def plain(s):  # no solve settings given: no early stop
+        return [NeighbourSeeding(s.seeds, s.e_tol, s.max_passes), ResolutionCheck(s.verify_eig, s.verify_factor)]
+
+    s0, b0, j0 = _run_auto(tmp_path / "plain.parquet", plain)
+    s1, b1, j1 = _run_auto(tmp_path / "early.parquet")
+    assert s1.duplicates > 0 and s0.duplicates == 0  # the early stop fired (the test can fail)
+    assert s1.solves_per_pass == s0.solves_per_pass
+    # fewer rungs solved (a row's iterations count its last rung only, so they do not compare)
+    assert sum(len(r) for r in j1.rungs) < sum(len(r) for r in j0.rungs)
+    pd.testing.assert_frame_equal(b0.drop(columns=["wall_s"]), b1.drop(columns=["wall_s"]))
+    # each early stop names a branch its point held, which the same task's full climb reached
+    m = j1[j1.status == "duplicate"].merge(j0, on="task_key", suffixes=("", "_full"))
+    assert len(m) == s1.duplicates and (m.status_full == "converged").all()
+    below = 0
+    for r in m.to_dict("records"):
+        held = b0[(b0.i == r["i"]) & (b0.j == r["j"]) & (b0["pass"] < r["pass"])]
+        b = held[held.branch_uid == r["message"].removeprefix("duplicate of ").split(":")[0]]
+        assert len(b) == 1 and b.N.iloc[0] == r["N_full"]
+        assert abs(b.E.iloc[0] - r["E_full"]) <= 1e-5 * max(1.0, abs(r["E_full"]))  # the census's e_tol
+        below += r["nmode"] < b.nmode.iloc[0]
+    assert below > 0  # some stopped on a rung below their branch's N_mode: the resampled states were used
