@@ -554,50 +554,104 @@ def _sides(i: int, j: int):
     )
 
 
+def _perimeter(i: int, j: int, pts: dict) -> list:
+    """The located points on the four sides of the plaquette with lower-left grid point (i, j), in
+    order around it (counter-clockwise: bottom and right sides forwards, top and left backwards),
+    each as (key, (x, y))."""
+    out = []
+    for n, side in enumerate(_sides(i, j)):
+        along = 0 if n in (0, 2) else 1  # bottom and top run along x, right and left along y
+        out.extend(sorted(pts.get(side, ()), key=lambda kp: kp[1][along], reverse=n >= 2))
+    return out
+
+
+def _match(keys: list) -> list | None:
+    """Pairs of positions of ``keys`` (points in order around a plaquette) that join every point to a
+    neighbour of the same key, or None if they cannot all be joined so.
+
+    Two points adjacent around the plaquette with the same key (N_lo, N_hi) bound one arc of a single
+    phase, so the link between them cuts that phase off without crossing any other link; removing
+    them leaves the same situation, so pairs are taken greedily."""
+    left = list(range(len(keys)))
+    pairs = []
+    while len(left) >= 2:
+        n = len(left)
+        k = next((k for k in range(n) if keys[left[k]] == keys[left[(k + 1) % n]]), None)
+        if k is None:
+            return None
+        a, b = left[k], left[(k + 1) % n]
+        pairs.append((a, b))
+        left = [q for q in left if q not in (a, b)]
+    return pairs if not left else None
+
+
 def _links(pl: Plane, pts: dict, steps: dict) -> list:
     """Curves through located points: per plaquette of four grid points, join its located points.
 
-    ``pts``: (a, b) -> (key, (x, y)) located points; ``steps``: (a, b) -> key of boundary segments
-    drawn as cell-edge steps (they end at the plaquette's centre, the cell corner).  Two points of
-    one key and nothing else: a straight link; four of one key (a saddle): the pairing of
-    adjacent sides that is shorter; otherwise (a junction of kinds, or a step): every located point
-    is joined to the centre (with a step) or to the mean of the located points.  A point on a
-    segment at the plane's border also gets a stub to the border, along the cell edge it replaces.
+    ``pts``: (a, b) -> the located points on the grid segment a–b, a list of (key, (x, y)) (or one
+    such pair); ``steps``: (a, b) -> key of boundary segments drawn as cell-edge steps (they end at
+    the plaquette's centre, the cell corner).  A segment can hold several points: a phase the grid
+    misses lies between them (a sliver).  Four points of one key (a saddle): the pairing of
+    adjacent sides that is shorter; otherwise, when every point can be joined to a neighbour around
+    the plaquette of the same key (:func:`_match`: a boundary, or the two sides of a sliver, passing
+    through), straight links; otherwise (a junction of kinds, or a step): every located point is
+    joined to the centre (with a step) or to the mean of the located points.  A point on a segment
+    at the plane's border also gets a stub to the border, along the cell edge it replaces.
     Returns a list of (key, p0, p1).
     """
+    pts = {s: (v if isinstance(v, list) else [v]) for s, v in pts.items()}
     nx, ny = pl.shape
     xe, ye = pl.xe, pl.ye
     out = []
     for i in range(nx - 1):
         for j in range(ny - 1):
-            here = [(s, pts[s]) for s in _sides(i, j) if s in pts]
+            here = _perimeter(i, j, pts)
             if not here:
                 continue
             st = [s for s in _sides(i, j) if s in steps]
-            keys = {k for _, (k, _) in here} | {steps[s] for s in st}
-            P = [np.asarray(p, float) for _, (_, p) in here]
-            if not st and len(keys) == 1 and len(here) == 2:
-                out.append((here[0][1][0], tuple(P[0]), tuple(P[1])))
-                continue
-            if not st and len(keys) == 1 and len(here) == 4:
+            keys = [k for k, _ in here]
+            P = [np.asarray(p, float) for _, p in here]
+            if not st and len(here) == 4 and len(set(keys)) == 1:
                 d01 = np.hypot(*(P[0] - P[1])) + np.hypot(*(P[2] - P[3]))
                 d03 = np.hypot(*(P[0] - P[3])) + np.hypot(*(P[1] - P[2]))
                 pairs = ((0, 1), (2, 3)) if d01 <= d03 else ((0, 3), (1, 2))
-                k = here[0][1][0]
-                out.extend((k, tuple(P[a]), tuple(P[b])) for a, b in pairs)
+                out.extend((keys[0], tuple(P[a]), tuple(P[b])) for a, b in pairs)
+                continue
+            pairs = None if st else _match(keys)
+            if pairs:
+                out.extend((keys[a], tuple(P[a]), tuple(P[b])) for a, b in pairs)
                 continue
             if len(here) + len(st) < 2:
                 continue
             J = np.array([xe[i + 1], ye[j + 1]]) if st else np.mean(P, axis=0)
-            out.extend((k, tuple(p), tuple(J)) for (_, (k, _)), p in zip(here, P, strict=True))
-    for (a, b), (k, p) in pts.items():
-        if a[1] == b[1]:  # along x: the replaced edge is vertical; border stubs at j = 0, ny − 1
-            ends = ([ye[0]] if a[1] == 0 else []) + ([ye[-1]] if a[1] == ny - 1 else [])
-            out.extend((k, tuple(p), (p[0], float(e))) for e in ends)
-        else:  # along y: the replaced edge is horizontal; stubs at i = 0, nx − 1
-            ends = ([xe[0]] if a[0] == 0 else []) + ([xe[-1]] if a[0] == nx - 1 else [])
-            out.extend((k, tuple(p), (float(e), p[1])) for e in ends)
+            out.extend((k, tuple(p), tuple(J)) for k, p in zip(keys, P, strict=True))
+    for (a, b), located in pts.items():
+        for k, p in located:
+            if a[1] == b[1]:  # along x: the replaced edge is vertical; border stubs at j = 0, ny − 1
+                ends = ([ye[0]] if a[1] == 0 else []) + ([ye[-1]] if a[1] == ny - 1 else [])
+                out.extend((k, tuple(p), (p[0], float(e))) for e in ends)
+            else:  # along y: the replaced edge is horizontal; stubs at i = 0, nx − 1
+                ends = ([xe[0]] if a[0] == 0 else []) + ([xe[-1]] if a[0] == nx - 1 else [])
+                out.extend((k, tuple(p), (float(e), p[1])) for e in ends)
     return out
+
+
+def _sliver(rows: list, na: int, nb: int) -> list | None:
+    """The crossing rows of one grid segment as a chain from its ground state N = na (at a) to
+    N = nb (at b) through phases between them, or None if they are not one.
+
+    ``rows``: the segment's usable rows.  A chain is two or more ``crossing`` rows which, in order of
+    s, step N_a -> N_b from na to nb, each starting where the one before ends (``boundaries``
+    writes one for a phase lower than both grid points' ground states between them)."""
+    cr = sorted((r for r in rows if r["kind"] == "crossing" and _finite(r["s"])), key=lambda r: float(r["s"]))
+    if len(cr) < 2:
+        return None
+    chain = [(int(r["N_a"]), int(r["N_b"])) for r in cr]
+    if chain[0][0] != na or chain[-1][1] != nb or any(a == b for a, b in chain):
+        return None
+    if any(chain[n][1] != chain[n + 1][0] for n in range(len(chain) - 1)):
+        return None
+    return cr
 
 
 def refined_boundaries(pl: Plane, bdf) -> Located:
@@ -606,9 +660,11 @@ def refined_boundaries(pl: Plane, bdf) -> Located:
     A cell-edge boundary segment (:func:`boundaries`) between grid points a and b is refined when
     the file has a ``crossing`` or ``stability_limit`` row of source ``ground`` for the pair
     (a, b) with the same pair of ground-state N as the plane (a row the plane's ground states
-    disagree with, e.g. under ``--admissible``, is not used) and a finite located point.  Refined
-    pairs are drawn as curves through their located points (:func:`_links`); the others keep
-    their cell-edge step.
+    disagree with, e.g. under ``--admissible``, is not used) and a finite located point, or when
+    its ``crossing`` rows step from the one ground state to the other through phases the grid
+    misses (a sliver between the grid points, :func:`_sliver`: every one of its crossings is put
+    in, each of its own pair of N).  Refined pairs are drawn as curves through their located
+    points (:func:`_links`); the others keep their cell-edge step.
 
     Parameters
     ----------
@@ -624,32 +680,35 @@ def refined_boundaries(pl: Plane, bdf) -> Located:
     """
     segs = boundaries(pl)
     by_pair = {(s.a, s.b): s for s in segs}
-    pts: dict = {}
-    kinds: dict = {}
+    rows_of: dict = {}
     if bdf is not None and len(bdf):
         sel = bdf[(bdf["source"] == "ground") & bdf["kind"].isin(GROUND_KINDS)]
-        # a crossing wins over a stability limit on the same pair (one point per pair)
-        order = sel["kind"].map({k: n for n, k in enumerate(GROUND_KINDS)}).to_numpy()
-        for pos in np.argsort(order, kind="stable"):
-            r = sel.iloc[int(pos)]
+        for _, r in sel.iterrows():
             key = _pair(r)
-            s = by_pair.get(key)
-            if s is None or key in pts or not (_finite(r["x"]) and _finite(r["y"])):
-                continue
-            if not (_finite(r["N_a"]) and _finite(r["N_b"])):
-                continue
-            if tuple(sorted((int(r["N_a"]), int(r["N_b"])))) != s.kind:
-                continue
-            pts[key] = (s.kind, _plot_xy(pl, r["x"], r["y"]))
-            kinds[key] = str(r["kind"])
+            if key in by_pair and all(_finite(r[c]) for c in ("x", "y", "N_a", "N_b")):
+                rows_of.setdefault(key, []).append(r)
+    pts: dict = {}  # (a, b) -> [(kind of boundary, plot point, kind of row)]
+    for key, rows in rows_of.items():
+        s = by_pair[key]
+        chain = _sliver(rows, int(pl.ground[s.a]), int(pl.ground[s.b]))
+        if chain is None:
+            # a crossing wins over a stability limit on the same pair (one point per pair)
+            rank = {k: n for n, k in enumerate(GROUND_KINDS)}
+            same = [r for r in rows if tuple(sorted((int(r["N_a"]), int(r["N_b"])))) == s.kind]
+            chain = sorted(same, key=lambda r: rank[r["kind"]])[:1]
+        if chain:
+            pts[key] = [
+                (tuple(sorted((int(r["N_a"]), int(r["N_b"])))), _plot_xy(pl, r["x"], r["y"]), str(r["kind"]))
+                for r in chain
+            ]
     steps = {(s.a, s.b): s.kind for s in segs if (s.a, s.b) not in pts}
     links: dict = {}
-    for k, p0, p1 in _links(pl, pts, steps):
+    for k, p0, p1 in _links(pl, {key: [(k, p) for k, p, _ in v] for key, v in pts.items()}, steps):
         links.setdefault(k, []).append((p0, p1))
     points: dict = {}
-    for key, (k, p) in pts.items():
-        d = points.setdefault(k, {g: [] for g in GROUND_KINDS})
-        d[kinds[key]].append(p)
+    for located in pts.values():
+        for k, p, row_kind in located:
+            points.setdefault(k, {g: [] for g in GROUND_KINDS})[row_kind].append(p)
     points = {k: {g: np.asarray(v, float).reshape(-1, 2) for g, v in d.items()} for k, d in points.items()}
     return Located(links, points, [s for s in segs if (s.a, s.b) not in pts], set(pts))
 

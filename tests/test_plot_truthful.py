@@ -1,0 +1,159 @@
+"""The figures draw what the files hold: every located crossing on the phase and fraction maps (a
+phase the grid misses between two grid points included).
+
+A real sweep on a tiny (α, C) grid (3 × 3 points at N_mode = 12, a few seconds) supplies the
+branches; the boundaries are rows of the boundaries file's schema written here, so that the test
+knows every located point independently of the code that draws it.
+"""
+
+import re
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from loopsweep import plots as F
+from loopsweep.sweep import plane as SP
+from loopsweep.sweep.io.boundaries import COLUMNS
+from loopsweep.sweep.io.store import Store, read_results
+
+ALPHAS = [64.0, 256.0, 1024.0]
+CS = [0.2, 0.3, 0.45]
+# the drawn links pass through the located points themselves: a point is "on" the figure's
+# boundary geometry when it is within float rounding of it (plot coordinates are O(10))
+ON_CURVE = 1e-9
+
+
+@pytest.fixture(scope="module")
+def loaded(tmp_path_factory):
+    from loopsweep.sweep.engine import Sweep
+    from loopsweep.sweep.grid import make_grid
+
+    path = tmp_path_factory.mktemp("truthful") / "tiny.parquet"
+    g = make_grid(
+        "alpha",
+        "C",
+        {"alpha": ALPHAS, "C": CS},
+        {"eps": 0.15, "beta": 20, "kappa0": 3, "m": 1, "nmode": 12, "nx": 48, "convention": "table"},
+    )
+    with Store(path).open(g.config()) as st:
+        assert Sweep(g, st.store).run(journal=st.attempts).complete
+    return read_results(path)
+
+
+def bframe(rows):
+    return pd.DataFrame([{c: r.get(c) for c in COLUMNS} for r in rows], columns=COLUMNS)
+
+
+def _lerp(axis, a, b, t):
+    return a * (b / a) ** t if axis == "alpha" else a + t * (b - a)
+
+
+def _row(pl, a, b, s, kind, na, nb):
+    (ia, ja), (ib, jb) = a, b
+    xa, ya, xb, yb = pl.xv[ia], pl.yv[ja], pl.xv[ib], pl.yv[jb]
+    return dict(kind=kind, source="ground", axis=pl.x_axis if ja == jb else pl.y_axis, i_a=ia, j_a=ja, i_b=ib,
+                j_b=jb, x_a=xa, y_a=ya, x_b=xb, y_b=yb, s=s, x=_lerp(pl.x_axis, xa, xb, s),
+                y=_lerp(pl.y_axis, ya, yb, s), N_a=na, N_b=nb, E_a=1.0, E_b=1.0, iterations=3, wall_s=0.1,
+                status="ok", message="synthetic")  # fmt: skip
+
+
+def sliver_boundaries(pl):
+    """A located point on every cell-edge boundary of the plane: on every other one a phase the grid
+    misses (two crossings, N_a -> o -> N_b, o the N of {0, 2, 4} that is neither, as ``boundaries``
+    writes them for a sliver), on the others one crossing (every third a stability limit)."""
+    rows = []
+    for n, s in enumerate(SP.boundaries(pl)):
+        na, nb = int(pl.ground[s.a]), int(pl.ground[s.b])
+        if n % 2 == 0:
+            (o,) = {0, 2, 4} - {na, nb}
+            rows += [_row(pl, s.a, s.b, 0.35, "crossing", na, o), _row(pl, s.a, s.b, 0.7, "crossing", o, nb)]
+        else:
+            rows.append(_row(pl, s.a, s.b, 0.5, "stability_limit" if n % 3 == 0 else "crossing", na, nb))
+    return rows
+
+
+def _distance(P, segs) -> float:
+    """The distance from the point P to the nearest of the segments segs ((m, 2, 2); inf if none)."""
+    S = np.asarray(segs, float).reshape(-1, 2, 2)
+    if not len(S):
+        return np.inf
+    a, d = S[:, 0], S[:, 1] - S[:, 0]
+    # the foot of the perpendicular from P on each segment, clamped to its ends
+    t = np.clip(np.einsum("ij,ij->i", P - a, d) / np.maximum(np.einsum("ij,ij->i", d, d), 1e-300), 0.0, 1.0)
+    return float(np.min(np.hypot(*(a + t[:, None] * d - P).T)))
+
+
+def _gid(artist) -> str:
+    """An artist's gid with a pair of N spelt as plain integers ("refined (0, 4)", whichever integer
+    type the figure's code used)."""
+    return re.sub(r"np\.int\d+\((-?\d+)\)", r"\1", str(artist.get_gid()))
+
+
+def _plot_point(r):
+    return np.array([np.log2(r["x"]), r["y"]])  # α is drawn on a log₂ axis
+
+
+def test_every_located_crossing_appears_in_the_phase_map_and_the_fraction_map(loaded):
+    df, meta = loaded
+    pl = SP.plane(df, meta)
+    rows = sliver_boundaries(pl)
+    assert any(r["N_a"] != pl.ground[r["i_a"], r["j_a"]] for r in rows), "no sliver made (grid changed?)"
+    b = bframe(rows)
+    res = F.phase_map(df, meta, bounds=b)
+    drawn = {_gid(c): c.get_segments() for c in res.ax.collections if hasattr(c, "get_segments")}
+    fr = F.energy_fractions(df, meta, bounds=b)
+    for r in rows:
+        P = _plot_point(r)
+        kind = tuple(sorted((r["N_a"], r["N_b"])))
+        # on the phase map: on a drawn curve of its own pair of N (its colour), and drawn as a marker
+        assert _distance(P, drawn.get(f"refined {kind}", [])) <= ON_CURVE, (kind, r["i_a"], r["j_a"], r["s"])
+        marks = [ln for ln in res.ax.lines if _gid(ln) == f"located {r['kind']} {kind}"]
+        assert any(np.min(np.hypot(*(np.asarray(m.get_xydata()) - P).T)) <= ON_CURVE for m in marks)
+        # on both panels of the fraction map: on the dashed curves
+        for ax in fr.axes:
+            segs = [s for c in ax.collections if str(c.get_gid()).startswith("refined ") for s in c.get_segments()]
+            assert _distance(P, segs) <= ON_CURVE
+    # every located pair is refined: no cell-edge step is left on any of them
+    located = {((r["i_a"], r["j_a"]), (r["i_b"], r["j_b"])) for r in rows}
+    assert res.located.refined == located
+    assert not res.located.steps and not [k for k in drawn if k.startswith("boundary ")]
+
+
+def test_a_sliver_through_a_plaquette_is_a_band_of_two_curves():
+    # the demo grid near (α, C) = (2⁷, 0.9): three grid points N = 4, one N = 0, and an N = 2 phase
+    # found between the grid points on both segments to the N = 0 point (two crossings on each)
+    xv, yv = np.array([64.0, 256.0]), np.array([0.76, 0.86])
+    G = np.array([[4, 4], [4, 0]])  # [i, j]: i along α, j along C
+    pl = SP.Plane(None, {}, "alpha", "C", xv, yv, {}, G, {}, True)
+    right, top = ((1, 0), (1, 1)), ((0, 1), (1, 1))
+    rows = [
+        _row(pl, *right, 0.14, "crossing", 4, 2),
+        _row(pl, *right, 0.63, "crossing", 2, 0),
+        _row(pl, *top, 0.39, "crossing", 4, 2),
+        _row(pl, *top, 0.62, "crossing", 2, 0),
+    ]
+    loc = SP.refined_boundaries(pl, bframe(rows))
+    assert loc.refined == {right, top} and not loc.steps
+    P = [tuple(_plot_point(r)) for r in rows]
+    inside = {k: sorted(tuple(sorted(ls)) for ls in v if all(pl.xe[0] < p[0] < pl.xe[-1] and pl.ye[0] < p[1]
+                                                              < pl.ye[-1] for p in ls))
+              for k, v in loc.links.items()}  # fmt: skip
+    # across the plaquette: 4|2 joins 4|2 and 2|0 joins 2|0 (no junction: the sliver passes through)
+    assert inside == {(2, 4): [tuple(sorted((P[0], P[2])))], (0, 2): [tuple(sorted((P[1], P[3])))]}
+    # each located point is marked as a crossing of its own pair
+    assert np.allclose(sorted(map(tuple, loc.points[(2, 4)]["crossing"])), sorted([P[0], P[2]]))
+    assert np.allclose(sorted(map(tuple, loc.points[(0, 2)]["crossing"])), sorted([P[1], P[3]]))
+
+
+def test_rows_that_are_not_a_chain_between_the_ground_states_are_not_a_sliver():
+    xv, yv = np.array([64.0, 256.0]), np.array([0.76, 0.86])
+    pl = SP.Plane(None, {}, "alpha", "C", xv, yv, {}, np.array([[4, 4], [0, 0]]), {}, True)
+    seg = ((0, 0), (1, 0))
+    # 4 -> 2, then 6 -> 0: the second does not start where the first ends; and out of order in s
+    for bad in (
+        [_row(pl, *seg, 0.3, "crossing", 4, 2), _row(pl, *seg, 0.6, "crossing", 6, 0)],
+        [_row(pl, *seg, 0.6, "crossing", 4, 2), _row(pl, *seg, 0.3, "crossing", 2, 0)],
+    ):
+        loc = SP.refined_boundaries(pl, bframe(bad))
+        assert seg not in loc.refined and seg in {(s.a, s.b) for s in loc.steps}
