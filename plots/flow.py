@@ -1,20 +1,21 @@
 """The paper's Fig. PDE_solution from a flow file's data: the waterfall of c (red), κ (orange) and
-g = h² (green) against σ at a sequence of times, inset loop shapes at chosen times (A, B, ...),
-and the energy components against log t.  ``pde_solution(df, meta)`` draws the rows and
+g = h² (green) against σ at a sequence of times, inset loop shapes at chosen times (A, B, ...;
+coloured by c with the concentration colour map of every figure, ``style.C_CMAP``, and one colour
+bar), and the energy components against log t.  ``pde_solution(df, meta)`` draws the rows and
 provenance ``sweep.io.flowfile.read_flow`` returns; ``loopsweep.api.plot_flow`` reads a flow
 file and writes the figure."""
 
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..core.geometry import embedding, fine_fields
 from ..core.params import Params
 from ..errors import FlowFileError
-from .style import ENERGY_STYLE
+from .style import C_CMAP, ENERGY_STYLE
 from .style import FLOW_COLORS as COLORS
 
 
@@ -44,11 +45,14 @@ def figure_names(path: str, fmt: str = "png") -> list[str]:
 
 @dataclass
 class PDESolution:
-    """Fig. PDE_solution: the matplotlib ``Figure`` and the snapshot times drawn."""
+    """Fig. PDE_solution: the matplotlib ``Figure``, the snapshot times drawn, the insets' axes and
+    the colour bar of c they share."""
 
     fig: object
     inset_times: list  # the inset shapes' times, A, B, ... in order
     waterfall_times: list  # the waterfall curves' times, bottom to top
+    insets: list = field(default_factory=list)  # the insets' Axes, A, B, ... in order
+    colorbar: object = None  # the Colorbar of c beside the insets (the concentration colour map, style.C_CMAP)
 
 
 def pde_solution(df, meta: dict, source: str = "", inset_times=None, curves: int = 12) -> PDESolution:
@@ -79,6 +83,7 @@ def pde_solution(df, meta: dict, source: str = "", inset_times=None, curves: int
         length or not finite.
     """
     import matplotlib
+    from matplotlib.cm import ScalarMappable
     from matplotlib.collections import LineCollection
     from matplotlib.colors import Normalize
     from matplotlib.figure import Figure
@@ -124,16 +129,18 @@ def pde_solution(df, meta: dict, source: str = "", inset_times=None, curves: int
 
     fig = Figure(figsize=(10, 12), constrained_layout=True)
     gs = fig.add_gridspec(3, len(ins), height_ratios=[1.25, 4.2, 2.6])
-    # -- insets
-    cmap = matplotlib.colormaps["viridis"]
+    # -- insets, coloured by c as every other figure's curves (style.C_CMAP), one colour bar for all
+    cmap, norm = matplotlib.colormaps[C_CMAP], Normalize(0, 1)
+    insets = []
     for n, i in enumerate(ins):
         ax = fig.add_subplot(gs[0, n])
+        insets.append(ax)
         xs, ys = embedding(X[i], p, 512)
         _, _, _, c = fine_fields(X[i], p, 512)
         xs, ys = xs - xs.mean(), ys - ys.mean()
         pts = np.stack([np.append(xs, xs[0]), np.append(ys, ys[0])], 1)
         segs = np.stack([pts[:-1], pts[1:]], 1)
-        lc = LineCollection(segs, cmap=cmap, norm=Normalize(0, 1), linewidths=2.2)
+        lc = LineCollection(segs, cmap=cmap, norm=norm, linewidths=2.2, gid="inset curve")
         lc.set_array(np.clip(c, 0, 1))
         ax.add_collection(lc)
         th = np.linspace(0, 2 * np.pi, 200)
@@ -146,6 +153,8 @@ def pde_solution(df, meta: dict, source: str = "", inset_times=None, curves: int
         ax.set_xticks([])
         ax.set_yticks([])
         ax.set_title(f"{letters[i]}: t = {ts[i]:.3g}, N = {int(snaps['N'][i])}", fontsize=9)
+    cb = fig.colorbar(ScalarMappable(norm=norm, cmap=cmap), ax=insets, shrink=0.85, pad=0.01, aspect=12)
+    cb.set_label("$c$")
     # -- waterfall
     ax = fig.add_subplot(gs[1, :])
     fields = [fine_fields(X[i], p, 512) for i in wf]
@@ -193,4 +202,4 @@ def pde_solution(df, meta: dict, source: str = "", inset_times=None, curves: int
     h1, l1 = ax.get_legend_handles_labels()
     h2, l2 = ax2.get_legend_handles_labels()
     ax.legend(h1 + h2, l1 + l2, fontsize=8, ncol=3, loc="lower left")
-    return PDESolution(fig, [float(ts[i]) for i in ins], [float(ts[i]) for i in wf])
+    return PDESolution(fig, [float(ts[i]) for i in ins], [float(ts[i]) for i in wf], insets, cb)

@@ -21,6 +21,7 @@ from ..sweep.plane import (
 )
 from .style import (
     AXIS_TEX,
+    C_CMAP,
     N0_SHADE,
     _mpl,
     census_data,
@@ -104,7 +105,7 @@ def phase_map(df, meta=None, cell_in: float | None = None, bounds=None, sharp: b
     xe, ye = pl.xe, pl.ye
     kx = mw / (xe[-1] - xe[0])  # inches per plot unit
     ky = mh / (ye[-1] - ye[0])
-    cmap, norm = mpl.colormaps["RdBu_r"], Normalize(0.0, 1.0)
+    cmap, norm = mpl.colormaps[C_CMAP], Normalize(0.0, 1.0)
 
     n0 = [(i, j) for i in range(nx) for j in range(ny) if pl.ground[i, j] == 0]
     if n0:

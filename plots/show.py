@@ -10,7 +10,7 @@ import numpy as np
 from ..core.geometry import embedding, fine_fields
 from ..errors import FigureError
 from ..sweep.plane import ShowState
-from .style import OI, PART_TEX, _mpl, closed_segments, math_num, morph_name
+from .style import C_CMAP, OI, PART_TEX, _mpl, closed_segments, math_num, morph_name
 
 
 @dataclass
@@ -44,7 +44,7 @@ def show_states(states: list[ShowState], title: str = "") -> Show:
     n = len(states)
     fig = Figure(figsize=(n * 2.45 + 0.9, 5.6), layout="constrained")
     gs = fig.add_gridspec(2, n, height_ratios=[1.15, 1.0])
-    cmap, norm = mpl.colormaps["RdBu_r"], Normalize(0.0, 1.0)
+    cmap, norm = mpl.colormaps[C_CMAP], Normalize(0.0, 1.0)
     data, columns = [], []
     curves = []
     for st in states:

@@ -44,6 +44,7 @@ PAIR_COLORS = {
 }
 EXTRA = [OI["black"], OI["sky"], OI["purple"], OI["orange"]]
 N0_SHADE = OI["yellow"]
+C_CMAP = "RdBu_r"  # the concentration c in [0, 1] on every curve drawn coloured by c (phase map, show, flow)
 PART_TEX = {t.name: t.tex for t in TERMS}  # each term's own TeX label (core/terms.py)
 
 # the flow figure (paper Fig. PDE_solution) keeps matplotlib's default colours

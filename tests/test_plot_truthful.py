@@ -157,3 +157,30 @@ def test_rows_that_are_not_a_chain_between_the_ground_states_are_not_a_sliver():
     ):
         loc = SP.refined_boundaries(pl, bframe(bad))
         assert seg not in loc.refined and seg in {(s.a, s.b) for s in loc.steps}
+
+
+# ---- the flow figure's insets: the concentration colour map, and a colour bar -------------------
+def test_flow_insets_use_the_concentration_colour_map_and_have_a_colour_bar(loaded):
+    from loopsweep.core.terms import TERMS
+    from loopsweep.plots import flow, style
+
+    df, _ = loaded
+    # three of the tiny store's branches at one point as the snapshots of a flow (the figure only
+    # draws what it is given: the states need not be a real flow)
+    at = df[(df["i"] == 2) & (df["j"] == 0)].sort_values("E").head(3)
+    assert len(at) == 3
+    rows = at.assign(t=[0.0, 0.1, 1.0], snapshot=True, dEdt=-1.0).reset_index(drop=True)
+    rows = rows[["t", "snapshot", "dEdt", "N", "E", *(t.name for t in TERMS), "coef_h", "coef_k", "coef_c"]]
+    res = flow.pde_solution(rows, {"params": SP.row_params(at.iloc[0]).to_dict(), "flow": {"M": 1.0}, "events": []})
+    assert len(res.insets) == 3
+    for ax in res.insets:
+        (lc,) = [c for c in ax.collections if c.get_gid() == "inset curve"]
+        assert lc.get_cmap().name == style.C_CMAP == "RdBu_r"  # the phase map's and show's colour map
+    # the colour bar: its own axes in the figure, the same colour map over c in [0, 1]
+    cb = res.colorbar
+    assert cb is not None and cb.ax in res.fig.axes and cb.ax not in res.insets
+    assert cb.mappable.get_cmap().name == style.C_CMAP
+    assert (cb.mappable.norm.vmin, cb.mappable.norm.vmax) == (0.0, 1.0)
+    assert cb.ax.get_ylabel() == "$c$"
+    # and the phase map and show draw c with that map too
+    assert F.phase_map(*loaded).shapes[(0, 0)].get_cmap().name == style.C_CMAP
