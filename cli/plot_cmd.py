@@ -158,7 +158,22 @@ def _boundaries_for(results: str, meta: dict, path: str | None, ignore: bool):
     help="also draw the sharp-interface prediction (eps -> 0): E_sharp of N = 0 and 4 (inextensible) in the "
     "energy cuts; on the phase map the N = 0|4 boundary, inextensible (dash-dot) and at the plane's beta (dotted)",
 )
-def plot(results, outdir, fmt, cuts, only, dpi, force, admissible, boundaries_file, no_boundaries, sharp):
+@click.option(
+    "--delta-e",
+    "delta_e",
+    is_flag=True,
+    help="energy cuts: plot dE = E - E_ground of each branch at each point instead of E, so near-degenerate "
+    "branches are told apart (the sharp-limit energies are then left out)",
+)
+@click.option(
+    "--true-scale",
+    is_flag=True,
+    help="phase map: draw every cell's shape at one length scale, so sizes compare across the plane  "
+    "[default: each shape fitted to its cell]",
+)
+def plot(
+    results, outdir, fmt, cuts, only, dpi, force, admissible, boundaries_file, no_boundaries, sharp, delta_e, true_scale
+):
     """Draw the paper's figures from a results store (no re-solving).
 
     \b
@@ -202,6 +217,8 @@ def plot(results, outdir, fmt, cuts, only, dpi, force, admissible, boundaries_fi
             raise FigureError(f"{results} is a flow file: --admissible applies to results stores only")
         if boundaries_file or no_boundaries or sharp:
             raise FigureError(f"{results} is a flow file: --boundaries and --sharp apply to results stores only")
+        if delta_e or true_scale:
+            raise FigureError(f"{results} is a flow file: --delta-e and --true-scale apply to results stores only")
         _refuse_existing([out / name for name in flow_figure.figure_names(results, fmt)], force)
         _make_dir(out)
         try:
@@ -240,7 +257,7 @@ def plot(results, outdir, fmt, cuts, only, dpi, force, admissible, boundaries_fi
     _make_dir(out)
     written = []
     for w in want:
-        res = _in(results, plots.FIGURES[w].draw, df, meta, bdf, bool(sharp), idx)  # the census' data
+        res = _in(results, plots.FIGURES[w].draw, df, meta, bdf, bool(sharp), idx, bool(delta_e), bool(true_scale))
         path = out / f"{stem}-{FILE_NAMES[w]}.{fmt}"
         _save(res.fig, str(path), dpi or 200)
         written.append(str(path))
@@ -249,6 +266,12 @@ def plot(results, outdir, fmt, cuts, only, dpi, force, admissible, boundaries_fi
             click.echo(
                 "loopsweep: note: --sharp: the predicted N = 0|4 boundary (it depends on eps and C only) "
                 "does not cross this plane",
+                err=True,
+            )
+        if sharp and delta_e and w == "cuts":
+            click.echo(
+                "loopsweep: note: --delta-e: the energy cuts leave out the sharp-limit energies (there is no "
+                "ground-state energy between grid points to subtract)",
                 err=True,
             )
     nx, ny = pl.shape

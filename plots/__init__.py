@@ -64,8 +64,8 @@ class FigureDef:
     """One figure of ``loopsweep plot``: its ``--only`` name, its file name, and how it is drawn.
 
     ``function`` of ``module`` (this package's) draws it from (df, meta) and the keywords
-    named in ``uses`` (of bounds, sharp, cut_indices); ``default``: drawn when ``--only`` is
-    not given."""
+    named in ``uses`` (of bounds, sharp, cut_indices, relative, true_scale); ``default``: drawn
+    when ``--only`` is not given."""
 
     name: str
     file: str
@@ -74,9 +74,18 @@ class FigureDef:
     uses: tuple[str, ...] = ("bounds",)
     default: bool = True
 
-    def draw(self, df, meta, bounds=None, sharp: bool = False, cuts: list[int] | None = None):
+    def draw(
+        self,
+        df,
+        meta,
+        bounds=None,
+        sharp: bool = False,
+        cuts: list[int] | None = None,
+        relative: bool = False,
+        true_scale: bool = False,
+    ):
         """The figure's result object (``.fig`` the matplotlib Figure) of a branch table and its provenance."""
-        given = {"bounds": bounds, "sharp": sharp, "cut_indices": cuts}
+        given = {"bounds": bounds, "sharp": sharp, "cut_indices": cuts, "relative": relative, "true_scale": true_scale}
         return getattr(_module(self.module), self.function)(df, meta, **{k: given[k] for k in self.uses})
 
 
@@ -84,17 +93,25 @@ class FigureDef:
 FIGURES: dict[str, FigureDef] = {
     f.name: f
     for f in (
-        FigureDef("phase", "phase_map", "phase", "phase_map", ("bounds", "sharp")),
+        FigureDef("phase", "phase_map", "phase", "phase_map", ("bounds", "sharp", "true_scale")),
         FigureDef("fractions", "energy_fractions", "fractions", "energy_fractions"),
         FigureDef("census", "branch_census", "census", "branch_census"),
-        FigureDef("cuts", "energy_cuts", "cuts", "energy_cuts", ("cut_indices", "bounds", "sharp")),
+        FigureDef("cuts", "energy_cuts", "cuts", "energy_cuts", ("cut_indices", "bounds", "sharp", "relative")),
         # A/π of the ground state (the area_enclosed column): not among the paper's figures
         FigureDef("area", "area_map", "area", "area_map", default=False),
     )
 }
 
 
-def draw(census, name: str, bounds=None, sharp: bool = False, cuts: list[int] | None = None):
+def draw(
+    census,
+    name: str,
+    bounds=None,
+    sharp: bool = False,
+    cuts: list[int] | None = None,
+    relative: bool = False,
+    true_scale: bool = False,
+):
     """The figure ``name`` of the registry (``FIGURES``: phase, fractions, census, cuts, area) of a census.
 
     Parameters
@@ -109,6 +126,10 @@ def draw(census, name: str, bounds=None, sharp: bool = False, cuts: list[int] | 
         Also draw the sharp-interface prediction (phase map, energy cuts).
     cuts : list of int, optional
         The energy cuts' indices along the non-C axis (default: up to four grid values).
+    relative : bool
+        Energy cuts: ΔE = E − E_ground of each branch at each point instead of E.
+    true_scale : bool
+        Phase map: every cell's shape drawn at one length scale (default: each fitted to its cell).
 
     Returns
     -------
@@ -117,7 +138,7 @@ def draw(census, name: str, bounds=None, sharp: bool = False, cuts: list[int] | 
     if name not in FIGURES:
         raise FigureError(f"unknown figure {name!r}; choose from {', '.join(FIGURES)}")
     df, meta = _module("style").census_data(census)
-    return FIGURES[name].draw(df, meta, bounds, sharp, cuts)
+    return FIGURES[name].draw(df, meta, bounds, sharp, cuts, relative, true_scale)
 
 
 def show_point(census, title: str | None = None, **point):

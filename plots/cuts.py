@@ -1,5 +1,5 @@
 """Paper Fig. metastable_phasediagram, bottom row: E of each branch against C at fixed α
-(markers: local minima), C* dotted."""
+(markers: local minima), C* dotted; or, with ``relative``, ΔE = E − E_ground of each branch."""
 
 from __future__ import annotations
 
@@ -19,21 +19,31 @@ class Cuts:
     along: str  # the axis E is plotted against (C when C is swept)
     across: str  # the axis held fixed in each panel
     values: list  # the fixed values, one panel each
-    curves: dict  # panel value -> {N: (along values, E, is_ground)} (NaN where no such minimum)
+    # panel value -> {N: (along values, E, is_ground)} (NaN where no such minimum; E − E_ground if relative)
+    curves: dict
     unconfirmed: dict  # panel value -> {N: bool array}: the resolution check did not confirm it
     marks: dict = field(default_factory=dict)  # panel value -> located boundaries on it (sweep.plane.cut_marks)
     sharp: dict = field(default_factory=dict)  # panel value -> {N: (along, E_sharp)} (sweep.plane.sharp_cut)
+    relative: bool = False  # curves and marks are E − E_ground at each point
+    ground: dict = field(default_factory=dict)  # panel value -> E_ground at each along value (NaN: no branch)
 
 
 MARK_STYLE = {"crossing": dict(marker="D", ms=5), "stability_limit": dict(marker="v", ms=5.5)}
 
 
-def energy_cuts(df, meta=None, cut_indices: list[int] | None = None, bounds=None, sharp: bool = False) -> Cuts:
+def energy_cuts(
+    df, meta=None, cut_indices: list[int] | None = None, bounds=None, sharp: bool = False, relative: bool = False
+) -> Cuts:
     """The energy cuts of a Census (or of a branch table ``df`` with its ``meta``).
 
     ``bounds`` (a boundaries file's rows) marks the located crossings (and
     stability limits) on each cut; ``sharp`` draws the sharp-limit energies of N = 0 and N = 4
-    (``core.sharp``) beside the computed branches, within the computed energies' range."""
+    (``core.sharp``) beside the computed branches, within the computed energies' range.
+    ``relative`` plots ΔE = E − E_ground instead: at each grid point of a cut, the energy of each
+    branch above that point's ground state (``is_ground_state``; the lowest E where no row is
+    marked), so branches a fraction of a percent apart are told apart; a located point is drawn at
+    its E above the lower of its two branches there, and the sharp-limit energies are left out
+    (there is no ground energy between grid points to subtract)."""
     df, meta = census_data(df, meta)  # a Census, or its branch table and provenance apart
     mpl, Figure = _mpl()
     from matplotlib.lines import Line2D
@@ -50,13 +60,20 @@ def energy_cuts(df, meta=None, cut_indices: list[int] | None = None, bounds=None
     n = len(idx)
     fig = Figure(figsize=(n * 2.55 + 0.6, 3.4), layout="constrained")
     axs = np.atleast_1d(fig.subplots(1, n, sharey=False))
-    curves, unconfirmed, marks, sharps = {}, {}, {}, {}
+    curves, unconfirmed, marks, sharps, grounds = {}, {}, {}, {}, {}
     has_verify = "verify_status" in df.columns
     m = float(pl.fixed.get("m", 1))
     for ax, k in zip(axs, idx, strict=True):
         sel = df[(df["i"] == k)] if along_is_y else df[(df["j"] == k)]
         pos = "j" if along_is_y else "i"
         per_n, per_n_unc = {}, {}
+        # E_ground at each point of the cut: the ground-state row's E (the lowest where none is marked)
+        Eg = np.full(len(avals), np.nan)
+        at_p, e_all, g_all = sel[pos].to_numpy(int), sel["E"].to_numpy(float), sel["is_ground_state"].to_numpy(bool)
+        for p in np.unique(at_p):
+            here = at_p == p
+            Eg[p] = e_all[here & g_all].min() if np.any(here & g_all) else e_all[here].min()
+        grounds[float(cvals[k])] = Eg
         for N in Ns:
             E = np.full(len(avals), np.nan)
             gs = np.zeros(len(avals), bool)
@@ -71,6 +88,8 @@ def energy_cuts(df, meta=None, cut_indices: list[int] | None = None, bounds=None
                     E[p] = e
                     gs[p] = bool(g)
                     unc[p] = bool(u)
+            if relative:
+                E = E - Eg  # ΔE = E − E_ground, point by point
             if np.any(np.isfinite(E)):
                 per_n[N] = (np.asarray(avals, float), E, gs)
                 per_n_unc[N] = unc
@@ -112,7 +131,7 @@ def energy_cuts(df, meta=None, cut_indices: list[int] | None = None, bounds=None
                 if sel:
                     ax.plot(
                         [d["at"] for d in sel],
-                        [d["E"] for d in sel],
+                        [d["E"] - d["E_low"] if relative else d["E"] for d in sel],
                         ls="none",
                         mfc="none",
                         mec="k",
@@ -122,7 +141,7 @@ def energy_cuts(df, meta=None, cut_indices: list[int] | None = None, bounds=None
                         **st,
                     )
             marks[float(cvals[k])] = mk
-        if sharp:
+        if sharp and not relative:
             ylim = ax.get_ylim()
             sc = sharp_cut(pl, k)
             for N, (t, E) in sc.items():
@@ -140,7 +159,7 @@ def energy_cuts(df, meta=None, cut_indices: list[int] | None = None, bounds=None
             ax.set_xscale("log", base=2)
         ax.set_title(f"${AXIS_TEX.get(across, across)}={num(cvals[k])}$")
         ax.grid(alpha=0.25, lw=0.5)
-    axs[0].set_ylabel("$E$")
+    axs[0].set_ylabel(r"$\Delta E=E-E_\mathrm{ground}$" if relative else "$E$")
     handles = [Line2D([], [], color=n_color(N), marker="o", lw=1.3, ms=4, label=f"$N={N}$") for N in Ns]
     handles += [
         Line2D([], [], color="0.3", marker="o", mfc="white", ls="none", ms=4, label="local minimum"),
@@ -160,8 +179,10 @@ def energy_cuts(df, meta=None, cut_indices: list[int] | None = None, bounds=None
     if sharps:
         handles.append(Line2D([], [], color="0.3", ls="--", lw=1.0, label="sharp limit $N=0, 4$"))
     fig.legend(handles=handles, loc="outside lower center", ncols=min(len(handles), 7), frameon=False)
+    what = "Energy of each branch" + (" above the ground state" if relative else "")
     fig.suptitle(
-        f"Energy of each branch against ${AXIS_TEX.get(along, along)}$ (markers: local minima)\n" + fixed_text(pl),
+        f"{what} against ${AXIS_TEX.get(along, along)}$ (markers: local minima)\n" + fixed_text(pl),
         fontsize=9,
     )
-    return Cuts(fig, list(axs), along, across, [float(cvals[k]) for k in idx], curves, unconfirmed, marks, sharps)
+    values = [float(cvals[k]) for k in idx]
+    return Cuts(fig, list(axs), along, across, values, curves, unconfirmed, marks, sharps, relative, grounds)

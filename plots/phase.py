@@ -55,6 +55,8 @@ class PhaseMap:
     located_artists: dict = field(default_factory=dict)  # (N_lo, N_hi) -> LineCollection of the refined curve
     sharp_lines: list = field(default_factory=list)  # the predicted N = 0|4 boundary, plot coordinates
     sharp_beta_lines: list = field(default_factory=list)  # the same limit at the plane's β
+    scale: dict = field(default_factory=dict)  # (i, j) -> inches per unit length of that cell's shape
+    true_scale: bool = False  # one length scale for every cell (else each shape fitted to its cell)
 
 
 def curve(x: np.ndarray, p, m: int):
@@ -80,12 +82,17 @@ def align(X, Y):
     return ca * P[0] - sa * P[1], sa * P[0] + ca * P[1]
 
 
-def phase_map(df, meta=None, cell_in: float | None = None, bounds=None, sharp: bool = False) -> PhaseMap:
+def phase_map(
+    df, meta=None, cell_in: float | None = None, bounds=None, sharp: bool = False, true_scale: bool = False
+) -> PhaseMap:
     """The phase map of a Census (or of a branch table ``df`` with its ``meta``).
 
     ``bounds`` (a boundaries file's rows) draws refined boundaries as curves
     through the located points (cell-edge steps stay for the pairs not refined); ``sharp`` draws
-    the predicted sharp-limit N = 0|4 boundary.  Without either the figure is as before."""
+    the predicted sharp-limit N = 0|4 boundary.  Without either the figure is as before.
+    Each cell's ground-state shape is fitted to its cell (80 % of it); with ``true_scale`` every
+    shape is drawn at one length scale, the largest at which each fits its cell, so that sizes
+    compare across the plane (a circle shrinking with α, for one)."""
     df, meta = census_data(df, meta)  # a Census, or its branch table and provenance apart
     mpl, Figure = _mpl()
     from matplotlib.collections import LineCollection
@@ -131,13 +138,19 @@ def phase_map(df, meta=None, cell_in: float | None = None, bounds=None, sharp: b
 
     shapes, crossing = {}, []
     lw = 1.1 if cell < 0.45 else 1.4
+    drawn, scale = {}, {}
     for (i, j), idx in sorted(pl.ground_idx.items()):
         row = df.loc[idx]
         X, Y, c = curve(state_x(row), row_params(row), SHAPE_POINTS)
         X, Y = align(X, Y)
         w, h = X.max() - X.min(), Y.max() - Y.min()
         cw, ch = (xe[i + 1] - xe[i]) * kx, (ye[j + 1] - ye[j]) * ky
-        s = 0.8 * min(cw / max(w, 1e-12), ch / max(h, 1e-12))  # inches per unit length
+        drawn[(i, j)] = (row, X, Y, c)
+        scale[(i, j)] = 0.8 * min(cw / max(w, 1e-12), ch / max(h, 1e-12))  # inches per unit length
+    if true_scale and scale:
+        scale = dict.fromkeys(scale, min(scale.values()))  # the one scale at which every shape fits
+    for (i, j), (row, X, Y, c) in drawn.items():
+        s = scale[(i, j)]
         xc, yc = 0.5 * (xe[i] + xe[i + 1]), 0.5 * (ye[j] + ye[j + 1])
         Xd = xc + (X - 0.5 * (X.max() + X.min())) * s / kx
         Yd = yc + (Y - 0.5 * (Y.max() + Y.min())) * s / ky
@@ -177,7 +190,10 @@ def phase_map(df, meta=None, cell_in: float | None = None, bounds=None, sharp: b
     format_axes(ax, pl, max_x=int(mw / 0.3), max_y=int(mh / 0.22))
     names = {pl.x_axis, pl.y_axis}
     ax.set_title(
-        f"Ground states on the $({AXIS_TEX.get(pl.x_axis)}, {AXIS_TEX.get(pl.y_axis)})$ plane\n" + fixed_text(pl),
+        f"Ground states on the $({AXIS_TEX.get(pl.x_axis)}, {AXIS_TEX.get(pl.y_axis)})$ plane"
+        + ("; shapes at one length scale" if true_scale else "")
+        + "\n"
+        + fixed_text(pl),
         fontsize=9,
         loc="left",
     )
@@ -213,4 +229,20 @@ def phase_map(df, meta=None, cell_in: float | None = None, bounds=None, sharp: b
             handlelength=1.4,
             borderaxespad=0,
         )
-    return PhaseMap(fig, ax, segs, shapes, len(shapes), empty, crossing, n0, arts, loc, larts, sharp_lines, sharp_beta)
+    return PhaseMap(
+        fig,
+        ax,
+        segs,
+        shapes,
+        len(shapes),
+        empty,
+        crossing,
+        n0,
+        arts,
+        loc,
+        larts,
+        sharp_lines,
+        sharp_beta,
+        scale,
+        bool(true_scale),
+    )

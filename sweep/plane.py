@@ -771,7 +771,8 @@ def cut_marks(pl: Plane, bdf, k: int) -> list[dict]:
     -------
     list of dict
         One per ``crossing`` / ``stability_limit`` row of source ``ground`` on a segment along the
-        cut: ``at`` (the value on the along axis), ``E`` (E_a, or E_b where E_a is null), ``kind``,
+        cut: ``at`` (the value on the along axis), ``E`` (E_a, or E_b where E_a is null), ``E_low``
+        (the lower of E_a and E_b that are not null: the ground-state energy there), ``kind``,
         ``N`` (N_a, N_b).
     """
     if bdf is None or not len(bdf):
@@ -788,7 +789,8 @@ def cut_marks(pl: Plane, bdf, k: int) -> list[dict]:
         if not (on and _finite(at) and _finite(E)):
             continue
         N = tuple(int(v) if _finite(v) else -1 for v in (r["N_a"], r["N_b"]))
-        out.append({"at": float(at), "E": float(E), "kind": str(r["kind"]), "N": N})
+        low = min(float(e) for e in (r["E_a"], r["E_b"]) if _finite(e))
+        out.append({"at": float(at), "E": float(E), "E_low": low, "kind": str(r["kind"]), "N": N})
     return sorted(out, key=lambda d: d["at"])
 
 

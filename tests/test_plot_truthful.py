@@ -1,5 +1,6 @@
 """The figures draw what the files hold: every located crossing on the phase and fraction maps (a
-phase the grid misses between two grid points included).
+phase the grid misses between two grid points included); ΔE to the ground state in the energy
+cuts; the concentration colour map and a colour bar on the flow figure; true-scale shapes.
 
 A real sweep on a tiny (α, C) grid (3 × 3 points at N_mode = 12, a few seconds) supplies the
 branches; the boundaries are rows of the boundaries file's schema written here, so that the test
@@ -25,7 +26,7 @@ ON_CURVE = 1e-9
 
 
 @pytest.fixture(scope="module")
-def loaded(tmp_path_factory):
+def store(tmp_path_factory):
     from loopsweep.sweep.engine import Sweep
     from loopsweep.sweep.grid import make_grid
 
@@ -38,7 +39,12 @@ def loaded(tmp_path_factory):
     )
     with Store(path).open(g.config()) as st:
         assert Sweep(g, st.store).run(journal=st.attempts).complete
-    return read_results(path)
+    return path
+
+
+@pytest.fixture(scope="module")
+def loaded(store):
+    return read_results(store)
 
 
 def bframe(rows):
@@ -184,3 +190,120 @@ def test_flow_insets_use_the_concentration_colour_map_and_have_a_colour_bar(load
     assert cb.ax.get_ylabel() == "$c$"
     # and the phase map and show draw c with that map too
     assert F.phase_map(*loaded).shapes[(0, 0)].get_cmap().name == style.C_CMAP
+
+
+# ---- ΔE to the ground state in the energy cuts ----------------------------------------------
+def test_delta_e_cuts_plot_e_minus_the_lowest_e_at_each_point(loaded):
+    df, meta = loaded
+    cu = F.energy_cuts(df, meta, relative=True)
+    raw = F.energy_cuts(df, meta)
+    assert cu.relative and not raw.relative and cu.values == raw.values
+    for ax, v in zip(cu.axes, cu.values, strict=True):
+        k = ALPHAS.index(v)  # the cuts run along C at each α of the grid
+        here = df[df["i"] == k]
+        for N, (_, dE, _) in cu.curves[v].items():
+            for j in range(len(CS)):
+                at = here[here["j"] == j]
+                mine = at[at["N"] == N]
+                # independent of the figure: the lowest E of that N at the point minus the lowest E there
+                want = mine["E"].min() - at["E"].min() if len(mine) else np.nan
+                assert dE[j] == pytest.approx(want, rel=0, abs=1e-12) if len(mine) else np.isnan(dE[j])
+            # the line drawn is that data; the raw cuts keep E itself
+            (ln,) = [x for x in ax.lines if x.get_gid() == f"cut N={N}"]
+            assert np.array_equal(ln.get_ydata(), dE, equal_nan=True)
+            assert np.allclose(raw.curves[v][N][1] - cu.ground[v], dE, rtol=0, atol=1e-12, equal_nan=True)
+        # the ground state is at ΔE = 0 at every point of the cut
+        lows = np.nanmin(np.array([d for _, d, _ in cu.curves[v].values()]), axis=0)
+        assert np.all(lows == 0.0)
+    assert cu.axes[0].get_ylabel().startswith(r"$\Delta E")
+
+
+def test_delta_e_marks_a_located_crossing_at_its_height_above_the_lower_branch(loaded):
+    df, meta = loaded
+    pl = SP.plane(df, meta)
+    s = next(s for s in SP.boundaries(pl) if s.a[0] == s.b[0])  # a segment along C
+    r = _row(pl, s.a, s.b, 0.5, "crossing", int(pl.ground[s.a]), int(pl.ground[s.b]))
+    # the mark is drawn at E (E_a) above the lower of E_a, E_b: 0 when a is the lower, else the gap
+    for (ea, eb), want in (((20.0, 20.5), 0.0), ((20.5, 20.0), 0.5)):
+        r.update(E_a=ea, E_b=eb)
+        cu = F.energy_cuts(df, meta, cut_indices=[s.a[0]], bounds=bframe([r]), relative=True)
+        (ln,) = [x for x in cu.axes[0].lines if x.get_gid() == "located crossing"]
+        assert list(ln.get_ydata()) == [want]
+        # without relative, at E_a itself
+        cu = F.energy_cuts(df, meta, cut_indices=[s.a[0]], bounds=bframe([r]))
+        (ln,) = [x for x in cu.axes[0].lines if x.get_gid() == "located crossing"]
+        assert list(ln.get_ydata()) == [ea]
+
+
+# ---- true-scale shapes on the phase map -----------------------------------------------------
+def _drawn_area_in2(res, ij) -> float:
+    """The area enclosed by a cell's drawn shape, in square inches of the figure (shoelace)."""
+    ax = res.ax
+    pos = ax.get_position()
+    w_in, h_in = res.fig.get_size_inches()
+    kx = pos.width * w_in / np.ptp(ax.get_xlim())  # inches per data unit
+    ky = pos.height * h_in / np.ptp(ax.get_ylim())
+    P = np.asarray(res.shapes[ij].get_segments())[:, 0]
+    x, y = P[:, 0] * kx, P[:, 1] * ky
+    return 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
+
+
+def test_true_scale_draws_sizes_in_the_ratio_of_the_shapes_areas(loaded):
+    df, meta = loaded
+    g = df[df["is_ground_state"] & ~df["self_intersect"].astype(bool)]
+    area = {(int(r.i), int(r.j)): float(r.area_enclosed) for r in g.itertuples()}  # A/π, from the solver
+    true = F.phase_map(df, meta, true_scale=True)
+    assert true.true_scale and len(set(true.scale.values())) == 1
+    # inches per unit length of every shape: sqrt(drawn area / A); one value for all cells.  The
+    # drawn polygon has SHAPE_POINTS = 192 vertices: its area is short of the curve's by
+    # O((2π/192)²) ≈ 1e-3 relative at most, so lengths agree to 1e-3
+    k = {ij: np.sqrt(_drawn_area_in2(true, ij) / (np.pi * a)) for ij, a in area.items()}
+    ref = k[(0, 0)]
+    for ij, v in k.items():
+        assert v == pytest.approx(ref, rel=1e-3), ij
+    # the small circle at α = 1024 (A/π ≈ 0.22) against the rest-size one at α = 64: drawn in
+    # the ratio of their sizes at true scale, about the same size when each fills its cell
+    small, big = (2, 2), (0, 0)
+    assert area[small] < 0.5 * area[big]
+    ratio = np.sqrt(area[small] / area[big])
+    got = np.sqrt(_drawn_area_in2(true, small) / _drawn_area_in2(true, big))
+    assert got == pytest.approx(ratio, rel=1e-3)
+    fit = F.phase_map(df, meta)
+    assert not fit.true_scale
+    assert np.sqrt(_drawn_area_in2(fit, small) / _drawn_area_in2(fit, big)) > 1.5 * ratio
+    # every shape still inside its own cell at true scale
+    for (i, j), lc in true.shapes.items():
+        P = np.asarray(lc.get_segments())[:, 0]
+        xe, ye = SP.cell_edges(np.log2(ALPHAS)), SP.cell_edges(CS)
+        assert (
+            xe[i] < P[:, 0].min() and P[:, 0].max() < xe[i + 1] and ye[j] < P[:, 1].min() and P[:, 1].max() < ye[j + 1]
+        )
+
+
+# ---- the command line ------------------------------------------------------------------------
+def test_plot_delta_e_and_true_scale_options(store, tmp_path):
+    from clirun import run
+
+    code, out, err = run(
+        ["plot", str(store), "-o", str(tmp_path / "o"), "--only", "phase,cuts", "--delta-e", "--true-scale"]
+    )
+    assert code == 0, err
+    assert sorted(p.name for p in (tmp_path / "o").iterdir()) == ["tiny-energy_cuts.png", "tiny-phase_map.png"]
+    code, out, err = run(["plot", str(store), "-o", str(tmp_path / "p"), "--only", "cuts", "--delta-e", "--sharp"])
+    assert code == 0 and "--delta-e: the energy cuts leave out the sharp-limit energies" in err
+    # a flow file has neither cuts nor a phase map: one line, exit 2, nothing drawn
+    import json
+
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    t = pa.table({"t": [0.0]})
+    pq.write_table(t.replace_schema_metadata({b"loopsweep": json.dumps({"format": "loopsweep-flow"}).encode()}),
+                   tmp_path / "f.parquet")  # fmt: skip
+    for opt in ("--delta-e", "--true-scale"):
+        code, out, err = run(["plot", str(tmp_path / "f.parquet"), "-o", str(tmp_path / "q"), opt])
+        assert code == 2 and err.strip().splitlines() == [
+            f"loopsweep: error: {tmp_path / 'f.parquet'} is a flow file: --delta-e and --true-scale apply to "
+            "results stores only"
+        ]
+    assert not (tmp_path / "q").exists()
