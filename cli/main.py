@@ -208,6 +208,11 @@ def _main(args: list[str], guard: SignalGuard | None) -> int:
     except click.exceptions.Abort as e:  # click's KeyboardInterrupt (or EOF at a prompt)
         return _report(e.__cause__ if isinstance(e.__cause__, KeyboardInterrupt) else KeyboardInterrupt(), args)
     except (Exception, KeyboardInterrupt) as e:
+        if isinstance(e, SystemError) and guard is not None and guard.first is not None:
+            # the handler's interrupt, raised as a compiled (numba) call returned, reaches Python
+            # as "returned a result with an exception set" with the interrupt itself lost: the
+            # signal is what ended the command (seen in `solve` with SIGINT at 0.6–0.7 s)
+            e = guard.exception(guard.first)
         return _report(e, args)
     return rv if isinstance(rv, int) else OK
 
