@@ -144,7 +144,9 @@ def _fixed_value(name: str, val):
         raise GridError(f"--{name} must be {kind} when {name} is not an axis, got {val!r}") from None
 
 
-def grid_from(x: str | None = None, y: str | None = None, file: str | Path | None = None, **overrides) -> Grid:
+def grid_from(
+    x: str | None = None, y: str | None = None, file: str | Path | None = None, *, nmode_default="auto", **overrides
+) -> Grid:
     """A grid from two axis names and/or a grid file, with overrides — what ``loopsweep grid`` runs.
 
     Parameters
@@ -158,6 +160,10 @@ def grid_from(x: str | None = None, y: str | None = None, file: str | Path | Non
         the CLI parses it); any other parameter (``Params`` field) → its fixed value; any
         ``[sweep]`` key (seeds, perturbation, max_passes, deflate, rtol, solver, tol, ...) →
         that setting.  ``None`` values are ignored.  ``nmode="auto"`` drops a grid file's nx.
+    nmode_default : int or "auto"
+        The N_mode when neither the grid file nor an override gives one (nor nx): ``"auto"``
+        (the resolution each state needs, issue 23), or a fixed one (``loopsweep dynamics``
+        integrates at one N_mode per grid).
 
     Returns
     -------
@@ -208,6 +214,9 @@ def grid_from(x: str | None = None, y: str | None = None, file: str | Path | Non
             params[name] = overrides[name]
     if overrides.get("nmode") == "auto" and "nx" not in overrides:
         params.pop("nx", None)  # nmode auto over a grid file: every rung uses nx = 4·nmode
+    if "nmode" not in params and "nx" not in params:
+        # issue 23: the resolution a scene needs, by default (every built-in grid file pins its own)
+        params["nmode"] = nmode_default
     sweep_kw = dict(file_spec["sweep"])
     for name in grid_mod.SWEEP_KEYS:
         if name in overrides:

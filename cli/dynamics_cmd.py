@@ -148,6 +148,7 @@ def dynamics(
     Exit status: 0 done; 2 bad input; 130/143 interrupted.
     """
     from .. import api
+    from ..core.params import Params
     from ..errors import GridError
     from ..sweep import dynamics as dyn
     from ..sweep.executors import make_executor
@@ -169,7 +170,8 @@ def dynamics(
     api.check_executor(jobs, backend, scheduler)
     overrides = {k: v for k, v in axes.items() if v is not None}
     overrides.update({k: v for k, v in (("nmode", nmode), ("nx", nx), ("convention", convention)) if v is not None})
-    g = api.grid_from(x_axis, y_axis, file=grid_file, **overrides)
+    # the flows integrate at one N_mode per grid: without --nmode, the grid file's or Params' 32
+    g = api.grid_from(x_axis, y_axis, file=grid_file, nmode_default=Params.nmode, **overrides)
 
     def executor():
         if backend == "dask":

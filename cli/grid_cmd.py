@@ -54,7 +54,12 @@ def _axis_options(f):
     help="read the grid from a TOML file, or a built-in grid by name (demo, alphaC_eps005, ...)",
 )
 @_axis_options
-@click.option("--nmode", type=NModeType(), default=None, help=f"{NMODE_AUTO_HELP}  [default: {P['nmode']}]")
+@click.option(
+    "--nmode",
+    type=NModeType(),
+    default=None,
+    help=f"{NMODE_AUTO_HELP}  [default: the grid file's (the built-in ones pin 32, the paper's), else auto]",
+)
 @click.option("--rtol", type=float, default=None, help=RTOL_HELP)
 @click.option("--nx", type=int, default=None, help=f"quadrature points  [default: {P['nx']}]")
 @click.option(

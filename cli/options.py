@@ -59,14 +59,21 @@ NMODE_AUTO_HELP = (
 RTOL_HELP = f"with --nmode auto: the target relative energy error E_error  [default: {DEFAULT_RTOL:g}]"
 
 
-def resolution_auto(kw: dict) -> float | None:
+def resolution_auto(kw: dict, default_auto: bool = True) -> float | None:
     """Pop ``rtol`` from CLI values and resolve ``nmode = "auto"`` (in place).
 
     Returns the rtol when N_mode is 'auto' (``kw['nmode']`` is then the ladder's first rung and
-    ``kw['nx']`` None), None for a fixed N_mode.  --rtol without --nmode auto is refused rather
-    than silently ignored; so is --nx with --nmode auto (every rung uses nx = 4·N_mode).
+    ``kw['nx']`` None), None for a fixed N_mode.  An N_mode not given (None) is 'auto' when
+    ``default_auto`` (issue 23: the resolution a scene needs, by default) and stays None
+    otherwise (a start that carries its own, e.g. a state file).  --rtol with a fixed --nmode
+    is refused rather than silently ignored; so is --nx with --nmode auto (every rung uses
+    nx = 4·N_mode), given or by default.
     """
     rtol = kw.pop("rtol", None)
+    if kw.get("nmode") is None and default_auto:
+        if kw.get("nx") is not None:
+            raise ParamError("--nx needs a fixed --nmode (the default, --nmode auto, uses nx = 4·N_mode on every rung)")
+        kw["nmode"] = "auto"
     if kw.get("nmode") != "auto":
         if rtol is not None:
             raise ParamError("--rtol needs --nmode auto (a fixed --nmode has no error target)")
@@ -94,11 +101,12 @@ def model_options(required=POINT, skip=(), auto=False):
             typ = {"int": int, "real": float, "real?": float}[q.kind]
             hlp = PARAM_HELP[name]
             if auto and name == "nmode":
-                typ, hlp = NModeType(), NMODE_AUTO_HELP
+                typ, hlp = NModeType(), NMODE_AUTO_HELP + "  [default: auto]"
             if name in required:
                 opts.append(click.option(f"--{name}", name, type=typ, required=True, help=hlp))
             else:
-                default = None if name in POINT else PARAM_DEFAULTS[name]
+                # --nmode auto is the default where it is offered (resolution_auto)
+                default = None if name in POINT or (auto and name == "nmode") else PARAM_DEFAULTS[name]
                 opts.append(click.option(f"--{name}", name, type=typ, default=default, help=hlp))
             if auto and name == "nmode":
                 opts.append(click.option("--rtol", "rtol", type=float, default=None, help=RTOL_HELP))

@@ -104,7 +104,16 @@ def solve(ctx, seeds, solver, tol, as_json, save, force, allow_large, deflate, *
     if deflate and solver != "newton":
         raise ParamError(f"--deflate needs --solver newton, not {solver}")
     if deflate and rtol is not None:
-        raise ParamError("--deflate runs at a fixed --nmode; it does not combine with --nmode auto")
+        # the deflated search runs at one fixed N_mode: the rung --nmode auto picks for the first seed
+        from ..core.auto import solve_auto
+
+        n = solve_auto(p, names[0], rtol, solve_kw={"solver": solver, "tol": tol}).nmode
+        p = p.with_(nmode=n, nx=4 * n)
+        click.echo(
+            f"loopsweep solve: --deflate at nmode={n}, the rung --nmode auto (rtol {rtol:g}) picks for seed {names[0]}",
+            err=True,
+        )
+        rtol = None
     note = ctx.get_parameter_source("convention") in (ParameterSource.DEFAULT, ParameterSource.DEFAULT_MAP)
     small = not deflate and rtol is None and p.nmode <= NUMPY_MAX_NMODE
     with _numpy_path() if small else contextlib.nullcontext():

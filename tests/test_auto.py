@@ -9,11 +9,13 @@ import pytest
 from clirun import run
 
 import loopsweep.sweep.tasks as tasks_mod
+from loopsweep import api
 from loopsweep.core import Params
 from loopsweep.core.auto import LADDER
 from loopsweep.sweep.census import Census
 from loopsweep.sweep.grid import make_grid
 from loopsweep.sweep.io.flowfile import read_flow
+from loopsweep.sweep.io.store import read_results
 from loopsweep.sweep.tasks import point_id, run_task, start_rung
 
 # wide interfaces: ε = 0.15 is resolved to E_error ~1e-8 already at 16 modes, so an rtol of
@@ -51,7 +53,8 @@ def test_solve_auto_table_says_the_rung_and_its_error():
 @pytest.mark.parametrize(
     "args, needle",
     [
-        (["--rtol", "1e-6"], "--rtol needs --nmode auto"),
+        (["--nmode", "32", "--rtol", "1e-6"], "--rtol needs --nmode auto"),
+        (["--nx", "64"], "--nx needs a fixed --nmode"),  # the default is auto (issue 23)
         (["--nmode", "auto", "--nx", "64"], "--nx cannot be combined"),
         (["--nmode", "auto", "--rtol", "0"], "--rtol must be a positive number"),
         (["--nmode", "sixteen"], "neither an integer nor 'auto'"),
@@ -107,7 +110,7 @@ def test_grid_auto_stores_the_rung_per_branch_and_resumes(tmp_path):
 
 def test_grid_auto_refusals(tmp_path):
     base = ["grid", "alpha", "C", "--alpha", "16,64", "--C", "0.3,0.5", "-o", str(tmp_path / "x.parquet")]
-    code, _, se = run(base + ["--rtol", "1e-6"])
+    code, _, se = run(base + ["--nmode", "32", "--rtol", "1e-6"])
     assert code == 2 and "rtol needs nmode" in se
     code, _, se = run(base + ["--nmode", "auto", "--nx", "64"])
     assert code == 2 and "nx cannot be given" in se
@@ -172,3 +175,21 @@ def test_auto_wall_time_is_the_whole_climb_and_lists_its_rungs(monkeypatch):
     # the total is at least the sum of the rungs' own solves (plus error estimates between them)
     assert sol.wall_s >= sum(w for _, w in per_rung)
     assert sol.summary()["rungs"] == [float(n) for n in sol.rungs]
+
+
+def test_the_default_resolution_is_auto_off_the_grid_files(tmp_path):
+    """Issue 23: without --nmode, `solve` and `grid` with command-line axes climb the ladder to
+    rtol 1e-6 (the same result as asking for auto), while a grid file keeps the N_mode it pins."""
+    (d,) = _json(WIDE + ["--seed", "acorn", "--rtol", "1e-10"])
+    (a,) = _json(WIDE + ["--seed", "acorn", "--nmode", "auto", "--rtol", "1e-10"])
+    assert d["nmode"] == a["nmode"] > LADDER[0] and d["E"] == a["E"] and d["E_error"] <= 1e-10
+    code, so, _ = run(["solve", *WIDE, "--seed", "acorn"])
+    assert code == 0 and "nmode=auto rtol=1e-06" in so.splitlines()[0]
+    out = tmp_path / "g.parquet"
+    code, _, se = run(["grid", "alpha", "C", "--alpha", "16", "--C", "0.3,0.43", "--eps", "0.15", "-q", "-o", str(out)])
+    assert code == 0, se
+    df, meta = read_results(out)
+    assert meta["config"]["fixed"]["nmode"] == "auto" and meta["config"]["sweep"]["rtol"] == 1e-6
+    assert set(df.nmode) <= set(LADDER)
+    assert api.grid_from(file="demo").spec.base.nmode == 32  # the grid file's own
+    assert api.grid_from(file="demo").spec.settings.rtol is None

@@ -166,8 +166,10 @@ def test_option_defaults_are_the_dataclass_defaults():
     ctx = click.Context(cli)  # the group loads a command's module when it is looked up
     for cmd in ("solve", "flow"):
         opts = {p.name: p.default for p in cli.get_command(ctx, cmd).params}
-        for name in ("beta", "eps", "kappa0", "m", "nmode", "nx", "convention"):
+        for name in ("beta", "eps", "kappa0", "m", "nx", "convention"):
             assert opts[name] == P[name], (cmd, name)
+        # N_mode is not a Params default there: none given means --nmode auto (issue 23)
+        assert opts["nmode"] is None, cmd
     opts = {p.name: p.default for p in cli.get_command(ctx, "flow").params}
     for opt, field in (
         ("mobility", "M"),

@@ -405,7 +405,9 @@ def test_solve_notes_a_weakly_stable_minimum():
     # it slides to N = 4 at 48, 64 and 96 modes (sweep.grid's comment on verify_eig).  Issue 23:
     # solve re-checks it at 64 modes itself, so instead of a note asking for that check it warns
     # that the minimum is not one there, and the table says "moved-at-64"
-    code, out, err = run(["solve", "--alpha", "1024", "--C", "0.43", "--convention", "table", "--seed", "polygon"])
+    code, out, err = run(
+        ["solve", "--alpha", "1024", "--C", "0.43", "--convention", "table", "--seed", "polygon", "--nmode", "32"]
+    )
     assert code == 0
     assert "N=6 minimum at nmode=32 is not one at nmode=64 (moved" in err
     assert "moved-at-64" in out
