@@ -214,8 +214,10 @@ def grid_from(
             params[name] = overrides[name]
     if overrides.get("nmode") == "auto" and "nx" not in overrides:
         params.pop("nx", None)  # nmode auto over a grid file: every rung uses nx = 4·nmode
-    if "nmode" not in params and "nx" not in params:
+    if "nmode" not in params:
         # issue 23: the resolution a scene needs, by default (every built-in grid file pins its own)
+        if nmode_default == "auto" and "nx" in params:
+            raise GridError("nx needs a fixed nmode (without one the resolution is auto: nx = 4·nmode on every rung)")
         params["nmode"] = nmode_default
     sweep_kw = dict(file_spec["sweep"])
     for name in grid_mod.SWEEP_KEYS:
@@ -234,7 +236,8 @@ class Grid:
     (``"1:1024:11:log"``, ``"0.05:0.95:19"``, ``"16,64"``); the overrides as in
     :func:`grid_from` (alpha and C must be given when they are not axes).
     ``Grid.builtin(name, **overrides)`` and ``Grid.from_file(path, **overrides)`` start
-    from a grid file instead.
+    from a grid file instead.  Without ``nmode`` (given here or pinned by the grid file, as every
+    built-in one does: 32) the resolution is ``"auto"`` with rtol 1e-6, as ``loopsweep grid``'s.
 
     Attributes
     ----------
@@ -310,7 +313,8 @@ class Grid:
     def __repr__(self) -> str:
         nx, ny = self.shape
         return (
-            f"Grid({self.x_axis} × {self.y_axis} = {nx} × {ny}, nmode={self.params.nmode}, "
+            f"Grid({self.x_axis} × {self.y_axis} = {nx} × {ny}, nmode="
+            f"{self.params.nmode if self.spec.settings.rtol is None else f'auto (rtol {self.spec.settings.rtol:g})'}, "
             f"convention={self.params.convention}{', ' + self.spec.name if self.spec.name else ''})"
         )
 

@@ -34,7 +34,8 @@ from pathlib import Path
 COMMANDS = {
     "loopsweep --help": ["--help"],
     "loopsweep solve --help": ["solve", "--help"],
-    "loopsweep solve --alpha 1024 --C 0.43 --convention table --seed acorn": [
+    # --nmode 32: the same work in both installations (the default became --nmode auto)
+    "loopsweep solve --alpha 1024 --C 0.43 --convention table --seed acorn --nmode 32": [
         "solve",
         "--alpha",
         "1024",
@@ -44,6 +45,8 @@ COMMANDS = {
         "table",
         "--seed",
         "acorn",
+        "--nmode",
+        "32",
     ],
 }
 

@@ -21,7 +21,7 @@ from ..core.flow.settings import FlowSettings
 from ..core.params import PARAMETERS, Params, from_row
 from ..errors import OK, GridValueError, OutputError, ParamError, RunError, StoreError
 from .app import cli
-from .helptext import PROFILES, SEED_HELP, SEED_NAMES
+from .helptext import PROFILES, SEED_HELP, SEED_NAMES, START_SEEDS
 from .options import FLOW_DEFAULTS as FS
 from .options import model_options, resolution_auto
 
@@ -222,13 +222,15 @@ def flow(
 
     if kw.get("no_closure"):
         raise ParamError("--no-closure has no meaning for the flow: the kinematics of a closed curve keep it closed")
-    # None: a fixed N_mode; not given, a seed's is --nmode auto and a stored state's its own
-    rtol = resolution_auto(kw, default_auto=bool(seed_name))
+    # None: a fixed N_mode.  Not given: a minimiser seed's is --nmode auto (the rung its
+    # minimum needs); a stored state's is its own; the uniform start (no minimum to resolve,
+    # the paper's noisy start) keeps the fixed default, 32 (the paper's Nx = 128)
+    rtol = resolution_auto(kw, default_auto=seed_name in SEED_NAMES)
     explicit = {k: v for k, v in kw.items() if _given(ctx, k) and not (rtol is not None and k in ("nmode", "rtol"))}
     start_info = {"perturb": perturb, "rng_seed": rng_seed}
     if seed_name:
-        if seed_name not in SEED_NAMES:  # before --nmode auto's solve from it
-            raise ParamError(f"unknown seed {seed_name!r}; choose from {', '.join(SEED_NAMES)}")
+        if seed_name not in START_SEEDS:  # before --nmode auto's solve from it
+            raise ParamError(f"unknown seed {seed_name!r}; choose from {', '.join(START_SEEDS)}")
         if kw.get("alpha") is None or kw.get("C") is None:
             raise ParamError("--seed needs --alpha and --C")
         p = _params(None, kw)

@@ -61,7 +61,7 @@ def _axis_options(f):
     help=f"{NMODE_AUTO_HELP}  [default: the grid file's (the built-in ones pin 32, the paper's), else auto]",
 )
 @click.option("--rtol", type=float, default=None, help=RTOL_HELP)
-@click.option("--nx", type=int, default=None, help=f"quadrature points  [default: {P['nx']}]")
+@click.option("--nx", type=int, default=None, help="quadrature points, with a fixed --nmode  [default: 4·nmode]")
 @click.option(
     "--convention",
     type=click.Choice(["equations", "table"]),

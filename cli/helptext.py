@@ -10,8 +10,9 @@ imports NumPy alone.
 
 from __future__ import annotations
 
-# core.seeds: SEED_NAMES (minimiser seeds, registration order), PROFILES, seed_help()
+# core.seeds: SEED_NAMES (minimiser seeds, registration order), START_SEEDS (flow starts), PROFILES, seed_help()
 SEED_NAMES = ("circle", "acorn", "peanut", "polygon")
+START_SEEDS = ("circle", "acorn", "peanut", "polygon", "uniform")
 PROFILES = ("sharp", "cosine")
 SEED_HELP = (
     "circle: the best uniform state, h, κ = m/h, c = C/h constant; acorn: c = C + a cos σ on the round curve, "

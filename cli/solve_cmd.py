@@ -104,13 +104,18 @@ def solve(ctx, seeds, solver, tol, as_json, save, force, allow_large, deflate, *
     if deflate and solver != "newton":
         raise ParamError(f"--deflate needs --solver newton, not {solver}")
     if deflate and rtol is not None:
-        # the deflated search runs at one fixed N_mode: the rung --nmode auto picks for the first seed
+        # the deflated search runs at one fixed N_mode: the largest rung --nmode auto picks for
+        # any of the seeds (the uniform circle is resolved at the first rung, the interfaces of
+        # the others need more: the first seed's alone put the whole search at 16 modes)
         from ..core.auto import solve_auto
 
-        n = solve_auto(p, names[0], rtol, solve_kw={"solver": solver, "tol": tol}).nmode
+        rungs = {name: solve_auto(p, name, rtol, solve_kw={"solver": solver, "tol": tol}).nmode for name in names}
+        n = max(rungs.values())
         p = p.with_(nmode=n, nx=4 * n)
+        picked = ", ".join(f"{k} {v}" for k, v in rungs.items())
         click.echo(
-            f"loopsweep solve: --deflate at nmode={n}, the rung --nmode auto (rtol {rtol:g}) picks for seed {names[0]}",
+            f"loopsweep solve: --deflate at nmode={n}, the largest rung --nmode auto (rtol {rtol:g}) picks for the "
+            f"seeds ({picked})",
             err=True,
         )
         rtol = None

@@ -83,10 +83,13 @@ def moved_floor(E: float) -> float:
     The Newton iteration descends E along the constraint set (Armijo; E rises by at most
     ~1e-13·|E| a step, ``core.newton.EnergyBelow``), so a re-solve whose energy falls below
     E − REFINE_DE·max(1, |E|) − 1e-10·max(1, |E|) ends more than REFINE_DE below E wherever it
-    converges: its verdict is "moved" (``refined_outcome``) and the rest of the run cannot change
-    it.  The 1e-10 margin is 500× the Armijo slack of the ≤ 200 steps a run takes (issue 25: on
-    the paper's (α, C) census the resolution check's grid-pinned N = 6 polygons took 30–84
-    Newton steps at 2·N_mode to slide to N = 4, ~70 % of that check's time).
+    converges: a minimum it reaches is "moved" (``refined_outcome``).  It is stopped there and
+    reported "moved" whatever it would have reached — also where the rest of the run would have
+    ended on a saddle ("saddle") or failed ("failed"): either way the branch is not confirmed,
+    and it has left the state.  The 1e-10 margin is 5× the Armijo slack of the ≤ 200 steps a
+    run takes (200 × 1e-13), as ``EnergyBelow`` asks (issue 25: on the paper's (α, C) census
+    the resolution check's grid-pinned N = 6 polygons took 30–84 Newton steps at 2·N_mode to
+    slide to N = 4; the stop saves a fifth of the check's steps).
 
     Parameters
     ----------

@@ -36,6 +36,7 @@ import pyarrow as pa
 
 from ..core.barrier import barrier
 from ..core.params import Params
+from ..core.state import resample
 from ..errors import OutputError, StoreError
 from .executors import Executor, SerialExecutor
 from .io.journal import (
@@ -216,13 +217,23 @@ def plan(df, meta: dict, settings: dict, at: str | None = None) -> list[dict]:
         ground = reps.iloc[0]
         for k in range(1, len(reps)):
             other = reps.iloc[k]
+            # an --nmode auto store holds each branch at its own N_mode: the path runs at the
+            # finer of the two, both ends zero-padded to it (exact on the coarser span; the padded
+            # end is then stationary to its own E_error ≤ rtol, and certified there as usual)
+            p = row_params(ground)
+            ends = [_branch(ground), _branch(other)]
+            n = max(int(ground["nmode"]), int(other["nmode"]))
+            if n != p.nmode:
+                p = p.with_(nmode=n, nx=int(other["nx"]))
+            for b in ends:
+                b["x"] = resample(np.asarray(b["x"], float), len(b["x"]) // 3, n).tolist()
             t = {
                 "i": int(i),
                 "j": int(j),
                 "x": float(ground[xa]),
                 "y": float(ground[ya]),
-                "params": row_params(ground).to_dict(),
-                "branches": [_branch(ground), _branch(other)],
+                "params": p.to_dict(),
+                "branches": ends,
             }
             d = {k2: v for k2, v in t.items() if k2 not in ("branches", "params")}
             d.update(uids=[b["uid"] for b in t["branches"]], config_hash=h, algorithm=ALGORITHM, settings=settings)

@@ -127,7 +127,7 @@ class NeighbourSeeding:
     max_passes : int
         Stop after this many passes even without a fixed point.
     settings : dict, optional
-        The sweep's solve settings (``Sweep.settings``).  Given (and not ``--nmode auto``), a
+        The sweep's solve settings (``Sweep.settings``).  Given (solver newton), a
         neighbour warm start carries the branches its point holds and stops early, status
         "duplicate", once its iterate is in the basin of one of them (issue 14); a journaled
         duplicate of a branch this run does not hold at the point (a grown store replays its

@@ -193,3 +193,29 @@ def test_the_default_resolution_is_auto_off_the_grid_files(tmp_path):
     assert set(df.nmode) <= set(LADDER)
     assert api.grid_from(file="demo").spec.base.nmode == 32  # the grid file's own
     assert api.grid_from(file="demo").spec.settings.rtol is None
+
+
+def test_default_auto_keeps_the_fixed_resolution_where_there_is_no_minimum_to_resolve(tmp_path):
+    """flow --seed uniform (the paper's noisy start, no minimum to resolve) keeps N_mode 32 by
+    default; --nx alone is refused by grid as by solve; rerunning an old fixed-32 store without
+    --nmode says how to resume it; solve --deflate searches at the largest rung of its seeds."""
+    out = tmp_path / "u.parquet"
+    code, _, se = run(["flow", *WIDE, "--seed", "uniform", "--perturb", "0.001", "--t-end", "1e-5"]
+                      + ["--max-steps", "3", "-q", "-o", str(out)])  # fmt: skip
+    assert code == 0, se
+    assert read_flow(str(out))[1]["params"]["nmode"] == 32
+    g = ["grid", "alpha", "C", "--alpha", "16", "--C", "0.3", "--eps", "0.15", "-q"]
+    code, _, se = run(g + ["--nx", "80", "-o", str(tmp_path / "nx.parquet")])
+    assert code == 2 and "nx needs a fixed nmode" in se
+    old = str(tmp_path / "old.parquet")
+    assert run(g + ["--nmode", "32", "-o", old])[0] == 0
+    code, _, se = run(g + ["-o", old])
+    assert code == 2 and "add --nmode 32 to resume or grow it" in se and len(se.strip().splitlines()) == 1
+    assert run(g + ["--nmode", "32", "-o", old])[0] == 0  # and so it does
+    # at the Table point the uniform circle is resolved at 16 modes and the acorn needs 48: the
+    # search must not run at the first seed's rung
+    table = ["--alpha", "1024", "--C", "0.43", "--convention", "table"]
+    rungs = {s: _json(table + ["--seed", s])[0]["nmode"] for s in ("circle", "acorn")}
+    assert rungs["circle"] < rungs["acorn"]  # the scene the check needs
+    code, _, se = run(["solve", *table, "--seed", "circle", "--seed", "acorn", "--deflate"])
+    assert code == 0 and f"--deflate at nmode={rungs['acorn']}," in se

@@ -91,3 +91,32 @@ def test_barrier_map_draws_the_lowest_certified_barriers(census, tmp_path):
     # a cell with no certified pair is left empty
     assert np.isnan(m.arrays["ground"]).sum() == m.arrays["ground"].size - ok.groupby(["i", "j"]).ngroups
     m.fig.savefig(tmp_path / "map.png")
+
+
+def test_an_auto_store_pairs_branches_of_different_n_mode_at_the_finer_one(tmp_path):
+    """--nmode auto stores each branch at its own N_mode (the uniform circle at 16, the acorn
+    and peanut at 48 at the Table point): a pair runs at the finer of its two, both ends
+    zero-padded to it, and is certified (before: a reshape error for every such pair)."""
+    from loopsweep.core.state import resample
+    from loopsweep.sweep.barriers import plan
+
+    out = tmp_path / "t.parquet"
+    code, _, se = run(
+        ["grid", "alpha", "C", "--alpha", "1024", "--C", "0.43", "--convention", "table", "-q", "-o", str(out)]
+    )
+    assert code == 0, se
+    df, meta = read_results(out)
+    assert df.nmode.nunique() > 1  # the scene the test is about: mixed resolutions at one point
+    tasks = plan(df, meta, {})
+    assert tasks
+    for t in tasks:
+        n = t["params"]["nmode"]
+        for b in t["branches"]:
+            assert len(b["x"]) == 3 * (2 * n + 1)
+            row = df[df.branch_uid == b["uid"]].iloc[0]
+            x0 = np.concatenate([row.coef_h, row.coef_k, row.coef_c])
+            # the padding is exact: restricted back to its own N_mode it is the stored state
+            assert np.array_equal(resample(np.asarray(b["x"]), 2 * n + 1, int(row.nmode)), x0)
+    code, so, se = run(["barriers", str(out), "-q", "-o", str(tmp_path / "b.parquet")])
+    assert code == 0, se
+    assert (read_barriers(tmp_path / "b.parquet")[0].status == "certified").all()

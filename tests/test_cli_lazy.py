@@ -87,7 +87,7 @@ def test_the_help_values_are_the_values_of_their_modules():
 
     from loopsweep.cli import helptext as h
     from loopsweep.core.auto import LADDER
-    from loopsweep.core.seeds import PROFILES, SEED_NAMES, seed_help
+    from loopsweep.core.seeds import PROFILES, SEED_NAMES, START_SEEDS, seed_help
     from loopsweep.core.solve import SOLVERS
     from loopsweep.core.solvers import solver_help
     from loopsweep.sweep import bench, boundaries
@@ -95,6 +95,7 @@ def test_the_help_values_are_the_values_of_their_modules():
     from loopsweep.sweep.io.boundaries import KINDS
 
     assert (h.SEED_NAMES, h.PROFILES, h.SEED_HELP) == (SEED_NAMES, PROFILES, seed_help())
+    assert h.START_SEEDS == START_SEEDS
     assert (h.SOLVERS, h.SOLVER_HELP) == (SOLVERS, solver_help())
     assert (h.LADDER, h.DEFAULT_RTOL) == (LADDER, DEFAULT_RTOL)
     assert h.SWEEP_DEFAULTS == {f.name: f.default for f in fields(SweepSettings)}

@@ -74,13 +74,18 @@ def store_info(path: str | Path) -> dict:
         rows = pd.DataFrame.from_records(list(attempts.values()), columns=["status", "stable", "found_by"])
         conv = rows["status"] == "converged"
         dup = rows["status"] == DUPLICATE  # stopped early in a known branch's basin: not a failure
+        # a resolution-check re-solve stopped once it had moved (core.solve.moved_floor): its
+        # outcome is the branch's verify_status, neither a duplicate warm start nor a failure
+        moved = dup & (rows["found_by"] == "verify")
+        dup = dup & ~moved
         journal = {
             "attempts": len(rows),
             "minima": int((conv & rows["stable"].fillna(False).astype(bool)).sum()),
             "saddles": int((conv & ~rows["stable"].fillna(False).astype(bool)).sum()),
             "duplicates": int(dup.sum()),
-            "failures": int((~conv & ~dup).sum()),
-            "failures_by_status": _counts(rows.loc[~conv & ~dup, "status"]),
+            "rechecks_moved": int(moved.sum()),
+            "failures": int((~conv & ~dup & ~moved).sum()),
+            "failures_by_status": _counts(rows.loc[~conv & ~dup & ~moved, "status"]),
         }
     return {
         "path": str(path),

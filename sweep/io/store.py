@@ -707,9 +707,17 @@ class Store:
             if cfg is not None and cfg != config:
                 diff = compare(cfg, config)
                 if diff:
+                    fixed = cfg.get("fixed", {}).get("nmode")
+                    # a store of the former default resolution (a fixed 32), rerun without --nmode
+                    hint = (
+                        f"; it was made at --nmode {fixed}: add --nmode {fixed} to resume or grow it (without "
+                        "--nmode, or a grid file that pins it, the resolution is now auto)"
+                        if isinstance(fixed, int) and config.get("fixed", {}).get("nmode") == "auto"
+                        else ""
+                    )
                     raise StoreError(
                         f"{self.path} holds a different configuration{_written_by(meta)} ({'; '.join(diff[:3])}"
-                        f"{'; ...' if len(diff) > 3 else ''}); use -o NEW.parquet, or delete "
+                        f"{'; ...' if len(diff) > 3 else ''}){hint}; use -o NEW.parquet, or delete "
                         f"{self.path.name}, {self.journal.name} and {self.config_file.name} to start over"
                     )
         return meta, stored, damaged
