@@ -191,11 +191,13 @@ def test_reaction_keeps_the_constraints_and_stops_on_a_stationary_driven_state()
     stops when ẋ vanishes though the velocities balancing the reaction do not."""
     p = Params(alpha=64, C=0.43, nmode=12)
     x0 = start_state(p, "peanut")
-    # stat_vel = 1e-6 on max|ẋ|: this run's ẋ decays slowly at the end (measured 3.9e-7 at t = 50)
-    res = run_flow(p, x0, FlowSettings(t_end=200.0, snapshots=0, react=2.0, stat_vel=1e-6))
+    # the default stat_vel = 1e-7 on max|ẋ|: with steps capped at REACT_DT/k the run gets there
+    # by t ≈ 8 (measured); uncapped, the controller hovered at the explicit mobility's stability
+    # limit and max|ẋ| was still above 1e-7 at t = 200
+    res = run_flow(p, x0, FlowSettings(t_end=200.0, snapshots=0, react=2.0))
     g = cons.constraints(res.x, p)
     assert np.max(np.abs(g)) <= 1e-10  # the step's constraint rows: CTOL = 1e-12 per step
-    assert res.stop == "stationary" and res.series["rate"][-1] <= 1e-6
+    assert res.stop == "stationary" and res.series["rate"][-1] <= 1e-7
     assert res.series["vel"][-1] > 1e-4  # the driven state is not a gradient-flow fixed point
 
 

@@ -26,6 +26,13 @@ from .stepper import _extrapolate, _field_norm, _lte_factor, _Stepper
 # any physical change we resolve is far larger.
 ENERGY_SLACK = 2e-14
 MAX_REJECT_STREAK = 60  # stop ('stalled') after this many rejected attempts in a row
+# With a reaction (k > 0) the forces ∇E − Jᵀλ do not vanish at a stationary state (they balance
+# the reaction), so the mobility frozen at the extrapolation is an explicit part with its own
+# stability limit, ~1/k: past it the controller hovers at the limit and max|ẋ| stalls at
+# 1e-2…1 instead of decaying.  Measured at α = 256, C = 0.5, ε = 0.05, k = 150 from the noisy
+# start: adaptive steps capped at 5/k reach max|ẋ| ≤ 1e-7 by t = 2.8, at 15/k max|ẋ| is 0.4 at
+# t = 20; the cap REACT_DT/k keeps a factor 2.5 below the first.
+REACT_DT = 2.0
 
 
 @dataclass
@@ -176,7 +183,8 @@ def run_flow(p: Params, x0: np.ndarray, fs: FlowSettings, callback: Callable[[di
     xs, ts = [x0p], [0.0]
     lam = r0.lam
     t = 0.0
-    k = fs.dt if fs.dt is not None else min(fs.dt0, fs.dt_max, fs.t_end)  # dt is None iff adaptive
+    dt_max = min(fs.dt_max, REACT_DT / fs.react) if fs.react > 0 else fs.dt_max
+    k = fs.dt if fs.dt is not None else min(fs.dt0, dt_max, fs.t_end)  # dt is None iff adaptive
     nstep = 0
     rej_err = rej_energy = rej_newton = 0
     stop = FlowStop.MAX_STEPS
@@ -309,7 +317,7 @@ def run_flow(p: Params, x0: np.ndarray, fs: FlowSettings, callback: Callable[[di
             break
         if fs.adaptive:
             grow = 2.0 if err == 0 else min(2.0, max(0.2, 0.9 * err ** (-1.0 / (order + 1))))
-            k = min(kk * grow, fs.dt_max)
+            k = min(kk * grow, dt_max)
     if not snapshots or snapshots[-1][0] != len(series["t"]) - 1:
         snapshots.append((len(series["t"]) - 1, series["t"][-1], np.array(xs[-1])))
     ser = {kk: np.asarray(v) for kk, v in series.items()}
