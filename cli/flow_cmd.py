@@ -292,6 +292,7 @@ def flow(
 _KIND_TEXT = {
     "RESULTS": "a loopsweep results store",
     "BOUNDARIES": "a loopsweep boundaries file",
+    "DYNAMICS": "a loopsweep dynamics file",
     "PARQUET": "a Parquet file that is not a loopsweep flow file",
 }
 

@@ -314,7 +314,7 @@ def show(source, at, branch_n, output, fmt, dpi, force):
         kind = sniff(source)
         if kind is Kind.RESULTS:
             raise StateFileError(f"{source} is a results store: choose a grid point with --at X=V,Y=V")
-        if kind in (Kind.FLOW, Kind.BOUNDARIES, Kind.PARQUET):
+        if kind in (Kind.FLOW, Kind.BOUNDARIES, Kind.DYNAMICS, Kind.PARQUET):
             _read_store(source)  # names the problem (flow file, foreign Parquet, ...)
         states, title, tag = _states_from_file(source, branch_n)
     res = _in(source, plots.show_states, states, title)

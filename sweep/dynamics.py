@@ -60,13 +60,13 @@ from .io.journal import (
     read_record,
     record_path,
 )
-from .io.sidefile import part_reader, read_checked, write_rows
+from .io.sidefile import DYNAMICS_KIND, part_reader, read_checked, write_rows
 from .io.store import file_meta, read_results, versions
 from .plane import row_params, state_x
 from .runner import replay, run_batches
 
 ALGORITHM = 1  # part of every task key: a change of the method never reuses old rows
-META_KIND = "dynamics"
+META_KIND = DYNAMICS_KIND
 FORMAT = 1
 NOISY = "noisy"  # the near-uniform start with a seeded perturbation
 START_NAMES = (NOISY, *(s for s in START_SEEDS if s != "uniform"))
@@ -640,3 +640,74 @@ def run(
         }
         write_dynamics(out, rows, md)
     return summ
+
+
+# ---- what a file holds (``loopsweep info``) --------------------------------------------------
+def _starts_text(starts: list) -> str:
+    """``[["noisy", 0], ["noisy", 1], ["acorn", None]]`` → ``noisy:2, acorn`` (as ``--starts`` takes it)."""
+    names = [str(s[0]) for s in starts]
+    out = []
+    for name in dict.fromkeys(names):
+        k = names.count(name)
+        out.append(f"{name}:{k}" if name == NOISY and k > 1 else name)
+    return ",".join(out)
+
+
+def dynamics_info(path: str | Path) -> dict:
+    """A summary of one dynamics file: its plane, starts, settings, census and outcome counts.
+
+    Parameters
+    ----------
+    path : str or Path
+        The dynamics file (``read_dynamics``; its journal ``OUT.journal/`` is looked for, not read).
+
+    Returns
+    -------
+    dict
+        JSON-serialisable: ``path, kind`` ("dynamics"), ``axes`` (two dicts: name, count, min,
+        max), ``points, fixed, starts`` (as ``--starts`` takes them), ``starts_per_point,
+        settings, react, certified`` (False with a reaction term: no energy, no certificate),
+        ``census_file, census_hash, flows, stationary, not_stationary, matched, by_status``
+        (``STATUSES`` order), ``N_end`` (N of the end states → count), ``ground`` (matched
+        endpoints in the point's ground state), ``journal`` (whether ``OUT.journal/`` is
+        beside the file), ``versions``.
+
+    Raises
+    ------
+    StoreError
+        Not a loopsweep dynamics file, or a damaged one.
+    """
+    df, meta = read_dynamics(path)
+    xv, yv = [float(v) for v in meta.get("x_values", [])], [float(v) for v in meta.get("y_values", [])]
+
+    def axis(name, vals):
+        return {"name": name, "count": len(vals), "min": min(vals, default=None), "max": max(vals, default=None)}
+
+    starts = meta.get("starts", [])
+    status = Counter(df["status"].astype(str)) if len(df) else Counter()
+    stationary = int(df["stationary"].fillna(False).astype(bool).sum()) if len(df) else 0
+    matched = df["status"] == "matched"
+    settings = meta.get("settings", {})
+    return {
+        "path": str(path),
+        "kind": META_KIND,
+        "axes": [axis(meta.get("x_axis"), xv), axis(meta.get("y_axis"), yv)],
+        "points": len(xv) * len(yv),
+        "fixed": meta.get("fixed", {}),
+        "starts": _starts_text(starts),
+        "starts_per_point": len(starts),
+        "settings": settings,
+        "react": float(settings.get("react", 0.0)),
+        "certified": bool(meta.get("certified")),
+        "census_file": meta.get("census_file"),
+        "census_hash": meta.get("census", ""),
+        "flows": len(df),
+        "stationary": stationary,
+        "not_stationary": len(df) - stationary,
+        "matched": int(matched.sum()),
+        "ground": int((matched & df["ground"].fillna(False).astype(bool)).sum()) if len(df) else 0,
+        "by_status": {k: status[k] for k in (*STATUSES, *sorted(set(status) - set(STATUSES))) if status[k]},
+        "N_end": {int(k): int(v) for k, v in sorted(Counter(df["N_end"].dropna().astype(int)).items())},
+        "journal": journal_dir(path).is_dir(),
+        "versions": meta.get("versions", {}),
+    }

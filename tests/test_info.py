@@ -154,3 +154,43 @@ def test_grids_lists_every_builtin_grid_from_its_file():
     rows = json.loads(so)
     assert [r["name"] for r in rows] == list(files)
     assert all(r["size"] == r["x_count"] * r["y_count"] for r in rows)
+
+
+# -- a dynamics file ------------------------------------------------------------------------------
+# the same plane as TINY, matched against its store; t_end 2 keeps it to seconds (the flows need
+# not be stationary: the counts are checked against the file's own rows)
+DYN = ["dynamics", "alpha", "C", "--alpha", "64", "--C", "0.3,0.4", "--eps", "0.15", "--nmode", "12"]
+DYN += ["--nx", "48", "--convention", "table", "--starts", "noisy:2,peanut", "--t-end", "2", "-j", "1", "-q"]
+
+
+@pytest.mark.parametrize("react", [0.0, 5.0])
+def test_info_of_a_dynamics_file_says_what_it_is_and_counts_its_rows(store, tmp_path, react):
+    from loopsweep.sweep.dynamics import read_dynamics
+    from loopsweep.sweep.io.sniff import Kind, sniff
+
+    out = tmp_path / "d.parquet"
+    extra = ["--census", str(store)] if react == 0 else ["--react", f"{react:g}"]
+    code, _, se = run(DYN + extra + ["-o", str(out)])
+    assert code == 0, se
+    df, meta = read_dynamics(out)
+    assert sniff(out) is Kind.DYNAMICS and sniff(store) is Kind.RESULTS
+    d = _json(out)
+    assert d["kind"] == "dynamics" and d["flows"] == len(df) == 2 * 3  # 2 points × 3 starts
+    assert [a["name"] for a in d["axes"]] == ["alpha", "C"] and d["points"] == 2
+    assert d["starts"] == "noisy:2,peanut" and d["starts_per_point"] == 3
+    assert d["stationary"] == int(df["stationary"].sum()) and d["not_stationary"] == len(df) - d["stationary"]
+    assert d["matched"] == int((df["status"] == "matched").sum())
+    assert d["by_status"] == df["status"].value_counts().to_dict()
+    assert d["N_end"] == {str(int(k)): int(v) for k, v in df["N_end"].value_counts().items()}  # JSON keys
+    assert d["react"] == react and d["certified"] is (react == 0) and d["settings"]["t_end"] == 2
+    code, so, se = run(["info", str(out)])
+    assert code == 0 and se == ""
+    text = so.splitlines()
+    assert text[0] == f"{out}: loopsweep dynamics file (gradient-flow endpoints, one row per point and start)"
+    assert "plane: alpha × C = 1 × 2 = 2 points; alpha 64 … 64, C 0.3 … 0.4" in text
+    assert f"flows: 6: {d['stationary']} stationary, {d['not_stationary']} not stationary; " in so
+    if react == 0:
+        assert any(line.startswith("certified: endpoints polished by Newton") and str(store) in line for line in text)
+    else:
+        assert set(df["status"]) == {"no_energy"}
+        assert "NOT certified: reaction k = 5, no energy is minimised, no census match claimed" in text

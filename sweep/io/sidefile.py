@@ -17,6 +17,10 @@ from .atomic import write_table
 from .journal import verify_checksum, with_checksum
 from .store import META_KEY
 
+# the ``kind`` in the provenance of a side file whose reader lives above sweep/io (sweep.dynamics):
+# named here so that ``sniff`` can tell the file apart without importing the numerics
+DYNAMICS_KIND = "dynamics"
+
 
 def write_rows(path: str | Path, rows: list[dict], schema: pa.Schema, meta: dict, kind: str, fmt: int) -> None:
     """Write ``rows`` (missing fields null) atomically as a file of ``schema``, with ``meta`` and

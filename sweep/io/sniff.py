@@ -15,6 +15,7 @@ import pyarrow.parquet as pq
 
 from .boundaries import META_KIND as BOUNDARIES_KIND
 from .flowfile import FORMAT as FLOW_FORMAT
+from .sidefile import DYNAMICS_KIND
 from .statefile import FORMAT as STATE_FORMAT
 from .store import FORMAT as RESULTS_FORMAT
 from .store import META_KEY
@@ -31,6 +32,7 @@ class Kind(enum.Enum):
     RESULTS = "results"  # a loopsweep results store (Parquet, metadata format loopsweep-results)
     FLOW = "flow"  # a loopsweep flow file (Parquet, metadata format loopsweep-flow)
     BOUNDARIES = "boundaries"  # a loopsweep boundaries file (Parquet, metadata kind boundaries)
+    DYNAMICS = "dynamics"  # a loopsweep dynamics file (Parquet, metadata kind dynamics)
     STATE = "state"  # a loopsweep state file (JSON, format loopsweep-state)
     PARQUET = "parquet"  # any other file that starts as Parquet does (foreign, unreadable, other metadata)
     FILE = "file"  # any other file
@@ -47,7 +49,7 @@ def sniff(path: str | Path) -> Kind:
     Returns
     -------
     Kind
-        MISSING, FOLDER, JOURNAL, RESULTS, FLOW, BOUNDARIES, STATE, PARQUET or FILE.  Any version of a
+        MISSING, FOLDER, JOURNAL, RESULTS, FLOW, BOUNDARIES, DYNAMICS, STATE, PARQUET or FILE.  Any version of a
         loopsweep format counts as that format; anything unreadable as PARQUET (if it starts
         with the Parquet magic bytes) or FILE.
     """
@@ -66,6 +68,8 @@ def sniff(path: str | Path) -> Kind:
         meta = _parquet_meta(path)  # one read of the footer for both tests
         if meta.get("kind") == BOUNDARIES_KIND:
             return Kind.BOUNDARIES
+        if meta.get("kind") == DYNAMICS_KIND:
+            return Kind.DYNAMICS
         return {RESULTS_FORMAT: Kind.RESULTS, FLOW_FORMAT: Kind.FLOW}.get(_format(meta), Kind.PARQUET)
     try:
         doc = json.loads(path.read_text(encoding="utf-8"))
