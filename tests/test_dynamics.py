@@ -20,8 +20,11 @@ from loopsweep.core import Params
 from loopsweep.core import constraints as cons
 from loopsweep.core.energy import d2W
 from loopsweep.core.flow import FlowSettings, run_flow, start_state
+from loopsweep.core.flow.mobility import rhs
+from loopsweep.core.flow.stepper import _field_norm
 from loopsweep.core.params import AXES
 from loopsweep.core.seeds import uniform_energy, uniform_h
+from loopsweep.core.spectral import ops
 from loopsweep.errors import GridError
 from loopsweep.sweep import dynamics as dyn
 from loopsweep.sweep.executors import SerialExecutor
@@ -231,6 +234,37 @@ def test_reaction_growth_rates_are_cahn_hilliard_shifted_by_k():
         # the k = 0 flow matches the closed form to 1e-4 (test_flow); the reaction is exact on
         # the c modes, so the same residual coupling through h bounds it here
         assert abs(me - th) <= 1e-3 * abs(th), (ks[j], th, me)
+
+
+def test_a_patterned_state_exists_only_with_the_reaction():
+    """From one noisy start, k = 30 arrests coarsening on a stationary six-domain state while
+    k = 0 coarsens past it; the arrested wavelength is one the linearised flow amplifies, and
+    the arrested state is not a fixed point of the gradient flow (benchmarks/arrest.py, the
+    same at the paper's α = 256)."""
+    # ε = 0.1 and N_mode 16 keep it to seconds (measured: k = 30 stationary on N = 6 at t = 8.8;
+    # k = 0 merges 6 → 4 at t = 5.7 and is stationary on N = 4 at t = 15.4)
+    p = Params(alpha=64, C=0.5, eps=0.1, nmode=16)
+    x0 = start_state(p, "uniform", perturb=0.01, rng_seed=0)
+    k_r = 30.0
+    react = run_flow(p, x0, FlowSettings(t_end=30.0, snapshots=0, react=k_r))
+    free = run_flow(p, x0, FlowSettings(t_end=30.0, snapshots=0))
+    n_react, n_free = int(react.series["N"][-1]), int(free.series["N"][-1])
+    assert react.stop == "stationary" and react.series["rate"][-1] <= 1e-7  # the driven criterion, stat_vel
+    assert n_react >= 4 and n_free < n_react
+    # the selected mode j = N/2 (the c pattern's Fourier peak) lies in the unstable band of
+    # ω(q) = −M q² α (W''(C) + ε² q²) − k: ε² Q² + W'' Q + k/(Mα) < 0 with Q = q², q = j on the
+    # circle (κ0 = 0, h frozen; the band at k = 30 is j ∈ (1.43, 4.79), j = 3 in its middle, so
+    # the coupling's shift of the edges does not decide it)
+    nc, N = p.n_coef, p.nmode
+    amp = np.hypot(react.x[2 * nc + 1 : 2 * nc + N + 1], react.x[2 * nc + N + 1 : 2 * nc + 2 * N + 1])
+    j = int(np.argmax(amp)) + 1
+    assert j == n_react // 2
+    Q = float(j) ** 2
+    assert p.eps**2 * Q**2 + d2W(p.C) * Q + k_r / p.alpha < 0
+    # without the reaction the arrested state moves: max|ẋ| of the gradient flow there is far
+    # above the stationarity threshold (measured 11; 1e-3 leaves four decades)
+    xdot = rhs(react.x, p, FlowSettings()).xdot
+    assert float(np.max(_field_norm(xdot, ops(p.nmode, p.nx).B))) > 1e-3
 
 
 # -- the basin and trapping maps --------------------------------------------------------------------
