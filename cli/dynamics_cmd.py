@@ -74,6 +74,16 @@ def census_name(output: str) -> str:
     "no certificate, no census match)",
 )
 @click.option("--t-end", type=float, default=50.0, show_default=True, help="time limit of each flow")
+@click.option(
+    "--t-scale",
+    type=click.Choice(["none", "alpha"]),
+    default="none",
+    show_default=True,
+    help="alpha: the time limit at a point is t-end·alpha-ref/α (the slow time scale goes like 1/α)",
+)
+@click.option(
+    "--alpha-ref", type=float, default=64.0, show_default=True, help="the α at which --t-scale alpha gives t-end"
+)
 @click.option("--tol", type=float, default=1e-4, show_default=True, help="local-error tolerance of the time steps")
 @click.option(
     "--stat-tol", type=float, default=1e-10, show_default=True, help="stationary: |dE/dt| ≤ stat-tol·max(1,|E|) ..."
@@ -117,6 +127,8 @@ def dynamics(
     noise,
     react,
     t_end,
+    t_scale,
+    alpha_ref,
     tol,
     stat_tol,
     vel_tol,
@@ -155,9 +167,12 @@ def dynamics(
     if not output.endswith((".parquet", ".pq")):
         raise GridError(f"-o {output}: the dynamics file is Parquet, named *.parquet")
     start_list = dyn.parse_starts(starts)
+    if t_scale == "alpha" and not alpha_ref > 0:  # NaN too
+        raise GridError(f"--alpha-ref must be > 0, got {alpha_ref:g}")
     settings = dyn.check_settings(
         {
             "t_end": t_end,
+            "t_alpha_ref": alpha_ref if t_scale == "alpha" else 0.0,
             "noise": noise,
             "react": react,
             "tol": tol,

@@ -83,7 +83,13 @@ DEFAULTS = {
     "max_steps": 20000,
     "kkt_tol": 1e-8,  # the polish's KKT tolerance (the census's)
     "e_tol": 1e-5,  # the census's branch tolerance
+    # > 0: the time limit scales with the slow time scale 1/α, t_end·t_alpha_ref/α at a point
+    # (``--t-scale alpha --alpha-ref A``); 0: t_end everywhere
+    "t_alpha_ref": 0.0,
 }
+# settings that enter the task keys and the journal record only when not at their default, so
+# that runs made before they existed resume
+_NEW_SETTINGS = {"t_alpha_ref": 0.0}
 
 STATUSES = (
     "matched",  # a certified minimum that is a census branch
@@ -215,7 +221,7 @@ def check_settings(settings: dict) -> dict:
     for k, v in s.items():
         if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v):
             raise GridError(f"--{k.replace('_', '-')} must be a finite number, got {v!r}")
-        if v < 0 or (v == 0 and k not in ("react", "noise", "stat_dE", "stat_vel")):
+        if v < 0 or (v == 0 and k not in ("react", "noise", "stat_dE", "stat_vel", "t_alpha_ref")):
             raise GridError(f"--{k.replace('_', '-')} must be {'>= 0' if k == 'react' else '> 0'}, got {v:g}")
     s["max_steps"] = int(s["max_steps"])
     return {k: (float(v) if k != "max_steps" else v) for k, v in s.items()}
@@ -252,8 +258,9 @@ def run_task(task: dict, settings: dict) -> dict:
     return row
 
 
-def flow_settings(settings: dict):
-    """The ``FlowSettings`` of a dynamics run (no snapshots kept).
+def keyed(settings: dict) -> dict:
+    """The settings as they enter task keys and the journal record: those of ``_NEW_SETTINGS``
+    left out at their defaults (a run made before they existed keeps its keys).
 
     Parameters
     ----------
@@ -261,11 +268,48 @@ def flow_settings(settings: dict):
 
     Returns
     -------
+    dict
+    """
+    return {k: v for k, v in settings.items() if not (k in _NEW_SETTINGS and v == _NEW_SETTINGS[k])}
+
+
+def t_limit(settings: dict, alpha: float) -> float:
+    """The time limit of a flow at ``alpha``: t_end, or t_end·α_ref/α with ``t_alpha_ref`` = α_ref > 0.
+
+    The slow (Cahn–Hilliard) time scale goes like 1/(Mα): scaled, every point gets the same
+    limit in units of its own coarsening time.
+
+    Parameters
+    ----------
+    settings : dict
+        ``check_settings``'s.
+    alpha : float
+
+    Returns
+    -------
+    float
+    """
+    ref = settings.get("t_alpha_ref", 0.0)
+    # t_lim = t_end · α_ref / α
+    return settings["t_end"] * ref / alpha if ref > 0 else settings["t_end"]
+
+
+def flow_settings(settings: dict, alpha: float | None = None):
+    """The ``FlowSettings`` of a dynamics run (no snapshots kept).
+
+    Parameters
+    ----------
+    settings : dict
+    alpha : float, optional
+        The point's α, for a time limit scaled by it (``t_limit``); None: ``t_end`` as given.
+
+    Returns
+    -------
     FlowSettings
     """
     return FlowSettings(
         M=settings["M"],
-        t_end=settings["t_end"],
+        t_end=settings["t_end"] if alpha is None else t_limit(settings, alpha),
         tol=settings["tol"],
         stat_dE=settings["stat_dE"],
         stat_vel=settings["stat_vel"],
@@ -282,7 +326,7 @@ def _run(task: dict, settings: dict, row: dict) -> None:
         x0 = start_state(p, "uniform", perturb=settings["noise"], rng_seed=int(task["rng_seed"]))
     else:
         x0 = start_state(p, task["start"])
-    res = run_flow(p, x0, flow_settings(settings))
+    res = run_flow(p, x0, flow_settings(settings, p.alpha))
     s = res.series
     ev = _events(res)
     stationary = res.stop == FlowStop.STATIONARY
@@ -448,7 +492,7 @@ def plan(grid, starts: list[tuple[str, int | None]], settings: dict, branches: d
             }
             ident = {k: v for k, v in t.items() if k != "branches"}
             ident["branches"] = [(b["uid"], b["N"], b["E"]) for b in brs]
-            ident.update(settings=settings, algorithm=ALGORITHM)
+            ident.update(settings=keyed(settings), algorithm=ALGORITHM)
             t["key"] = hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()[:20]
             tasks.append(t)
     return tasks
@@ -544,7 +588,7 @@ def journal_config(grid, starts, settings: dict, census_hash: str) -> dict:
         "y_values": cfg["y_values"],
         "fixed": cfg["fixed"],
         "starts": [list(s) for s in starts],
-        "settings": settings,
+        "settings": keyed(settings),
         "census": census_hash,
         "algorithm": ALGORITHM,
     }

@@ -70,6 +70,7 @@ def test_the_help_loads_no_numerics():
         (["--starts", "blob"], "unknown start"),
         (["--t-end", "-1"], "--t-end must be > 0"),
         (["--react", "-1"], "--react must be >= 0"),
+        (["--t-scale", "alpha", "--alpha-ref", "0"], "--alpha-ref must be > 0"),
     ],
 )
 def test_bad_input_is_one_line_and_exit_2(tmp_path, args, words):
@@ -78,6 +79,19 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, args, words):
     )
     assert code == 2 and words in err and len(err.strip().splitlines()) == 1
     assert not list(tmp_path.iterdir())  # refused before anything is written
+
+
+def test_a_time_limit_scaled_by_alpha():
+    """--t-scale alpha: each flow stops at t_end·α_ref/α; off, the settings key the tasks and
+    the journal exactly as before the option existed (so older runs resume)."""
+    s = dyn.check_settings({"t_end": 0.01, "t_alpha_ref": 16.0})
+    assert dyn.t_limit(s, 16.0) == 0.01 and dyn.t_limit(s, 64.0) == pytest.approx(0.01 * 16 / 64, rel=1e-15)
+    assert "t_alpha_ref" not in dyn.keyed(dyn.check_settings({})) and dyn.keyed(s)["t_alpha_ref"] == 16.0
+    g = api.Grid("alpha", "C", alpha=[16, 64], C=[0.5], kappa0=0.0, eps=0.3, nmode=12)
+    rows = [dyn.run_task(t, s) for t in dyn.plan(g.spec, [("acorn", None)], s, {})]
+    assert [r["stop"] for r in rows] == ["t_end", "t_end"], [r["message"] for r in rows]
+    # the flow lands its last step on t_end (integrate.py), to round-off
+    assert [r["t_final"] for r in rows] == pytest.approx([0.01, 0.0025], rel=1e-12)
 
 
 def test_parse_starts():
