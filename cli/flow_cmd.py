@@ -111,6 +111,13 @@ PARAM_NAMES = tuple(q.name for q in PARAMETERS if q.kind not in ("str", "bool"))
 @click.option(
     "--snapshots", type=int, default=FS["snapshots"], help="log-spaced snapshot times (plus t=0, events and the end)"
 )
+@click.option(
+    "--react",
+    type=float,
+    default=FS["react"],
+    help="rate k of the reaction −k(c − C) in the c equation (0 = the gradient flow; > 0: no energy is "
+    "decreased, stationary when max|dx/dt| ≤ vel-tol)",
+)
 @click.option("--no-energy-check", is_flag=True, help="do not reject steps that raise E")
 @click.option(
     "-o",
@@ -152,6 +159,7 @@ def flow(
     vel_tol,
     max_steps,
     snapshots,
+    react,
     no_energy_check,
     output,
     force,
@@ -216,6 +224,7 @@ def flow(
             max_steps=max_steps,
             energy_check=not no_energy_check,
             snapshots=snapshots,
+            react=react,
         )
     except ValueError as e:  # core/flow.py raises a plain ValueError here (not a ParamError)
         raise ParamError(f"flow setting: {e}") from None
@@ -445,7 +454,8 @@ def _summary(res, meta, output) -> str:
     p, s, st = res.params, res.series, res.stats
     lines = [
         f"{p.model_text()} nmode={p.nmode} nx={p.nx} convention={p.convention} "
-        f"closure={'on' if p.closure else 'off'} M={res.settings.M:g}",
+        f"closure={'on' if p.closure else 'off'} M={res.settings.M:g}"
+        + (f" react={res.settings.react:g} (no energy decreased)" if res.settings.react > 0 else ""),
         f"start: {_start_text(meta['start'])}",
         f"t: 0 -> {s['t'][-1]:.6g} ({res.stop}) in {st['steps']} steps "
         f"({st['rejected_error']} rejected by error, {st['rejected_energy']} by energy, "
@@ -454,7 +464,8 @@ def _summary(res, meta, output) -> str:
         f"max energy rise {st['max_energy_rise']:.2g}",
         "final parts: "
         + " ".join(f"{k}={s[k][-1]:.6g}" for k in PARTS if k in s)
-        + f"  dE/dt={s['dEdt'][-1]:.3g} vel={s['vel'][-1]:.3g}",
+        + f"  dE/dt={s['dEdt'][-1]:.3g} vel={s['vel'][-1]:.3g}"
+        + (f" max|dx/dt|={s['rate'][-1]:.3g}" if res.settings.react > 0 else ""),
         f"max residuals: turning {st['max_res_turning']:.2g}, mass {st['max_res_mass']:.2g}, "
         f"closure {st['max_res_closure']:.2g}",
     ]

@@ -315,6 +315,27 @@ def test_cli_flow_file_and_figure(tmp_path):
         assert f.read(8) == b"\x89PNG\r\n\x1a\n"
 
 
+def test_cli_flow_with_a_reaction_records_it_and_stops_on_the_driven_criterion(tmp_path):
+    """--react k reaches the flow (tests/test_dynamics.py's arrested six-domain state, seconds at
+    N_mode 16) and is recorded in the file; a negative rate is one line, exit 2."""
+    from loopsweep.sweep.io.flowfile import read_flow
+
+    out = tmp_path / "r.parquet"
+    args = ["flow", "--alpha", "64", "--C", "0.5", "--eps", "0.1", "--nmode", "16", "--seed", "uniform"]
+    args += ["--perturb", "0.01", "--t-end", "30", "-q"]
+    code, stdout, err = run_cli([*args, "--react", "30", "-o", str(out)])
+    assert code == 0, err
+    assert "react=30 (no energy decreased)" in stdout and "(stationary)" in stdout
+    df, meta = read_flow(str(out))
+    assert meta["flow"]["react"] == 30.0 and meta["stop"] == "stationary"
+    assert df["rate"].iloc[-1] <= meta["flow"]["stat_vel"] and df["N"].iloc[-1] >= 4
+    # stationary although the velocities balancing the reaction do not vanish: the reaction ran
+    assert df["vel"].iloc[-1] > 1e-4
+    code, stdout, err = run_cli([*args, "--react", "-1", "-o", str(tmp_path / "bad.parquet")])
+    assert code == 2 and stdout == "" and "react must be >= 0" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "bad.parquet").exists()
+
+
 def test_cli_flow_from_a_saved_state_and_a_results_file(tmp_path):
     st = tmp_path / "s.json"
     code, _, err = run_cli(
