@@ -60,13 +60,13 @@ from .io.journal import (
     read_record,
     record_path,
 )
-from .io.sidefile import part_reader, read_checked, write_rows
+from .io.sidefile import DYNAMICS_KIND, part_reader, read_checked, write_rows
 from .io.store import file_meta, read_results, versions
 from .plane import row_params, state_x
 from .runner import replay, run_batches
 
 ALGORITHM = 1  # part of every task key: a change of the method never reuses old rows
-META_KIND = "dynamics"
+META_KIND = DYNAMICS_KIND
 FORMAT = 1
 NOISY = "noisy"  # the near-uniform start with a seeded perturbation
 START_NAMES = (NOISY, *(s for s in START_SEEDS if s != "uniform"))
@@ -83,7 +83,13 @@ DEFAULTS = {
     "max_steps": 20000,
     "kkt_tol": 1e-8,  # the polish's KKT tolerance (the census's)
     "e_tol": 1e-5,  # the census's branch tolerance
+    # > 0: the time limit scales with the slow time scale 1/α, t_end·t_alpha_ref/α at a point
+    # (``--t-scale alpha --alpha-ref A``); 0: t_end everywhere
+    "t_alpha_ref": 0.0,
 }
+# settings that enter the task keys and the journal record only when not at their default, so
+# that runs made before they existed resume
+_NEW_SETTINGS = {"t_alpha_ref": 0.0}
 
 STATUSES = (
     "matched",  # a certified minimum that is a census branch
@@ -215,7 +221,7 @@ def check_settings(settings: dict) -> dict:
     for k, v in s.items():
         if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v):
             raise GridError(f"--{k.replace('_', '-')} must be a finite number, got {v!r}")
-        if v < 0 or (v == 0 and k not in ("react", "noise", "stat_dE", "stat_vel")):
+        if v < 0 or (v == 0 and k not in ("react", "noise", "stat_dE", "stat_vel", "t_alpha_ref")):
             raise GridError(f"--{k.replace('_', '-')} must be {'>= 0' if k == 'react' else '> 0'}, got {v:g}")
     s["max_steps"] = int(s["max_steps"])
     return {k: (float(v) if k != "max_steps" else v) for k, v in s.items()}
@@ -252,8 +258,9 @@ def run_task(task: dict, settings: dict) -> dict:
     return row
 
 
-def flow_settings(settings: dict):
-    """The ``FlowSettings`` of a dynamics run (no snapshots kept).
+def keyed(settings: dict) -> dict:
+    """The settings as they enter task keys and the journal record: those of ``_NEW_SETTINGS``
+    left out at their defaults (a run made before they existed keeps its keys).
 
     Parameters
     ----------
@@ -261,11 +268,48 @@ def flow_settings(settings: dict):
 
     Returns
     -------
+    dict
+    """
+    return {k: v for k, v in settings.items() if not (k in _NEW_SETTINGS and v == _NEW_SETTINGS[k])}
+
+
+def t_limit(settings: dict, alpha: float) -> float:
+    """The time limit of a flow at ``alpha``: t_end, or t_end·α_ref/α with ``t_alpha_ref`` = α_ref > 0.
+
+    The slow (Cahn–Hilliard) time scale goes like 1/(Mα): scaled, every point gets the same
+    limit in units of its own coarsening time.
+
+    Parameters
+    ----------
+    settings : dict
+        ``check_settings``'s.
+    alpha : float
+
+    Returns
+    -------
+    float
+    """
+    ref = settings.get("t_alpha_ref", 0.0)
+    # t_lim = t_end · α_ref / α
+    return settings["t_end"] * ref / alpha if ref > 0 else settings["t_end"]
+
+
+def flow_settings(settings: dict, alpha: float | None = None):
+    """The ``FlowSettings`` of a dynamics run (no snapshots kept).
+
+    Parameters
+    ----------
+    settings : dict
+    alpha : float, optional
+        The point's α, for a time limit scaled by it (``t_limit``); None: ``t_end`` as given.
+
+    Returns
+    -------
     FlowSettings
     """
     return FlowSettings(
         M=settings["M"],
-        t_end=settings["t_end"],
+        t_end=settings["t_end"] if alpha is None else t_limit(settings, alpha),
         tol=settings["tol"],
         stat_dE=settings["stat_dE"],
         stat_vel=settings["stat_vel"],
@@ -282,7 +326,7 @@ def _run(task: dict, settings: dict, row: dict) -> None:
         x0 = start_state(p, "uniform", perturb=settings["noise"], rng_seed=int(task["rng_seed"]))
     else:
         x0 = start_state(p, task["start"])
-    res = run_flow(p, x0, flow_settings(settings))
+    res = run_flow(p, x0, flow_settings(settings, p.alpha))
     s = res.series
     ev = _events(res)
     stationary = res.stop == FlowStop.STATIONARY
@@ -448,7 +492,7 @@ def plan(grid, starts: list[tuple[str, int | None]], settings: dict, branches: d
             }
             ident = {k: v for k, v in t.items() if k != "branches"}
             ident["branches"] = [(b["uid"], b["N"], b["E"]) for b in brs]
-            ident.update(settings=settings, algorithm=ALGORITHM)
+            ident.update(settings=keyed(settings), algorithm=ALGORITHM)
             t["key"] = hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()[:20]
             tasks.append(t)
     return tasks
@@ -544,7 +588,7 @@ def journal_config(grid, starts, settings: dict, census_hash: str) -> dict:
         "y_values": cfg["y_values"],
         "fixed": cfg["fixed"],
         "starts": [list(s) for s in starts],
-        "settings": settings,
+        "settings": keyed(settings),
         "census": census_hash,
         "algorithm": ALGORITHM,
     }
@@ -640,3 +684,74 @@ def run(
         }
         write_dynamics(out, rows, md)
     return summ
+
+
+# ---- what a file holds (``loopsweep info``) --------------------------------------------------
+def _starts_text(starts: list) -> str:
+    """``[["noisy", 0], ["noisy", 1], ["acorn", None]]`` → ``noisy:2, acorn`` (as ``--starts`` takes it)."""
+    names = [str(s[0]) for s in starts]
+    out = []
+    for name in dict.fromkeys(names):
+        k = names.count(name)
+        out.append(f"{name}:{k}" if name == NOISY and k > 1 else name)
+    return ",".join(out)
+
+
+def dynamics_info(path: str | Path) -> dict:
+    """A summary of one dynamics file: its plane, starts, settings, census and outcome counts.
+
+    Parameters
+    ----------
+    path : str or Path
+        The dynamics file (``read_dynamics``; its journal ``OUT.journal/`` is looked for, not read).
+
+    Returns
+    -------
+    dict
+        JSON-serialisable: ``path, kind`` ("dynamics"), ``axes`` (two dicts: name, count, min,
+        max), ``points, fixed, starts`` (as ``--starts`` takes them), ``starts_per_point,
+        settings, react, certified`` (False with a reaction term: no energy, no certificate),
+        ``census_file, census_hash, flows, stationary, not_stationary, matched, by_status``
+        (``STATUSES`` order), ``N_end`` (N of the end states → count), ``ground`` (matched
+        endpoints in the point's ground state), ``journal`` (whether ``OUT.journal/`` is
+        beside the file), ``versions``.
+
+    Raises
+    ------
+    StoreError
+        Not a loopsweep dynamics file, or a damaged one.
+    """
+    df, meta = read_dynamics(path)
+    xv, yv = [float(v) for v in meta.get("x_values", [])], [float(v) for v in meta.get("y_values", [])]
+
+    def axis(name, vals):
+        return {"name": name, "count": len(vals), "min": min(vals, default=None), "max": max(vals, default=None)}
+
+    starts = meta.get("starts", [])
+    status = Counter(df["status"].astype(str)) if len(df) else Counter()
+    stationary = int(df["stationary"].fillna(False).astype(bool).sum()) if len(df) else 0
+    matched = df["status"] == "matched"
+    settings = meta.get("settings", {})
+    return {
+        "path": str(path),
+        "kind": META_KIND,
+        "axes": [axis(meta.get("x_axis"), xv), axis(meta.get("y_axis"), yv)],
+        "points": len(xv) * len(yv),
+        "fixed": meta.get("fixed", {}),
+        "starts": _starts_text(starts),
+        "starts_per_point": len(starts),
+        "settings": settings,
+        "react": float(settings.get("react", 0.0)),
+        "certified": bool(meta.get("certified")),
+        "census_file": meta.get("census_file"),
+        "census_hash": meta.get("census", ""),
+        "flows": len(df),
+        "stationary": stationary,
+        "not_stationary": len(df) - stationary,
+        "matched": int(matched.sum()),
+        "ground": int((matched & df["ground"].fillna(False).astype(bool)).sum()) if len(df) else 0,
+        "by_status": {k: status[k] for k in (*STATUSES, *sorted(set(status) - set(STATUSES))) if status[k]},
+        "N_end": {int(k): int(v) for k, v in sorted(Counter(df["N_end"].dropna().astype(int)).items())},
+        "journal": journal_dir(path).is_dir(),
+        "versions": meta.get("versions", {}),
+    }
