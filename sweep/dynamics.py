@@ -446,9 +446,18 @@ def census_branches(df, grid) -> dict[tuple[int, int], list[dict]]:
         theirs = pr.to_dict()
         diff = [k for k in mine if k in theirs and mine[k] != theirs[k]]
         if diff:
+            # a census of the default --nmode auto holds each branch at its own N_mode; the flows
+            # integrate at one N_mode per grid
+            hint = (
+                f"; the flows run at one N_mode: make the census with --nmode {mine['nmode']} (one made"
+                " with --nmode auto, the default off the grid files, holds each branch at its own)"
+                if "nmode" in diff
+                else ""
+            )
             raise GridError(
                 f"the census differs from this grid at {grid.x_axis}={a:g}, {grid.y_axis}={b:g}: "
                 + ", ".join(f"{k} {theirs[k]} (census) vs {mine[k]}" for k in diff)
+                + hint
             )
         out[(i, j)].append({"uid": str(r["branch_uid"]), "N": int(r["N"]), "E": float(r["E"]), "x": state_x(r)})
     for lst in out.values():
