@@ -396,7 +396,9 @@ class Soak:
 
     def _mid_run(self, r: Run, frac: float = 0.4) -> bool:
         """Wait until ``frac`` of the reference wall time has passed and workers run; False if it ended."""
-        while r.elapsed() < max(frac * self.ref_wall, 2.0) or not r.children():
+        # frac of the reference run, at least 0.5 s: a floor of 2 s outlasted the whole run of the
+        # tiny grid (2.2 s) on a fast machine, so every mid-run trial found it finished
+        while r.elapsed() < max(frac * self.ref_wall, 0.5) or not r.children():
             if r.p.poll() is not None:
                 return False
             if r.elapsed() > self.timeout():
