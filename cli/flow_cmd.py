@@ -33,7 +33,9 @@ PARAM_NAMES = tuple(q.name for q in PARAMETERS if q.kind not in ("str", "bool"))
 
 
 @cli.command()
-@model_options(required=(), auto=True)
+@model_options(
+    required=(), auto=True, auto_default="auto from a minimiser seed; 32 from --seed uniform; a stored state's own"
+)
 @click.option("--seed", "seed_name", default=None, help="start from a named seed: " + SEED_HELP)
 @click.option(
     "--profile",

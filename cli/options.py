@@ -87,10 +87,11 @@ def resolution_auto(kw: dict, default_auto: bool = True) -> float | None:
     return float(rtol)
 
 
-def model_options(required=POINT, skip=(), auto=False):
+def model_options(required=POINT, skip=(), auto=False, auto_default="auto"):
     """Decorator adding one option per numeric row of the parameter table (--alpha --beta --eps
     --kappa0 --m --C --dbend --area --nmode --nx), then --convention and --no-closure (with
-    ``auto``: --nmode also accepts 'auto', and --rtol is added)."""
+    ``auto``: --nmode also accepts 'auto', its default is 'auto' (``auto_default``: the help's
+    words for it), --nx needs a fixed --nmode, and --rtol is added)."""
 
     def deco(f):
         opts = []
@@ -101,7 +102,9 @@ def model_options(required=POINT, skip=(), auto=False):
             typ = {"int": int, "real": float, "real?": float}[q.kind]
             hlp = PARAM_HELP[name]
             if auto and name == "nmode":
-                typ, hlp = NModeType(), NMODE_AUTO_HELP + "  [default: auto]"
+                typ, hlp = NModeType(), NMODE_AUTO_HELP + f"  [default: {auto_default}]"
+            if auto and name == "nx":
+                hlp = hlp + ", with a fixed --nmode"
             if name in required:
                 opts.append(click.option(f"--{name}", name, type=typ, required=True, help=hlp))
             else:
