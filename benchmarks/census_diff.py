@@ -47,6 +47,7 @@ def _branches(path: str):
         N = -1 if pd.isna(r.N) else int(r.N)
         key = (int(r.i), int(r.j))
         row = {"N": N, "E": float(r.E), "x": x, "nc": len(r.coef_h), "min_eig": float(r.min_eig), "kkt": float(r.kkt)}
+        row["verify"] = getattr(r, "verify_status", None)  # the resolution check's verdict (None: not re-checked)
         out.setdefault(key, []).append(row)
         where[key] = (float(r.x_value), float(r.y_value))
     return out, where
@@ -67,6 +68,12 @@ def main() -> int:
     ap.add_argument("b")
     ap.add_argument("--etol", type=float, default=1e-9, help="|ΔE| / max(1, |E|) for a match")
     ap.add_argument("--dtol", type=float, default=1e-5, help="distance / max(1, ‖x‖) for a match")
+    ap.add_argument(
+        "--csv",
+        default=None,
+        help="write every unmatched branch to this CSV: side, point, N, E, min_eig, the resolution check's verdict, "
+        "and the nearest branch of the same N at the point in the other file (relative ΔE, distance)",
+    )
     a = ap.parse_args()
     (A, wa), (B, wb) = _branches(a.a), _branches(a.b)
     off = [k for k in set(wa) & set(wb) if not np.allclose(wa[k], wb[k], rtol=1e-12, atol=0.0)]
@@ -136,6 +143,23 @@ def main() -> int:
                     f"(√n·KKT/min_eig = {soft / max(1.0, float(np.linalg.norm(r['x']))):.1e})"
                 )
     print(f"ground-state N changed at {len(gchange)} point(s)" + (f": {gchange}" if gchange else ""))
+    if a.csv:
+        out = []
+        for side, lst, other, wh in (("A", unmatched_a, B, wa), ("B", unmatched_b, A, wb)):
+            for (i, j), r, _ in lst:
+                near = [q for q in other.get((i, j), []) if q["N"] == r["N"]]
+                de = dd = float("nan")
+                if near:
+                    q = min(near, key=lambda q: abs(q["E"] - r["E"]))
+                    xa, xb, nc = _common(r["x"], r["nc"], q["x"], q["nc"])
+                    de = abs(r["E"] - q["E"]) / max(1.0, abs(r["E"]))
+                    dd = match(xa, xb, nc).distance / max(1.0, float(np.linalg.norm(r["x"])))
+                x, y = wh[(i, j)]
+                out.append({"only_in": side, "i": i, "j": j, "x_value": x, "y_value": y, "N": r["N"], "E": r["E"],
+                            "min_eig": r["min_eig"], "verify_status": r["verify"], "nearest_dE_rel": de,
+                            "nearest_distance_rel": dd})  # fmt: skip
+        pd.DataFrame(out).to_csv(a.csv, index=False, float_format="%.10g")
+        print(f"unmatched branches -> {a.csv}")
     return 1 if unmatched_a or unmatched_b else 0
 
 
