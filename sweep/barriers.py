@@ -38,22 +38,19 @@ from ..core.barrier import barrier
 from ..core.params import Params
 from ..core.state import resample
 from ..errors import OutputError, StoreError
-from .executors import Executor, SerialExecutor
+from .executors import Executor
 from .io.journal import (
-    Lock,
     Parts,
     check_paths,
-    hash_config,
-    held,
     journal_dir,
     read_record,
     record_path,
 )
-from .io.sidefile import part_reader, read_checked, write_rows
-from .io.store import file_meta, read_results, versions
+from .io.sidefile import part_reader, read_side, write_rows
+from .io.store import read_results, versions
 from .lookup import rows_at
 from .plane import row_params, state_x
-from .runner import replay, run_batches
+from .runner import run_journalled
 
 META_KIND = "barriers"
 FORMAT = 1
@@ -271,17 +268,7 @@ def read_barriers(path: str | Path):
     StoreError
         Not a barriers file (missing, not Parquet, another kind, missing columns).
     """
-    path = Path(path)
-    meta = file_meta(path, "barriers")
-    if meta.get("kind") != META_KIND:
-        raise StoreError(f"{path}: not a loopsweep barriers file; make one with `loopsweep barriers RESULTS`")
-    if meta.get("format") != FORMAT:
-        raise StoreError(f"{path}: barriers format {meta.get('format')!r} is not supported (expected {FORMAT})")
-    table = read_checked(path, "barriers file")
-    missing = [c for c in COLUMNS if c not in table.column_names]
-    if missing:
-        raise StoreError(f"{path}: missing column(s) {', '.join(missing)}")
-    return table.to_pandas(), meta
+    return read_side(path, "barriers", META_KIND, (FORMAT,), "loopsweep barriers RESULTS", COLUMNS)
 
 
 def journal_parts(out: str | Path) -> Parts:
@@ -373,25 +360,8 @@ def compute(
     tasks = plan(df, meta, settings, at)
     summ = BarrierSummary(tasks=len(tasks), output=str(out))
     keys = [t["key"] for t in tasks]
-    parts = journal_parts(out)
-    with held(Lock(out), parts, config, hash_config(config), stored) as journal:
-        known, todo = replay(tasks, journal)
-        done = {t["key"]: journal.rows(t["key"])[0] for t in known}
-        summ.reused = len(done)
-        ex = executor if executor is not None else SerialExecutor()
-        bar = progress(len(tasks), len(done)) if progress is not None else None
-        try:
-            with ex:
-                for rows in run_batches(ex, todo, settings, journal=parts.append, fn=run_chunk, most=4):
-                    for r in rows:
-                        done[r["task_key"]] = {c: r.get(c) for c in COLUMNS}
-                    summ.solved += len(rows)
-                    if bar is not None:
-                        bar.update(len(rows))
-        finally:
-            if bar is not None:
-                bar.close()
-        rows = [done[k] for k in keys]
+
+    def write(rows: list[dict]) -> None:
         summ.by_status = dict(Counter(r["status"] for r in rows))
         summ.wall_s = time.perf_counter() - t0
         md = {
@@ -409,6 +379,10 @@ def compute(
             "versions": versions(),
         }
         write_barriers(out, rows, md)
+
+    summ.reused, summ.solved = run_journalled(
+        out, tasks, settings, journal_parts(out), config, stored, run_chunk, COLUMNS, write, executor, progress
+    )
     return summ
 
 

@@ -47,7 +47,7 @@ from ..core import continuation as cont
 from ..core.continuation import Node, SegmentPath, Track
 from ..core.params import PARAMETERS, Params
 from ..errors import OutputError, ParamError, StoreError
-from .executors import Executor, SerialExecutor
+from .executors import Executor
 from .io.boundaries import (
     COLUMNS,
     META_KIND,
@@ -57,10 +57,10 @@ from .io.boundaries import (
     read_boundaries,
     write_boundaries,
 )
-from .io.journal import Lock, check_paths, hash_config, held, journal_dir, read_record, record_path
+from .io.journal import check_paths, journal_dir, read_record, record_path
 from .io.store import read_results
 from .plane import plane, row_params, state_x
-from .runner import replay, run_batches
+from .runner import run_journalled
 
 ALGORITHM = 2  # part of every task key: a change of the method never reuses old rows
 DEFAULT_TOL = 1e-4  # in s, i.e. relative to the segment's length (in log α for α)
@@ -604,27 +604,8 @@ def locate(
         summ.wall_s = time.perf_counter() - t0
         return summ
     config = journal_config(h, float(tol))
-    parts = journal_parts(out)
-    with held(Lock(out), parts, config, hash_config(config), read_record(out)) as journal:
-        known, todo = replay(tasks, journal)
-        done = {t["key"]: journal.rows(t["key"]) for t in known}
-        summ.reused = len(done)
-        ex = executor if executor is not None else SerialExecutor()
-        bar = progress(len(tasks), len(done)) if progress is not None else None
-        try:
-            with ex:
-                for rows in run_batches(ex, todo, settings, journal=parts.append, fn=run_chunk, most=8):
-                    got: dict[str, list[dict]] = {}
-                    for r in rows:
-                        got.setdefault(r["task_key"], []).append({c: r.get(c) for c in COLUMNS})
-                    done.update(got)
-                    summ.solved += len(got)
-                    if bar is not None:
-                        bar.update(len(got))
-        finally:
-            if bar is not None:
-                bar.close()
-        rows = [r for k in keys for r in done[k]]
+
+    def write(rows: list[dict]) -> None:
         summ.rows_by_kind = dict(Counter(r["kind"] for r in rows))
         summ.wall_s = time.perf_counter() - t0
         md = make_meta(
@@ -644,4 +625,9 @@ def locate(
             task_keys=keys,
         )
         write_boundaries(out, rows, md)
+
+    summ.reused, summ.solved = run_journalled(
+        out, tasks, settings, journal_parts(out), config, read_record(out), run_chunk, COLUMNS, write, executor,
+        progress, most=8,
+    )  # fmt: skip
     return summ

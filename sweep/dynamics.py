@@ -49,21 +49,18 @@ from ..core.result import FlowStop
 from ..core.seeds import START_SEEDS
 from ..core.solve import solve
 from ..errors import GridError, OutputError, StoreError
-from .executors import Executor, SerialExecutor
+from .executors import Executor
 from .io.journal import (
-    Lock,
     Parts,
     check_paths,
-    hash_config,
-    held,
     journal_dir,
     read_record,
     record_path,
 )
-from .io.sidefile import DYNAMICS_KIND, part_reader, read_checked, write_rows
-from .io.store import file_meta, read_results, versions
+from .io.sidefile import DYNAMICS_KIND, part_reader, read_side, write_rows
+from .io.store import read_results, versions
 from .plane import row_params, state_x
-from .runner import replay, run_batches
+from .runner import run_journalled
 
 ALGORITHM = 1  # part of every task key: a change of the method never reuses old rows
 META_KIND = DYNAMICS_KIND
@@ -550,14 +547,7 @@ def read_dynamics(path: str | Path):
     StoreError
         Not a loopsweep dynamics file, or a damaged one.
     """
-    path = Path(path)
-    meta = file_meta(path, "dynamics")
-    if meta.get("kind") != META_KIND:
-        raise StoreError(f"{path}: not a loopsweep dynamics file; make one with `loopsweep dynamics`")
-    if meta.get("format") != FORMAT:
-        raise StoreError(f"{path}: dynamics format {meta.get('format')!r} is not supported (expected {FORMAT})")
-    table = read_checked(path, "dynamics file")
-    return table.to_pandas(), meta
+    return read_side(path, "dynamics", META_KIND, (FORMAT,), "loopsweep dynamics")
 
 
 # ---- the run --------------------------------------------------------------------------------
@@ -662,25 +652,8 @@ def run(
         )
     summ = DynamicsSummary(tasks=len(tasks), output=str(out))
     keys = [t["key"] for t in tasks]
-    parts = journal_parts(out)
-    with held(Lock(out), parts, config, hash_config(config), stored) as journal:
-        known, todo = replay(tasks, journal)
-        done = {t["key"]: journal.rows(t["key"])[0] for t in known}
-        summ.reused = len(done)
-        ex = executor if executor is not None else SerialExecutor()
-        bar = progress(len(tasks), len(done)) if progress is not None else None
-        try:
-            with ex:
-                for rows in run_batches(ex, todo, settings, journal=parts.append, fn=run_chunk, most=4):
-                    for r in rows:
-                        done[r["task_key"]] = {c: r.get(c) for c in COLUMNS}
-                    summ.solved += len(rows)
-                    if bar is not None:
-                        bar.update(len(rows))
-        finally:
-            if bar is not None:
-                bar.close()
-        rows = [done[k] for k in keys]
+
+    def write(rows: list[dict]) -> None:
         summ.by_status = dict(Counter(r["status"] for r in rows))
         summ.wall_s = time.perf_counter() - t0
         md = {
@@ -692,6 +665,10 @@ def run(
             "certified": settings["react"] == 0,
         }
         write_dynamics(out, rows, md)
+
+    summ.reused, summ.solved = run_journalled(
+        out, tasks, settings, journal_parts(out), config, stored, run_chunk, COLUMNS, write, executor, progress
+    )
     return summ
 
 

@@ -24,8 +24,8 @@ import pyarrow as pa
 
 from ...errors import StoreError
 from .journal import Parts
-from .sidefile import part_reader, read_checked, write_rows
-from .store import file_meta, versions
+from .sidefile import part_reader, read_side, write_rows
+from .store import versions
 
 META_KIND = "boundaries"
 FORMAT = 1
@@ -162,22 +162,7 @@ def read_boundaries(path: str | Path):
         (a results store, a flow file, a foreign file), an unsupported format, missing columns
         or a row of an unknown kind.
     """
-    path = Path(path)
-    meta = file_meta(path, "boundaries")
-    if meta.get("kind") != META_KIND:
-        what = meta.get("format")
-        raise StoreError(
-            f"{path}: not a loopsweep boundaries file"
-            + (f" (a {what} file)" if isinstance(what, str) else "")
-            + "; make one with `loopsweep boundaries RESULTS`"
-        )
-    if meta.get("format") not in READABLE_FORMATS:
-        raise StoreError(f"{path}: boundaries format {meta.get('format')!r} is not supported (expected {FORMAT})")
-    table = read_checked(path, "boundaries file")
-    missing = [c for c in COLUMNS if c not in table.column_names]
-    if missing:
-        raise StoreError(f"{path}: missing column(s) {', '.join(missing)}")
-    df = table.to_pandas()
+    df, meta = read_side(path, "boundaries", META_KIND, READABLE_FORMATS, "loopsweep boundaries RESULTS", COLUMNS)
     bad = df[~df["kind"].isin(KINDS)]
     if len(bad):
         raise StoreError(f"{path}: corrupt row {int(bad.index[0])} (kind {bad['kind'].iloc[0]!r})")

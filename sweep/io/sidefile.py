@@ -15,7 +15,7 @@ import pyarrow.parquet as pq
 from ...errors import StoreError
 from .atomic import write_table
 from .journal import verify_checksum, with_checksum
-from .store import META_KEY
+from .store import META_KEY, file_meta
 
 # the ``kind`` in the provenance of a side file whose reader lives above sweep/io (sweep.dynamics):
 # named here so that ``sniff`` can tell the file apart without importing the numerics
@@ -56,6 +56,54 @@ def read_checked(path: Path, what: str) -> pa.Table:
         return verify_checksum(path, pq.read_table(path), what)
     except (pa.ArrowInvalid, OSError) as e:
         raise StoreError(f"{path}: unreadable, damaged ({str(e).splitlines()[0][:120]})") from None
+
+
+def read_side(path: str | Path, name: str, kind: str, formats, make: str, columns=()):
+    """A side file's table (as pandas) and provenance, everything checked that the file itself can say.
+
+    Refused, in one line each: not a loopsweep file (``store.file_meta``), another ``kind`` (with
+    the other file's format named when it has one, and ``make``, how to make this kind), a
+    ``format`` not in ``formats``, a content checksum that fails (``read_checked``), any of
+    ``columns`` missing.
+
+    Parameters
+    ----------
+    path : str or Path
+    name : str
+        The kind in words ("boundaries", "barriers", "dynamics").
+    kind : str
+        The ``kind`` its provenance must hold.
+    formats : collection of int
+        The readable formats.
+    make : str
+        The command that makes one (quoted in a refusal).
+    columns : sequence of str
+        Columns it must have.
+
+    Returns
+    -------
+    (pandas.DataFrame, dict)
+
+    Raises
+    ------
+    StoreError
+    """
+    path = Path(path)
+    meta = file_meta(path, name)
+    if meta.get("kind") != kind:
+        other = meta.get("format")
+        raise StoreError(
+            f"{path}: not a loopsweep {name} file"
+            + (f" (a {other} file)" if isinstance(other, str) else "")
+            + f"; make one with `{make}`"
+        )
+    if meta.get("format") not in formats:
+        raise StoreError(f"{path}: {name} format {meta.get('format')!r} is not supported (expected {max(formats)})")
+    table = read_checked(path, f"{name} file")
+    missing = [c for c in columns if c not in table.column_names]
+    if missing:
+        raise StoreError(f"{path}: missing column(s) {', '.join(missing)}")
+    return table.to_pandas(), meta
 
 
 def part_reader(schema: pa.Schema):
