@@ -29,7 +29,7 @@ import numpy as np
 
 from .core import kernels, sqp, terms
 from .core.params import AXES, PARAM, Params
-from .core.seeds import SEED_NAMES
+from .core.seeds import seed_names
 from .core.solve import Solution
 from .core.solve import solve as core_solve
 from .errors import GridError, GridValueError, OutputError, ParamError
@@ -105,25 +105,9 @@ def solve(
     check_nmode(p.nmode, allow_large)
     if not (isinstance(tol, (int, float)) and tol > 0 and math.isfinite(tol)):
         raise ParamError(f"--tol must be a positive number, got {tol!r}")
-    names = _seeds(seed)
+    names = seed_names(seed)
     sols = [core_solve(p, name, solver=solver, tol=tol) for name in names]
     return sols[0] if isinstance(seed, str) and seed != "all" else sols
-
-
-def _seeds(seed) -> list[str]:
-    """Seed names from one name, ``"all"``, or a list of them (ParamError naming an unknown one)."""
-    given = [seed] if isinstance(seed, str) else list(seed)
-    names: list[str] = []
-    for s in given:
-        if s == "all":
-            names.extend(SEED_NAMES)
-        elif s in SEED_NAMES:
-            names.append(s)
-        else:
-            raise ParamError(f"unknown seed {s!r}; choose from {', '.join(SEED_NAMES)} or all")
-    if not names:
-        raise ParamError(f"no seed given; choose from {', '.join(SEED_NAMES)} or all")
-    return list(dict.fromkeys(names))
 
 
 # ---- grids ---------------------------------------------------------------------------------------

@@ -90,17 +90,9 @@ def solve(ctx, seeds, solver, tol, as_json, save, force, allow_large, deflate, *
         raise ParamError(f"--tol must be a positive number, got {tol:g}")
     if save is not None:
         _check_save_path(save, force)
-    names = []
-    for s in seeds:
-        for part in s.split(","):
-            part = part.strip()
-            if part == "all":
-                names.extend(SEED_NAMES)
-            elif part in SEED_NAMES:
-                names.append(part)
-            else:
-                raise ParamError(f"unknown seed {part!r}; choose from {', '.join(SEED_NAMES)} or all")
-    names = list(dict.fromkeys(names))
+    from ..core.seeds import seed_names
+
+    names = seed_names([part.strip() for s in seeds for part in s.split(",")])
     if deflate and solver != "newton":
         raise ParamError(f"--deflate needs --solver newton, not {solver}")
     if deflate and rtol is not None:

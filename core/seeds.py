@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq, minimize_scalar
 
+from ..errors import ParamError
 from .energy import W, dW
 from .newton import project
 from .params import Params
@@ -247,6 +248,35 @@ register(SeedDef("uniform", 0, "h ≡ 1, κ ≡ m, c ≡ C", _flat, minimiser=Fa
 SEED_NAMES = tuple(n for n, d in REGISTRY.items() if d.minimiser)  # solve / grid seeds
 START_SEEDS = tuple(REGISTRY)  # flow starts: the minimiser seeds and the flow-only ones
 PROFILES = ("sharp", "cosine")  # c profile of the flow's multi-domain starts
+
+
+def seed_names(given) -> list[str]:
+    """The minimiser seeds named by one name, ``"all"``, or a list of them, in order, each once.
+
+    Parameters
+    ----------
+    given : str or iterable of str
+
+    Returns
+    -------
+    list of str
+
+    Raises
+    ------
+    ParamError
+        An unknown name, or none.
+    """
+    names: list[str] = []
+    for s in [given] if isinstance(given, str) else list(given):
+        if s == "all":
+            names.extend(SEED_NAMES)
+        elif s in SEED_NAMES:
+            names.append(s)
+        else:
+            raise ParamError(f"unknown seed {s!r}; choose from {', '.join(SEED_NAMES)} or all")
+    if not names:
+        raise ParamError(f"no seed given; choose from {', '.join(SEED_NAMES)} or all")
+    return list(dict.fromkeys(names))
 
 
 def seed_help(names: tuple[str, ...] = START_SEEDS) -> str:
